@@ -1,0 +1,1 @@
+"""Grid planners behind one protocol (``base.Planner``) and the registry of their names."""
