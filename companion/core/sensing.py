@@ -1,0 +1,99 @@
+"""The range sensor model: 72 rays over 360°, as MAVLink's OBSTACLE_DISTANCE reports them.
+
+Both sides use this module so live flight and the lockstep simulator see the same thing: the
+world casts rays against the true map (``cast_rays``) and the tracker turns the distances back
+into obstacle cells (``cells_from_rays``). Bearings are clockwise from North in degrees, as in
+OBSTACLE_DISTANCE with ``frame = MAV_FRAME_LOCAL_NED``: sector ``i`` looks along
+``i * increment_deg``. Distances are in cells here; the MAVLink codecs convert to centimetres.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from companion.core.grid import Cell, Grid
+
+SECTORS = 72
+INCREMENT_DEG = 360.0 / SECTORS
+#: How far past the hit point the obstacle cell is sampled, in cells. It must exceed the
+#: wire's rounding (1 cm in OBSTACLE_DISTANCE) or a hit rounded short lands in the free cell.
+HIT_EPSILON_CELLS = 0.02
+
+
+def cast_ray(
+    grid: Grid, x: float, y: float, bearing_deg: float, max_range_cells: float
+) -> float | None:
+    """Distance in cells from ``(x, y)`` to the first blocked cell along a bearing.
+
+    Uses an exact grid traversal (Amanatides & Woo). The map edge is not an obstacle: a ray that
+    leaves the map without a hit returns None, as does one with no hit within range.
+    """
+    theta = math.radians(bearing_deg)
+    dx, dy = math.sin(theta), math.cos(theta)
+    cx, cy = math.floor(x), math.floor(y)
+    if grid.is_blocked((cx, cy)):
+        return 0.0 if grid.in_bounds((cx, cy)) else None
+    step_x = 1 if dx > 0 else -1
+    step_y = 1 if dy > 0 else -1
+    inf = math.inf
+    t_max_x = ((cx + (step_x > 0)) - x) / dx if abs(dx) > 1e-12 else inf
+    t_max_y = ((cy + (step_y > 0)) - y) / dy if abs(dy) > 1e-12 else inf
+    t_delta_x = abs(1.0 / dx) if abs(dx) > 1e-12 else inf
+    t_delta_y = abs(1.0 / dy) if abs(dy) > 1e-12 else inf
+    while True:
+        if t_max_x < t_max_y:
+            t = t_max_x
+            cx += step_x
+            t_max_x += t_delta_x
+        else:
+            t = t_max_y
+            cy += step_y
+            t_max_y += t_delta_y
+        if t > max_range_cells:
+            return None
+        if not grid.in_bounds((cx, cy)):
+            return None
+        if grid.is_blocked((cx, cy)):
+            return t
+
+
+def cast_rays(
+    grid: Grid,
+    x: float,
+    y: float,
+    max_range_cells: float,
+    sectors: int = SECTORS,
+) -> list[float | None]:
+    """One ray per sector, sector ``i`` at bearing ``i * 360 / sectors``; None = nothing seen."""
+    increment = 360.0 / sectors
+    return [cast_ray(grid, x, y, i * increment, max_range_cells) for i in range(sectors)]
+
+
+def cells_from_rays(
+    x: float,
+    y: float,
+    distances: Sequence[float | None],
+    increment_deg: float = INCREMENT_DEG,
+    angle_offset_deg: float = 0.0,
+    width: int | None = None,
+    height: int | None = None,
+    hit_epsilon_cells: float = HIT_EPSILON_CELLS,
+) -> set[Cell]:
+    """Obstacle cells implied by ray distances measured from ``(x, y)``.
+
+    Each finite distance marks the cell just past the hit point. Cells off the map (when the
+    map size is given) are dropped; non-finite or negative distances are ignored.
+    """
+    cells: set[Cell] = set()
+    for i, distance in enumerate(distances):
+        if distance is None or not math.isfinite(distance) or distance < 0:
+            continue
+        theta = math.radians(angle_offset_deg + i * increment_deg)
+        d = distance + hit_epsilon_cells
+        cell = (math.floor(x + d * math.sin(theta)), math.floor(y + d * math.cos(theta)))
+        if width is not None and height is not None:
+            if not (0 <= cell[0] < width and 0 <= cell[1] < height):
+                continue
+        cells.add(cell)
+    return cells
