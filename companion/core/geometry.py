@@ -60,7 +60,9 @@ class GridFrame:
 
     def point_to_ned(self, x_cells: float, y_cells: float, altitude_m: float) -> LocalNED:
         """NED position of a continuous grid point given in cells."""
-        return LocalNED(north_m=y_cells * self.cell_m, east_m=x_cells * self.cell_m, down_m=-altitude_m)
+        return LocalNED(
+            north_m=y_cells * self.cell_m, east_m=x_cells * self.cell_m, down_m=-altitude_m
+        )
 
     def ned_to_point(self, ned: LocalNED) -> tuple[float, float]:
         """Continuous grid coordinates ``(x, y)`` in cells of a NED position."""
@@ -93,5 +95,7 @@ class GridFrame:
         """Inverse of ``ned_to_global``."""
         lat0 = math.radians(self.origin.lat_deg)
         north = math.radians(position.lat_deg - self.origin.lat_deg) * EARTH_RADIUS_M
-        east = math.radians(position.lon_deg - self.origin.lon_deg) * EARTH_RADIUS_M * math.cos(lat0)
+        east = (
+            math.radians(position.lon_deg - self.origin.lon_deg) * EARTH_RADIUS_M * math.cos(lat0)
+        )
         return LocalNED(north_m=north, east_m=east, down_m=self.origin.alt_m - position.alt_m)

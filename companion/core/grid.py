@@ -13,6 +13,7 @@ side cells free (no corner cutting).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
@@ -214,7 +215,7 @@ class Grid:
     def path_cost(self, path: Sequence[Cell]) -> int | None:
         """Summed cost of a path of cells, or None if any step is illegal."""
         total = 0
-        for a, b in zip(path, path[1:], strict=False):
+        for a, b in itertools.pairwise(path):
             cost = self.step_cost(a, b)
             if cost is None:
                 return None

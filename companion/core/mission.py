@@ -272,7 +272,10 @@ def _semantic_problems(m: Mission) -> Iterable[tuple[str, str]]:
             yield key, "an open area cannot have obstacles"
         for j, cell in enumerate(area.cells):
             if not (x0 <= cell[0] < x1 and 0 <= cell[1] < height):
-                yield f"{key}.cells[{j}]", f"cell {list(cell)} is outside the area's columns {x0}..{x1 - 1}"
+                yield (
+                    f"{key}.cells[{j}]",
+                    f"cell {list(cell)} is outside the area's columns {x0}..{x1 - 1}",
+                )
         if area.rows:
             ox, oy = area.rows_origin if area.rows_origin is not None else (x0, 0)
             top_y = oy + len(area.rows) - 1

@@ -92,8 +92,12 @@ def cells_from_rays(
         theta = math.radians(angle_offset_deg + i * increment_deg)
         d = distance + hit_epsilon_cells
         cell = (math.floor(x + d * math.sin(theta)), math.floor(y + d * math.cos(theta)))
-        if width is not None and height is not None:
-            if not (0 <= cell[0] < width and 0 <= cell[1] < height):
-                continue
+        off_map = (
+            width is not None
+            and height is not None
+            and not (0 <= cell[0] < width and 0 <= cell[1] < height)
+        )
+        if off_map:
+            continue
         cells.add(cell)
     return cells

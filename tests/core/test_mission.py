@@ -1,0 +1,226 @@
+"""Mission files: every shipped mission loads; bad input names the file and the dotted key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.core.mission import ConfigError, Mission, build_maps, load_mission, parse_mission
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))
+
+MINIMAL = """
+[mission]
+name = "t"
+[map]
+width = 20
+height = 10
+[[map.areas]]
+kind = "open"
+x = [0, 8]
+[[map.areas]]
+kind = "known"
+x = [8, 14]
+cells = [[9, 2], [10, 2]]
+rows = ["..#...", "......"]
+[[map.areas]]
+kind = "unknown"
+x = [14, 20]
+generator = { density = 0.3, seed = 5 }
+[target]
+start = [3, 5]
+[pursuers]
+count = 1
+starts = [[0, 5]]
+"""
+
+
+@pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
+def test_every_shipped_mission_loads_and_builds(path: Path) -> None:
+    mission = load_mission(path)
+    maps = build_maps(mission)
+    assert maps.truth.shape == (mission.map.height, mission.map.width)
+    assert len(maps.area_kinds) == mission.map.width
+    # Trackers are only told about obstacles in known areas.
+    for x, kind in enumerate(maps.area_kinds):
+        if kind != "known":
+            assert not maps.known[:, x].any()
+        if kind == "open":
+            assert not maps.truth[:, x].any()
+    for start in mission.pursuers.starts:
+        assert not maps.truth[start[1], start[0]]
+
+
+def test_at_least_the_documented_missions_ship() -> None:
+    names = {p.stem for p in MISSIONS}
+    assert {"three_areas", "three_areas_3uav", "open_field"} <= names
+
+
+def test_readme_documents_every_key() -> None:
+    readme = (ROOT / "mission_configs" / "README.md").read_text(encoding="utf-8")
+
+    def keys(model: type, prefix: str) -> list[str]:
+        out = []
+        for name, _field in model.model_fields.items():  # type: ignore[attr-defined]
+            out.append(f"{prefix}{name}")
+        return out
+
+    from companion.core import mission as m
+
+    expected = (
+        keys(m.MissionSection, "mission.")
+        + keys(m.MapSection, "map.")
+        + keys(m.Origin, "map.origin.")
+        + keys(m.AreaSpec, "map.areas[].")
+        + keys(m.RectangleGenerator, "map.areas[].generator.")
+        + keys(m.TargetSection, "target.")
+        + keys(m.RouteSpec, "target.route.")
+        + keys(m.PursuersSection, "pursuers.")
+        + keys(m.PlannersSection, "planners.")
+    )
+    missing = [k for k in expected if f"`{k}`" not in readme]
+    assert missing == []
+
+
+def test_layers_from_cells_rows_and_generator() -> None:
+    mission = parse_mission(MINIMAL, source="t.toml")
+    maps = build_maps(mission)
+    assert maps.truth[2, 9]
+    assert maps.truth[2, 10]
+    # rows are written north first: the first string is y = 1, its '#' at x = 8 + 2.
+    assert maps.truth[1, 10]
+    assert maps.known[2, 9]
+    assert maps.known[1, 10]
+    hidden = maps.hidden
+    assert hidden[:, 14:].sum() > 0
+    assert not hidden[:, :14].any()
+    assert (
+        maps.area_at(0) == "open"
+    )
+    assert (
+        maps.area_at(8) == "known"
+    )
+    assert (
+        maps.area_at(19) == "unknown"
+    )
+    assert maps.area_at(20) is None
+
+
+def test_generator_is_deterministic_and_seeded() -> None:
+    a = build_maps(parse_mission(MINIMAL)).truth
+    b = build_maps(parse_mission(MINIMAL)).truth
+    assert np.array_equal(a, b)
+    other = build_maps(parse_mission(MINIMAL.replace("seed = 5", "seed = 6"))).truth
+    assert not np.array_equal(a, other)
+
+
+def test_generator_density_is_close_to_requested() -> None:
+    mission = load_mission(ROOT / "mission_configs" / "three_areas.toml")
+    maps = build_maps(mission)
+    known_cols = [x for x, k in enumerate(maps.area_kinds) if k == "known"]
+    density = maps.truth[:, known_cols].mean()
+    assert 0.18 <= density <= 0.26
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "reason"),
+    [
+        pytest.param(
+            "x = [14, 20]",
+            "x = [14, 30]",
+            "map.areas[2].x",
+            "end 30 > map.width 20",
+            id="area-past-edge",
+        ),
+        pytest.param("x = [8, 14]", "x = [9, 14]", "map.areas[1].x", "gap", id="area-gap"),
+        pytest.param(
+            'kind = "known"', 'kind = "forest"', "map.areas[1].kind", "open", id="bad-kind"
+        ),
+        pytest.param("width = 20", "width = -3", "map.width", "greater", id="negative-width"),
+        pytest.param(
+            "start = [3, 5]", "start = [3, 50]", "target.start", "outside", id="target-off-map"
+        ),
+        pytest.param(
+            "starts = [[0, 5]]",
+            "starts = [[0, 5], [1, 5]]",
+            "pursuers.starts",
+            "2 starts",
+            id="start-count",
+        ),
+        pytest.param(
+            "starts = [[0, 5]]",
+            "starts = [[9, 2]]",
+            "pursuers.starts[0]",
+            "obstacle",
+            id="start-on-obstacle",
+        ),
+        pytest.param(
+            "cells = [[9, 2], [10, 2]]",
+            "cells = [[2, 2]]",
+            "map.areas[1].cells[0]",
+            "outside",
+            id="cell-outside-area",
+        ),
+        pytest.param(
+            'rows = ["..#...", "......"]',
+            'rows = ["..x..."]',
+            "map.areas[1].rows[0]",
+            "'#'",
+            id="bad-row-char",
+        ),
+        pytest.param(
+            "[pursuers]",
+            "[pursuers]\nspeed_ratio = nan",
+            "pursuers.speed_ratio",
+            "finite",
+            id="nan-speed",
+        ),
+        pytest.param(
+            "[pursuers]",
+            "[pursuers]\ncolour = 'red'",
+            "pursuers.colour",
+            "unknown key",
+            id="unknown-key",
+        ),
+        pytest.param('name = "t"', 'name = "has space"', "mission.name", "pattern", id="bad-name"),
+    ],
+)
+def test_errors_name_file_and_dotted_key(old: str, new: str, key: str, reason: str) -> None:
+    assert old in MINIMAL
+    with pytest.raises(ConfigError) as info:
+        parse_mission(MINIMAL.replace(old, new, 1), source="bad.toml")
+    assert info.value.source == "bad.toml"
+    assert info.value.key == key
+    assert reason in info.value.reason
+    assert str(info.value).startswith(f"bad.toml: {key}: ")
+
+
+def test_missing_file_and_bad_toml(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_mission(tmp_path / "nope.toml")
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[mission\nname=")
+    with pytest.raises(ConfigError, match="not valid TOML") as info:
+        load_mission(broken)
+    assert info.value.source == str(broken)
+
+
+def test_models_are_frozen_and_overrides_revalidate() -> None:
+    mission = parse_mission(MINIMAL)
+    with pytest.raises(Exception, match="frozen"):
+        mission.pursuers.speed_ratio = 3.0  # type: ignore[misc]
+    faster = mission.with_overrides(pursuers={"speed_ratio": 1.5})
+    assert isinstance(faster, Mission)
+    assert faster.pursuers.speed_ratio == 1.5
+    with pytest.raises(ConfigError, match=r"pursuers\.speed_ratio"):
+        mission.with_overrides(pursuers={"speed_ratio": -1.0})
+
+
+def test_default_sysids_start_at_two() -> None:
+    mission = parse_mission(
+        MINIMAL.replace("count = 1\nstarts = [[0, 5]]", "count = 2\nstarts = [[0, 5], [0, 6]]")
+    )
+    assert mission.pursuers.sysid_list() == (2, 3)

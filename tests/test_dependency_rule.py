@@ -1,0 +1,106 @@
+"""The dependency rule of DESIGN §3, checked on the source with an AST walk.
+
+- ``companion.core`` imports nothing that does I/O.
+- ``companion`` never imports ``sitl_mock``.
+- ``sitl_mock`` imports ``companion.core`` only, never ``companion.protocol``/``adapters``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+CORE_FORBIDDEN = {
+    "asyncio",
+    "socket",
+    "threading",
+    "multiprocessing",
+    "subprocess",
+    "selectors",
+    "pymavlink",
+    "aiomqtt",
+    "amqtt",
+    "paho",
+    "mavsdk",
+    "companion.protocol",
+    "companion.adapters",
+    "companion.app",
+    "companion.cli",
+    "sitl_mock",
+}
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.extend((node.lineno, alias.name) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.append((node.lineno, node.module))
+            found.extend((node.lineno, f"{node.module}.{a.name}") for a in node.names)
+    return found
+
+
+def _calls_time_sleep(path: Path) -> list[int]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    lines = []
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.Attribute)
+            and node.attr in {"sleep", "time", "monotonic", "perf_counter"}
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "time"
+        ):
+            lines.append(node.lineno)
+    return lines
+
+
+def _violations(package: str, forbidden: set[str]) -> list[str]:
+    out = []
+    for path in sorted((ROOT / package.replace(".", "/")).rglob("*.py")):
+        for line, name in _imports(path):
+            for bad in forbidden:
+                if name == bad or name.startswith(bad + "."):
+                    out.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
+    return out
+
+
+def test_core_imports_no_io() -> None:
+    assert _violations("companion.core", CORE_FORBIDDEN) == []
+
+
+def test_core_reads_no_clock_and_never_sleeps() -> None:
+    offenders = {
+        str(p.relative_to(ROOT)): lines
+        for p in (ROOT / "companion/core").rglob("*.py")
+        if (lines := _calls_time_sleep(p))
+    }
+    assert offenders == {}
+
+
+def test_companion_never_imports_sitl_mock() -> None:
+    assert _violations("companion", {"sitl_mock"}) == []
+
+
+def test_sitl_mock_uses_only_the_pure_core_of_companion() -> None:
+    forbidden = {"companion.protocol", "companion.adapters", "companion.app", "companion.cli"}
+    assert _violations("sitl_mock", forbidden) == []
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        pytest.param("import asyncio\n", id="import"),
+        pytest.param("from pymavlink import mavutil\n", id="from-import"),
+        pytest.param("from companion.adapters.mavlink_link import MavlinkLink\n", id="adapter"),
+    ],
+)
+def test_the_checker_catches_a_violation(tmp_path: Path, source: str) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text(source)
+    names = [name for _, name in _imports(bad)]
+    assert any(n == f or n.startswith(f + ".") for n in names for f in CORE_FORBIDDEN)
