@@ -1,0 +1,69 @@
+"""Whole-map shortest-path distances (Dijkstra) and the clairvoyant capture bound.
+
+Used for analysis, not for flying: the clairvoyant bound is the earliest step at which any
+tracker could possibly catch the target if it knew the target's whole route in advance and the
+true map. Capture efficiency = caught step / bound.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Mapping, Sequence
+
+from companion.core.grid import INFINITE_COST, STRAIGHT_COST, Cell, Grid
+
+
+def distance_field(grid: Grid, source: Cell) -> list[int]:
+    """Cost from ``source`` to every padded cell id (``INFINITE_COST`` where unreachable)."""
+    dist = [INFINITE_COST] * len(grid.blocked)
+    if grid.is_blocked(source):
+        return dist
+    start = grid.index(*source)
+    dist[start] = 0
+    heap = [(0, start)]
+    blocked = grid.blocked
+    moves = grid.moves
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d != dist[u]:
+            continue
+        for delta, cost, corner_a, corner_b in moves:
+            v = u + delta
+            if blocked[v] or blocked[u + corner_a] or blocked[u + corner_b]:
+                continue
+            nd = d + cost
+            if nd < dist[v]:
+                dist[v] = nd
+                heapq.heappush(heap, (nd, v))
+    return dist
+
+
+def clairvoyant_bound_steps(
+    grid: Grid,
+    starts: Mapping[int, Cell],
+    speeds_cells_per_step: Mapping[int, float],
+    target_track: Sequence[tuple[float, float]],
+    capture_radius_cells: float,
+) -> float | None:
+    """Earliest step k at which some tracker could be within capture range of the target.
+
+    For each step k of the target's known track, a tracker ``i`` could be there in time when
+    ``(dist_i(target cell at k) - capture_radius) / speed_i <= k``; the bound is the smallest
+    such k (fractional steps are not modelled: it is an integer step). None if no tracker can ever
+    make it before the track ends.
+    """
+    fields = {sysid: distance_field(grid, cell) for sysid, cell in starts.items()}
+    for k, (tx, ty) in enumerate(target_track):
+        cell = (math.floor(tx), math.floor(ty))
+        if not grid.in_bounds(cell):
+            continue
+        idx = grid.index(*cell)
+        for sysid, field in fields.items():
+            d = field[idx]
+            if d >= INFINITE_COST:
+                continue
+            need = max(0.0, d / STRAIGHT_COST - capture_radius_cells)
+            if need / speeds_cells_per_step[sysid] <= k:
+                return float(k)
+    return None
