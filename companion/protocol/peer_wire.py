@@ -1,0 +1,281 @@
+"""Versioned JSON payloads of the peer bus, and the stale/duplicate filter (DESIGN §7).
+
+Every payload is one pydantic model with the envelope ``v`` (schema major version), ``type``
+(the topic kind), ``sysid``, ``epoch`` (boot id: the sender's start time in ms, so a reboot is a
+larger epoch), ``seq`` (per-sender counter) and ``t`` (sender wall time, s). Floats must be finite.
+Unknown extra fields are ignored, so a v1 sender may add fields without breaking v1 readers.
+
+``PeerFilter`` decides what a receiver keeps: it drops its own messages, payloads whose ``type``
+does not match the topic, stale ones (``t`` older than a per-kind bound, judged on the receiver's
+clock) and duplicates (``seq`` not newer than the last accepted from the same sender, epoch and
+kind; an older epoch is a previous boot). Status messages are never stale: they are retained and
+the offline one is a will written at connect time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from companion.core.geometry import LocalNED
+from companion.core.grid import Cell
+from companion.errors import ProtocolError
+from companion.protocol.mavlink_codec import VelocityNED
+from companion.protocol.topics import TopicKind, TopicRef
+
+SCHEMA_VERSION = 1
+#: Largest obstacle list one message may carry; bigger discoveries are split by the sender.
+MAX_OBSTACLE_CELLS = 4096
+
+SysId = Annotated[int, Field(ge=1, le=254)]
+CellCoord = Annotated[int, Field(ge=-1_000_000, le=1_000_000)]
+CellModel = tuple[CellCoord, CellCoord]
+ShortText = Annotated[str, Field(min_length=1, max_length=64)]
+JsonScalar = str | int | float | bool | None
+EventKind = Literal["caught", "escaped", "collision", "failsafe", "aborted"]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="ignore", allow_inf_nan=False, strict=False)
+
+
+class NedModel(_Model):
+    """A local NED position, metres."""
+
+    north_m: float
+    east_m: float
+    down_m: float
+
+    @classmethod
+    def of(cls, ned: LocalNED) -> NedModel:
+        """From the core type."""
+        return cls(north_m=ned.north_m, east_m=ned.east_m, down_m=ned.down_m)
+
+    def to_core(self) -> LocalNED:
+        """To the core type."""
+        return LocalNED(self.north_m, self.east_m, self.down_m)
+
+
+class VelocityModel(_Model):
+    """A NED velocity, metres per second."""
+
+    north_m_s: float
+    east_m_s: float
+    down_m_s: float
+
+    @classmethod
+    def of(cls, v: VelocityNED) -> VelocityModel:
+        """From the codec type."""
+        return cls(north_m_s=v.north_m_s, east_m_s=v.east_m_s, down_m_s=v.down_m_s)
+
+    def to_core(self) -> VelocityNED:
+        """To the codec type."""
+        return VelocityNED(self.north_m_s, self.east_m_s, self.down_m_s)
+
+
+class Envelope(_Model):
+    """Fields every payload carries."""
+
+    v: Literal[1] = 1  # SCHEMA_VERSION; a v2 reader must accept both
+    sysid: SysId
+    epoch: Annotated[int, Field(ge=0)]
+    seq: Annotated[int, Field(ge=0)]
+    t: float
+
+
+class UavStateMsg(Envelope):
+    """``uav/<sysid>/state`` (QoS 0): where a tracker is and what it is doing."""
+
+    type: Literal["state"] = "state"
+    position_ned: NedModel
+    position_cells: tuple[float, float]
+    cell: CellModel
+    velocity_ned: VelocityModel
+    role: ShortText
+    planner: ShortText
+    status: ShortText
+
+
+class UavStatusMsg(Envelope):
+    """``uav/<sysid>/status`` (QoS 1, retained): online/offline; offline is also the will."""
+
+    type: Literal["status"] = "status"
+    status: Literal["online", "offline"]
+    reason: Annotated[str, Field(max_length=64)] = ""
+
+
+class TargetMsg(Envelope):
+    """``target`` (QoS 0): a sighting of the target."""
+
+    type: Literal["target"] = "target"
+    cell: CellModel
+    position_ned: NedModel
+    velocity_ned: VelocityModel | None
+    source_sysid: SysId
+    age_s: Annotated[float, Field(ge=0)]
+
+
+class VtAssignmentMsg(Envelope):
+    """``vt/assignment`` (QoS 1): the main hunter's virtual-target assignment for a term."""
+
+    type: Literal["vt_assignment"] = "vt_assignment"
+    term: Annotated[int, Field(ge=0)]
+    main_sysid: SysId
+    targets: dict[SysId, CellModel]
+
+
+class ObstaclesMsg(Envelope):
+    """``map/obstacles`` (QoS 1): obstacle cells a tracker discovered."""
+
+    type: Literal["obstacles"] = "obstacles"
+    cells: Annotated[list[CellModel], Field(max_length=MAX_OBSTACLE_CELLS)]
+
+
+class EventMsg(Envelope):
+    """``events`` (QoS 1): caught / escaped / collision / failsafe / aborted."""
+
+    type: Literal["event"] = "event"
+    event: EventKind
+    details: dict[Annotated[str, Field(max_length=64)], JsonScalar] = Field(default_factory=dict)
+
+
+PeerMessage = UavStateMsg | UavStatusMsg | TargetMsg | VtAssignmentMsg | ObstaclesMsg | EventMsg
+_ADAPTER: TypeAdapter[PeerMessage] = TypeAdapter(
+    Annotated[PeerMessage, Field(discriminator="type")]
+)
+MODEL_OF_KIND: dict[TopicKind, type[Envelope]] = {
+    TopicKind.STATE: UavStateMsg,
+    TopicKind.STATUS: UavStatusMsg,
+    TopicKind.TARGET: TargetMsg,
+    TopicKind.VT_ASSIGNMENT: VtAssignmentMsg,
+    TopicKind.OBSTACLES: ObstaclesMsg,
+    TopicKind.EVENT: EventMsg,
+}
+
+
+def kind_of(message: PeerMessage) -> TopicKind:
+    """The topic kind a payload belongs on."""
+    return TopicKind(message.type)
+
+
+def encode(message: PeerMessage) -> bytes:
+    """Compact JSON bytes of a payload."""
+    return message.model_dump_json().encode("utf-8")
+
+
+def decode(payload: bytes | str) -> PeerMessage:
+    """Validate a payload.
+
+    Raises:
+        ProtocolError: not JSON, wrong version, or fails the schema (the message says where).
+    """
+    try:
+        return _ADAPTER.validate_json(payload)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        raise ProtocolError(f"invalid peer payload at {where or '<root>'}: {first['msg']}") from exc
+
+
+def payload_for_log(payload: bytes) -> Any:
+    """A payload as JSON for the traffic log: parsed if it is JSON, else the text."""
+    try:
+        return json.loads(payload)
+    except (ValueError, UnicodeDecodeError):
+        return payload.decode("utf-8", "replace")
+
+
+@dataclass
+class Stamper:
+    """Fills the envelope of outgoing payloads for one sender.
+
+    Attributes:
+        sysid: our sysid.
+        epoch: our boot id.
+        seq: the last sequence number used.
+    """
+
+    sysid: int
+    epoch: int
+    seq: int = -1
+
+    def next_seq(self) -> int:
+        """Allocate a sequence number."""
+        self.seq += 1
+        return self.seq
+
+    def envelope(self, t: float) -> dict[str, Any]:
+        """``sysid/epoch/seq/t`` for the next message."""
+        if not math.isfinite(t):
+            raise ValueError(f"sender time must be finite, got {t}")
+        return {"sysid": self.sysid, "epoch": self.epoch, "seq": self.next_seq(), "t": t}
+
+
+#: Default staleness bounds per kind, seconds; None = never stale.
+DEFAULT_STALE_AFTER_S: Mapping[TopicKind, float | None] = {
+    TopicKind.STATE: 2.0,
+    TopicKind.TARGET: 2.0,
+    TopicKind.VT_ASSIGNMENT: 5.0,
+    TopicKind.STATUS: None,
+    TopicKind.OBSTACLES: None,
+    TopicKind.EVENT: None,
+}
+
+
+@dataclass
+class PeerFilter:
+    """The receiver's keep/drop decision.
+
+    Args:
+        own_sysid: our sysid (our own messages come back from the broker and are dropped).
+        stale_after_s: per-kind staleness bound.
+
+    Attributes:
+        drops: dropped messages by reason.
+    """
+
+    own_sysid: int
+    stale_after_s: Mapping[TopicKind, float | None] = field(
+        default_factory=lambda: dict(DEFAULT_STALE_AFTER_S)
+    )
+    drops: Counter[str] = field(default_factory=Counter)
+    _last: dict[tuple[int, TopicKind], tuple[int, int]] = field(default_factory=dict)
+
+    def check(self, ref: TopicRef, message: PeerMessage, now_s: float) -> str | None:
+        """Why to drop ``message`` received on ``ref`` at ``now_s``, or None to keep it.
+
+        Keeping a message records its (epoch, seq), so call this once per delivery.
+        """
+        kind = kind_of(message)
+        if kind is not ref.kind or (ref.sysid is not None and ref.sysid != message.sysid):
+            return "topic_mismatch"
+        if message.sysid == self.own_sysid:
+            return "own"
+        bound = self.stale_after_s.get(kind)
+        if bound is not None and now_s - message.t > bound:
+            return "stale"
+        key = (message.sysid, kind)
+        last = self._last.get(key)
+        if last is not None:
+            last_epoch, last_seq = last
+            if message.epoch < last_epoch:
+                return "old_epoch"
+            if message.epoch == last_epoch and message.seq <= last_seq:
+                return "duplicate"
+        self._last[key] = (message.epoch, message.seq)
+        return None
+
+    def count(self, reason: str) -> None:
+        """Count a drop decided elsewhere (foreign topic, invalid payload)."""
+        self.drops[reason] += 1
+
+
+def cells_of(message: ObstaclesMsg) -> list[Cell]:
+    """The obstacle cells as core cells."""
+    return [(x, y) for x, y in message.cells]

@@ -1,0 +1,142 @@
+"""Which position setpoint to stream right now: a waypoint queue with a last-moment guard.
+
+Pure logic behind the adapters' ``SetpointStreamer``. The caller gives waypoints in cell space;
+each cycle the follower advances past waypoints the vehicle has reached, turns the current one
+into local NED at the mission altitude, and checks it with ``GridFrame.contains_ned`` just before
+it would go on the wire. A non-finite or off-map setpoint is counted, dropped from the queue and
+replaced by the last valid one, so the autopilot never receives garbage (DESIGN §6). With no
+waypoints, the follower holds: it streams the position the vehicle was at when holding began.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from companion.core.geometry import GridFrame, LocalNED
+from companion.core.grid import Cell
+
+Point = tuple[float, float]  # continuous grid coordinates (x, y) in cells
+
+
+def cell_centre(cell: Cell) -> Point:
+    """The continuous grid point at a cell's centre."""
+    return (cell[0] + 0.5, cell[1] + 0.5)
+
+
+@dataclass(frozen=True, slots=True)
+class SetpointChoice:
+    """The follower's decision for one streaming cycle.
+
+    Attributes:
+        position: what to send, None = send nothing (no valid setpoint and no position yet).
+        source: ``"waypoint"``, ``"hold"`` or ``"last_valid"`` (a fallback after a drop).
+        waypoint_index: how many waypoints have been passed since the last ``set_waypoints``.
+    """
+
+    position: LocalNED | None
+    source: str
+    waypoint_index: int
+
+
+class WaypointFollower:
+    """Waypoint queue + acceptance radius + the never-send-garbage guard.
+
+    Args:
+        frame: the mission's grid frame (bounds and scale).
+        altitude_m: flight altitude above the NED origin; every setpoint uses it.
+        acceptance_radius_cells: distance at which a waypoint counts as reached.
+
+    Attributes:
+        dropped_invalid: setpoints refused by the guard (non-finite or off the map).
+    """
+
+    def __init__(
+        self, frame: GridFrame, altitude_m: float, acceptance_radius_cells: float = 0.35
+    ) -> None:
+        if not (math.isfinite(altitude_m) and altitude_m > 0):
+            raise ValueError(f"altitude_m must be finite and > 0, got {altitude_m}")
+        if not (math.isfinite(acceptance_radius_cells) and acceptance_radius_cells > 0):
+            raise ValueError(f"acceptance radius must be > 0, got {acceptance_radius_cells}")
+        self.frame = frame
+        self.altitude_m = altitude_m
+        self.acceptance_radius_cells = acceptance_radius_cells
+        self.dropped_invalid = 0
+        self._queue: deque[Point] = deque()
+        self._passed = 0
+        self._hold: LocalNED | None = None
+        self._holding = True
+        self._last_valid: LocalNED | None = None
+
+    @property
+    def waypoints(self) -> tuple[Point, ...]:
+        """The waypoints still ahead, the current one first."""
+        return tuple(self._queue)
+
+    @property
+    def last_valid(self) -> LocalNED | None:
+        """The last setpoint that passed the guard."""
+        return self._last_valid
+
+    def set_waypoints(self, points: Iterable[Point]) -> None:
+        """Replace the queue with continuous grid points (cells), flown in order."""
+        self._queue = deque((float(x), float(y)) for x, y in points)
+        self._passed = 0
+        self._holding = not self._queue
+        self._hold = None
+
+    def set_path(self, cells: Sequence[Cell]) -> None:
+        """Replace the queue with the centres of a planner's path cells."""
+        self.set_waypoints(cell_centre(c) for c in cells)
+
+    def hold(self) -> None:
+        """Forget the waypoints and stream where the vehicle is when the next cycle runs."""
+        self._queue.clear()
+        self._holding = True
+        self._hold = None
+
+    def _to_ned(self, point: Point) -> LocalNED:
+        return self.frame.point_to_ned(point[0], point[1], self.altitude_m)
+
+    def _valid(self, ned: LocalNED | None) -> bool:
+        return ned is not None and self.frame.contains_ned(ned)
+
+    def next_setpoint(self, vehicle: LocalNED | None) -> SetpointChoice:
+        """Decide this cycle's setpoint from the vehicle's current NED position (or None)."""
+        if vehicle is not None and not all(
+            math.isfinite(v) for v in (vehicle.north_m, vehicle.east_m, vehicle.down_m)
+        ):
+            vehicle = None
+        if vehicle is not None:
+            x, y = self.frame.ned_to_point(vehicle)
+            # keep the final waypoint as the place to stay; advance past the others
+            while len(self._queue) > 1:
+                wx, wy = self._queue[0]
+                if math.hypot(wx - x, wy - y) > self.acceptance_radius_cells:
+                    break
+                self._queue.popleft()
+                self._passed += 1
+        while self._queue:
+            candidate = self._to_ned(self._queue[0])
+            if self._valid(candidate):
+                self._last_valid = candidate
+                return SetpointChoice(candidate, "waypoint", self._passed)
+            # an offending waypoint is dropped so the valid ones behind it still get flown
+            self.dropped_invalid += 1
+            self._queue.popleft()
+            self._passed += 1
+            if not self._queue:
+                self._holding = self._last_valid is None
+        if self._holding:
+            if self._hold is None and vehicle is not None:
+                candidate = LocalNED(vehicle.north_m, vehicle.east_m, -self.altitude_m)
+                if self._valid(candidate):
+                    self._hold = candidate
+                else:
+                    self.dropped_invalid += 1
+            if self._hold is not None:
+                self._last_valid = self._hold
+                return SetpointChoice(self._hold, "hold", self._passed)
+        return SetpointChoice(self._last_valid, "last_valid", self._passed)
