@@ -404,6 +404,15 @@ class MavlinkDecoder:
             datagram: True for UDP, where a packet never spans two datagrams, so leftover bytes
                 are a truncated packet (dropped) rather than the start of the next read.
         """
+        return [msg for msg, reason in self.feed_all(data, datagram=datagram) if reason is None]
+
+    def feed_all(
+        self, data: bytes, *, datagram: bool = False
+    ) -> list[tuple[MAVLinkMessage, str | None]]:
+        """Like ``feed`` but also returns the dropped messages with their drop reason.
+
+        The tlog wants every well-formed packet on the wire, accepted or not.
+        """
         try:
             parsed = self._mav.parse_buffer(data) or []
         except Exception:  # a pymavlink parser bug must not kill the link; count and resync
@@ -413,14 +422,14 @@ class MavlinkDecoder:
         if datagram and self._mav.buf_len() > 0:
             self.drops["truncated"] += 1
             self._reset()
-        out: list[MAVLinkMessage] = []
+        out: list[tuple[MAVLinkMessage, str | None]] = []
         for msg in parsed:
             reason = self.validate(msg)
             if reason is None:
                 self.accepted += 1
-                out.append(msg)
             else:
                 self.drops[reason] += 1
+            out.append((msg, reason))
         return out
 
     def validate(self, msg: MAVLinkMessage) -> str | None:

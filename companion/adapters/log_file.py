@@ -1,0 +1,89 @@
+"""An append-only log file written off the event loop (used by the tlog and the MQTT log).
+
+Writers call ``write`` from the loop; it only appends to an in-memory buffer. A background task
+hands the buffer to a worker thread every ``flush_period_s``, so a slow disk never stalls the
+20 Hz setpoint stream. Only that thread touches the file object.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from types import TracebackType
+from typing import BinaryIO, Self
+
+
+class AppendOnlyFile:
+    """Async context manager owning a file opened for append and its flush task.
+
+    Args:
+        path: the file; parent directories are created.
+        flush_period_s: how often buffered bytes go to disk.
+    """
+
+    def __init__(self, path: str | Path, flush_period_s: float = 0.25) -> None:
+        if not flush_period_s > 0:
+            raise ValueError(f"flush_period_s must be > 0, got {flush_period_s}")
+        self.path = Path(path)
+        self.flush_period_s = flush_period_s
+        self.bytes_written = 0
+        self._buffer = bytearray()
+        self._file: BinaryIO | None = None
+        self._task: asyncio.Task[None] | None = None
+
+    def write(self, data: bytes) -> None:
+        """Queue bytes for the file (never blocks)."""
+        if self._file is None:
+            raise RuntimeError(f"{self.path} is not open")
+        self._buffer += data
+
+    async def flush(self) -> None:
+        """Write everything queued so far (in a worker thread)."""
+        if not self._buffer or self._file is None:
+            return
+        data = bytes(self._buffer)
+        self._buffer.clear()
+        file = self._file
+        await asyncio.to_thread(_write_all, file, data)
+        self.bytes_written += len(data)
+
+    async def _flush_forever(self) -> None:
+        while True:
+            await asyncio.sleep(self.flush_period_s)
+            await self.flush()
+
+    async def __aenter__(self) -> Self:
+        if self._file is not None:
+            raise RuntimeError(f"{self.path} is already open")
+        self._file = await asyncio.to_thread(_open_append, self.path)
+        self._task = asyncio.create_task(self._flush_forever(), name=f"flush {self.path.name}")
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        task, self._task = self._task, None
+        if task is not None:
+            task.cancel()
+            # asyncio.wait, unlike awaiting the task, never mistakes our cancel for the caller's
+            await asyncio.wait({task})
+        file = self._file
+        try:
+            await self.flush()
+        finally:
+            self._file = None
+            if file is not None:
+                await asyncio.to_thread(file.close)
+
+
+def _open_append(path: Path) -> BinaryIO:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path.open("ab")
+
+
+def _write_all(file: BinaryIO, data: bytes) -> None:
+    file.write(data)
+    file.flush()

@@ -1,0 +1,126 @@
+"""``SetpointStreamer``: streams the current position setpoint at a fixed rate (DESIGN §6).
+
+The stream runs on its own task, independent of the behaviour-tree tick: PX4 leaves OFFBOARD
+after ``COM_OF_LOSS_T`` (1 s) without setpoints, whatever the planner is doing. The rate is in
+simulated time, so ``speed=10`` streams ten times as fast on the wall clock. What to send comes
+from a ``WaypointFollower``, which never yields a non-finite or off-map point.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Iterable, Sequence
+from types import TracebackType
+from typing import Protocol, Self
+
+from companion.core.geometry import LocalNED
+from companion.core.grid import Cell
+from companion.protocol.mavlink_codec import VehicleState
+from companion.protocol.setpoint import Point, SetpointChoice, WaypointFollower
+
+
+class SetpointSink(Protocol):
+    """What the streamer needs from a link (``MavlinkLink`` satisfies it)."""
+
+    @property
+    def state(self) -> VehicleState:
+        """The latest vehicle state."""
+        ...
+
+    def send_position_target(self, position: LocalNED) -> bool:
+        """Send one setpoint; False if refused or not sent."""
+        ...
+
+
+class SetpointStreamer:
+    """Async context manager owning the setpoint task.
+
+    Args:
+        link: where setpoints go and where the vehicle's position comes from.
+        follower: the waypoint queue and guard.
+        rate_hz: stream rate in simulated time (>= 10 per the contract; PX4 needs > 2).
+        speed: simulation speed factor; the wall rate is ``rate_hz * speed``.
+
+    Attributes:
+        sent: setpoints handed to the link and sent.
+        last_choice: the follower's last decision.
+    """
+
+    def __init__(
+        self,
+        link: SetpointSink,
+        follower: WaypointFollower,
+        *,
+        rate_hz: float = 15.0,
+        speed: float = 1.0,
+    ) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz >= 10.0):
+            raise ValueError(f"rate_hz must be >= 10, got {rate_hz}")
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed must be > 0, got {speed}")
+        self.link = link
+        self.follower = follower
+        self.period_s = 1.0 / (rate_hz * speed)
+        self.sent = 0
+        self.last_choice: SetpointChoice | None = None
+        self._task: asyncio.Task[None] | None = None
+
+    def set_waypoints(self, points: Iterable[Point]) -> None:
+        """Fly through these continuous grid points (cells), in order."""
+        self.follower.set_waypoints(points)
+
+    def set_path(self, cells: Sequence[Cell]) -> None:
+        """Fly through the centres of these path cells."""
+        self.follower.set_path(cells)
+
+    def hold(self) -> None:
+        """Stop at the current position."""
+        self.follower.hold()
+
+    @property
+    def dropped_invalid(self) -> int:
+        """Setpoints the guard refused."""
+        return self.follower.dropped_invalid
+
+    def step(self) -> SetpointChoice:
+        """One streaming cycle: choose and send (public for deterministic tests)."""
+        choice = self.follower.next_setpoint(self.link.state.position_ned)
+        self.last_choice = choice
+        if choice.position is not None and self.link.send_position_target(choice.position):
+            self.sent += 1
+        return choice
+
+    async def run(self) -> None:
+        """Stream forever (for callers that prefer their own TaskGroup to ``async with``)."""
+        loop = asyncio.get_running_loop()
+        next_s = loop.time()
+        while True:
+            self.step()
+            next_s += self.period_s
+            delay_s = next_s - loop.time()
+            if delay_s < -self.period_s:
+                # fell behind (a stalled loop): restart the schedule instead of bursting
+                next_s = loop.time()
+                delay_s = 0.0
+            await asyncio.sleep(max(0.0, delay_s))
+
+    async def __aenter__(self) -> Self:
+        if self._task is not None:
+            raise RuntimeError("SetpointStreamer is not re-entrant")
+        self._task = asyncio.create_task(self.run(), name="setpoint streamer")
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        task, self._task = self._task, None
+        if task is None:
+            return
+        task.cancel()
+        await asyncio.wait({task})
+        if not task.cancelled() and task.exception() is not None and exc is None:
+            raise RuntimeError("setpoint streamer failed") from task.exception()
