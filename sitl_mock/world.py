@@ -137,7 +137,7 @@ class World:
         target: the target's state.
         vehicles: trackers by sysid (iteration in ascending sysid order).
         time_steps: simulated time in steps (fractional).
-        step_index: whole steps elapsed.
+        step_index: whole steps elapsed (once the chase has ended: the step it ended in).
         events: every event so far, in time order.
     """
 
@@ -372,6 +372,10 @@ class World:
         # Time: a terminal event freezes the clock at its moment.
         self.time_steps = t0 + end_s * dt_steps
         self.step_index = math.floor(self.time_steps + 1e-9)
+        if self._outcome is not None:
+            # The chase ended during step k (times (k-1, k]): it is reported as step k, which is
+            # also the step its event carries.
+            self.step_index = max(0, math.ceil(self.time_steps - 1e-9))
         new_events.sort(key=lambda e: e.time_s)
         self.events.extend(new_events)
         return new_events
