@@ -8,6 +8,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
+import py_trees
 import pytest
 
 from companion.core.grid import Cell, Grid
@@ -560,3 +561,13 @@ def test_real_planners_across_the_three_areas() -> None:
     for decision in decisions:
         if decision.diagnostics["path_from"] == "new":
             assert_legal(decision, pursuer.belief)
+
+
+def test_close_releases_the_blackboard() -> None:
+    pursuer = Pursuer(make_mission(), 2, planner_factory=recording_factory({}))
+    pursuer.tick(obs(0, (1.5, 6.5), (7.5, 6.5)))
+    storage = py_trees.blackboard.Blackboard.storage
+    assert any(key.startswith(pursuer.namespace + "/") for key in storage)
+    pursuer.close()
+    pursuer.close()  # idempotent
+    assert not any(key.startswith(pursuer.namespace + "/") for key in storage)
