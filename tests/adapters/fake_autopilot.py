@@ -82,7 +82,11 @@ class FakeAutopilot(asyncio.DatagramProtocol):
 
     def heartbeat(self) -> Any:
         return self.mav.heartbeat_encode(
-            mavlink.MAV_TYPE_QUADROTOR, self.autopilot, 1, self.custom_mode, mavlink.MAV_STATE_STANDBY
+            mavlink.MAV_TYPE_QUADROTOR,
+            self.autopilot,
+            1,
+            self.custom_mode,
+            mavlink.MAV_STATE_STANDBY,
         )
 
     def _answer(self, cmd: Any) -> None:

@@ -54,7 +54,9 @@ async def _until(predicate: object, timeout_s: float = 2.0) -> None:
     ("autopilot", "flavour", "custom_mode", "mode"),
     [
         pytest.param(mavlink.MAV_AUTOPILOT_PX4, Flavour.PX4, 393216, "OFFBOARD", id="px4"),
-        pytest.param(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, Flavour.ARDUPILOT, 4, "GUIDED", id="ardupilot"),
+        pytest.param(
+            mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, Flavour.ARDUPILOT, 4, "GUIDED", id="ardupilot"
+        ),
     ],
 )
 async def test_heartbeats_both_ways_and_flavour(
@@ -150,7 +152,9 @@ async def test_link_loss_and_recovery(link: MavlinkLink) -> None:
 
 
 @pytest.mark.asyncio
-@pytest.mark.parametrize(("speed", "min_hz"), [pytest.param(1.0, 10.0, id="x1"), pytest.param(4.0, 40.0, id="x4")])
+@pytest.mark.parametrize(
+    ("speed", "min_hz"), [pytest.param(1.0, 10.0, id="x1"), pytest.param(4.0, 40.0, id="x4")]
+)
 async def test_streamer_rate_at_the_fake(link: MavlinkLink, speed: float, min_hz: float) -> None:
     follower = WaypointFollower(FRAME, altitude_m=20.0)
     follower.set_waypoints([(3.5, 4.5)])
@@ -224,14 +228,23 @@ async def test_sensing_events_from_obstacle_distance_and_adsb(link: MavlinkLink)
         await _until(lambda: link.state.position_ned is not None)
         distances = [600] * 72  # max_distance 500 -> 600 = nothing there
         distances[18] = 500  # East (90°): 5 m = 1 cell -> obstacle cell (3, 2)
-        fake.send(
-            fake.mav.obstacle_distance_encode(0, 0, distances, 5, 10, 500, 0.0, 0.0, 1)
-        )
+        fake.send(fake.mav.obstacle_distance_encode(0, 0, distances, 5, 10, 500, 0.0, 0.0, 1))
         target = FRAME.ned_to_global(LocalNED(7.5 * 5, 10.5 * 5, -20.0))
         fake.send(
             fake.mav.adsb_vehicle_encode(
-                0xABC, int(target.lat_deg * 1e7), int(target.lon_deg * 1e7), 1,
-                int(target.alt_m * 1000), 9000, 500, 0, b"TARGET", 14, 1, 0x1F, 0,
+                0xABC,
+                int(target.lat_deg * 1e7),
+                int(target.lon_deg * 1e7),
+                1,
+                int(target.alt_m * 1000),
+                9000,
+                500,
+                0,
+                b"TARGET",
+                14,
+                1,
+                0x1F,
+                0,
             )
         )
         scans: list[ObstacleScan] = []
@@ -256,7 +269,9 @@ async def test_tlog_replays_both_directions(tmp_path: Path) -> None:
     path = tmp_path / "run" / "uav2.tlog"
     follower = WaypointFollower(FRAME, altitude_m=20.0)
     follower.set_waypoints([(1.5, 1.5)])
-    async with MavlinkLink("udpin:127.0.0.1:0", SYSID, frame=FRAME, tlog_path=path, heartbeat_period_s=0.1) as link:
+    async with MavlinkLink(
+        "udpin:127.0.0.1:0", SYSID, frame=FRAME, tlog_path=path, heartbeat_period_s=0.1
+    ) as link:
         async with _fake(link) as fake:
             await link.wait_heartbeat(2)
             async with SetpointStreamer(link, follower):

@@ -1,0 +1,103 @@
+"""Broker fixtures: the embedded amqtt broker always, mosquitto when it is installed."""
+
+from __future__ import annotations
+
+import asyncio
+import shutil
+from collections.abc import AsyncIterator
+from pathlib import Path
+from types import TracebackType
+from typing import Protocol, Self
+
+import pytest
+import pytest_asyncio
+
+from companion.adapters.broker import LOCALHOST, EmbeddedBroker, free_port, wait_until_accepting
+
+
+class LocalBroker(Protocol):
+    url: str
+
+    async def stop(self) -> None: ...
+    async def start(self) -> None: ...
+    async def restart(self) -> None: ...
+
+
+class MosquittoBroker:
+    """A mosquitto child on 127.0.0.1 with a generated config; stopped by the pid we started."""
+
+    def __init__(self, workdir: Path, port: int | None = None) -> None:
+        self.host = LOCALHOST
+        self.port = port or free_port()
+        self.config = workdir / "mosquitto.conf"
+        self.config.write_text(
+            f"listener {self.port} {self.host}\nallow_anonymous true\npersistence false\n"
+        )
+        self._process: asyncio.subprocess.Process | None = None
+
+    @property
+    def url(self) -> str:
+        return f"mqtt://{self.host}:{self.port}"
+
+    async def start(self) -> None:
+        exe = shutil.which("mosquitto")
+        if exe is None:
+            pytest.skip("mosquitto is not installed")
+        self._process = await asyncio.create_subprocess_exec(
+            exe,
+            "-c",
+            str(self.config),
+            stdout=asyncio.subprocess.DEVNULL,
+            stderr=asyncio.subprocess.DEVNULL,
+        )
+        await wait_until_accepting(self.host, self.port, 10.0)
+
+    async def stop(self) -> None:
+        process, self._process = self._process, None
+        if process is None or process.returncode is not None:
+            return
+        process.terminate()
+        try:
+            async with asyncio.timeout(5):
+                await process.wait()
+        except TimeoutError:
+            process.kill()
+            await process.wait()
+
+    async def restart(self) -> None:
+        await self.stop()
+        await self.start()
+
+    async def __aenter__(self) -> Self:
+        await self.start()
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.stop()
+
+
+@pytest_asyncio.fixture(
+    params=[
+        pytest.param("amqtt", id="amqtt"),
+        pytest.param(
+            "mosquitto",
+            id="mosquitto",
+            marks=pytest.mark.skipif(
+                shutil.which("mosquitto") is None, reason="mosquitto is not installed"
+            ),
+        ),
+    ]
+)
+async def broker(request: pytest.FixtureRequest, tmp_path: Path) -> AsyncIterator[LocalBroker]:
+    """A fresh local broker per test (amqtt child process, or mosquitto)."""
+    if request.param == "amqtt":
+        async with EmbeddedBroker() as amqtt_broker:
+            yield amqtt_broker
+    else:
+        async with MosquittoBroker(tmp_path) as mosquitto:
+            yield mosquitto

@@ -1,0 +1,266 @@
+"""MqttBus against real local brokers: the embedded amqtt child, and mosquitto when installed."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import aiomqtt
+import pytest
+
+from companion.adapters.broker import EmbeddedBroker
+from companion.adapters.mqtt_bus import InboundMessage, MqttBus
+from companion.core.geometry import LocalNED
+from companion.protocol.mavlink_codec import VelocityNED
+from companion.protocol.peer_wire import (
+    EventMsg,
+    ObstaclesMsg,
+    TargetMsg,
+    UavStateMsg,
+    UavStatusMsg,
+    VtAssignmentMsg,
+    encode,
+)
+from companion.protocol.topics import TopicKind
+from tests.adapters.conftest import LocalBroker
+
+pytestmark = pytest.mark.integration
+
+MISSION = "bus_test"
+
+
+async def _next_matching(
+    bus: MqttBus, predicate: Callable[[InboundMessage], bool], timeout_s: float = 5.0
+) -> InboundMessage:
+    async with asyncio.timeout(timeout_s):
+        async for inbound in bus.messages():
+            if predicate(inbound):
+                return inbound
+    raise AssertionError("unreachable")
+
+
+def _is(kind: TopicKind, sysid: int) -> Callable[[InboundMessage], bool]:
+    return lambda m: m.kind is kind and m.message.sysid == sysid
+
+
+@pytest.mark.asyncio
+async def test_every_message_type_round_trips(broker: LocalBroker, tmp_path: Path) -> None:
+    log_path = tmp_path / "mqtt3.jsonl"
+    async with (
+        MqttBus(broker.url, MISSION, 2) as a,
+        MqttBus(broker.url, MISSION, 3, log_path=log_path) as b,
+    ):
+        await a.wait_connected()
+        await b.wait_connected()
+        status = await _next_matching(b, _is(TopicKind.STATUS, 2))
+        assert isinstance(status.message, UavStatusMsg)
+        assert status.message.status == "online"
+
+        await a.publish_state(
+            position_ned=LocalNED(10.0, 20.0, -20.0),
+            position_cells=(4.0, 2.0),
+            velocity_ned=VelocityNED(1.0, 0.5, 0.0),
+            role="main",
+            planner="iara",
+            status="tracking",
+        )
+        got = (await _next_matching(b, _is(TopicKind.STATE, 2))).message
+        assert isinstance(got, UavStateMsg)
+        assert got.cell == (4, 2)
+        assert got.position_ned.east_m == 20.0
+        assert got.planner == "iara"
+
+        await a.publish_target(
+            cell=(9, 3),
+            position_ned=LocalNED(17.5, 47.5, -20.0),
+            velocity_ned=None,
+            source_sysid=2,
+            age_s=0.2,
+        )
+        got = (await _next_matching(b, _is(TopicKind.TARGET, 2))).message
+        assert isinstance(got, TargetMsg)
+        assert (got.cell, got.velocity_ned, got.age_s) == ((9, 3), None, 0.2)
+
+        await a.publish_assignment(term=4, main_sysid=2, targets={3: (10, 6), 4: (10, 0)})
+        got = (await _next_matching(b, _is(TopicKind.VT_ASSIGNMENT, 2))).message
+        assert isinstance(got, VtAssignmentMsg)
+        assert got.targets == {3: (10, 6), 4: (10, 0)}
+
+        await a.publish_obstacles([(5, 5), (5, 6), (5, 5)])
+        got = (await _next_matching(b, _is(TopicKind.OBSTACLES, 2))).message
+        assert isinstance(got, ObstaclesMsg)
+        assert got.cells == [(5, 5), (5, 6)]
+
+        await a.publish_event("caught", {"by": 2, "step": 41})
+        got = (await _next_matching(b, _is(TopicKind.EVENT, 2))).message
+        assert isinstance(got, EventMsg)
+        assert (got.event, got.details) == ("caught", {"by": 2, "step": 41})
+        assert b.drops["own"] >= 1  # b's own online status came back from the broker
+    lines = [json.loads(line) for line in log_path.read_text().splitlines()]
+    assert {line["dir"] for line in lines} == {"in", "out"}
+    assert any(line["payload"].get("type") == "event" for line in lines if line["dir"] == "in")
+
+
+@pytest.mark.asyncio
+async def test_will_on_abrupt_death_and_retained_status(broker: LocalBroker) -> None:
+    async with MqttBus(broker.url, MISSION, 3) as watcher:
+        await watcher.wait_connected()
+        child = await asyncio.create_subprocess_exec(
+            sys.executable,
+            "-m",
+            "tests.adapters.will_client",
+            broker.url,
+            MISSION,
+            "5",
+            stdout=asyncio.subprocess.PIPE,
+        )
+        try:
+            assert child.stdout is not None
+            async with asyncio.timeout(15):
+                assert (await child.stdout.readline()).strip() == b"ready"
+            online = await _next_matching(watcher, _is(TopicKind.STATUS, 5))
+            assert online.message.status == "online"  # type: ignore[union-attr]
+        finally:
+            child.kill()  # SIGKILL: no clean DISCONNECT, so the broker must send the will
+            await child.wait()
+        offline = await _next_matching(watcher, _is(TopicKind.STATUS, 5))
+        assert isinstance(offline.message, UavStatusMsg)
+        assert (offline.message.status, offline.message.reason) == ("offline", "lost")
+    # a late joiner learns the retained status: UAV 5 is offline
+    async with MqttBus(broker.url, MISSION, 4) as late:
+        await late.wait_connected()
+        retained = await _next_matching(late, _is(TopicKind.STATUS, 5))
+        assert retained.message.status == "offline"  # type: ignore[union-attr]
+
+
+@pytest.mark.asyncio
+async def test_clean_exit_publishes_offline(broker: LocalBroker) -> None:
+    async with MqttBus(broker.url, MISSION, 3) as watcher:
+        await watcher.wait_connected()
+        async with MqttBus(broker.url, MISSION, 6) as leaver:
+            await leaver.wait_connected()
+            await _next_matching(watcher, _is(TopicKind.STATUS, 6))
+        offline = await _next_matching(watcher, _is(TopicKind.STATUS, 6))
+        assert offline.message.status == "offline"  # type: ignore[union-attr]
+        assert offline.message.reason == "shutdown"  # type: ignore[union-attr]
+
+
+@pytest.mark.asyncio
+async def test_reconnect_after_broker_restart_resubscribes(broker: LocalBroker) -> None:
+    async with (
+        MqttBus(broker.url, MISSION, 2, backoff_max_s=0.5) as a,
+        MqttBus(broker.url, MISSION, 3, backoff_max_s=0.5) as b,
+    ):
+        await a.wait_connected()
+        await b.wait_connected()
+        await broker.stop()
+        async with asyncio.timeout(5):
+            while a.connected or b.connected:
+                await asyncio.sleep(0.02)
+        # QoS 1 while the broker is down is kept and sent after the reconnect
+        await a.publish_event("failsafe", {"why": "broker down"})
+        await broker.start()
+        await a.wait_connected(10)
+        await b.wait_connected(10)
+        assert a.connects == 2
+        assert b.connects == 2
+        got = await _next_matching(b, _is(TopicKind.EVENT, 2), timeout_s=10)
+        assert got.message.event == "failsafe"  # type: ignore[union-attr]
+        # and new traffic flows on the re-made subscriptions
+        await a.publish_event("escaped")
+        got = await _next_matching(b, _is(TopicKind.EVENT, 2))
+        assert got.message.event == "escaped"  # type: ignore[union-attr]
+
+
+@pytest.mark.asyncio
+async def test_stale_duplicate_invalid_and_foreign_are_dropped(broker: LocalBroker) -> None:
+    host, port = broker.url.removeprefix("mqtt://").split(":")
+    async with aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw:
+        # retained junk on a topic only `raw` subscribes to: amqtt hands it to every new client
+        await raw.subscribe("elsewhere/#", qos=1)
+        await raw.publish("elsewhere/retained", b"junk", qos=1, retain=True)
+        async with MqttBus(broker.url, MISSION, 3) as b:
+            await b.wait_connected()
+            prefix = f"uavtrack/{MISSION}/"
+            now = time.time()
+
+            def event(seq: int, t: float, kind: str = "caught") -> bytes:
+                return encode(EventMsg(sysid=7, epoch=100, seq=seq, t=t, event=kind))  # type: ignore[arg-type]
+
+            def state(seq: int, t: float) -> bytes:
+                return encode(
+                    UavStateMsg(
+                        sysid=7,
+                        epoch=100,
+                        seq=seq,
+                        t=t,
+                        position_ned={"north_m": 0, "east_m": 0, "down_m": -20},  # type: ignore[arg-type]
+                        position_cells=(0.5, 0.5),
+                        cell=(0, 0),
+                        velocity_ned={"north_m_s": 0, "east_m_s": 0, "down_m_s": 0},  # type: ignore[arg-type]
+                        role="helper",
+                        planner="straight",
+                        status="tracking",
+                    )
+                )
+
+            await raw.publish(prefix + "events", event(5, now), qos=1)
+            await raw.publish(prefix + "events", event(5, now), qos=1)  # duplicate
+            await raw.publish(prefix + "events", event(4, now), qos=1)  # older
+            await raw.publish(prefix + "uav/7/state", state(6, now - 60.0))  # stale
+            await raw.publish(prefix + "uav/7/state", state(7, now), qos=1)
+            await raw.publish(prefix + "events", b"{not json", qos=1)
+            await raw.publish(prefix + "uav/8/state", state(8, now), qos=1)  # sysid mismatch
+            await raw.publish(prefix + "events", event(9, now, "escaped"), qos=1)
+            kept: list[InboundMessage] = []
+            async with asyncio.timeout(5):
+                async for inbound in b.messages():
+                    if inbound.message.sysid == 7:
+                        kept.append(inbound)
+                    if inbound.kind is TopicKind.EVENT and inbound.message.seq == 9:
+                        break
+        await raw.publish("elsewhere/retained", b"", qos=1, retain=True)
+    assert [(m.kind, m.message.seq) for m in kept] == [
+        (TopicKind.EVENT, 5),
+        (TopicKind.STATE, 7),
+        (TopicKind.EVENT, 9),
+    ]
+    assert b.drops["duplicate"] == 2
+    assert b.drops["stale"] == 1
+    assert b.drops["invalid"] == 1
+    assert b.drops["topic_mismatch"] == 1
+    assert all(m.topic.startswith(prefix) for m in kept)
+    if isinstance(broker, EmbeddedBroker):
+        assert b.drops["foreign_topic"] >= 1  # the amqtt retained-message bug, filtered out
+
+
+@pytest.mark.asyncio
+async def test_wait_connected_fails_without_broker() -> None:
+    from companion.adapters.broker import free_port
+    from companion.errors import BusError
+
+    async with MqttBus(f"mqtt://127.0.0.1:{free_port()}", MISSION, 2, backoff_max_s=0.2) as bus:
+        with pytest.raises(BusError, match="no MQTT session"):
+            await bus.wait_connected(0.5)
+        # QoS 0 while disconnected is dropped and counted, never raises
+        await bus.publish_event("aborted")
+        assert bus.send_drops == {}
+        assert len(bus._outbox) == 1
+
+
+@pytest.mark.asyncio
+async def test_embedded_broker_lifecycle() -> None:
+    broker = EmbeddedBroker()
+    async with broker:
+        pid = broker.pid
+        assert pid is not None
+        assert broker.url.startswith("mqtt://127.0.0.1:")
+        port = broker.port
+        await broker.restart()
+        assert broker.port == port
+        assert broker.pid != pid
+    assert broker.pid is None
