@@ -45,7 +45,8 @@ def _fake(link: MavlinkLink, **kw: object) -> FakeAutopilot:
 
 async def _until(predicate: object, timeout_s: float = 2.0) -> None:
     async with asyncio.timeout(timeout_s):
-        while not predicate():  # type: ignore[operator]
+        # polling on purpose: the conditions live in the fake and in counters, not in events
+        while not predicate():  # type: ignore[operator]  # noqa: ASYNC110
             await asyncio.sleep(0.01)
 
 
@@ -269,16 +270,18 @@ async def test_tlog_replays_both_directions(tmp_path: Path) -> None:
     path = tmp_path / "run" / "uav2.tlog"
     follower = WaypointFollower(FRAME, altitude_m=20.0)
     follower.set_waypoints([(1.5, 1.5)])
-    async with MavlinkLink(
-        "udpin:127.0.0.1:0", SYSID, frame=FRAME, tlog_path=path, heartbeat_period_s=0.1
-    ) as link:
-        async with _fake(link) as fake:
-            await link.wait_heartbeat(2)
-            async with SetpointStreamer(link, follower):
-                await asyncio.sleep(0.3)
-            await link.arm()
-            _local_position(fake, 1.0, 1.0)
-            await asyncio.sleep(0.05)
+    async with (
+        MavlinkLink(
+            "udpin:127.0.0.1:0", SYSID, frame=FRAME, tlog_path=path, heartbeat_period_s=0.1
+        ) as link,
+        _fake(link) as fake,
+    ):
+        await link.wait_heartbeat(2)
+        async with SetpointStreamer(link, follower):
+            await asyncio.sleep(0.3)
+        await link.arm()
+        _local_position(fake, 1.0, 1.0)
+        await asyncio.sleep(0.05)
     log = mavutil.mavlink_connection(str(path))
     seen: dict[tuple[str, int, int], set[int]] = {}
     while (msg := log.recv_match()) is not None:

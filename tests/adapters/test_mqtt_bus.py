@@ -159,7 +159,8 @@ async def test_reconnect_after_broker_restart_resubscribes(broker: LocalBroker) 
         await b.wait_connected()
         await broker.stop()
         async with asyncio.timeout(5):
-            while a.connected or b.connected:
+            # the bus offers wait_connected() but not its inverse; a test may poll
+            while a.connected or b.connected:  # noqa: ASYNC110
                 await asyncio.sleep(0.02)
         # QoS 1 while the broker is down is kept and sent after the reconnect
         await a.publish_event("failsafe", {"why": "broker down"})
