@@ -71,7 +71,7 @@ class TargetTruth:
         route: the polyline it follows, starting at its start cell's centre.
         leg: index in ``route`` of the next point it flies toward.
         finished: it reached the end of its route (escaped).
-        vx_cells_per_step, vy_cells_per_step: average velocity over the last advance.
+        vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
         heading_deg: course over ground, clockwise from North (kept while it stands still).
     """
 
@@ -101,7 +101,7 @@ class VehicleTruth:
         waypoints: points still to fly to; the last one is held.
         crashed: it hit an obstacle (it never moves again).
         active: only active vehicles move and can capture (the mock: while in the air).
-        vx_cells_per_step, vy_cells_per_step: average velocity over the last advance.
+        vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
         path_length_cells: distance flown so far.
         collisions: number of collisions (0 or 1: a crashed vehicle stays crashed).
     """
@@ -342,10 +342,10 @@ class World:
             done = reached[sysid][_index_at(track, stop_s)]
             del v.waypoints[: min(done, len(v.waypoints) - 1)]
             v.path_length_cells += _length(track, stop_s)
-            v.vx_cells_per_step = (x - v.x) / dt_steps
-            v.vy_cells_per_step = (y - v.y) / dt_steps
+            v.vx_cells_per_step, v.vy_cells_per_step = _velocity_at(track, stop_s, dt_steps)
             v.x, v.y = x, y
             if sysid in crash_s and crash_s[sysid] <= end_s:
+                v.vx_cells_per_step = v.vy_cells_per_step = 0.0
                 v.crashed = True
                 v.collisions += 1
                 v.waypoints = []
@@ -356,8 +356,7 @@ class World:
         # Target.
         t = self.target
         tx, ty = _at(target_track, end_s)
-        t.vx_cells_per_step = (tx - t.x) / dt_steps
-        t.vy_cells_per_step = (ty - t.y) / dt_steps
+        t.vx_cells_per_step, t.vy_cells_per_step = _velocity_at(target_track, end_s, dt_steps)
         if math.hypot(t.vx_cells_per_step, t.vy_cells_per_step) > _EPS:
             t.heading_deg = math.degrees(math.atan2(t.vx_cells_per_step, t.vy_cells_per_step)) % 360
         t.x, t.y = tx, ty
@@ -367,6 +366,7 @@ class World:
             event(capture[0], "caught", capture[1], (tx, ty))
         elif escape_s is not None:
             t.finished = True
+            t.vx_cells_per_step = t.vy_cells_per_step = 0.0
             self._outcome = "escaped"
             event(escape_s, "escaped", None, (tx, ty))
         # Time: a terminal event freezes the clock at its moment.
@@ -469,6 +469,15 @@ def _length(track: _Track, s: float) -> float:
         total += math.hypot(cur[1] - prev[1], cur[2] - prev[2])
         prev = cur
     return total
+
+
+def _velocity_at(track: _Track, s: float, dt_steps: float) -> Point:
+    """Velocity (cells per step) on the track piece that is flown at fraction s; 0 after its end."""
+    for (s0, x0, y0), (s1, x1, y1) in zip(track, track[1:], strict=False):
+        if s0 <= s <= s1 and s1 > s0:
+            span = (s1 - s0) * dt_steps
+            return ((x1 - x0) / span, (y1 - y0) / span)
+    return (0.0, 0.0)
 
 
 def _index_at(track: _Track, s: float) -> int:

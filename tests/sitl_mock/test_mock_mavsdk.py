@@ -26,9 +26,7 @@ SPEED = 4.0
 SYSID = 2
 
 
-async def wait_for(
-    what: str, check: Callable[[], Awaitable[bool]], timeout_s: float = 8.0
-) -> None:
+async def wait_for(what: str, check: Callable[[], Awaitable[bool]], timeout_s: float = 8.0) -> None:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if await check():
