@@ -20,6 +20,7 @@ past the target between two ticks unnoticed.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -473,7 +474,7 @@ def _length(track: _Track, s: float) -> float:
 
 def _velocity_at(track: _Track, s: float, dt_steps: float) -> Point:
     """Velocity (cells per step) on the track piece that is flown at fraction s; 0 after its end."""
-    for (s0, x0, y0), (s1, x1, y1) in zip(track, track[1:], strict=False):
+    for (s0, x0, y0), (s1, x1, y1) in itertools.pairwise(track):
         if s0 <= s <= s1 and s1 > s0:
             span = (s1 - s0) * dt_steps
             return ((x1 - x0) / span, (y1 - y0) / span)

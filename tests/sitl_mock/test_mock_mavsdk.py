@@ -15,10 +15,10 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.offboard import OffboardError, PositionNedYaw
 from mavsdk.plugins.telemetry import FlightMode
+from sitl_mock_testkit import free_udp_port, running_server, write_small_mission
 
 from sitl_mock.autopilot import Flavour
 from sitl_mock.serve import ServeConfig
-from conftest import free_udp_port, running_server, write_small_mission
 
 pytestmark = pytest.mark.integration
 

@@ -9,11 +9,11 @@ from typing import Any
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sitl_mock_testkit import MISSIONS
 
 from companion.core.grid import Grid
 from companion.core.mission import ConfigError, Mission, load_mission, parse_mission_dict
 from companion.core.sensing import cast_rays
-from conftest import MISSIONS
 from sitl_mock.world import World
 
 
@@ -131,7 +131,8 @@ def test_target_escapes_at_the_end_of_its_route() -> None:
     assert [e.kind for e in events] == ["escaped"]
     assert events[0].time_s == pytest.approx(19.0)
     assert events[0].step == 19
-    assert world.outcome == "escaped" and world.target.finished
+    assert world.outcome == "escaped"
+    assert world.target.finished
     assert world.advance(1.0) == []
     assert world.step_index == 19
 
@@ -204,7 +205,8 @@ def test_collision_stops_the_vehicle_on_the_cell_boundary() -> None:
     assert [(e.kind, e.sysid) for e in events] == [("collision", 2)]
     assert (v.x, v.y) == pytest.approx((8.0, 2.5))
     assert events[0].time_s == pytest.approx(1.0 + 2.5 / 3.0)
-    assert v.crashed and v.collisions == 1
+    assert v.crashed
+    assert v.collisions == 1
     world.set_waypoints(2, [(2.5, 2.5)])
     world.advance(1.0)
     assert (v.x, v.y) == pytest.approx((8.0, 2.5)), "a crashed vehicle never moves again"
@@ -248,7 +250,8 @@ def test_capture_uses_the_closest_approach_within_a_step() -> None:
     events = world.advance(2.0)
     assert [(e.kind, e.sysid) for e in events] == [("caught", 2)]
     assert world.outcome == "caught"
-    assert events[0].step == 1 and world.step_index == 1
+    assert events[0].step == 1
+    assert world.step_index == 1
     assert world.distance_to_target(2) == pytest.approx(1.0)
 
 
@@ -267,14 +270,17 @@ def test_lockstep_step_numbering_of_a_capture() -> None:
     world = World(mission(target_speed=1.0, starts=[[14, 10]], speed_ratio=1.0))
     world.vehicles[2].active = True
     world.set_waypoints(2, [(14.5, 10.5)])  # wait on the route
-    for k in range(1, 4):
-        events = world.advance(1.0)
-        if events:
-            break
-    assert events[0].kind == "caught"
-    assert events[0].step == k == world.step_index == 3  # distance 4 → 1 during step 3
+    steps_with_events = []
+    for k in range(1, 5):
+        if world.advance(1.0):
+            steps_with_events.append(k)
+    events = world.events
+    assert [e.kind for e in events] == ["caught"]
+    assert steps_with_events == [3]
+    assert events[0].step == world.step_index == 3  # distance 4 → 1 during step 3
     snap = world.snapshot()
-    assert snap["outcome"] == "caught" and snap["events"][0]["sysid"] == 2
+    assert snap["outcome"] == "caught"
+    assert snap["events"][0]["sysid"] == 2
 
 
 # -- sensing, snapshot, determinism ------------------------------------------------------------------

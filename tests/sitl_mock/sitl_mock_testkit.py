@@ -1,4 +1,7 @@
-"""Shared helpers for the sitl_mock tests: free ports, small missions, an in-process server."""
+"""Shared helpers for the sitl_mock tests: free ports, small missions, an in-process server.
+
+(A uniquely named module rather than conftest.py, so test files can import it by name.)
+"""
 
 from __future__ import annotations
 
@@ -7,8 +10,6 @@ import contextlib
 import socket
 from collections.abc import AsyncIterator
 from pathlib import Path
-
-import pytest
 
 from sitl_mock.serve import ServeConfig, Server
 
@@ -93,8 +94,3 @@ async def running_server(config: ServeConfig) -> AsyncIterator[Server]:
         finally:
             server.stop.set()
         await task
-
-
-@pytest.fixture
-def small_mission(tmp_path: Path) -> Path:
-    return write_small_mission(tmp_path)
