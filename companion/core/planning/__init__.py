@@ -19,10 +19,14 @@ from companion.core.planning.base import (
     PlannerFactory,
     PlanStatus,
 )
+from companion.core.planning.iara_star import IARAStar, make_iara
+from companion.core.planning.mtdstar_lite import MTDStarLite, make_mtdstar
 from companion.core.planning.straight import Straight, make_straight
 
 PLANNERS: dict[str, PlannerFactory] = {
     "astar": make_astar,
+    "mtdstar": make_mtdstar,
+    "iara": make_iara,
     "straight": make_straight,
 }
 
@@ -57,6 +61,8 @@ __all__ = [
     "UNLIMITED",
     "AStar",
     "Budget",
+    "IARAStar",
+    "MTDStarLite",
     "Plan",
     "PlanStatus",
     "Planner",

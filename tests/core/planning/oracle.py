@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import heapq
 import random
+from collections.abc import Callable, Sequence
+from itertools import pairwise
 
 from companion.core.grid import INFINITE_COST, Cell, Grid
+from companion.core.planning import UNLIMITED, Budget, Planner, PlanStatus
 
 
 def dijkstra(grid: Grid, source: Cell) -> dict[Cell, int]:
@@ -64,3 +67,92 @@ def path_problems(grid: Grid, path: tuple[Cell, ...], start: Cell, goal: Cell) -
     if grid.path_cost(path) is None:
         problems.append("path has an illegal step (jump or corner cut)")
     return problems
+
+
+def anytime_problems(where: str, published: Sequence[tuple[int, float]], optimum: int) -> list[str]:
+    """Check every (cost, bound) an anytime planner published in this episode."""
+    problems = []
+    for cost, bound in published:
+        if cost > bound * optimum * (1 + 1e-12):
+            problems.append(f"{where}: published cost {cost} > bound {bound} * {optimum}")
+        if bound == 1.0 and cost != optimum:
+            problems.append(f"{where}: published bound 1 with cost {cost} != {optimum}")
+    for (cost_a, bound_a), (cost_b, bound_b) in pairwise(published):
+        if cost_b > cost_a or bound_b > bound_a:
+            problems.append(f"{where}: published ({cost_a}, {bound_a}) then ({cost_b}, {bound_b})")
+    return problems
+
+
+def episode_failures(
+    make: Callable[[Grid], Planner],
+    seed: int,
+    *,
+    steps: int = 30,
+    flips: bool = False,
+    exact: bool = True,
+    budgets: bool = False,
+) -> list[str]:
+    """Run one random pursuit episode and check every plan against the Dijkstra oracle.
+
+    The map is 6–25 cells per side with 0–35 % blocked; the target random-walks (a new target
+    appears when it is caught), the tracker advances 1–3 cells along each plan, and with
+    ``flips`` 1–4 cells flip on half the ticks (random cells or cells on the current path,
+    both directions). With ``budgets`` some calls get a tiny expansion budget. Exact planners
+    must return the optimum; the others ``cost <= bound * optimum``. Returns the failures.
+    """
+    rng = random.Random(seed)
+    width, height = rng.randint(6, 25), rng.randint(6, 25)
+    grid = random_grid(rng, width, height, rng.uniform(0.0, 0.35))
+    start, goal = random_free_cell(rng, grid), random_free_cell(rng, grid)
+    planner = make(grid)
+    changed: list[Cell] = []
+    failures: list[str] = []
+    path: tuple[Cell, ...] = ()
+    for step in range(steps):
+        where = f"seed {seed} step {step} {start}->{goal}"
+        budget = UNLIMITED
+        if budgets and rng.random() < 0.4:
+            budget = Budget(max_expansions=rng.choice((rng.randint(1, 40), rng.randint(20, 200))))
+        try:
+            plan = planner.replan(start, goal, changed, budget)
+        except RuntimeError as error:
+            return [*failures, f"{where}: raised {error}"]
+        optimum = optimal_cost(grid, start, goal)
+        if plan.status is PlanStatus.BUDGET_EXHAUSTED:
+            if budget is UNLIMITED:
+                failures.append(f"{where}: budget exhausted without a budget")
+        elif optimum is None:
+            if plan.status is not PlanStatus.NO_PATH:
+                failures.append(f"{where}: {plan.status} but the goal is unreachable")
+        elif plan.status is not PlanStatus.OK:
+            failures.append(f"{where}: {plan.status} but the optimum is {optimum}")
+        elif problems := path_problems(grid, plan.path, start, goal):
+            failures.append(f"{where}: {problems}")
+        elif plan.cost != grid.path_cost(plan.path):
+            failures.append(f"{where}: cost {plan.cost} != path cost {grid.path_cost(plan.path)}")
+        elif exact and plan.cost != optimum:
+            failures.append(f"{where}: cost {plan.cost} != optimum {optimum}")
+        elif not exact and plan.cost > plan.bound * optimum * (1 + 1e-12):
+            failures.append(f"{where}: cost {plan.cost} > bound {plan.bound} * {optimum}")
+        elif not exact:
+            failures += anytime_problems(where, getattr(planner, "published", ()), optimum)
+        if plan.ok:
+            path = plan.path
+        if len(path) > 1 and path[0] == start:
+            start = path[min(rng.randint(1, 3), len(path) - 1)]
+            path = path[path.index(start) :]
+        goal = random_step(rng, grid, goal)
+        if goal == start:
+            goal = random_free_cell(rng, grid)
+        changed = []
+        if flips and rng.random() < 0.5:
+            for _ in range(rng.randint(1, 4)):
+                if path and rng.random() < 0.5:
+                    cell = rng.choice(path)
+                else:
+                    cell = (rng.randrange(width), rng.randrange(height))
+                if cell == start or cell in changed:
+                    continue
+                grid.set_blocked([cell], blocked=grid.is_free(cell))
+                changed.append(cell)
+    return failures

@@ -1,0 +1,388 @@
+"""I-ARA*: anytime moving-target search that reuses its search tree (known, static maps)."""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable, Sequence
+from heapq import heapify, heappop, heappush
+
+from companion.core.grid import DIAGONAL_COST, INFINITE_COST, STRAIGHT_COST, Cell, Grid
+from companion.core.planning.astar import (
+    CLOCK_CHECK_INTERVAL,
+    checked_index,
+    clock_deadline,
+    expansion_limit,
+    moves_with_offsets,
+)
+from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+
+INF = INFINITE_COST
+_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
+
+
+class _Search(enum.Enum):
+    FOUND = "found"
+    NO_PATH = "no_path"
+    TIMEOUT = "timeout"
+
+
+class IARAStar:
+    """Incremental ARA* (Sun, Yeoh, Uras & Koenig, ICAPS 2012) on ARA* (Likhachev, Gordon &
+    Thrun, NIPS 2003), in the v/g form of SBPL's ``araplanner``; implementation brief §4–§5.
+
+    Per state: ``g`` (best cost-to-come found), ``v`` (g at its last expansion), ``bp``
+    (back-pointer) and ``closed`` (the iteration that last expanded it, so CLOSED is cleared
+    by bumping ``iteration``). OPEN is a lazy heap keyed ``g + ε·h`` (ties: larger g, then id)
+    plus the set of its members; INCONS parks states improved after their expansion.
+
+    Each call continues the ε schedule ``epsilon_start, … - epsilon_step …, 1`` and returns
+    the best path of the episode with its proven bound ε′ (``Plan.bound``), computed with the
+    offset ``g - c0`` where ``c0 = g[root]`` and clamped to ``[1, ε]``. A call whose budget
+    runs out after the first iteration still returns ``ok`` with the bound reached so far;
+    ``budget_exhausted`` means the first iteration of the episode has not finished yet (the
+    next call continues it).
+
+    Tree reuse (brief §5.2): when the tracker moves to a cell it has expanded, that cell becomes
+    the root keeping its value (step 1), the old tree outside its subtree is deleted (step 2),
+    the deleted states next to kept expanded states form the new fringe (step 3), and INCONS
+    joins OPEN under the new goal's heuristic; ε stays where the schedule was if the kept tree
+    already satisfies ImprovePath's stopping rule for the new goal, else it restarts at
+    ``epsilon_start`` (step 4). A tracker on a cell never expanded restarts the search.
+
+    Known maps only, as in the paper: a call with non-empty ``changed_cells`` restarts from
+    scratch (use MT-D* Lite where obstacles appear in flight).
+    """
+
+    name = "iara"
+
+    #: Mutation switches for the tests only: ε′ from raw g (no offset), or cost = g[goal].
+    _skip_offset_in_bound = False
+    _skip_offset_in_cost = False
+
+    def __init__(self, grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> None:
+        if not (math.isfinite(epsilon_start) and epsilon_start >= 1.0):
+            raise ValueError(f"epsilon_start must be a finite number >= 1, got {epsilon_start}")
+        if not (math.isfinite(epsilon_step) and epsilon_step > 0.0):
+            raise ValueError(f"epsilon_step must be a positive finite number, got {epsilon_step}")
+        self.grid = grid
+        self.epsilon_start = float(epsilon_start)
+        self.epsilon_step = float(epsilon_step)
+        self._size = grid.stride * (grid.height + 2)
+        self._moves = moves_with_offsets(grid)
+        self.g: list[int] = []
+        self.v: list[int] = []
+        self.bp: list[int] = []
+        self.closed: list[int] = []
+        self.open_set: set[int] = set()
+        self.incons: set[int] = set()
+        self._heap: list[tuple[float, int, int]] = []
+        self.iteration = 0
+        self.epsilon = self.epsilon_start
+        self._root = -1
+        self._goal = -1
+        self._hx: list[int] = []
+        self._hy: list[int] = []
+        self._best: tuple[int, tuple[Cell, ...]] | None = None
+        self._bound = math.inf
+        self._published_iteration = -1
+        #: (cost, ε′) of every path published in the current episode, in order.
+        self.published: list[tuple[int, float]] = []
+        #: States removed by the last re-rooting (diagnostics for benchmarks).
+        self.last_deleted = 0
+
+    def reset(self) -> None:
+        """Forget all search state (the next call starts a fresh search)."""
+        self.g, self.v, self.bp, self.closed = [], [], [], []
+        self.open_set, self.incons, self._heap = set(), set(), []
+        self._root = self._goal = -1
+        self._best = None
+        self._bound = math.inf
+        self.published = []
+
+    # -- heuristic ------------------------------------------------------------------------------
+
+    def _set_goal(self, goal: int) -> None:
+        self._goal = goal
+        stride = self.grid.stride
+        goal_row, goal_col = divmod(goal, stride)
+        self._hy = [abs(r - goal_row) for r in range(self.grid.height + 2)]
+        self._hx = [abs(c - goal_col) for c in range(stride)]
+
+    def _h_function(self) -> Callable[[int], int]:
+        stride, hx, hy = self.grid.stride, self._hx, self._hy
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+
+        def h(s: int) -> int:
+            row, col = divmod(s, stride)
+            dx, dy = hx[col], hy[row]
+            return straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+
+        return h
+
+    # -- episodes -------------------------------------------------------------------------------
+
+    def _initialize(self, start: int, goal: int) -> None:
+        size = self._size
+        self.g = [INF] * size
+        self.v = [INF] * size
+        self.bp = [-1] * size
+        self.closed = [0] * size
+        self.iteration = 1
+        self.epsilon = self.epsilon_start
+        self._root = start
+        self._set_goal(goal)
+        self.g[start] = 0
+        self.open_set = {start}
+        self.incons = set()
+        self._heap = [(self.epsilon * self._h_function()(start), 0, start)]
+        self._new_episode_record()
+
+    def _new_episode_record(self) -> None:
+        self._best = None
+        self._bound = math.inf
+        self._published_iteration = -1
+        self.published = []
+
+    def _reroot(self, start: int) -> None:
+        """Steps 1–3 of brief §5.2: keep the subtree of ``start``, delete the rest, refill."""
+        g, v, bp, closed = self.g, self.v, self.bp, self.closed
+        open_set, incons = self.open_set, self.incons
+        blocked = self.grid.blocked
+        moves = self._moves
+        deltas = [move[0] for move in moves]
+        old_root = self._root
+        # Step 1: the new root keeps the value its children were computed from.
+        open_set.discard(start)
+        incons.discard(start)
+        g[start] = v[start]
+        bp[start] = -1
+        # Step 2: delete the old tree outside the new subtree (bp strictly decreases g along
+        # a chain, so the walk cannot loop).
+        deleted: list[int] = []
+        stack = [old_root]
+        while stack:
+            u = stack.pop()
+            deleted.append(u)
+            for delta in deltas:
+                w = u + delta
+                if bp[w] == u:
+                    stack.append(w)
+        for u in deleted:
+            g[u] = v[u] = INF
+            bp[u] = -1
+            closed[u] = 0
+            open_set.discard(u)
+            incons.discard(u)
+        # Step 3: the fringe — deleted states with an expanded (kept) predecessor.
+        for d in deleted:
+            if blocked[d]:
+                continue
+            best, best_p = INF, -1
+            for delta, cost, ca, cb, _, _ in moves:
+                p = d + delta
+                if blocked[p] or blocked[d + ca] or blocked[d + cb]:
+                    continue
+                value = v[p] + cost
+                if value < best:
+                    best, best_p = value, p
+            if best_p >= 0:
+                g[d] = best
+                bp[d] = best_p
+                open_set.add(d)
+        self._root = start
+        self.last_deleted = len(deleted)
+
+    def _begin_episode(self, goal: int) -> None:
+        """Step 4 of brief §5.2: new goal, INCONS into OPEN, choose ε, re-key OPEN."""
+        self._set_goal(goal)
+        self.open_set |= self.incons
+        self.incons = set()
+        self.iteration += 1
+        g = self.g
+        h = self._h_function()
+        scored = [(g[s], h(s), s) for s in self.open_set]
+        epsilon = self.epsilon
+        g_goal = g[goal]
+        min_key = min((gs + epsilon * hs for gs, hs, _ in scored), default=math.inf)
+        if not (g_goal < INF and g_goal <= min_key):
+            # The kept tree does not already prove the current ε for this goal.
+            epsilon = self.epsilon = self.epsilon_start
+        self._heap = [(gs + epsilon * hs, -gs, s) for gs, hs, s in scored]
+        heapify(self._heap)
+        self._new_episode_record()
+
+    def _next_iteration(self) -> None:
+        """ARA*: decrease ε, move INCONS into OPEN, logically clear CLOSED, re-key."""
+        self.epsilon = max(1.0, self.epsilon - self.epsilon_step)
+        self.open_set |= self.incons
+        self.incons = set()
+        self.iteration += 1
+        g, epsilon = self.g, self.epsilon
+        h = self._h_function()
+        self._heap = [(g[s] + epsilon * h(s), -g[s], s) for s in self.open_set]
+        heapify(self._heap)
+
+    # -- ARA* -----------------------------------------------------------------------------------
+
+    def improve_path(
+        self, limit: int, clock: Callable[[], float] | None, deadline: float
+    ) -> tuple[_Search, int]:
+        """Weighted A* with the current ε until ``g[goal] <= min key``; ``(result, expansions)``."""
+        g, v, bp, closed = self.g, self.v, self.bp, self.closed
+        open_set, incons, heap = self.open_set, self.incons, self._heap
+        blocked = self.grid.blocked
+        moves = self._moves
+        hx, hy = self._hx, self._hy
+        stride = self.grid.stride
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        root, goal = self._root, self._goal
+        epsilon, iteration = self.epsilon, self.iteration
+        count = 0
+        while heap:
+            f, neg_g, s = heap[0]
+            if s not in open_set or -neg_g != g[s]:
+                heappop(heap)
+                continue
+            if g[goal] <= f:
+                break
+            if count >= limit or (
+                clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
+            ):
+                return _Search.TIMEOUT, count
+            heappop(heap)
+            open_set.discard(s)
+            v_s = v[s] = -neg_g
+            closed[s] = iteration
+            count += 1
+            row, col = divmod(s, stride)
+            for delta, cost, ca, cb, mdx, mdy in moves:
+                t = s + delta
+                if blocked[t] or blocked[s + ca] or blocked[s + cb] or t == root:
+                    continue
+                value = v_s + cost
+                if value < g[t]:
+                    g[t] = value
+                    bp[t] = s
+                    if closed[t] != iteration:
+                        open_set.add(t)
+                        dx, dy = hx[col + mdx], hy[row + mdy]
+                        h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                        heappush(heap, (value + epsilon * h, -value, t))
+                    else:
+                        incons.add(t)
+        return (_Search.FOUND if g[goal] < INF else _Search.NO_PATH), count
+
+    def eps_prime(self) -> float:
+        """The bound the current solution provably meets: ``(g[goal] - c0) / min (g - c0 + h)``
+        over OPEN ∪ INCONS, clamped to ``[1, ε]`` (brief §4.4)."""
+        epsilon = self.epsilon
+        if epsilon <= 1.0:
+            return 1.0
+        g = self.g
+        c0 = 0 if self._skip_offset_in_bound else g[self._root]
+        h = self._h_function()
+        lower = min(
+            (g[s] - c0 + h(s) for s in (*self.open_set, *self.incons)),
+            default=INF,
+        )
+        if lower >= INF:
+            return 1.0
+        if lower <= 0:
+            return epsilon
+        return max(1.0, min(epsilon, (g[self._goal] - c0) / lower))
+
+    def _extract(self) -> tuple[int, tuple[Cell, ...]]:
+        bp, root = self.bp, self._root
+        ids = [self._goal]
+        u = ids[0]
+        while u != root:
+            u = bp[u]
+            if u < 0 or len(ids) > self._size:
+                raise RuntimeError("I-ARA* invariant broken: back-pointers miss the root")
+            ids.append(u)
+        ids.reverse()
+        grid = self.grid
+        path = tuple(grid.cell(i) for i in ids)
+        if self._skip_offset_in_cost:
+            return self.g[self._goal], path
+        cost = grid.path_cost(path)
+        if cost is None:
+            raise RuntimeError("I-ARA* invariant broken: back-pointer path is not legal")
+        return cost, path
+
+    def _publish(self) -> None:
+        cost, path = self._extract()
+        bound = self.eps_prime()
+        # ARA*'s successive g[goal] never increase, but a later back-pointer path can cost a
+        # little more than an earlier one; the cheaper path meets the newer bound too.
+        if self._best is None or cost < self._best[0]:
+            self._best = (cost, path)
+        self._bound = min(self._bound, bound)
+        self.published.append((self._best[0], self._bound))
+
+    # -- the planner protocol -------------------------------------------------------------------
+
+    def replan(
+        self,
+        start: Cell,
+        goal: Cell,
+        changed_cells: Sequence[Cell] = (),
+        budget: Budget = UNLIMITED,
+    ) -> Plan:
+        """Plan from ``start`` to ``goal`` within ``budget``; see ``base.Planner.replan``."""
+        grid = self.grid
+        s = checked_index(grid, start, "start")
+        t = checked_index(grid, goal, "goal")
+        if changed_cells:
+            # I-ARA* assumes a static graph; anything else invalidates the kept tree.
+            self.reset()
+        if s == t or grid.blocked[s] or grid.blocked[t]:
+            # No search: this call's episode publishes nothing; the tree stays for later calls.
+            self._new_episode_record()
+            if s == t:
+                return Plan(PlanStatus.OK, (grid.cell(s),), 0, 0, 1.0, self.name)
+            return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
+        if self._root < 0:
+            self._initialize(s, t)
+        elif s != self._root or t != self._goal:
+            if s != self._root and self.v[s] >= INF:
+                self._initialize(s, t)
+            else:
+                if s != self._root:
+                    self._reroot(s)
+                self._begin_episode(t)
+        return self._anytime(budget)
+
+    def _anytime(self, budget: Budget) -> Plan:
+        limit = expansion_limit(budget, 0)
+        clock, deadline = clock_deadline(budget)
+        count = 0
+        while not (self._best is not None and self._bound <= 1.0):
+            if self._published_iteration == self.iteration:
+                self._next_iteration()
+            result, n = self.improve_path(limit - count, clock, deadline)
+            count += n
+            if result is _Search.TIMEOUT:
+                break
+            if result is _Search.NO_PATH:
+                return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
+            self._publish()
+            self._published_iteration = self.iteration
+            if count >= limit or (clock is not None and clock() >= deadline):
+                break
+        if self._best is None:
+            return Plan(PlanStatus.BUDGET_EXHAUSTED, (), None, count, math.inf, self.name)
+        cost, path = self._best
+        return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
+
+
+def make_iara(grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> IARAStar:
+    """Registry factory for ``IARAStar``.
+
+    Args:
+        grid: the known map.
+        epsilon_start: the first iteration's inflation ε0 (>= 1).
+        epsilon_step: how much ε drops per iteration until it reaches 1 (> 0).
+    """
+    return IARAStar(grid, epsilon_start=epsilon_start, epsilon_step=epsilon_step)

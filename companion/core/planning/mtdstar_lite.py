@@ -1,0 +1,369 @@
+"""MT-D* Lite: incremental search for a moving target on a grid whose blockages change."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from heapq import heapify, heappop, heappush, heapreplace
+
+from companion.core.grid import DIAGONAL_COST, INFINITE_COST, STRAIGHT_COST, Cell, Grid
+from companion.core.planning.astar import (
+    CLOCK_CHECK_INTERVAL,
+    checked_index,
+    clock_deadline,
+    expansion_limit,
+    moves_with_offsets,
+)
+from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+
+INF = INFINITE_COST
+_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
+
+Entry = tuple[int, int, int]
+
+
+class MTDStarLite:
+    """Moving-Target D* Lite with optimized deletion (Sun, Yeoh & Koenig, AAMAS 2010).
+
+    Names follow the paper: ``g``, ``rhs``, ``par`` per state, ``km``, OPEN (here a lazy heap),
+    ``calculate_key``, ``update_state``, ``compute_cost_minimal_path``, ``optimized_deletion``.
+    Implementation brief §3.3. The search runs forward from the tracker (``start``, the root)
+    to the target (``goal``):
+
+    - the target moving only shifts the heuristic focus: ``km += h(old_goal, goal)`` on every
+      call keeps the stored keys lower bounds, with no re-sort;
+    - the tracker moving to a cell inside the old search tree keeps the subtree rooted there
+      and deletes the rest in one pass; only the deleted states bordering the kept tree are
+      queued again. The root keeps its old ``rhs`` (the offset ``c0``), so a path costs
+      ``rhs[goal] - rhs[start]``. A tracker outside the old tree re-initialises the search;
+    - a cell that flipped (either way) has every changed edge inside ``{x} ∪ N8(x)``, so the
+      ``rhs`` and ``par`` of those nine states are recomputed from scratch (brief §1.5).
+
+    Cells the caller has not sensed are simply free on the grid it passes. The OPEN list holds
+    ``(k1, k2, id)`` entries; an entry is live only while ``_open[id]`` is that very tuple
+    (identity test), so updates push and never search the heap.
+    """
+
+    name = "mtdstar"
+
+    #: Test switches. Mutants the oracle tests must catch: forget ``km += h(old_goal, goal)``;
+    #: move the root without deleting the old tree. A correct variant: Basic MT-D* Lite's
+    #: deletion (only the old root is detached; the search repairs the rest state by state).
+    _skip_km_update = False
+    _skip_deletion = False
+    _basic_deletion = False
+
+    def __init__(self, grid: Grid) -> None:
+        self.grid = grid
+        self._size = grid.stride * (grid.height + 2)
+        self._moves = moves_with_offsets(grid)
+        self.g: list[int] = []
+        self.rhs: list[int] = []
+        self.par: list[int] = []
+        self.km = 0
+        self._open: dict[int, Entry] = {}
+        self._heap: list[Entry] = []
+        self._start = -1
+        self._goal = -1
+        self._hx: list[int] = []
+        self._hy: list[int] = []
+        #: States removed by the last optimized deletion (diagnostics for benchmarks).
+        self.last_deleted = 0
+
+    def reset(self) -> None:
+        """Forget all search state (the next call re-initialises)."""
+        self.g, self.rhs, self.par = [], [], []
+        self._open, self._heap = {}, []
+        self._start = self._goal = -1
+        self.km = 0
+
+    # -- the paper's procedures -----------------------------------------------------------------
+
+    def _initialize(self, start: int, goal: int) -> None:
+        size = self._size
+        self.g = [INF] * size
+        self.rhs = [INF] * size
+        self.par = [-1] * size
+        self.km = 0
+        self._start = start
+        self._set_goal(goal)
+        self.rhs[start] = 0
+        entry = (self._h(start), 0, start)
+        self._open = {start: entry}
+        self._heap = [entry]
+
+    def _set_goal(self, goal: int) -> None:
+        self._goal = goal
+        stride = self.grid.stride
+        goal_row, goal_col = divmod(goal, stride)
+        # |row - goal_row| and |col - goal_col| per padded row/column, for inlined heuristics.
+        self._hy = [abs(r - goal_row) for r in range(self.grid.height + 2)]
+        self._hx = [abs(c - goal_col) for c in range(stride)]
+
+    def _h(self, s: int) -> int:
+        row, col = divmod(s, self.grid.stride)
+        dx, dy = self._hx[col], self._hy[row]
+        if dx > dy:
+            return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + _DIAGONAL_EXTRA * dx
+
+    def calculate_key(self, s: int) -> tuple[int, int]:
+        """``(min(g, rhs) + h(s, goal) + km, min(g, rhs))``; ``(∞, ∞)`` for unreached states."""
+        m = min(self.g[s], self.rhs[s])
+        if m >= INF:
+            return (INF, INF)
+        return (m + self._h(s) + self.km, m)
+
+    def update_state(self, u: int) -> None:
+        """Put ``u`` on OPEN with a fresh key if it is locally inconsistent, else take it off."""
+        g_u, rhs_u = self.g[u], self.rhs[u]
+        if g_u != rhs_u:
+            k1, k2 = self.calculate_key(u)
+            old = self._open.get(u)
+            if old is None or old[0] != k1 or old[1] != k2:
+                entry = (k1, k2, u)
+                self._open[u] = entry
+                heappush(self._heap, entry)
+        elif u in self._open:
+            del self._open[u]
+
+    def best_pred(self, s: int) -> tuple[int, int]:
+        """``min over predecessors p of g[p] + c(p, s)`` and its argmin (-1 when unreachable)."""
+        blocked = self.grid.blocked
+        if blocked[s]:
+            return INF, -1
+        g = self.g
+        best, best_p = INF, -1
+        for delta, cost, ca, cb, _, _ in self._moves:
+            p = s + delta
+            if blocked[p] or blocked[s + ca] or blocked[s + cb]:
+                continue
+            value = g[p] + cost
+            if value < best:
+                best, best_p = value, p
+        if best >= INF:
+            return INF, -1
+        return best, best_p
+
+    def _in_tree(self, s: int, root: int) -> bool:
+        """Whether the parent chain from ``s`` reaches ``root`` (the old search tree holds s)."""
+        par = self.par
+        if self.rhs[s] >= INF:
+            return False
+        u = s
+        # Transient parent cycles can exist in an unfinished repair; the cap ends the walk.
+        for _ in range(self._size):
+            if u == root:
+                return True
+            u = par[u]
+            if u < 0:
+                return False
+        return False
+
+    def basic_deletion(self, old_start: int) -> None:
+        """Basic MT-D* Lite: detach the new root and make the old root an ordinary state."""
+        self.par[self._start] = -1
+        self.rhs[old_start], self.par[old_start] = self.best_pred(old_start)
+        self.update_state(old_start)
+
+    def optimized_deletion(self, old_start: int) -> None:
+        """Delete the old tree outside the subtree of the new root and re-queue its fringe."""
+        start = self._start
+        g, rhs, par = self.g, self.rhs, self.par
+        open_ = self._open
+        deltas = [move[0] for move in self._moves]
+        par[start] = -1
+        deleted: list[int] = []
+        stack = [old_start]
+        while stack:
+            u = stack.pop()
+            deleted.append(u)
+            # Clearing par on visit also stops the walk from looping on a transient cycle.
+            par[u] = -1
+            g[u] = rhs[u] = INF
+            for delta in deltas:
+                v = u + delta
+                if par[v] == u:
+                    stack.append(v)
+        for u in deleted:
+            open_.pop(u, None)
+        for u in deleted:
+            value, p = self.best_pred(u)
+            if p >= 0:
+                rhs[u] = value
+                par[u] = p
+                self.update_state(u)
+        self.last_deleted = len(deleted)
+
+    def _repair(self, changed_cells: Sequence[Cell]) -> None:
+        """Recompute rhs/par of every state an edge change can touch (brief §1.5)."""
+        grid = self.grid
+        start = self._start
+        rhs, par = self.rhs, self.par
+        deltas = [move[0] for move in self._moves]
+        seen: set[int] = set()
+        for cell in changed_cells:
+            x = checked_index(grid, cell, "changed cell")
+            for v in (x, *(x + d for d in deltas)):
+                if v in seen or v == start:
+                    continue
+                seen.add(v)
+                rhs[v], par[v] = self.best_pred(v)
+                self.update_state(v)
+
+    def compute_cost_minimal_path(self, budget: Budget) -> tuple[bool, int]:
+        """Expand states until the goal is settled; returns ``(finished, expansions)``.
+
+        The loop runs while the top key is below ``key(goal)`` or the goal is inconsistent
+        (``!=`` rather than the paper's ``>`` also settles an over-consistent goal, so
+        ``g[goal] == rhs[goal]`` afterwards at the price of at most one expansion).
+        """
+        g, rhs, par = self.g, self.rhs, self.par
+        heap, open_ = self._heap, self._open
+        if len(heap) > 2 * len(open_) + 1024:
+            heap[:] = open_.values()
+            heapify(heap)
+        blocked = self.grid.blocked
+        stride = self.grid.stride
+        moves = self._moves
+        hx, hy = self._hx, self._hy
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        start, goal, km = self._start, self._goal, self.km
+        limit = expansion_limit(budget, 0)
+        clock, deadline = clock_deadline(budget)
+        count = 0
+        while True:
+            while heap:
+                top = heap[0]
+                if open_.get(top[2]) is top:
+                    break
+                heappop(heap)
+            else:
+                return True, count
+            g_goal, rhs_goal = g[goal], rhs[goal]
+            m = g_goal if g_goal < rhs_goal else rhs_goal
+            k1, k2, u = top
+            if m < INF:
+                goal_k1 = m + km
+                if not (k1 < goal_k1 or (k1 == goal_k1 and k2 < m) or rhs_goal != g_goal):
+                    return True, count
+            # An unreached goal has key (∞, ∞): continue while any finite key remains.
+            g_u, rhs_u = g[u], rhs[u]
+            m = g_u if g_u < rhs_u else rhs_u
+            row, col = divmod(u, stride)
+            dx, dy = hx[col], hy[row]
+            h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+            new_k1 = m + h + km
+            if k1 < new_k1 or (k1 == new_k1 and k2 < m):
+                entry = (new_k1, m, u)
+                open_[u] = entry
+                heapreplace(heap, entry)
+                continue
+            if count >= limit or (
+                clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
+            ):
+                return False, count
+            count += 1
+            if g_u > rhs_u:
+                g[u] = rhs_u
+                del open_[u]
+                heappop(heap)
+                for delta, cost, ca, cb, mdx, mdy in moves:
+                    s = u + delta
+                    if blocked[s] or blocked[u + ca] or blocked[u + cb]:
+                        continue
+                    value = rhs_u + cost
+                    if s != start and rhs[s] > value:
+                        par[s] = u
+                        rhs[s] = value
+                        # update_state(s), inlined: s is now inconsistent unless g[s] == value.
+                        g_s = g[s]
+                        if g_s != value:
+                            m = g_s if g_s < value else value
+                            dx, dy = hx[col + mdx], hy[row + mdy]
+                            if dx > dy:
+                                entry = (m + straight * dx + extra * dy + km, m, s)
+                            else:
+                                entry = (m + straight * dy + extra * dx + km, m, s)
+                            open_[s] = entry
+                            heappush(heap, entry)
+                        elif s in open_:
+                            del open_[s]
+            else:
+                g[u] = INF
+                if not blocked[u]:
+                    for move in moves:
+                        s = u + move[0]
+                        if s != start and par[s] == u:
+                            # Children of u lose their support: recompute from the others.
+                            # Successors that do not hang off u keep their rhs, so their
+                            # update_state would only re-key them; it is skipped.
+                            rhs[s], par[s] = self.best_pred(s)
+                            self.update_state(s)
+                self.update_state(u)
+
+    # -- the planner protocol -------------------------------------------------------------------
+
+    def replan(
+        self,
+        start: Cell,
+        goal: Cell,
+        changed_cells: Sequence[Cell] = (),
+        budget: Budget = UNLIMITED,
+    ) -> Plan:
+        """Plan from ``start`` to ``goal``, reusing the previous search; see ``Planner.replan``."""
+        grid = self.grid
+        s = checked_index(grid, start, "start")
+        t = checked_index(grid, goal, "goal")
+        if self._start < 0:
+            self._initialize(s, t)
+        else:
+            old_start, old_goal = self._start, self._goal
+            if not self._skip_km_update:
+                # Every call, even for a zero move: keys stay lower bounds (brief §2.6 c).
+                self.km += grid.heuristic(old_goal, t)
+            if t != old_goal:
+                self._set_goal(t)
+            if s != old_start:
+                if self._skip_deletion:
+                    self._start = s
+                    self._repair(changed_cells)
+                elif self._in_tree(s, old_start):
+                    self._start = s
+                    if self._basic_deletion:
+                        self.basic_deletion(old_start)
+                    else:
+                        self.optimized_deletion(old_start)
+                    self._repair(changed_cells)
+                else:
+                    self._initialize(s, t)
+            else:
+                self._repair(changed_cells)
+        if s == t:
+            return Plan(PlanStatus.OK, (grid.cell(s),), 0, 0, 1.0, self.name)
+        if grid.blocked[s] or grid.blocked[t]:
+            return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
+        finished, count = self.compute_cost_minimal_path(budget)
+        if not finished:
+            return Plan(PlanStatus.BUDGET_EXHAUSTED, (), None, count, float("inf"), self.name)
+        rhs = self.rhs
+        if rhs[t] >= INF:
+            return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
+        return Plan(PlanStatus.OK, self._path(s, t), rhs[t] - rhs[s], count, 1.0, self.name)
+
+    def _path(self, s: int, t: int) -> tuple[Cell, ...]:
+        par = self.par
+        ids = [t]
+        u = t
+        while u != s:
+            u = par[u]
+            if u < 0 or len(ids) > self._size:
+                raise RuntimeError("MT-D* Lite invariant broken: the goal's parents miss the root")
+            ids.append(u)
+        ids.reverse()
+        cell = self.grid.cell
+        return tuple(cell(i) for i in ids)
+
+
+def make_mtdstar(grid: Grid) -> MTDStarLite:
+    """Registry factory for ``MTDStarLite`` (it takes no options)."""
+    return MTDStarLite(grid)

@@ -1,0 +1,143 @@
+"""I-ARA* against the Dijkstra oracle: ε′ bounds, anytime behaviour, tree reuse, mutants."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random
+
+import pytest
+
+from companion.core.grid import Grid
+from companion.core.planning import Budget, PlanStatus, make_planner
+from companion.core.planning.iara_star import IARAStar
+from tests.core.planning.oracle import (
+    episode_failures,
+    optimal_cost,
+    path_problems,
+    random_free_cell,
+    random_grid,
+)
+
+SCHEDULES = [
+    pytest.param(2.0, 0.5, id="eps2-step0.5"),
+    pytest.param(3.0, 0.25, id="eps3-step0.25"),
+    pytest.param(1.5, 1.0, id="eps1.5-step1"),
+]
+
+
+class NoOffsetInBound(IARAStar):
+    _skip_offset_in_bound = True
+
+
+class NoOffsetInCost(IARAStar):
+    _skip_offset_in_cost = True
+
+
+@pytest.mark.parametrize(("epsilon_start", "epsilon_step"), SCHEDULES)
+@pytest.mark.parametrize("seed", range(60))
+def test_every_published_path_meets_its_bound(
+    seed: int, epsilon_start: float, epsilon_step: float
+) -> None:
+    def make(grid: Grid) -> IARAStar:
+        return IARAStar(grid, epsilon_start=epsilon_start, epsilon_step=epsilon_step)
+
+    assert episode_failures(make, seed, exact=False, budgets=True) == []
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_unlimited_budget_ends_optimal(seed: int) -> None:
+    assert episode_failures(IARAStar, seed) == []
+
+
+@pytest.mark.parametrize(
+    "mutant",
+    [
+        pytest.param(NoOffsetInBound, id="eps-prime-without-offset"),
+        pytest.param(NoOffsetInCost, id="cost-without-offset"),
+    ],
+)
+def test_oracle_harness_catches_the_mutant(mutant: type[IARAStar]) -> None:
+    caught = [seed for seed in range(60) if episode_failures(mutant, seed, exact=False)]
+    assert caught, "the property test no longer detects this known-bad variant"
+
+
+def test_anytime_costs_and_bounds_only_improve_within_an_episode() -> None:
+    rng = random.Random(2)
+    grid = random_grid(rng, 25, 25, 0.3)
+    grid.set_blocked([(0, 0), (24, 20)], blocked=False)
+    optimum = optimal_cost(grid, (0, 0), (24, 20))
+    assert optimum is not None
+    planner = IARAStar(grid, epsilon_start=3.0, epsilon_step=0.5)
+    plans = []
+    for _ in range(500):
+        plan = planner.replan((0, 0), (24, 20), budget=Budget(max_expansions=15))
+        plans.append(plan)
+        if plan.ok and plan.bound == 1.0:
+            break
+    finished = [p for p in plans if p.ok]
+    assert plans[0].status is PlanStatus.BUDGET_EXHAUSTED
+    assert plans[-1].cost == optimum
+    for earlier, later in itertools.pairwise(finished):
+        assert later.cost is not None
+        assert earlier.cost is not None
+        assert later.cost <= earlier.cost
+        assert later.bound <= earlier.bound
+    for plan in finished:
+        assert plan.cost is not None
+        assert plan.cost <= plan.bound * optimum
+        assert path_problems(grid, plan.path, (0, 0), (24, 20)) == []
+    # Several iterations published a bound above 1 on the way.
+    assert len({p.bound for p in finished}) > 1
+
+
+def test_bound_is_reported_and_clamped() -> None:
+    planner = make_planner("iara", Grid(30, 30, [(15, y) for y in range(25)]))
+    plan = planner.replan((0, 0), (29, 0), budget=Budget(max_expansions=10_000))
+    assert plan.ok
+    assert 1.0 <= plan.bound <= 2.0
+    assert planner.replan((0, 0), (29, 0)).bound == 1.0
+
+
+def test_moving_tracker_reuses_the_tree() -> None:
+    rng = random.Random(4)
+    grid = random_grid(rng, 25, 25, 0.15)
+    start, goal = random_free_cell(rng, grid), random_free_cell(rng, grid)
+    planner = IARAStar(grid)
+    plan = planner.replan(start, goal)
+    fresh_cost = 0
+    reused_cost = 0
+    for _ in range(5):
+        if len(plan.path) < 3:
+            break
+        start = plan.path[1]
+        plan = planner.replan(start, goal)
+        assert planner.last_deleted > 0
+        reused_cost += plan.expansions
+        fresh_cost += IARAStar(grid).replan(start, goal).expansions
+        assert plan.cost == optimal_cost(grid, start, goal)
+    assert reused_cost < fresh_cost
+
+
+def test_changed_cells_restart_from_scratch() -> None:
+    grid = Grid(12, 6)
+    planner = IARAStar(grid)
+    planner.replan((0, 0), (11, 0))
+    changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)])
+    plan = planner.replan((1, 0), (11, 0), changed)
+    # A restart: the new start is the root at value 0, nothing of the old tree is left.
+    assert planner.g[grid.index(1, 0)] == 0
+    assert plan.cost == optimal_cost(grid, (1, 0), (11, 0))
+    assert plan.expansions == IARAStar(grid).replan((1, 0), (11, 0)).expansions
+
+
+def test_options_are_checked() -> None:
+    with pytest.raises(ValueError, match="epsilon_start"):
+        make_planner("iara", Grid(3, 3), epsilon_start=0.5)
+    with pytest.raises(ValueError, match="epsilon_step"):
+        make_planner("iara", Grid(3, 3), epsilon_step=0.0)
+    with pytest.raises(ValueError, match="epsilon_step"):
+        make_planner("iara", Grid(3, 3), epsilon_step=math.nan)
+    planner = make_planner("iara", Grid(3, 3), epsilon_start=3.0, epsilon_step=1.0)
+    assert isinstance(planner, IARAStar)
+    assert (planner.epsilon_start, planner.epsilon_step) == (3.0, 1.0)

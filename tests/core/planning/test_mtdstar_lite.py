@@ -1,0 +1,89 @@
+"""MT-D* Lite against the Dijkstra oracle, and mutants the oracle harness must catch."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.core.grid import Grid
+from companion.core.planning import PlanStatus, make_planner
+from companion.core.planning.mtdstar_lite import MTDStarLite
+from tests.core.planning.oracle import episode_failures, optimal_cost
+
+SEEDS = range(150)
+
+
+class NoKmUpdate(MTDStarLite):
+    _skip_km_update = True
+
+
+class NoDeletion(MTDStarLite):
+    _skip_deletion = True
+
+
+class BasicDeletion(MTDStarLite):
+    _basic_deletion = True
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_moving_target_static_map(seed: int) -> None:
+    assert episode_failures(MTDStarLite, seed) == []
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_moving_target_with_obstacle_flips_and_budgets(seed: int) -> None:
+    assert episode_failures(MTDStarLite, seed, flips=True, budgets=True) == []
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_basic_deletion_variant_is_also_exact(seed: int) -> None:
+    assert episode_failures(BasicDeletion, seed, flips=True) == []
+
+
+@pytest.mark.parametrize(
+    "mutant",
+    [pytest.param(NoKmUpdate, id="no-km-update"), pytest.param(NoDeletion, id="no-re-rooting")],
+)
+def test_oracle_harness_catches_the_mutant(mutant: type[MTDStarLite]) -> None:
+    caught = [seed for seed in range(100) if episode_failures(mutant, seed, flips=True)]
+    assert caught, "the property test no longer detects this known-bad variant"
+
+
+def test_path_cost_carries_the_root_offset() -> None:
+    planner = make_planner("mtdstar", Grid(12, 3))
+    first = planner.replan((0, 1), (11, 1))
+    assert first.cost == 110000
+    # The tracker moves two cells along its path: the new root keeps rhs = 20000.
+    plan = planner.replan(first.path[2], (11, 1))
+    assert isinstance(planner, MTDStarLite)
+    assert planner.rhs[planner.grid.index(*first.path[2])] == 20000
+    assert plan.cost == 90000 == optimal_cost(planner.grid, first.path[2], (11, 1))
+
+
+def test_cell_freed_again_is_used_again() -> None:
+    grid = Grid(9, 5)
+    planner = make_planner("mtdstar", grid)
+    wall = [(4, y) for y in range(4)]
+    changed = grid.set_blocked(wall)
+    detour = planner.replan((0, 0), (8, 0), changed)
+    assert detour.cost == optimal_cost(grid, (0, 0), (8, 0))
+    changed = grid.set_blocked(wall, blocked=False)
+    plan = planner.replan((0, 0), (8, 0), changed)
+    assert plan.cost == 80000
+
+
+def test_tracker_displaced_outside_the_tree_reinitialises() -> None:
+    # The tracker's side is sealed while the search runs, then it is teleported across.
+    grid = Grid(10, 10, [(5, y) for y in range(10)])
+    planner = make_planner("mtdstar", grid)
+    assert planner.replan((0, 0), (9, 9)).status is PlanStatus.NO_PATH
+    plan = planner.replan((7, 0), (9, 9))
+    assert plan.ok
+    assert plan.cost == optimal_cost(grid, (7, 0), (9, 9))
+
+
+def test_unsensed_cells_are_free() -> None:
+    grid = Grid(10, 1)
+    planner = make_planner("mtdstar", grid)
+    assert planner.replan((0, 0), (9, 0)).cost == 90000
+    changed = grid.apply_sensed([(5, 0)])
+    assert planner.replan((1, 0), (9, 0), changed).status is PlanStatus.NO_PATH

@@ -1,0 +1,57 @@
+"""Hypothesis-driven versions of the oracle checks (derandomised: CI stays deterministic)."""
+
+from __future__ import annotations
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.core.grid import Grid
+from companion.core.planning import PLANNERS, PlanStatus, make_planner
+from companion.core.planning.iara_star import IARAStar
+from companion.core.planning.mtdstar_lite import MTDStarLite
+from tests.core.planning.oracle import episode_failures, optimal_cost, path_problems
+
+FAST = settings(max_examples=60, deadline=None, derandomize=True)
+
+
+@st.composite
+def grids_with_two_cells(draw: st.DrawFn) -> tuple[Grid, tuple[int, int], tuple[int, int]]:
+    width = draw(st.integers(6, 25))
+    height = draw(st.integers(6, 25))
+    density = draw(st.floats(0.0, 0.35))
+    bits = draw(st.lists(st.floats(0.0, 1.0), min_size=width * height, max_size=width * height))
+    blocked = [(i % width, i // width) for i, b in enumerate(bits) if b < density]
+    grid = Grid(width, height, blocked)
+    start = (draw(st.integers(0, width - 1)), draw(st.integers(0, height - 1)))
+    goal = (draw(st.integers(0, width - 1)), draw(st.integers(0, height - 1)))
+    grid.set_blocked([start, goal], blocked=False)
+    return grid, start, goal
+
+
+@FAST
+@given(grids_with_two_cells())
+def test_every_search_planner_matches_the_oracle_on_a_fresh_map(
+    case: tuple[Grid, tuple[int, int], tuple[int, int]],
+) -> None:
+    grid, start, goal = case
+    optimum = optimal_cost(grid, start, goal)
+    for name in ("astar", "mtdstar", "iara"):
+        plan = make_planner(name, grid).replan(start, goal)
+        if optimum is None:
+            assert plan.status is PlanStatus.NO_PATH
+        else:
+            assert path_problems(grid, plan.path, start, goal) == []
+            assert plan.cost == grid.path_cost(plan.path) == optimum
+    assert set(PLANNERS) == {"astar", "mtdstar", "iara", "straight"}
+
+
+@FAST
+@given(st.integers(0, 2**32 - 1))
+def test_mtdstar_episode_with_flips(seed: int) -> None:
+    assert episode_failures(MTDStarLite, seed, flips=True, budgets=True) == []
+
+
+@FAST
+@given(st.integers(0, 2**32 - 1))
+def test_iara_episode_with_budgets(seed: int) -> None:
+    assert episode_failures(IARAStar, seed, exact=False, budgets=True) == []
