@@ -114,7 +114,8 @@ class WaypointFollower:
             # keep the final waypoint as the place to stay; advance past the others
             while len(self._queue) > 1:
                 wx, wy = self._queue[0]
-                if math.hypot(wx - x, wy - y) > self.acceptance_radius_cells:
+                # written as "not <=" so a NaN waypoint is never taken as reached
+                if not math.hypot(wx - x, wy - y) <= self.acceptance_radius_cells:
                     break
                 self._queue.popleft()
                 self._passed += 1

@@ -1,0 +1,164 @@
+"""MQTT payload schemas, topics and the stale/duplicate filter."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from companion.errors import ProtocolError
+from companion.protocol.peer_wire import (
+    EventMsg,
+    NedModel,
+    ObstaclesMsg,
+    PeerFilter,
+    PeerMessage,
+    Stamper,
+    TargetMsg,
+    UavStateMsg,
+    UavStatusMsg,
+    VelocityModel,
+    VtAssignmentMsg,
+    decode,
+    encode,
+    kind_of,
+)
+from companion.protocol.topics import TopicKind, TopicRef, Topics
+
+ENV = {"sysid": 3, "epoch": 1000, "seq": 7, "t": 50.0}
+NED = NedModel(north_m=1.0, east_m=2.0, down_m=-20.0)
+VEL = VelocityModel(north_m_s=0.0, east_m_s=1.0, down_m_s=0.0)
+
+SAMPLES: list[PeerMessage] = [
+    UavStateMsg(**ENV, position_ned=NED, position_cells=(0.4, 0.2), cell=(0, 0), velocity_ned=VEL, role="main", planner="mtdstar", status="tracking"),
+    UavStatusMsg(**ENV, status="offline", reason="lost"),
+    TargetMsg(**ENV, cell=(9, 4), position_ned=NED, velocity_ned=None, source_sysid=2, age_s=0.0),
+    VtAssignmentMsg(**ENV, term=2, main_sysid=3, targets={2: (9, 7), 4: (9, 1)}),
+    ObstaclesMsg(**ENV, cells=[(1, 2), (3, 4)]),
+    EventMsg(**ENV, event="collision", details={"cell": "5,5", "step": 12, "fatal": True}),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("msg", [pytest.param(m, id=m.type) for m in SAMPLES])
+def test_round_trip(msg: PeerMessage) -> None:
+    data = encode(msg)
+    back = decode(data)
+    assert back == msg
+    assert json.loads(data)["v"] == 1
+    assert kind_of(back).value == msg.type
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        pytest.param(b"{nope", id="not-json"),
+        pytest.param(b"[]", id="not-object"),
+        pytest.param(json.dumps({"v": 2, "type": "event", **ENV, "event": "caught"}).encode(), id="future-version"),
+        pytest.param(json.dumps({"v": 1, "type": "bogus", **ENV}).encode(), id="unknown-type"),
+        pytest.param(json.dumps({"v": 1, "type": "event", **ENV, "event": "exploded"}).encode(), id="bad-event"),
+        pytest.param(json.dumps({"v": 1, "type": "event", **ENV, "sysid": 0, "event": "caught"}).encode(), id="sysid-0"),
+        pytest.param(b'{"v":1,"type":"target","sysid":3,"epoch":1,"seq":1,"t":NaN,"cell":[0,0],"position_ned":{"north_m":0,"east_m":0,"down_m":0},"velocity_ned":null,"source_sysid":3,"age_s":0}', id="nan"),
+        pytest.param(b"\xff\xfe", id="binary"),
+    ],
+)  # fmt: skip
+def test_invalid_payloads_raise_protocol_error(payload: bytes) -> None:
+    with pytest.raises(ProtocolError):
+        decode(payload)
+
+
+def test_extra_fields_are_ignored_for_forward_compatibility() -> None:
+    data = json.loads(encode(SAMPLES[1]))
+    data["battery_pct"] = 80
+    assert decode(json.dumps(data)) == SAMPLES[1]
+
+
+def test_non_finite_values_are_refused_at_build_time() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        NedModel(north_m=math.nan, east_m=0, down_m=0)
+
+
+def test_stamper_counts_up() -> None:
+    s = Stamper(2, 99)
+    assert s.envelope(1.0)["seq"] == 0
+    assert s.envelope(2.0) == {"sysid": 2, "epoch": 99, "seq": 1, "t": 2.0}
+    with pytest.raises(ValueError, match="finite"):
+        s.envelope(math.inf)
+
+
+def _event(sysid: int = 3, epoch: int = 1000, seq: int = 7, t: float = 50.0) -> EventMsg:
+    return EventMsg(sysid=sysid, epoch=epoch, seq=seq, t=t, event="caught")
+
+
+def _state(seq: int, t: float) -> UavStateMsg:
+    return SAMPLES[0].model_copy(update={"seq": seq, "t": t})  # type: ignore[return-value]
+
+
+EVENTS = TopicRef(TopicKind.EVENT)
+
+
+def test_filter_duplicates_and_epochs() -> None:
+    f = PeerFilter(own_sysid=2)
+    assert f.check(EVENTS, _event(seq=7), 50.0) is None
+    assert f.check(EVENTS, _event(seq=7), 50.0) == "duplicate"
+    assert f.check(EVENTS, _event(seq=6), 50.0) == "duplicate"
+    assert f.check(EVENTS, _event(seq=8), 50.0) is None
+    assert f.check(EVENTS, _event(epoch=999, seq=100), 50.0) == "old_epoch"
+    assert f.check(EVENTS, _event(epoch=2000, seq=0), 50.0) is None  # a reboot starts over
+    assert f.check(EVENTS, _event(sysid=4, seq=0), 50.0) is None  # per sender
+    assert f.check(EVENTS, _event(sysid=2, seq=50), 50.0) == "own"
+
+
+def test_filter_staleness_per_kind() -> None:
+    f = PeerFilter(own_sysid=2)
+    ref = TopicRef(TopicKind.STATE, 3)
+    assert f.check(ref, _state(1, 47.0), now_s=50.0) == "stale"  # default bound 2 s
+    assert f.check(ref, _state(2, 48.5), now_s=50.0) is None
+    # events and status never go stale (QoS 1 / retained / will)
+    assert f.check(EVENTS, _event(t=0.0), now_s=1e6) is None
+    f2 = PeerFilter(own_sysid=2, stale_after_s={TopicKind.STATE: 10.0})
+    assert f2.check(ref, _state(1, 41.0), now_s=50.0) is None
+
+
+def test_filter_rejects_topic_payload_mismatch() -> None:
+    f = PeerFilter(own_sysid=2)
+    assert f.check(TopicRef(TopicKind.STATE, 4), _state(1, 50.0), 50.0) == "topic_mismatch"
+    assert f.check(TopicRef(TopicKind.TARGET), _event(), 50.0) == "topic_mismatch"
+
+
+def test_topics_build_and_parse() -> None:
+    t = Topics("three_areas")
+    assert t.state(2) == "uavtrack/three_areas/uav/2/state"
+    assert t.status(12) == "uavtrack/three_areas/uav/12/status"
+    assert t.vt_assignment == "uavtrack/three_areas/vt/assignment"
+    assert t.obstacles == "uavtrack/three_areas/map/obstacles"
+    for kind in TopicKind:
+        topic = t.for_kind(kind, 5)
+        ref = t.parse(topic)
+        assert ref is not None
+        assert ref.kind is kind
+        assert ref.sysid == (5 if kind in (TopicKind.STATE, TopicKind.STATUS) else None)
+    assert len(t.subscriptions()) == 6
+
+
+@pytest.mark.parametrize(
+    "topic",
+    [
+        pytest.param("uavtrack/other/target", id="other-mission"),
+        pytest.param("swarm/uav1/status", id="other-app"),
+        pytest.param("uavtrack/three_areas/uav/0/state", id="sysid-0"),
+        pytest.param("uavtrack/three_areas/uav/02/state", id="leading-zero"),
+        pytest.param("uavtrack/three_areas/uav/x/state", id="not-a-number"),
+        pytest.param("uavtrack/three_areas/uav/2/battery", id="unknown-leaf"),
+        pytest.param("uavtrack/three_areas/target/extra", id="too-deep"),
+    ],
+)
+def test_foreign_topics_do_not_parse(topic: str) -> None:
+    assert Topics("three_areas").parse(topic) is None
+
+
+def test_mission_name_must_be_a_topic_level() -> None:
+    with pytest.raises(ValueError, match="topic level"):
+        Topics("a/b")
+    with pytest.raises(ValueError, match="topic level"):
+        Topics("#")
