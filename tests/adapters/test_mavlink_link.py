@@ -293,3 +293,33 @@ async def test_tlog_replays_both_directions(tmp_path: Path) -> None:
     assert ("COMMAND_ACK", SYSID, 1) in seen
     assert ("COMMAND_LONG", SYSID, 191) in seen
     assert ("LOCAL_POSITION_NED", SYSID, 1) in seen
+
+
+@pytest.mark.asyncio
+async def test_tcp_transport_against_a_stream_autopilot() -> None:
+    vehicle = mavlink.MAVLink(None, srcSystem=SYSID, srcComponent=1)
+    parser = mavlink.MAVLink(None)
+    got: list[str] = []
+
+    async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        for _ in range(3):
+            hb = vehicle.heartbeat_encode(2, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 4, 3)
+            writer.write(hb.pack(vehicle))
+            vehicle.seq += 1
+            await writer.drain()
+            data = await reader.read(4096)
+            got.extend(m.get_type() for m in parser.parse_buffer(data) or [])
+            await asyncio.sleep(0.05)
+        writer.close()  # the autopilot hangs up: the link must notice
+
+    server = await asyncio.start_server(serve, "127.0.0.1", 0)
+    port = server.sockets[0].getsockname()[1]
+    async with server, MavlinkLink(f"tcp:127.0.0.1:{port}", SYSID, heartbeat_period_s=0.05) as link:
+        state = await link.wait_heartbeat(2)
+        assert state.flavour is Flavour.ARDUPILOT
+        events = link.events()
+        async with asyncio.timeout(3):
+            while (event := await anext(events)) != LinkStatusChanged(False, event.time_s):
+                pass
+        assert not link.state.link_alive
+    assert "HEARTBEAT" in got

@@ -1,0 +1,77 @@
+"""Connection URL parsing and the error tree (no sockets)."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.adapters.mavlink_link import Endpoint, MavlinkLink, parse_connection_url
+from companion.adapters.mqtt_bus import BrokerAddress, parse_broker_url
+from companion.core import mission
+from companion.errors import (
+    COMPANION_ERRORS,
+    BusError,
+    CommandRejected,
+    CompanionError,
+    ConfigError,
+    LinkError,
+    LinkLost,
+    LinkTimeout,
+    ProtocolError,
+)
+
+
+@pytest.mark.parametrize(
+    ("url", "expected"),
+    [
+        pytest.param("udpin:127.0.0.1:14541", Endpoint("udpin", "127.0.0.1", 14541), id="udpin"),
+        pytest.param("udpin://0.0.0.0:14540", Endpoint("udpin", "0.0.0.0", 14540), id="mavsdk-style"),
+        pytest.param("udpin::14540", Endpoint("udpin", "0.0.0.0", 14540), id="no-host"),
+        pytest.param("udpout:10.0.0.2:14550", Endpoint("udpout", "10.0.0.2", 14550), id="udpout"),
+        pytest.param("tcp:127.0.0.1:5760", Endpoint("tcp", "127.0.0.1", 5760), id="tcp"),
+        pytest.param("tcpout://127.0.0.1:5760", Endpoint("tcp", "127.0.0.1", 5760), id="tcpout"),
+        pytest.param("serial:/dev/ttyACM0:57600", Endpoint("serial", "", 0, "/dev/ttyACM0", 57600), id="serial"),
+    ],
+)  # fmt: skip
+def test_connection_urls(url: str, expected: Endpoint) -> None:
+    assert parse_connection_url(url) == expected
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        pytest.param("bogus://x:1", id="scheme"),
+        pytest.param("udpin:127.0.0.1", id="no-port"),
+        pytest.param("udpin:127.0.0.1:99999", id="port-range"),
+        pytest.param("serial::57600", id="no-device"),
+        pytest.param("", id="empty"),
+    ],
+)
+def test_bad_connection_urls(url: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_connection_url(url)
+    assert (info.value.source, info.value.key) == ("connect", "url")
+
+
+def test_serial_is_not_supported_yet_with_a_clear_error() -> None:
+    with pytest.raises(ConfigError, match="serial links are not supported yet"):
+        MavlinkLink("serial:/dev/ttyACM0:57600", 2)
+
+
+def test_broker_urls() -> None:
+    assert parse_broker_url("mqtt://127.0.0.1:1884") == BrokerAddress("127.0.0.1", 1884)
+    assert parse_broker_url("mqtt://u:p@broker") == BrokerAddress("broker", 1883, "u", "p")
+    with pytest.raises(ConfigError, match="mqtt://"):
+        parse_broker_url("http://127.0.0.1:1883")
+
+
+def test_error_tree() -> None:
+    assert ConfigError is mission.ConfigError  # one class: `except ConfigError` catches both
+    for cls in (LinkError, CommandRejected, BusError, ProtocolError):
+        assert issubclass(cls, CompanionError)
+    assert issubclass(LinkTimeout, LinkError)
+    assert issubclass(LinkLost, LinkError)
+    err = CommandRejected(176, 2, "MAV_RESULT_DENIED")
+    assert (err.command, err.result, err.reason) == (176, 2, "MAV_RESULT_DENIED")
+    assert LinkTimeout("HEARTBEAT", 3.0).timeout_s == 3.0
+    with pytest.raises(COMPANION_ERRORS):
+        mission.parse_mission("not toml [", source="x.toml")
