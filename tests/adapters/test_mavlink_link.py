@@ -190,7 +190,8 @@ async def test_setpoint_guard_never_puts_garbage_on_the_wire(link: MavlinkLink) 
             # the link itself also refuses a direct bad send
             assert not link.send_position_target(LocalNED(math.inf, 0.0, -20.0))
             assert not link.send_position_target(LocalNED(-5.0, 0.0, -20.0))
-        assert streamer.dropped_invalid == 2
+        # NaN and x=500 are dropped; (2.5, 2.5) is reached at once, then (-1, 3) is dropped
+        assert streamer.dropped_invalid == 3
     sent = fake.of_type("SET_POSITION_TARGET_LOCAL_NED")
     assert sent
     for r in sent:
