@@ -8,8 +8,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import socket
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
+from typing import Any
 
 from sitl_mock.serve import ServeConfig, Server
 
@@ -94,3 +95,83 @@ async def running_server(config: ServeConfig) -> AsyncIterator[Server]:
         finally:
             server.stop.set()
         await task
+
+
+class MavClient(asyncio.DatagramProtocol):
+    """A pymavlink 'companion' on an asyncio UDP socket: sysid 2, compid 191 by default."""
+
+    def __init__(self, sysid: int = 2, compid: int = 191) -> None:
+        from pymavlink.dialects.v20 import common as mavlink
+
+        self.mavlink = mavlink
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._rx = mavlink.MAVLink(None)
+        self._rx.robust_parsing = True
+        self.messages: list[Any] = []
+        self._new = asyncio.Event()
+        self.transport: asyncio.DatagramTransport | None = None
+        self.vehicle: tuple[str, int] | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+
+    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
+        self.vehicle = (str(addr[0]), int(addr[1]))
+        for msg in self._rx.parse_buffer(data) or []:
+            self.messages.append(msg)
+        self._new.set()
+
+    @classmethod
+    @contextlib.asynccontextmanager
+    async def listening(cls, port: int, **kwargs: int) -> AsyncIterator[MavClient]:
+        loop = asyncio.get_running_loop()
+        client = cls(**kwargs)
+        transport, _ = await loop.create_datagram_endpoint(
+            lambda: client, local_addr=("127.0.0.1", port)
+        )
+        try:
+            yield client
+        finally:
+            transport.close()
+
+    def send(self, msg: Any, to: tuple[str, int] | None = None) -> None:
+        assert self.transport is not None
+        target = to or self.vehicle
+        assert target is not None, "no vehicle address yet"
+        self.transport.sendto(msg.pack(self.mav), target)
+
+    async def wait_for(
+        self,
+        msg_type: str,
+        predicate: Callable[[Any], bool] = lambda m: True,
+        timeout_s: float = 5.0,
+        since: int = 0,
+    ) -> Any:
+        """The first message of a type (at index >= since) matching a predicate."""
+        loop = asyncio.get_running_loop()
+        end = loop.time() + timeout_s
+        index = since
+        while True:
+            while index < len(self.messages):
+                msg = self.messages[index]
+                index += 1
+                if msg.get_type() == msg_type and predicate(msg):
+                    return msg
+            remaining = end - loop.time()
+            if remaining <= 0:
+                raise AssertionError(f"no {msg_type} matching within {timeout_s} s")
+            self._new.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._new.wait(), remaining)
+
+    def mark(self) -> int:
+        return len(self.messages)
+
+    async def command(self, command: int, *params: float, timeout_s: float = 3.0) -> int:
+        p = [*params] + [0.0] * (7 - len(params))
+        since = self.mark()
+        self.send(self.mav.command_long_encode(2, 1, command, 0, *p))
+        ack = await self.wait_for(
+            "COMMAND_ACK", lambda m: m.command == command, timeout_s, since=since
+        )
+        return int(ack.result)
