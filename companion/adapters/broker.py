@@ -20,15 +20,18 @@ import logging
 import signal
 import socket
 import sys
+import tempfile
 from collections.abc import Sequence
 from types import TracebackType
-from typing import Any, Self
+from typing import IO, Any, Self
 
 from companion.errors import BusError
 
 log = logging.getLogger(__name__)
 
 LOCALHOST = "127.0.0.1"
+#: What the child prints on stdout once it listens.
+READY_LINE = b"amqtt listening"
 
 
 def broker_config(host: str, port: int) -> dict[str, Any]:
@@ -41,6 +44,12 @@ def broker_config(host: str, port: int) -> dict[str, Any]:
         "listeners": {"default": {"type": "tcp", "bind": f"{host}:{port}"}},
         "plugins": {"amqtt.plugins.authentication.AnonymousAuthPlugin": {"allow_anonymous": True}},
     }
+
+
+def _tail(file: IO[bytes]) -> str:
+    file.seek(0)
+    lines = file.read().decode("utf-8", "replace").strip().splitlines()
+    return lines[-1] if lines else "no output"
 
 
 def free_port(host: str = LOCALHOST) -> int:
@@ -129,39 +138,37 @@ class EmbeddedBroker:
         raise BusError(last)
 
     async def _spawn(self) -> None:
-        process = await asyncio.create_subprocess_exec(
-            sys.executable,
-            "-m",
-            "companion.adapters.broker",
-            "--host",
-            self.host,
-            "--port",
-            str(self.port),
-            stdin=asyncio.subprocess.DEVNULL,
-            stdout=asyncio.subprocess.DEVNULL,
-            stderr=asyncio.subprocess.PIPE,
-        )
-        self._process = process
-        ready = asyncio.create_task(
-            wait_until_accepting(self.host, self.port, self.startup_timeout_s)
-        )
-        exited = asyncio.create_task(process.wait())
+        # stderr goes to a file: a pipe nobody drains would fill up and stall the broker
+        stderr_file = await asyncio.to_thread(tempfile.TemporaryFile)
         try:
-            await asyncio.wait({ready, exited}, return_when=asyncio.FIRST_COMPLETED)
+            process = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "companion.adapters.broker",
+                "--host",
+                self.host,
+                "--port",
+                str(self.port),
+                stdin=asyncio.subprocess.DEVNULL,
+                stdout=asyncio.subprocess.PIPE,
+                stderr=stderr_file,
+            )
+            self._process = process
+            assert process.stdout is not None
+            try:
+                # the child prints one line once amqtt is bound; a port squatter that merely
+                # accepts TCP connections cannot fake that
+                async with asyncio.timeout(self.startup_timeout_s):
+                    line = await process.stdout.readline()
+            except TimeoutError:
+                line = b""
+            if line.startswith(READY_LINE):
+                return
+            await self.stop()
+            detail = await asyncio.to_thread(_tail, stderr_file)
         finally:
-            for fut in (ready, exited):
-                if not fut.done():
-                    fut.cancel()
-            await asyncio.gather(ready, exited, return_exceptions=True)
-        if ready.done() and not ready.cancelled() and ready.exception() is None:
-            return
-        await self.stop()
-        stderr = b""
-        if process.stderr is not None:
-            with contextlib.suppress(Exception):
-                stderr = await process.stderr.read()
-        detail = stderr.decode("utf-8", "replace").strip().splitlines()[-1:] or ["no output"]
-        raise BusError(f"embedded broker on port {self.port} did not start: {detail[0]}")
+            await asyncio.to_thread(stderr_file.close)
+        raise BusError(f"embedded broker on port {self.port} did not start: {detail}")
 
     async def stop(self) -> None:
         """SIGTERM the child, SIGKILL it after ``stop_timeout_s``; idempotent."""
@@ -208,6 +215,7 @@ async def serve(host: str, port: int) -> None:
 
     broker = Broker(broker_config(host, port))
     await broker.start()
+    print(f"{READY_LINE.decode()} {host}:{port}", flush=True)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -224,11 +232,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--host", default=LOCALHOST, help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, required=True, help="TCP port")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
+    # amqtt logs every client that vanishes; only errors are worth a line in the stderr file
+    logging.basicConfig(level=logging.ERROR)
     try:
         asyncio.run(serve(args.host, args.port))
-    except OSError as exc:
-        print(f"broker: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+    except Exception as exc:  # amqtt wraps bind errors in BrokerError; report any start failure
+        print(f"broker: cannot serve on {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 1
     return 0
 

@@ -265,3 +265,19 @@ async def test_embedded_broker_lifecycle() -> None:
         assert broker.port == port
         assert broker.pid != pid
     assert broker.pid is None
+
+
+@pytest.mark.asyncio
+async def test_embedded_broker_reports_a_taken_port() -> None:
+    import socket
+
+    from companion.errors import BusError
+
+    with socket.socket() as squatter:
+        squatter.bind(("127.0.0.1", 0))
+        squatter.listen()
+        port = squatter.getsockname()[1]
+        broker = EmbeddedBroker(port)
+        with pytest.raises(BusError, match="address already in use"):
+            await broker.start()
+        assert broker.pid is None
