@@ -33,6 +33,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Literal, Self
 
+from companion.adapters.channel import Channel
 from companion.adapters.tlog import Direction, TlogWriter
 from companion.core.geometry import GridFrame, LocalNED
 from companion.errors import CommandRejected, ConfigError, LinkError, LinkLost, LinkTimeout
@@ -202,7 +203,7 @@ class MavlinkLink:
         self._tracker = CommandTracker()
         self._futures: dict[CommandKey, asyncio.Future[CommandDone]] = {}
         self._command_locks: dict[CommandKey, asyncio.Lock] = {}
-        self._events: asyncio.Queue[LinkEvent] = asyncio.Queue(maxsize=event_queue_size)
+        self._events: Channel[LinkEvent] = Channel(event_queue_size)
         self._state = VehicleState(sysid=sysid)
         self._state_changed = asyncio.Event()
         self._latest_sighting: TargetSighting | None = None
@@ -256,7 +257,9 @@ class MavlinkLink:
             await asyncio.wait(tasks)
         for future in self._futures.values():
             if not future.done():
-                future.cancel()
+                # the waiter is not being cancelled: tell it why its command cannot finish
+                future.set_exception(LinkLost("link closed while waiting for COMMAND_ACK"))
+        self._events.close()
         stack, self._stack = self._stack, None
         self._closed_reason = "link closed"
         if stack is not None:
@@ -364,14 +367,12 @@ class MavlinkLink:
             raise LinkTimeout(f"mode {mode.value}", timeout_s) from None
 
     def events(self) -> AsyncIterator[LinkEvent]:
-        """Sensing and link events in arrival order (one consumer)."""
-        return _QueueIterator(self._events)
+        """Sensing and link events in arrival order (one consumer); ends when the link closes."""
+        return self._events
 
     def _emit(self, event: LinkEvent) -> None:
-        if self._events.full():
-            self._events.get_nowait()
+        if not self._events.send(event):
             self.drops["event_overflow"] += 1
-        self._events.put_nowait(event)
 
     # -- receive path ------------------------------------------------------------------------
 
@@ -644,16 +645,3 @@ def _custom_mode(flavour: Flavour, mode: FlightMode) -> int:
     if flavour is Flavour.UNKNOWN:
         raise LinkError("autopilot flavour unknown: wait_heartbeat() first")
     return custom_mode_for(flavour, mode)
-
-
-class _QueueIterator:
-    """Async iterator over a queue; holds no socket, so it is safe to abandon."""
-
-    def __init__(self, queue: asyncio.Queue[LinkEvent]) -> None:
-        self._queue = queue
-
-    def __aiter__(self) -> Self:
-        return self
-
-    async def __anext__(self) -> LinkEvent:
-        return await self._queue.get()

@@ -36,6 +36,7 @@ from typing import Any, Literal, Protocol, Self
 
 import aiomqtt
 
+from companion.adapters.channel import Channel
 from companion.adapters.log_file import AppendOnlyFile
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
@@ -182,7 +183,7 @@ class PeerBusBase:
         self.drops: Counter[str] = self._filter.drops
         self.send_drops: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
-        self._inbound: asyncio.Queue[InboundMessage] = asyncio.Queue(maxsize=queue_size)
+        self._inbound: Channel[InboundMessage] = Channel(queue_size)
         self._log = AppendOnlyFile(log_path) if log_path is not None else None
         self._log_open = False
 
@@ -320,15 +321,16 @@ class PeerBusBase:
             return None
         self._log_line("in", topic, payload, None, retain, None)
         inbound = InboundMessage(ref.kind, topic, message, now)
-        if self._inbound.full():
-            self._inbound.get_nowait()
+        if not self._inbound.send(inbound):
             self._filter.count("queue_overflow")
-        self._inbound.put_nowait(inbound)
         return inbound
 
     def messages(self) -> AsyncIterator[InboundMessage]:
-        """Inbound messages that passed every filter, in arrival order (one consumer)."""
-        return _QueueIterator(self._inbound)
+        """Inbound messages that passed every filter, in arrival order (one consumer).
+
+        The iterator ends once the bus is closed and the queued messages are drained.
+        """
+        return self._inbound
 
     def _log_line(
         self,
@@ -352,26 +354,17 @@ class PeerBusBase:
         }
         self._log.write((json.dumps(record, separators=(",", ":")) + "\n").encode("utf-8"))
 
-    async def _open_log(self) -> None:
+    async def _begin(self) -> None:
+        self._inbound.reopen()
         if self._log is not None:
             await self._log.__aenter__()
             self._log_open = True
 
-    async def _close_log(self) -> None:
+    async def _end(self) -> None:
+        self._inbound.close()
         if self._log is not None and self._log_open:
             self._log_open = False
             await self._log.__aexit__(None, None, None)
-
-
-class _QueueIterator:
-    def __init__(self, queue: asyncio.Queue[InboundMessage]) -> None:
-        self._queue = queue
-
-    def __aiter__(self) -> Self:
-        return self
-
-    async def __anext__(self) -> InboundMessage:
-        return await self._queue.get()
 
 
 @dataclass(frozen=True, slots=True)
@@ -475,7 +468,7 @@ class MqttBus(PeerBusBase):
     async def __aenter__(self) -> Self:
         if self._task is not None:
             raise RuntimeError("MqttBus is not re-entrant")
-        await self._open_log()
+        await self._begin()
         self._task = asyncio.create_task(self._run(), name=f"mqtt bus {self.sysid}")
         return self
 
@@ -504,7 +497,7 @@ class MqttBus(PeerBusBase):
             if task is not None:
                 task.cancel()
                 await asyncio.wait({task})
-            await self._close_log()
+            await self._end()
 
     def _make_client(self) -> aiomqtt.Client:
         # the will is rebuilt per connect: its seq is reserved right after this session's
@@ -628,7 +621,7 @@ class MemoryBus(PeerBusBase):
     async def __aenter__(self) -> Self:
         if self._open:
             raise RuntimeError("MemoryBus is not re-entrant")
-        await self._open_log()
+        await self._begin()
         self._open = True
         self.hub._attach(self)
         await self.publish_status("online")
@@ -645,7 +638,7 @@ class MemoryBus(PeerBusBase):
         if self._open:
             await self.publish_status("offline", "shutdown")
         self._close()
-        await self._close_log()
+        await self._end()
 
     def kill(self) -> None:
         """Vanish abruptly: the hub publishes our will, as a broker would."""

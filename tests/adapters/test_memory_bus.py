@@ -20,7 +20,7 @@ class FakeClock:
 
 def _drain(bus: MemoryBus) -> list[tuple[TopicKind, int]]:
     out = []
-    while not bus._inbound.empty():
+    while len(bus._inbound):
         m = bus._inbound.get_nowait()
         out.append((m.kind, m.message.sysid))
     return out
