@@ -224,6 +224,10 @@ class MavlinkLink:
     async def __aenter__(self) -> Self:
         if self._stack is not None:
             raise RuntimeError("MavlinkLink is not re-entrant")
+        # a closed link may be entered again: start from a clean transport and stream
+        self._closed_reason = None
+        self._events.reopen()
+        self._peer = None
         stack = AsyncExitStack()
         try:
             if self._tlog_path is not None:
@@ -265,6 +269,7 @@ class MavlinkLink:
         if stack is not None:
             await stack.aclose()
         self._tlog = None
+        self._udp = self._tcp_reader = self._tcp_writer = None
         failures = [t.exception() for t in tasks if not t.cancelled() and t.exception()]
         if failures and exc is None:
             raise LinkError("link background task failed") from failures[0]

@@ -482,7 +482,9 @@ class MqttBus(PeerBusBase):
             client = self._client
             if client is not None and self.connected:
                 # say goodbye ourselves: a clean DISCONNECT suppresses the will
-                reason = "shutdown" if exc is None else f"error: {type(exc).__name__}"
+                # a cancelled owner (TaskGroup teardown, Ctrl-C) is an orderly shutdown too
+                orderly = exc is None or isinstance(exc, asyncio.CancelledError)
+                reason = "shutdown" if orderly else f"error: {type(exc).__name__}"
                 msg = UavStatusMsg(**self._stamp(), status="offline", reason=reason[:64])
                 payload = encode(msg)
                 topic = self.topics.status(self.sysid)
