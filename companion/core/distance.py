@@ -13,6 +13,11 @@ from collections.abc import Mapping, Sequence
 
 from companion.core.grid import INFINITE_COST, STRAIGHT_COST, Cell, Grid
 
+#: The most an 8-connected path can exceed the straight line it follows: at slope 1:2 the octile
+#: length is (1 + (√2 - 1) / 2) / cos(atan(1/2)) ≈ 1.0824 times the Euclidean length. Trackers
+#: fly continuous lines, so a grid distance divided by this is still a lower bound.
+OCTILE_STRETCH = 1.0824
+
 
 def distance_field(grid: Grid, source: Cell) -> list[int]:
     """Cost from ``source`` to every padded cell id (``INFINITE_COST`` where unreachable)."""
@@ -49,9 +54,11 @@ def clairvoyant_bound_steps(
     """Earliest step k at which some tracker could be within capture range of the target.
 
     For each step k of the target's known track, a tracker ``i`` could be there in time when
-    ``(dist_i(target cell at k) - capture_radius) / speed_i <= k``; the bound is the smallest
-    such k (fractional steps are not modelled: it is an integer step). None if no tracker can ever
-    make it before the track ends.
+    ``(D_i(k) - capture_radius) / speed_i <= k``, where ``D_i(k)`` is a lower bound of the
+    shortest flyable distance from its start to the target's position at step k: the larger of
+    the straight-line distance and the true-map grid distance divided by ``OCTILE_STRETCH``
+    (trackers fly any-angle lines, not only grid moves). The bound is the smallest such k; None
+    if no tracker can make it before the track ends.
     """
     fields = {sysid: distance_field(grid, cell) for sysid, cell in starts.items()}
     for k, (tx, ty) in enumerate(target_track):
@@ -63,7 +70,10 @@ def clairvoyant_bound_steps(
             d = field[idx]
             if d >= INFINITE_COST:
                 continue
-            need = max(0.0, d / STRAIGHT_COST - capture_radius_cells)
+            sx, sy = starts[sysid]
+            straight = math.hypot(tx - (sx + 0.5), ty - (sy + 0.5))
+            flyable = max(straight, d / STRAIGHT_COST / OCTILE_STRETCH)
+            need = max(0.0, flyable - capture_radius_cells)
             if need / speeds_cells_per_step[sysid] <= k:
                 return float(k)
     return None
