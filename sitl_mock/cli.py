@@ -17,8 +17,10 @@ from collections.abc import Sequence
 
 from companion.core.mission import ConfigError
 
-#: Modules that register a subcommand, in the order ``--help`` lists them.
-SUBCOMMAND_MODULES: tuple[str, ...] = ("sitl_mock.serve",)
+#: Modules that register a subcommand, in the order ``--help`` lists them. A module that does
+#: not exist (yet) is skipped, so a subcommand can be listed before its module lands; an import
+#: error *inside* a module is not hidden.
+SUBCOMMAND_MODULES: tuple[str, ...] = ("sitl_mock.serve", "sitl_mock.sim")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,7 +30,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in SUBCOMMAND_MODULES:
-        importlib.import_module(name).add_parser(subparsers)
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue
+            raise
+        module.add_parser(subparsers)
     return parser
 
 
