@@ -36,6 +36,7 @@ from companion.core.behaviour.trees import (
     render_tree,
 )
 from companion.core.grid import Cell, Grid
+from companion.core.line_of_sight import shortcut
 from companion.core.mission import AreaKind, Mission, MissionMaps, build_maps
 from companion.core.planning import make_planner
 from companion.core.planning.base import Budget, Plan, Planner, PlanStatus
@@ -313,6 +314,9 @@ class Pursuer:
         self.method = mission.pursuers.method
         width, height = mission.map.width, mission.map.height
         self._width, self._height = width, height
+        self._speed_cells_per_step = (
+            mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
+        )
         if maps is None:
             maps = build_maps(mission)
         known = maps.known if isinstance(maps, MissionMaps) else np.asarray(maps, dtype=bool)
@@ -464,7 +468,7 @@ class Pursuer:
             path = self._remaining_path(own_cell)
             path_from = "kept" if path else "hold"
         if path:
-            waypoints = self._waypoints(path, own_cell)
+            waypoints = self._waypoints(path, own_cell, (own.x, own.y))
         else:
             path = (own_cell,) if self.belief.in_bounds(own_cell) else (start,)
             waypoints = (self._hold_point(own.x, own.y),)
@@ -602,11 +606,31 @@ class Pursuer:
             rest.append(cell)
         return tuple(rest) if len(rest) > 1 else ()
 
-    def _waypoints(self, path: tuple[Cell, ...], own_cell: Cell) -> tuple[Point, ...]:
-        cells = path[1:] if path[0] == own_cell else path
-        if not cells:  # already in the goal cell: settle on its centre
-            cells = path[-1:]
-        return tuple(_cell_centre(c) for c in cells)
+    def _waypoints(self, path: tuple[Cell, ...], own_cell: Cell, own: Point) -> tuple[Point, ...]:
+        """The polyline to fly: path cell centres, with line-of-sight shortcuts.
+
+        Vehicles fly straight between waypoints, so flying cell centre to cell centre would
+        zig-zag along a staircase; the shortcuts fly it as the straight line it approximates
+        (on the belief grid, so no known or sensed obstacle is cut). Only the first few ticks
+        of travel are returned: the next tick replans anyway.
+        """
+        if path[0] == own_cell:
+            points = shortcut(self.belief, own, path)
+        else:  # displaced off the path's start (e.g. own cell blocked): go there first
+            first = _cell_centre(path[0])
+            points = [first, *shortcut(self.belief, first, path)]
+        if not points:  # already in the goal cell: settle on its centre
+            return (_cell_centre(path[-1]),)
+        horizon_cells = max(4.0, 3.0 * self._speed_cells_per_step)
+        out: list[Point] = []
+        here, flown = own, 0.0
+        for point in points:
+            out.append(point)
+            flown += math.hypot(point[0] - here[0], point[1] - here[1])
+            here = point
+            if flown >= horizon_cells:
+                break
+        return tuple(out)
 
     def _hold_point(self, x: float, y: float) -> Point:
         # Hold where we are, but never offer an off-map setpoint.

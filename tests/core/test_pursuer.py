@@ -12,6 +12,7 @@ import py_trees
 import pytest
 
 from companion.core.grid import Cell, Grid
+from companion.core.line_of_sight import segment_clear
 from companion.core.mission import Mission, parse_mission_dict
 from companion.core.planning import PLANNERS, make_planner
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
@@ -152,6 +153,17 @@ def assert_legal(decision: Decision, grid: Grid) -> None:
     assert grid.path_cost(decision.path) is not None, decision.path
 
 
+def assert_flyable(decision: Decision, grid: Grid, own: tuple[float, float]) -> None:
+    """Waypoints are centres of the path's cells, in path order, each leg in line of sight."""
+    centres = [(c[0] + 0.5, c[1] + 0.5) for c in decision.path[1:]]
+    indices = [centres.index(p) for p in decision.waypoints]
+    assert indices == sorted(indices)
+    here = own
+    for point in decision.waypoints:
+        assert segment_clear(grid, here, point), (here, point)
+        here = point
+
+
 @pytest.mark.parametrize(
     ("target", "expected"),
     [
@@ -175,8 +187,7 @@ def test_bt_opp_picks_the_planner_of_the_targets_area(
     assert decision.goal == (math.floor(target[0]), math.floor(target[1]))
     assert decision.path[0] == (1, 6)
     assert decision.path[-1] == decision.goal
-    assert decision.waypoints[0] == (decision.path[1][0] + 0.5, decision.path[1][1] + 0.5)
-    assert decision.waypoints[-1] == (decision.goal[0] + 0.5, decision.goal[1] + 0.5)
+    assert_flyable(decision, pursuer.belief, (1.5, 6.5))
     assert decision.in_area
     assert not decision.caught
     assert decision.role == "solo"
@@ -272,7 +283,7 @@ def test_target_not_observed_holds_then_keeps_the_last_path(
     lost = pursuer.tick(obs(2, (3.2, 6.4), None))
     assert lost.diagnostics["path_from"] == "kept"
     assert lost.path == planned.path[2:]
-    assert lost.waypoints[0] == (4.5, 6.5)
+    assert_flyable(lost, pursuer.belief, (3.2, 6.4))
     assert lost.planner is None
     assert len(recorders["straight"].calls) == 1
 
