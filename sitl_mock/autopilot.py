@@ -13,8 +13,9 @@ PX4
       whose last setpoint is less than 0.5 s old; arming in OFFBOARD needs the same.
     * Leaves OFFBOARD for Hold (AUTO.LOITER) when no setpoint arrived for ``COM_OF_LOSS_T``.
     * Disarms ``COM_DISARM_PRFLT`` seconds after arming if it has not taken off.
-    * NAV_TAKEOFF: AUTO.TAKEOFF, climb to ``MIS_TAKEOFF_ALT``, then AUTO.LOITER (landed_state
-      3 → 2). Armed in OFFBOARD on the ground with a setpoint above ground, it climbs to it.
+    * NAV_TAKEOFF: AUTO.TAKEOFF, climb to p7 (AMSL) or, when p7 is NaN as MAVSDK sends it, to
+      ``MIS_TAKEOFF_ALT``, then AUTO.LOITER (landed_state 3 → 2); refused in the air. Armed in
+      OFFBOARD on the ground with a setpoint above ground, it climbs straight to the setpoint.
 ArduPilot (copter)
     * NAV_TAKEOFF only in GUIDED and armed, to p7 metres; stays in GUIDED.
     * GUIDED position targets persist: no stream is needed, no offboard-loss failsafe.
@@ -214,8 +215,10 @@ class Autopilot:
         *,
         params: dict[str, float] | None = None,
         now_s: float = 0.0,
+        home_alt_amsl_m: float = 0.0,
     ) -> None:
         self.flavour = Flavour(flavour)
+        self.home_alt_amsl_m = home_alt_amsl_m
         table = PX4_MODES if self.flavour is Flavour.PX4 else ARDUPILOT_MODES
         self.modes_by_number: dict[int, ModeSpec] = {m.custom_mode: m for m in table}
         self.modes_by_name: dict[str, ModeSpec] = {m.name: m for m in table}
@@ -519,9 +522,12 @@ class Autopilot:
         if self.in_air:
             return CommandOutcome(MAV_RESULT_DENIED)
         if self.flavour is Flavour.PX4:
-            # PX4's p7 is an AMSL altitude and MAVSDK sends NaN: climb to MIS_TAKEOFF_ALT.
+            # PX4's p7 is an AMSL altitude; NaN (what MAVSDK sends) means MIS_TAKEOFF_ALT.
+            altitude = p[6] - self.home_alt_amsl_m
+            if not (math.isfinite(altitude) and altitude > 0):
+                altitude = self.params["MIS_TAKEOFF_ALT"]
             effects = self._enter(self.modes_by_name["AUTO.TAKEOFF"])
-            self._begin_takeoff(self.params["MIS_TAKEOFF_ALT"])
+            self._begin_takeoff(altitude)
             return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(effects))
         if self.mode.behaviour is not Behaviour.SETPOINT:
             return CommandOutcome(

@@ -274,7 +274,12 @@ class VehicleEndpoint:
         self.sysid = sysid
         self.clock = clock
         self.frame = world.mission.frame()
-        self.autopilot = Autopilot(flavour, params=autopilot_params, now_s=clock.sim_s)
+        self.autopilot = Autopilot(
+            flavour,
+            params=autopilot_params,
+            now_s=clock.sim_s,
+            home_alt_amsl_m=self.frame.origin.alt_m,  # home is on the ground at the origin
+        )
         self.stats = EndpointStats()
         self._bind_port = bind_port
         self._configured: list[Address] = []

@@ -158,6 +158,16 @@ SCENARIOS: dict[str, Scenario] = {
         [Cmd(ARM, 0), Cmd(TAKEOFF, 0), Wait(3.0), Expect(altitude_m=5.0, landed=IN_AIR)],
         params={"MIS_TAKEOFF_ALT": 5.0},
     ),
+    "px4-takeoff-to-p7-amsl": Scenario(
+        PX4,
+        [
+            Cmd(ARM, 0),
+            Cmd((22, NAN, NAN, NAN, NAN, NAN, NAN, 6.0), 0),
+            Wait(3.0),
+            Expect(altitude_m=6.0, mode="AUTO.LOITER"),
+            Cmd(TAKEOFF, MAV_RESULT_DENIED),
+        ],
+    ),
     "px4-takeoff-disarmed-rejected": Scenario(
         PX4, [Cmd(TAKEOFF, MAV_RESULT_TEMPORARILY_REJECTED), Expect(landed=ON_GROUND)]
     ),
