@@ -149,6 +149,11 @@ async def test_bad_setpoints_are_rejected_counted_and_the_last_valid_one_kept(
         setpoint(client, math.nan, 1.0, -10.0)
         await asyncio.sleep(0.2)
         assert ep.stats.rejected_setpoints_by_reason["non_finite"] == 3
+        # LOCAL_OFFSET_NED is relative to where the vehicle is (cell (2.5, 2.5), on the ground).
+        setpoint(client, CELL_M, 2 * CELL_M, -10.0, frame=7)
+        await asyncio.sleep(0.2)
+        assert ep._setpoint_cells == pytest.approx((4.5, 3.5))
+        assert ep.autopilot.setpoint_altitude_m == pytest.approx(10.0)
         assert len([m for m in client.messages[since:] if m.get_type() == "STATUSTEXT"]) == 5
 
 
