@@ -184,15 +184,27 @@ class World:
                 if not route or route[-1] != p:
                     route.append(p)
             return route
+        # A planned route flies shortest paths on the true map through the waypoints (if any),
+        # in order, and then to the exit cell: the target avoids obstacles as a real UAV would.
         goal = self._exit_cell(start)
-        path = _shortest_path(self.grid, start, goal)
-        if path is None:
-            raise ConfigError(
-                self.mission.mission.name,
-                "target.route",
-                f"no path on the true map from {list(start)} to the exit cell {list(goal)}",
-            )
-        return [_centre(c) for c in path]
+        stops = [start, *[(int(w[0]), int(w[1])) for w in t.route.waypoints], goal]
+        cells: list[Cell] = [start]
+        for a, b in itertools.pairwise(stops):
+            if self.grid.is_blocked(b):
+                raise ConfigError(
+                    self.mission.mission.name,
+                    "target.route.waypoints",
+                    f"waypoint {list(b)} is an obstacle on the true map",
+                )
+            leg = _shortest_path(self.grid, a, b)
+            if leg is None:
+                raise ConfigError(
+                    self.mission.mission.name,
+                    "target.route",
+                    f"no path on the true map from {list(a)} to {list(b)}",
+                )
+            cells.extend(leg[1:])
+        return [_centre(c) for c in cells]
 
     def _exit_cell(self, start: Cell) -> Cell:
         width, height = self.grid.width, self.grid.height

@@ -158,6 +158,10 @@ class PlannersSection(_Frozen):
     wall_budget_s: PositiveFloat = 0.2
     iara_epsilon_start: Annotated[float, Field(ge=1.0, le=10.0)] = 2.0
     iara_epsilon_step: Annotated[float, Field(gt=0.0, le=10.0)] = 0.5
+    #: Beyond the paper: fly every planner's path with line-of-sight shortcuts. Off, a grid path
+    #: is flown cell centre to cell centre, as the paper's planners do; Straight's line always
+    #: is flown straight.
+    shortcut_paths: bool = False
 
 
 class Mission(_Frozen):

@@ -468,7 +468,13 @@ class Pursuer:
             path = self._remaining_path(own_cell)
             path_from = "kept" if path else "hold"
         if path:
-            waypoints = self._waypoints(path, own_cell, (own.x, own.y))
+            straight_line = last is not None and last.planner == "straight" and path_from == "new"
+            waypoints = self._waypoints(
+                path,
+                own_cell,
+                (own.x, own.y),
+                shortcut_allowed=straight_line or self.mission.planners.shortcut_paths,
+            )
         else:
             path = (own_cell,) if self.belief.in_bounds(own_cell) else (start,)
             waypoints = (self._hold_point(own.x, own.y),)
@@ -606,19 +612,23 @@ class Pursuer:
             rest.append(cell)
         return tuple(rest) if len(rest) > 1 else ()
 
-    def _waypoints(self, path: tuple[Cell, ...], own_cell: Cell, own: Point) -> tuple[Point, ...]:
-        """The polyline to fly: path cell centres, with line-of-sight shortcuts.
+    def _waypoints(
+        self, path: tuple[Cell, ...], own_cell: Cell, own: Point, *, shortcut_allowed: bool
+    ) -> tuple[Point, ...]:
+        """The polyline to fly: path cell centres, optionally with line-of-sight shortcuts.
 
-        Vehicles fly straight between waypoints, so flying cell centre to cell centre would
-        zig-zag along a staircase; the shortcuts fly it as the straight line it approximates
-        (on the belief grid, so no known or sensed obstacle is cut). Only the first few ticks
-        of travel are returned: the next tick replans anyway.
+        Vehicles fly straight between waypoints. Straight's cell line stands for a straight
+        segment, so it is flown as one (the shortcuts, on the belief grid, never cut a known or
+        sensed obstacle); a grid planner's path is flown cell centre to cell centre, as in the
+        paper, unless ``planners.shortcut_paths`` is on. Only the first few ticks of travel are
+        returned: the next tick replans anyway.
         """
+        lookahead = 40 if shortcut_allowed else 0
         if path[0] == own_cell:
-            points = shortcut(self.belief, own, path)
+            points = shortcut(self.belief, own, path, lookahead)
         else:  # displaced off the path's start (e.g. own cell blocked): go there first
             first = _cell_centre(path[0])
-            points = [first, *shortcut(self.belief, first, path)]
+            points = [first, *shortcut(self.belief, first, path, lookahead)]
         if not points:  # already in the goal cell: settle on its centre
             return (_cell_centre(path[-1]),)
         horizon_cells = max(4.0, 3.0 * self._speed_cells_per_step)
