@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from typing import Any
 
@@ -95,7 +96,13 @@ def test_planned_route_is_a_shortest_legal_path_through_cell_centres(name: str) 
     assert cells[-1][0] == m.map.width - 1
     cost = world.grid.path_cost(cells)
     assert cost is not None, "every step is a legal 8-connected move without corner cutting"
-    assert cost == dijkstra_cost(world.grid, cells[0], cells[-1])
+    # Each leg between consecutive stops (start, waypoints, exit) is a shortest path.
+    stops = [tuple(m.target.start), *(tuple(w) for w in m.target.route.waypoints), cells[-1]]
+    indices = [cells.index(s) for s in stops]
+    assert indices == sorted(indices)
+    for i, j in itertools.pairwise(indices):
+        leg_cost = world.grid.path_cost(cells[i : j + 1])
+        assert leg_cost == dijkstra_cost(world.grid, cells[i], cells[j])
 
 
 def test_planned_route_exit_falls_back_to_nearest_free_cell_in_the_last_column() -> None:
