@@ -43,6 +43,16 @@ def moves_with_offsets(grid: Grid) -> list[tuple[int, int, int, int, int, int]]:
     ]
 
 
+def distance_table(grid: Grid) -> tuple[list[int], int]:
+    """``(table, offset)`` with ``table[i] == abs(i - offset)`` for any row or column delta.
+
+    Planners keep ``goal_row - offset`` and ``goal_col - offset`` per goal, so both octile
+    components are one list read each, with nothing rebuilt when the goal moves.
+    """
+    offset = max(grid.stride, grid.height + 2)
+    return [abs(i - offset) for i in range(2 * offset + 1)], offset
+
+
 def clock_deadline(budget: Budget) -> tuple[Callable[[], float] | None, float]:
     """The budget's clock and the time it runs out, or ``(None, 0.0)`` without a time budget."""
     if budget.time_s is None or budget.clock is None:
@@ -76,6 +86,7 @@ class AStar:
         self._heap: list[tuple[int, int, int]] = []
         self._expanded: list[int] = []
         self._suspended: tuple[int, int, int] | None = None
+        self._ab, self._ab_offset = distance_table(grid)
 
     def reset(self) -> None:
         """Forget the search (the next call plans from scratch)."""
@@ -122,11 +133,10 @@ class AStar:
         stride = grid.stride
         straight = STRAIGHT_COST
         extra = _DIAGONAL_EXTRA
+        ab = self._ab
         goal_row, goal_col = divmod(t, stride)
-        # |row - goal_row| and |col - goal_col| per padded row/column: the octile heuristic then
-        # costs two list reads per push instead of a divmod.
-        hy = [abs(r - goal_row) for r in range(grid.height + 2)]
-        hx = [abs(c - goal_col) for c in range(stride)]
+        goal_row -= self._ab_offset
+        goal_col -= self._ab_offset
         moves = moves_with_offsets(grid)
         limit = expansion_limit(budget, 0)
         clock, deadline = clock_deadline(budget)
@@ -150,6 +160,8 @@ class AStar:
             count += 1
             expanded.append(u)
             row, col = divmod(u, stride)
+            row -= goal_row
+            col -= goal_col
             for delta, cost, ca, cb, mdx, mdy in moves:
                 v = u + delta
                 if blocked[v] or blocked[u + ca] or blocked[u + cb]:
@@ -158,8 +170,8 @@ class AStar:
                 if ng < g[v]:
                     g[v] = ng
                     parent[v] = u
-                    dx = hx[col + mdx]
-                    dy = hy[row + mdy]
+                    dx = ab[col + mdx]
+                    dy = ab[row + mdy]
                     if dx > dy:
                         heappush(heap, (ng + straight * dx + extra * dy, -ng, v))
                     else:

@@ -12,6 +12,7 @@ from companion.core.planning.astar import (
     CLOCK_CHECK_INTERVAL,
     checked_index,
     clock_deadline,
+    distance_table,
     expansion_limit,
     moves_with_offsets,
 )
@@ -74,6 +75,8 @@ class IARAStar:
         self.v: list[int] = []
         self.bp: list[int] = []
         self.closed: list[int] = []
+        self._clean = False
+        self._allocate()
         self.open_set: set[int] = set()
         self.incons: set[int] = set()
         self._heap: list[tuple[float, int, int]] = []
@@ -81,11 +84,14 @@ class IARAStar:
         self.epsilon = self.epsilon_start
         self._root = -1
         self._goal = -1
-        self._hx: list[int] = []
-        self._hy: list[int] = []
-        self._best: tuple[int, tuple[Cell, ...]] | None = None
+        self._ab, self._ab_offset = distance_table(grid)
+        # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
+        self._goal_row = self._goal_col = 0
+        self._best: tuple[int, list[int]] | None = None
         self._bound = math.inf
         self._published_iteration = -1
+        # A finished iteration's (cost, path ids, g[goal]) whose ε′ is not computed yet.
+        self._pending: tuple[int, list[int], int] | None = None
         #: (cost, ε′) of every path published in the current episode, in order.
         self.published: list[tuple[int, float]] = []
         #: States removed by the last re-rooting (diagnostics for benchmarks).
@@ -93,7 +99,7 @@ class IARAStar:
 
     def reset(self) -> None:
         """Forget all search state (the next call starts a fresh search)."""
-        self.g, self.v, self.bp, self.closed = [], [], [], []
+        self._allocate()
         self.open_set, self.incons, self._heap = set(), set(), []
         self._root = self._goal = -1
         self._best = None
@@ -104,30 +110,37 @@ class IARAStar:
 
     def _set_goal(self, goal: int) -> None:
         self._goal = goal
-        stride = self.grid.stride
-        goal_row, goal_col = divmod(goal, stride)
-        self._hy = [abs(r - goal_row) for r in range(self.grid.height + 2)]
-        self._hx = [abs(c - goal_col) for c in range(stride)]
+        goal_row, goal_col = divmod(goal, self.grid.stride)
+        self._goal_row = goal_row - self._ab_offset
+        self._goal_col = goal_col - self._ab_offset
 
     def _h_function(self) -> Callable[[int], int]:
-        stride, hx, hy = self.grid.stride, self._hx, self._hy
+        stride, ab = self.grid.stride, self._ab
+        goal_row, goal_col = self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
 
         def h(s: int) -> int:
             row, col = divmod(s, stride)
-            dx, dy = hx[col], hy[row]
+            dx, dy = ab[col - goal_col], ab[row - goal_row]
             return straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
 
         return h
 
     # -- episodes -------------------------------------------------------------------------------
 
-    def _initialize(self, start: int, goal: int) -> None:
+    def _allocate(self) -> None:
+        # Fresh per-state arrays, made ahead of the first search so it does not pay for them.
         size = self._size
         self.g = [INF] * size
         self.v = [INF] * size
         self.bp = [-1] * size
         self.closed = [0] * size
+        self._clean = True
+
+    def _initialize(self, start: int, goal: int) -> None:
+        if not self._clean:
+            self._allocate()
+        self._clean = False
         self.iteration = 1
         self.epsilon = self.epsilon_start
         self._root = start
@@ -142,11 +155,12 @@ class IARAStar:
         self._best = None
         self._bound = math.inf
         self._published_iteration = -1
+        self._pending = None
         self.published = []
 
     def _reroot(self, start: int) -> None:
         """Steps 1–3 of brief §5.2: keep the subtree of ``start``, delete the rest, refill."""
-        g, v, bp, closed = self.g, self.v, self.bp, self.closed
+        g, v, bp = self.g, self.v, self.bp
         open_set, incons = self.open_set, self.incons
         blocked = self.grid.blocked
         moves = self._moves
@@ -171,9 +185,9 @@ class IARAStar:
         for u in deleted:
             g[u] = v[u] = INF
             bp[u] = -1
-            closed[u] = 0
-            open_set.discard(u)
-            incons.discard(u)
+        # (CLOSED needs no clearing: step 4 starts a new iteration.)
+        open_set.difference_update(deleted)
+        incons.difference_update(deleted)
         # Step 3: the fringe — deleted states with an expanded (kept) predecessor.
         for d in deleted:
             if blocked[d]:
@@ -181,10 +195,8 @@ class IARAStar:
             best, best_p = INF, -1
             for delta, cost, ca, cb, _, _ in moves:
                 p = d + delta
-                if blocked[p] or blocked[d + ca] or blocked[d + cb]:
-                    continue
                 value = v[p] + cost
-                if value < best:
+                if value < best and not (blocked[p] or blocked[d + ca] or blocked[d + cb]):
                     best, best_p = value, p
             if best_p >= 0:
                 g[d] = best
@@ -200,8 +212,7 @@ class IARAStar:
         self.incons = set()
         self.iteration += 1
         g = self.g
-        h = self._h_function()
-        scored = [(g[s], h(s), s) for s in self.open_set]
+        scored = self._scored_open()
         epsilon = self.epsilon
         g_goal = g[goal]
         min_key = min((gs + epsilon * hs for gs, hs, _ in scored), default=math.inf)
@@ -212,16 +223,49 @@ class IARAStar:
         heapify(self._heap)
         self._new_episode_record()
 
+    def _scored_open(self) -> list[tuple[int, int, int]]:
+        """``(g, h, id)`` for every OPEN state, with the heuristic inlined."""
+        g, ab, stride = self.g, self._ab, self.grid.stride
+        goal_row, goal_col = self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        scored = []
+        for s in self.open_set:
+            row, col = divmod(s, stride)
+            dx, dy = ab[col - goal_col], ab[row - goal_row]
+            scored.append(
+                (g[s], straight * dx + extra * dy if dx > dy else straight * dy + extra * dx, s)
+            )
+        return scored
+
     def _next_iteration(self) -> None:
-        """ARA*: decrease ε, move INCONS into OPEN, logically clear CLOSED, re-key."""
-        self.epsilon = max(1.0, self.epsilon - self.epsilon_step)
+        """ARA*: decrease ε, move INCONS into OPEN, logically clear CLOSED, re-key.
+
+        The re-key visits OPEN ∪ INCONS anyway, so it also yields ε′ of the iteration that
+        just finished (``_pending``) without a separate scan.
+        """
+        previous_epsilon = self.epsilon
+        epsilon = self.epsilon = max(1.0, previous_epsilon - self.epsilon_step)
         self.open_set |= self.incons
         self.incons = set()
         self.iteration += 1
-        g, epsilon = self.g, self.epsilon
-        h = self._h_function()
-        self._heap = [(g[s] + epsilon * h(s), -g[s], s) for s in self.open_set]
-        heapify(self._heap)
+        g, ab, stride = self.g, self._ab, self.grid.stride
+        goal_row, goal_col = self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        lower = INF
+        heap = []
+        for s in self.open_set:
+            row, col = divmod(s, stride)
+            dx, dy = ab[col - goal_col], ab[row - goal_row]
+            h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+            gs = g[s]
+            if gs + h < lower:
+                lower = gs + h
+            heap.append((gs + epsilon * h, -gs, s))
+        heapify(heap)
+        self._heap = heap
+        if self._pending is not None:
+            cost, ids, g_goal = self._pending
+            self._publish(cost, ids, self._bound_from(lower, g_goal, previous_epsilon))
 
     # -- ARA* -----------------------------------------------------------------------------------
 
@@ -233,7 +277,7 @@ class IARAStar:
         open_set, incons, heap = self.open_set, self.incons, self._heap
         blocked = self.grid.blocked
         moves = self._moves
-        hx, hy = self._hx, self._hy
+        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         stride = self.grid.stride
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
         root, goal = self._root, self._goal
@@ -256,6 +300,8 @@ class IARAStar:
             closed[s] = iteration
             count += 1
             row, col = divmod(s, stride)
+            row -= goal_row
+            col -= goal_col
             for delta, cost, ca, cb, mdx, mdy in moves:
                 t = s + delta
                 if blocked[t] or blocked[s + ca] or blocked[s + cb] or t == root:
@@ -266,7 +312,7 @@ class IARAStar:
                     bp[t] = s
                     if closed[t] != iteration:
                         open_set.add(t)
-                        dx, dy = hx[col + mdx], hy[row + mdy]
+                        dx, dy = ab[col + mdx], ab[row + mdy]
                         h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
                         heappush(heap, (value + epsilon * h, -value, t))
                     else:
@@ -280,44 +326,64 @@ class IARAStar:
         if epsilon <= 1.0:
             return 1.0
         g = self.g
-        c0 = 0 if self._skip_offset_in_bound else g[self._root]
-        h = self._h_function()
-        lower = min(
-            (g[s] - c0 + h(s) for s in (*self.open_set, *self.incons)),
-            default=INF,
-        )
+        stride, ab = self.grid.stride, self._ab
+        goal_row, goal_col = self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        lower = INF
+        for members in (self.open_set, self.incons):
+            for s in members:
+                row, col = divmod(s, stride)
+                dx, dy = ab[col - goal_col], ab[row - goal_row]
+                f = g[s] + (straight * dx + extra * dy if dx > dy else straight * dy + extra * dx)
+                if f < lower:
+                    lower = f
+        return self._bound_from(lower, g[self._goal], epsilon)
+
+    def _bound_from(self, lower: int, g_goal: int, epsilon: float) -> float:
+        """ε′ from ``lower = min (g + h)`` over OPEN ∪ INCONS, both sides less ``c0``."""
         if lower >= INF:
             return 1.0
+        c0 = 0 if self._skip_offset_in_bound else self.g[self._root]
+        lower -= c0
         if lower <= 0:
             return epsilon
-        return max(1.0, min(epsilon, (g[self._goal] - c0) / lower))
+        return max(1.0, min(epsilon, (g_goal - c0) / lower))
 
-    def _extract(self) -> tuple[int, tuple[Cell, ...]]:
+    def _extract(self) -> tuple[int, list[int]]:
+        """The back-pointer path (ids, root first) and its cost summed edge by edge."""
         bp, root = self.bp, self._root
+        straight_deltas = {1, -1, self.grid.stride, -self.grid.stride}
         ids = [self._goal]
         u = ids[0]
+        cost = 0
         while u != root:
-            u = bp[u]
-            if u < 0 or len(ids) > self._size:
+            p = bp[u]
+            if p < 0 or len(ids) > self._size:
                 raise RuntimeError("I-ARA* invariant broken: back-pointers miss the root")
-            ids.append(u)
+            # Every bp edge was a legal move when it was set, and the map is static.
+            cost += STRAIGHT_COST if u - p in straight_deltas else DIAGONAL_COST
+            ids.append(p)
+            u = p
         ids.reverse()
-        grid = self.grid
-        path = tuple(grid.cell(i) for i in ids)
         if self._skip_offset_in_cost:
-            return self.g[self._goal], path
-        cost = grid.path_cost(path)
-        if cost is None:
-            raise RuntimeError("I-ARA* invariant broken: back-pointer path is not legal")
-        return cost, path
+            return self.g[self._goal], ids
+        return cost, ids
 
-    def _publish(self) -> None:
-        cost, path = self._extract()
-        bound = self.eps_prime()
+    def _finish_iteration(self) -> None:
+        cost, ids = self._extract()
+        self._published_iteration = self.iteration
+        if self.epsilon <= 1.0:
+            self._publish(cost, ids, 1.0)
+        else:
+            # ε′ comes with the next re-key's scan (or eps_prime() if the call ends first).
+            self._pending = (cost, ids, self.g[self._goal])
+
+    def _publish(self, cost: int, ids: list[int], bound: float) -> None:
+        self._pending = None
         # ARA*'s successive g[goal] never increase, but a later back-pointer path can cost a
         # little more than an earlier one; the cheaper path meets the newer bound too.
         if self._best is None or cost < self._best[0]:
-            self._best = (cost, path)
+            self._best = (cost, ids)
         self._bound = min(self._bound, bound)
         self.published.append((self._best[0], self._bound))
 
@@ -367,13 +433,17 @@ class IARAStar:
                 break
             if result is _Search.NO_PATH:
                 return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
-            self._publish()
-            self._published_iteration = self.iteration
+            self._finish_iteration()
             if count >= limit or (clock is not None and clock() >= deadline):
                 break
+        if self._pending is not None:
+            cost, ids, _ = self._pending
+            self._publish(cost, ids, self.eps_prime())
         if self._best is None:
             return Plan(PlanStatus.BUDGET_EXHAUSTED, (), None, count, math.inf, self.name)
-        cost, path = self._best
+        cost, ids = self._best
+        stride = self.grid.stride
+        path = tuple((i % stride - 1, i // stride - 1) for i in ids)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
 
 

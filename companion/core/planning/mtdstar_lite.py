@@ -10,12 +10,15 @@ from companion.core.planning.astar import (
     CLOCK_CHECK_INTERVAL,
     checked_index,
     clock_deadline,
+    distance_table,
     expansion_limit,
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 
 INF = INFINITE_COST
+#: Shifts an under-consistent state's second key component below every over-consistent one.
+UNDER = 2 * INFINITE_COST
 _DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
 
 Entry = tuple[int, int, int]
@@ -45,6 +48,9 @@ class MTDStarLite:
 
     name = "mtdstar"
 
+    #: The paper's second key component ``min(g, rhs)`` instead of this module's tie-breaking.
+    _paper_tie_breaking = False
+
     #: Test switches. Mutants the oracle tests must catch: forget ``km += h(old_goal, goal)``;
     #: move the root without deleting the old tree. A correct variant: Basic MT-D* Lite's
     #: deletion (only the old root is detached; the search repairs the rest state by state).
@@ -59,30 +65,40 @@ class MTDStarLite:
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
+        self._clean = False
+        self._allocate()
         self.km = 0
         self._open: dict[int, Entry] = {}
         self._heap: list[Entry] = []
         self._start = -1
         self._goal = -1
-        self._hx: list[int] = []
-        self._hy: list[int] = []
+        self._ab, self._ab_offset = distance_table(grid)
+        # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
+        self._goal_row = self._goal_col = 0
         #: States removed by the last optimized deletion (diagnostics for benchmarks).
         self.last_deleted = 0
 
     def reset(self) -> None:
         """Forget all search state (the next call re-initialises)."""
-        self.g, self.rhs, self.par = [], [], []
+        self._allocate()
         self._open, self._heap = {}, []
         self._start = self._goal = -1
         self.km = 0
 
     # -- the paper's procedures -----------------------------------------------------------------
 
-    def _initialize(self, start: int, goal: int) -> None:
+    def _allocate(self) -> None:
+        # Fresh per-state arrays, made ahead of the first search so it does not pay for them.
         size = self._size
         self.g = [INF] * size
         self.rhs = [INF] * size
         self.par = [-1] * size
+        self._clean = True
+
+    def _initialize(self, start: int, goal: int) -> None:
+        if not self._clean:
+            self._allocate()
+        self._clean = False
         self.km = 0
         self._start = start
         self._set_goal(goal)
@@ -93,25 +109,44 @@ class MTDStarLite:
 
     def _set_goal(self, goal: int) -> None:
         self._goal = goal
-        stride = self.grid.stride
-        goal_row, goal_col = divmod(goal, stride)
-        # |row - goal_row| and |col - goal_col| per padded row/column, for inlined heuristics.
-        self._hy = [abs(r - goal_row) for r in range(self.grid.height + 2)]
-        self._hx = [abs(c - goal_col) for c in range(stride)]
+        goal_row, goal_col = divmod(goal, self.grid.stride)
+        self._goal_row = goal_row - self._ab_offset
+        self._goal_col = goal_col - self._ab_offset
 
     def _h(self, s: int) -> int:
         row, col = divmod(s, self.grid.stride)
-        dx, dy = self._hx[col], self._hy[row]
+        dx, dy = self._ab[col - self._goal_col], self._ab[row - self._goal_row]
         if dx > dy:
             return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
         return STRAIGHT_COST * dy + _DIAGONAL_EXTRA * dx
 
     def calculate_key(self, s: int) -> tuple[int, int]:
-        """``(min(g, rhs) + h(s, goal) + km, min(g, rhs))``; ``(∞, ∞)`` for unreached states."""
-        m = min(self.g[s], self.rhs[s])
+        """``(min(g, rhs) + h(s, goal) + km, k2)``; ``(∞, ∞)`` for unreached states.
+
+        The paper's ``k2 = min(g, rhs)`` breaks ties of k1 toward smaller g. On octile grids
+        every search then expands the whole plateau of states whose f equals the goal's (all
+        the equally short paths), which A* avoids by preferring larger g. Here ties go first to
+        under-consistent states (``k2 = g - UNDER``, smaller g first, as in the paper), then to
+        over-consistent ones with larger rhs (``k2 = -rhs``); a consistent state is keyed like
+        an over-consistent one. Why that stays exact: an over-consistent state u is settled
+        with a wrong rhs only if some state on its true shortest path, or the stale
+        under-consistent state its rhs came from, is still queued; with a consistent h the
+        former has a strictly smaller k1, and the latter a k1 no larger and, on a tie, the
+        smaller k2. So ties never decide correctness, and the goal with ``k2 = -g[goal]`` stops
+        the search before the plateau of over-consistent states behind it. The Dijkstra oracle
+        tests run both orders (``_paper_tie_breaking``).
+        """
+        g_s, rhs_s = self.g[s], self.rhs[s]
+        m = min(g_s, rhs_s)
         if m >= INF:
             return (INF, INF)
-        return (m + self._h(s) + self.km, m)
+        if self._paper_tie_breaking:
+            k2 = m
+        elif g_s < rhs_s:
+            k2 = g_s - UNDER
+        else:
+            k2 = -rhs_s
+        return (m + self._h(s) + self.km, k2)
 
     def update_state(self, u: int) -> None:
         """Put ``u`` on OPEN with a fresh key if it is locally inconsistent, else take it off."""
@@ -186,12 +221,29 @@ class MTDStarLite:
                     stack.append(v)
         for u in deleted:
             open_.pop(u, None)
+        blocked = self.grid.blocked
+        moves = self._moves
+        heap = self._heap
+        h = self._h
+        km = self.km
+        paper = self._paper_tie_breaking
         for u in deleted:
-            value, p = self.best_pred(u)
-            if p >= 0:
-                rhs[u] = value
-                par[u] = p
-                self.update_state(u)
+            if blocked[u]:
+                continue
+            # best_pred(u), inlined: only kept states have a finite g now.
+            best, best_p = INF, -1
+            for delta, cost, ca, cb, _, _ in moves:
+                p = u + delta
+                value = g[p] + cost
+                if value < best and not (blocked[p] or blocked[u + ca] or blocked[u + cb]):
+                    best, best_p = value, p
+            if best_p >= 0:
+                rhs[u] = best
+                par[u] = best_p
+                # update_state(u): g[u] is ∞ here, so u is over-consistent and goes on OPEN.
+                entry = (best + h(u) + km, best if paper else -best, u)
+                open_[u] = entry
+                heappush(heap, entry)
         self.last_deleted = len(deleted)
 
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
@@ -225,9 +277,10 @@ class MTDStarLite:
         blocked = self.grid.blocked
         stride = self.grid.stride
         moves = self._moves
-        hx, hy = self._hx, self._hy
+        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
         start, goal, km = self._start, self._goal, self.km
+        paper = self._paper_tie_breaking
         limit = expansion_limit(budget, 0)
         clock, deadline = clock_deadline(budget)
         count = 0
@@ -244,17 +297,30 @@ class MTDStarLite:
             k1, k2, u = top
             if m < INF:
                 goal_k1 = m + km
-                if not (k1 < goal_k1 or (k1 == goal_k1 and k2 < m) or rhs_goal != g_goal):
+                if paper:
+                    goal_k2 = m
+                elif g_goal < rhs_goal:
+                    goal_k2 = g_goal - UNDER
+                else:
+                    goal_k2 = -rhs_goal
+                if not (k1 < goal_k1 or (k1 == goal_k1 and k2 < goal_k2) or rhs_goal != g_goal):
                     return True, count
             # An unreached goal has key (∞, ∞): continue while any finite key remains.
             g_u, rhs_u = g[u], rhs[u]
-            m = g_u if g_u < rhs_u else rhs_u
+            if g_u < rhs_u:
+                m = g_u
+                new_k2 = g_u if paper else g_u - UNDER
+            else:
+                m = rhs_u
+                new_k2 = rhs_u if paper else -rhs_u
             row, col = divmod(u, stride)
-            dx, dy = hx[col], hy[row]
+            row -= goal_row
+            col -= goal_col
+            dx, dy = ab[col], ab[row]
             h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
             new_k1 = m + h + km
-            if k1 < new_k1 or (k1 == new_k1 and k2 < m):
-                entry = (new_k1, m, u)
+            if k1 < new_k1 or (k1 == new_k1 and k2 < new_k2):
+                entry = (new_k1, new_k2, u)
                 open_[u] = entry
                 heapreplace(heap, entry)
                 continue
@@ -278,12 +344,17 @@ class MTDStarLite:
                         # update_state(s), inlined: s is now inconsistent unless g[s] == value.
                         g_s = g[s]
                         if g_s != value:
-                            m = g_s if g_s < value else value
-                            dx, dy = hx[col + mdx], hy[row + mdy]
-                            if dx > dy:
-                                entry = (m + straight * dx + extra * dy + km, m, s)
+                            if g_s < value:
+                                m = g_s
+                                k2 = g_s if paper else g_s - UNDER
                             else:
-                                entry = (m + straight * dy + extra * dx + km, m, s)
+                                m = value
+                                k2 = value if paper else -value
+                            dx, dy = ab[col + mdx], ab[row + mdy]
+                            if dx > dy:
+                                entry = (m + straight * dx + extra * dy + km, k2, s)
+                            else:
+                                entry = (m + straight * dy + extra * dx + km, k2, s)
                             open_[s] = entry
                             heappush(heap, entry)
                         elif s in open_:
@@ -352,16 +423,19 @@ class MTDStarLite:
 
     def _path(self, s: int, t: int) -> tuple[Cell, ...]:
         par = self.par
-        ids = [t]
+        stride = self.grid.stride
+        cells = []
         u = t
-        while u != s:
+        for _ in range(self._size):
+            row, col = divmod(u, stride)
+            cells.append((col - 1, row - 1))
+            if u == s:
+                cells.reverse()
+                return tuple(cells)
             u = par[u]
-            if u < 0 or len(ids) > self._size:
-                raise RuntimeError("MT-D* Lite invariant broken: the goal's parents miss the root")
-            ids.append(u)
-        ids.reverse()
-        cell = self.grid.cell
-        return tuple(cell(i) for i in ids)
+            if u < 0:
+                break
+        raise RuntimeError("MT-D* Lite invariant broken: the goal's parents miss the root")
 
 
 def make_mtdstar(grid: Grid) -> MTDStarLite:
