@@ -75,6 +75,7 @@ class IARAStar:
         self.v: list[int] = []
         self.bp: list[int] = []
         self.closed: list[int] = []
+        self._hval: list[int] = []
         self._clean = False
         self._allocate()
         self.open_set: set[int] = set()
@@ -135,6 +136,8 @@ class IARAStar:
         self.v = [INF] * size
         self.bp = [-1] * size
         self.closed = [0] * size
+        # h of OPEN ∪ INCONS members for the current goal (written whenever h is computed).
+        self._hval = [0] * size
         self._clean = True
 
     def _initialize(self, start: int, goal: int) -> None:
@@ -148,7 +151,8 @@ class IARAStar:
         self.g[start] = 0
         self.open_set = {start}
         self.incons = set()
-        self._heap = [(self.epsilon * self._h_function()(start), 0, start)]
+        h = self._hval[start] = self._h_function()(start)
+        self._heap = [(self.epsilon * h, 0, start)]
         self._new_episode_record()
 
     def _new_episode_record(self) -> None:
@@ -224,17 +228,16 @@ class IARAStar:
         self._new_episode_record()
 
     def _scored_open(self) -> list[tuple[int, int, int]]:
-        """``(g, h, id)`` for every OPEN state, with the heuristic inlined."""
-        g, ab, stride = self.g, self._ab, self.grid.stride
+        """``(g, h, id)`` for every OPEN state under a new goal; refreshes the h cache."""
+        g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
         goal_row, goal_col = self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
         scored = []
         for s in self.open_set:
             row, col = divmod(s, stride)
             dx, dy = ab[col - goal_col], ab[row - goal_row]
-            scored.append(
-                (g[s], straight * dx + extra * dy if dx > dy else straight * dy + extra * dx, s)
-            )
+            h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+            scored.append((g[s], h, s))
         return scored
 
     def _next_iteration(self) -> None:
@@ -248,16 +251,13 @@ class IARAStar:
         self.open_set |= self.incons
         self.incons = set()
         self.iteration += 1
-        g, ab, stride = self.g, self._ab, self.grid.stride
-        goal_row, goal_col = self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        g, hval = self.g, self._hval
         lower = INF
         heap = []
+        # Same goal as the episode's first iteration, so every member's cached h is current.
         for s in self.open_set:
-            row, col = divmod(s, stride)
-            dx, dy = ab[col - goal_col], ab[row - goal_row]
-            h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
             gs = g[s]
+            h = hval[s]
             if gs + h < lower:
                 lower = gs + h
             heap.append((gs + epsilon * h, -gs, s))
@@ -273,7 +273,7 @@ class IARAStar:
         self, limit: int, clock: Callable[[], float] | None, deadline: float
     ) -> tuple[_Search, int]:
         """Weighted A* with the current ε until ``g[goal] <= min key``; ``(result, expansions)``."""
-        g, v, bp, closed = self.g, self.v, self.bp, self.closed
+        g, v, bp, closed, hval = self.g, self.v, self.bp, self.closed, self._hval
         open_set, incons, heap = self.open_set, self.incons, self._heap
         blocked = self.grid.blocked
         moves = self._moves
@@ -314,6 +314,7 @@ class IARAStar:
                         open_set.add(t)
                         dx, dy = ab[col + mdx], ab[row + mdy]
                         h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                        hval[t] = h
                         heappush(heap, (value + epsilon * h, -value, t))
                     else:
                         incons.add(t)
@@ -326,15 +327,11 @@ class IARAStar:
         if epsilon <= 1.0:
             return 1.0
         g = self.g
-        stride, ab = self.grid.stride, self._ab
-        goal_row, goal_col = self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        hval = self._hval
         lower = INF
         for members in (self.open_set, self.incons):
             for s in members:
-                row, col = divmod(s, stride)
-                dx, dy = ab[col - goal_col], ab[row - goal_row]
-                f = g[s] + (straight * dx + extra * dy if dx > dy else straight * dy + extra * dx)
+                f = g[s] + hval[s]
                 if f < lower:
                     lower = f
         return self._bound_from(lower, g[self._goal], epsilon)
@@ -424,9 +421,14 @@ class IARAStar:
         limit = expansion_limit(budget, 0)
         clock, deadline = clock_deadline(budget)
         count = 0
-        while not (self._best is not None and self._bound <= 1.0):
+        while True:
             if self._published_iteration == self.iteration:
+                # This iteration is done; a next one only while the bound can still improve.
+                if self._pending is None and self._bound <= 1.0:
+                    break
                 self._next_iteration()
+                if self._bound <= 1.0:
+                    break
             result, n = self.improve_path(limit - count, clock, deadline)
             count += n
             if result is _Search.TIMEOUT:

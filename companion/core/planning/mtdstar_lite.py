@@ -41,6 +41,10 @@ class MTDStarLite:
     - a cell that flipped (either way) has every changed edge inside ``{x} ∪ N8(x)``, so the
       ``rhs`` and ``par`` of those nine states are recomputed from scratch (brief §1.5).
 
+    One deliberate change from the paper: k1 ties are broken toward larger g, as in A*, with
+    under-consistent states first (``calculate_key`` gives the reason it stays exact); the
+    paper's order is kept behind ``_paper_tie_breaking`` and passes the same oracle tests.
+
     Cells the caller has not sensed are simply free on the grid it passes. The OPEN list holds
     ``(k1, k2, id)`` entries; an entry is live only while ``_open[id]`` is that very tuple
     (identity test), so updates push and never search the heap.
@@ -125,16 +129,21 @@ class MTDStarLite:
 
         The paper's ``k2 = min(g, rhs)`` breaks ties of k1 toward smaller g. On octile grids
         every search then expands the whole plateau of states whose f equals the goal's (all
-        the equally short paths), which A* avoids by preferring larger g. Here ties go first to
-        under-consistent states (``k2 = g - UNDER``, smaller g first, as in the paper), then to
-        over-consistent ones with larger rhs (``k2 = -rhs``); a consistent state is keyed like
-        an over-consistent one. Why that stays exact: an over-consistent state u is settled
-        with a wrong rhs only if some state on its true shortest path, or the stale
-        under-consistent state its rhs came from, is still queued; with a consistent h the
-        former has a strictly smaller k1, and the latter a k1 no larger and, on a tie, the
-        smaller k2. So ties never decide correctness, and the goal with ``k2 = -g[goal]`` stops
-        the search before the plateau of over-consistent states behind it. The Dijkstra oracle
-        tests run both orders (``_paper_tie_breaking``).
+        the equally short paths), which A* avoids by preferring larger g. Here k1 ties go
+        first to under-consistent states (``k2 = g - UNDER``: smaller g first, as in the
+        paper), then to over-consistent ones with larger rhs (``k2 = -rhs``); a consistent
+        state is keyed like an over-consistent one.
+
+        Why that stays exact (the LPA* argument, with this one change): following ``par`` back
+        from a state, rhs only grows by edge costs until the first under-consistent state x,
+        so a value that is too low because of a stale g comes with an x whose k1 is no larger
+        (h is consistent) and whose k2 is smaller on a tie; a value that is too high comes with
+        a queued state on a true shortest path whose k1 is strictly smaller. Hence an
+        over-consistent state is only expanded with its final rhs, the loop only stops with
+        ``g[goal]`` exact, and the ``par`` chain from the goal runs through consistent states
+        with exact g. Ties among over-consistent states never matter, so the goal (keyed
+        ``-g[goal]``) ends the search ahead of the plateau behind it. The Dijkstra oracle tests
+        run both orders (``_paper_tie_breaking``).
         """
         g_s, rhs_s = self.g[s], self.rhs[s]
         m = min(g_s, rhs_s)

@@ -24,6 +24,10 @@ class BasicDeletion(MTDStarLite):
     _basic_deletion = True
 
 
+class PaperTieBreaking(MTDStarLite):
+    _paper_tie_breaking = True
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_moving_target_static_map(seed: int) -> None:
     assert episode_failures(MTDStarLite, seed) == []
@@ -37,6 +41,21 @@ def test_moving_target_with_obstacle_flips_and_budgets(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(60))
 def test_basic_deletion_variant_is_also_exact(seed: int) -> None:
     assert episode_failures(BasicDeletion, seed, flips=True) == []
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_paper_key_order_is_also_exact(seed: int) -> None:
+    assert episode_failures(PaperTieBreaking, seed, flips=True, budgets=True) == []
+
+
+def test_larger_g_ties_skip_the_plateau_on_an_open_grid() -> None:
+    # All 39 x 60 cells of the parallelogram between the ends lie on some shortest path.
+    grid = Grid(100, 100)
+    ours = MTDStarLite(grid).replan((0, 0), (99, 60))
+    paper = PaperTieBreaking(grid).replan((0, 0), (99, 60))
+    assert ours.cost == paper.cost == optimal_cost(grid, (0, 0), (99, 60))
+    assert ours.expansions <= 2 * len(ours.path)
+    assert paper.expansions > 10 * ours.expansions
 
 
 @pytest.mark.parametrize(

@@ -94,3 +94,21 @@ def test_reset_forgets_the_search(name: str) -> None:
     planner.replan(b, a)
     planner.reset()
     assert planner.replan(a, b) == fresh
+
+
+@pytest.mark.parametrize("name", SEARCH_PLANNERS)
+def test_time_budget_uses_only_the_injected_clock(name: str) -> None:
+    readings = iter(range(10**6))
+
+    def clock() -> float:
+        return float(next(readings))
+
+    grid = Grid(60, 60, [(30, y) for y in range(59)])
+    planner = make_planner(name, grid)
+    plan = planner.replan((0, 0), (59, 0), budget=Budget(time_s=2.5, clock=clock))
+    # Deadline read at 0 -> 2.5; then reads 1, 2, 3 at every 64th expansion: stop at 128.
+    assert plan.status is PlanStatus.BUDGET_EXHAUSTED
+    assert plan.expansions == 128
+    plan = planner.replan((0, 0), (59, 0))
+    assert plan.ok
+    assert plan.cost == optimal_cost(grid, (0, 0), (59, 0))
