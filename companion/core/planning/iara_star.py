@@ -103,9 +103,7 @@ class IARAStar:
         self._allocate()
         self.open_set, self.incons, self._heap = set(), set(), []
         self._root = self._goal = -1
-        self._best = None
-        self._bound = math.inf
-        self.published = []
+        self._new_episode_record()
 
     # -- heuristic ------------------------------------------------------------------------------
 
@@ -115,17 +113,12 @@ class IARAStar:
         self._goal_row = goal_row - self._ab_offset
         self._goal_col = goal_col - self._ab_offset
 
-    def _h_function(self) -> Callable[[int], int]:
-        stride, ab = self.grid.stride, self._ab
-        goal_row, goal_col = self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
-
-        def h(s: int) -> int:
-            row, col = divmod(s, stride)
-            dx, dy = ab[col - goal_col], ab[row - goal_row]
-            return straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-
-        return h
+    def _h(self, s: int) -> int:
+        row, col = divmod(s, self.grid.stride)
+        dx, dy = self._ab[col - self._goal_col], self._ab[row - self._goal_row]
+        if dx > dy:
+            return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + _DIAGONAL_EXTRA * dx
 
     # -- episodes -------------------------------------------------------------------------------
 
@@ -151,7 +144,7 @@ class IARAStar:
         self.g[start] = 0
         self.open_set = {start}
         self.incons = set()
-        h = self._hval[start] = self._h_function()(start)
+        h = self._hval[start] = self._h(start)
         self._heap = [(self.epsilon * h, 0, start)]
         self._new_episode_record()
 
