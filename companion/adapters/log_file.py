@@ -12,6 +12,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO, Self
 
+from companion.adapters.tasks import cancel_and_wait
+
 
 class AppendOnlyFile:
     """Async context manager owning a file opened for append and its flush task.
@@ -67,9 +69,7 @@ class AppendOnlyFile:
     ) -> None:
         task, self._task = self._task, None
         if task is not None:
-            task.cancel()
-            # asyncio.wait, unlike awaiting the task, never mistakes our cancel for the caller's
-            await asyncio.wait({task})
+            await cancel_and_wait(task)
         file = self._file
         try:
             await self.flush()

@@ -34,6 +34,7 @@ from types import TracebackType
 from typing import Literal, Self
 
 from companion.adapters.channel import Channel
+from companion.adapters.tasks import cancel_and_wait
 from companion.adapters.tlog import Direction, TlogWriter
 from companion.core.geometry import GridFrame, LocalNED
 from companion.errors import CommandRejected, ConfigError, LinkError, LinkLost, LinkTimeout
@@ -256,9 +257,7 @@ class MavlinkLink:
     ) -> None:
         tasks, self._tasks = self._tasks, []
         for task in tasks:
-            task.cancel()
-        if tasks:
-            await asyncio.wait(tasks)
+            await cancel_and_wait(task)
         for future in self._futures.values():
             if not future.done():
                 # the waiter is not being cancelled: tell it why its command cannot finish

@@ -38,6 +38,7 @@ import aiomqtt
 
 from companion.adapters.channel import Channel
 from companion.adapters.log_file import AppendOnlyFile
+from companion.adapters.tasks import cancel_and_wait
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.errors import BusError, ConfigError, ProtocolError
@@ -447,6 +448,11 @@ class MqttBus(PeerBusBase):
         self.last_error: str | None = None
 
     @property
+    def queued(self) -> int:
+        """QoS 1 messages waiting for the next broker session."""
+        return len(self._outbox)
+
+    @property
     def connected(self) -> bool:
         """Whether a broker session is up right now."""
         return self._connected.is_set()
@@ -497,8 +503,7 @@ class MqttBus(PeerBusBase):
         finally:
             task, self._task = self._task, None
             if task is not None:
-                task.cancel()
-                await asyncio.wait({task})
+                await cancel_and_wait(task)
             await self._end()
 
     def _make_client(self) -> aiomqtt.Client:

@@ -14,6 +14,7 @@ from collections.abc import Iterable, Sequence
 from types import TracebackType
 from typing import Protocol, Self
 
+from companion.adapters.tasks import cancel_and_wait
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.protocol.mavlink_codec import VehicleState
@@ -120,7 +121,6 @@ class SetpointStreamer:
         task, self._task = self._task, None
         if task is None:
             return
-        task.cancel()
-        await asyncio.wait({task})
+        await cancel_and_wait(task)
         if not task.cancelled() and task.exception() is not None and exc is None:
             raise RuntimeError("setpoint streamer failed") from task.exception()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import sys
 import time
@@ -162,19 +163,53 @@ async def test_reconnect_after_broker_restart_resubscribes(broker: LocalBroker) 
             # the bus offers wait_connected() but not its inverse; a test may poll
             while a.connected or b.connected:  # noqa: ASYNC110
                 await asyncio.sleep(0.02)
-        # QoS 1 while the broker is down is kept and sent after the reconnect
+        # QoS 1 while the broker is down is kept and sent (PUBACKed) after the reconnect.
+        # Whether b sees it depends on which of a and b reconnects first (clean sessions), so
+        # only the sender side is checked here.
         await a.publish_event("failsafe", {"why": "broker down"})
+        await a.publish_state(
+            position_ned=LocalNED(0, 0, -20),
+            position_cells=(0.0, 0.0),
+            velocity_ned=VelocityNED(0, 0, 0),
+            role="main",
+            planner="straight",
+            status="tracking",
+        )
+        assert a.queued == 1
+        assert a.send_drops["not_connected"] == 1  # QoS 0 is live data: dropped, not queued
         await broker.start()
         await a.wait_connected(10)
         await b.wait_connected(10)
-        assert a.connects == 2
-        assert b.connects == 2
-        got = await _next_matching(b, _is(TopicKind.EVENT, 2), timeout_s=10)
-        assert got.message.event == "failsafe"  # type: ignore[union-attr]
-        # and new traffic flows on the re-made subscriptions
-        await a.publish_event("escaped")
-        got = await _next_matching(b, _is(TopicKind.EVENT, 2))
-        assert got.message.event == "escaped"  # type: ignore[union-attr]
+        # >= because a loaded machine may see one more reset while the broker settles
+        assert a.connects >= 2
+        assert b.connects >= 2
+        async with asyncio.timeout(5):
+            while a.queued:  # noqa: ASYNC110
+                await asyncio.sleep(0.02)
+
+        # new traffic flows on the re-made subscriptions (subscribe precedes "connected");
+        # resent until seen, in case either client is reset once more while the broker settles
+        stop = asyncio.Event()
+
+        async def keep_publishing() -> None:
+            # stopped by an event, not cancel(): aiomqtt's QoS 1 publish can swallow a cancel
+            # on Python 3.11 (see companion/adapters/tasks.py)
+            while not stop.is_set():
+                await a.publish_event("escaped")
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(stop.wait(), 0.5)
+
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(keep_publishing())
+            try:
+                got = await _next_matching(
+                    b,
+                    lambda m: m.kind is TopicKind.EVENT and m.message.event == "escaped",
+                    10,  # type: ignore[union-attr]
+                )
+            finally:
+                stop.set()
+        assert got.message.sysid == 2
 
 
 @pytest.mark.asyncio
@@ -250,7 +285,7 @@ async def test_wait_connected_fails_without_broker() -> None:
         # QoS 0 while disconnected is dropped and counted, never raises
         await bus.publish_event("aborted")
         assert bus.send_drops == {}
-        assert len(bus._outbox) == 1
+        assert bus.queued == 1
 
 
 @pytest.mark.asyncio
