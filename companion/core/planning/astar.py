@@ -26,11 +26,11 @@ def checked_index(grid: Grid, cell: Cell, role: str) -> int:
     return grid.index(int(cell[0]), int(cell[1]))
 
 
-def expansion_limit(budget: Budget, used: int) -> int:
-    """Expansions still allowed by ``budget`` after ``used`` (INFINITE_COST when unlimited)."""
+def expansion_limit(budget: Budget) -> int:
+    """Expansions ``budget`` allows one call (INFINITE_COST when unlimited)."""
     if budget.max_expansions is None:
         return INFINITE_COST
-    return max(0, budget.max_expansions - used)
+    return budget.max_expansions
 
 
 def moves_with_offsets(grid: Grid) -> list[tuple[int, int, int, int, int, int]]:
@@ -138,7 +138,7 @@ class AStar:
         goal_row -= self._ab_offset
         goal_col -= self._ab_offset
         moves = moves_with_offsets(grid)
-        limit = expansion_limit(budget, 0)
+        limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
         count = 0
         while heap:

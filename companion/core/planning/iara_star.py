@@ -411,7 +411,7 @@ class IARAStar:
         return self._anytime(budget)
 
     def _anytime(self, budget: Budget) -> Plan:
-        limit = expansion_limit(budget, 0)
+        limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
         count = 0
         while True:

@@ -290,7 +290,7 @@ class MTDStarLite:
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
         start, goal, km = self._start, self._goal, self.km
         paper = self._paper_tie_breaking
-        limit = expansion_limit(budget, 0)
+        limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
         count = 0
         while True:
