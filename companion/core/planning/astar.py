@@ -138,8 +138,14 @@ class AStar:
         goal_row -= self._ab_offset
         goal_col -= self._ab_offset
         moves = moves_with_offsets(grid)
+        # Straight moves have no corner cells to test; diagonal ones test both.
+        straight_moves = [(d, mdx, mdy) for d, cost, _, _, mdx, mdy in moves if cost == straight]
+        diagonal_moves = [(d, ca, cb, mdx, mdy) for d, cost, ca, cb, mdx, mdy in moves if ca]
+        diagonal = DIAGONAL_COST
         limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
+        # One comparison per expansion: the next count at which budget or clock is checked.
+        checkpoint = 0 if clock is not None else limit
         count = 0
         while heap:
             f, neg_g, u = heappop(heap)
@@ -151,23 +157,35 @@ class AStar:
                 heappush(heap, (f, neg_g, u))
                 self._suspended = None
                 return self._finish(s, t, count)
-            if count >= limit or (
-                clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
-            ):
-                heappush(heap, (f, neg_g, u))
-                self._suspended = (s, t, zlib.crc32(blocked))
-                return Plan(PlanStatus.BUDGET_EXHAUSTED, (), None, count, float("inf"), self.name)
+            if count >= checkpoint:
+                if count >= limit or (clock is not None and clock() >= deadline):
+                    heappush(heap, (f, neg_g, u))
+                    self._suspended = (s, t, zlib.crc32(blocked))
+                    return Plan(
+                        PlanStatus.BUDGET_EXHAUSTED, (), None, count, float("inf"), self.name
+                    )
+                checkpoint = min(limit, count + CLOCK_CHECK_INTERVAL) if clock else limit
             count += 1
             expanded.append(u)
             row, col = divmod(u, stride)
             row -= goal_row
             col -= goal_col
-            for delta, cost, ca, cb, mdx, mdy in moves:
+            ng = gu + straight
+            for delta, mdx, mdy in straight_moves:
                 v = u + delta
-                if blocked[v] or blocked[u + ca] or blocked[u + cb]:
-                    continue
-                ng = gu + cost
-                if ng < g[v]:
+                if ng < g[v] and not blocked[v]:
+                    g[v] = ng
+                    parent[v] = u
+                    dx = ab[col + mdx]
+                    dy = ab[row + mdy]
+                    if dx > dy:
+                        heappush(heap, (ng + straight * dx + extra * dy, -ng, v))
+                    else:
+                        heappush(heap, (ng + straight * dy + extra * dx, -ng, v))
+            ng = gu + diagonal
+            for delta, ca, cb, mdx, mdy in diagonal_moves:
+                v = u + delta
+                if ng < g[v] and not (blocked[v] or blocked[u + ca] or blocked[u + cb]):
                     g[v] = ng
                     parent[v] = u
                     dx = ab[col + mdx]

@@ -297,10 +297,13 @@ class IARAStar:
             col -= goal_col
             for delta, cost, ca, cb, mdx, mdy in moves:
                 t = s + delta
-                if blocked[t] or blocked[s + ca] or blocked[s + cb] or t == root:
-                    continue
                 value = v_s + cost
-                if value < g[t]:
+                # The cheap test first (a blocked cell's g stays ∞, so the move test follows).
+                if (
+                    value < g[t]
+                    and not (blocked[t] or blocked[s + ca] or blocked[s + cb])
+                    and t != root
+                ):
                     g[t] = value
                     bp[t] = s
                     if closed[t] != iteration:

@@ -66,6 +66,7 @@ class MTDStarLite:
         self.grid = grid
         self._size = grid.stride * (grid.height + 2)
         self._moves = moves_with_offsets(grid)
+        self._deltas = [move[0] for move in self._moves]
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
@@ -214,7 +215,7 @@ class MTDStarLite:
         start = self._start
         g, rhs, par = self.g, self.rhs, self.par
         open_ = self._open
-        deltas = [move[0] for move in self._moves]
+        deltas = self._deltas
         par[start] = -1
         deleted: list[int] = []
         stack = [old_start]
@@ -260,7 +261,7 @@ class MTDStarLite:
         grid = self.grid
         start = self._start
         rhs, par = self.rhs, self.par
-        deltas = [move[0] for move in self._moves]
+        deltas = self._deltas
         seen: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
@@ -293,6 +294,10 @@ class MTDStarLite:
         limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
         count = 0
+        # key(goal) changes only when a state is expanded, not when one is re-keyed.
+        refresh_goal = True
+        goal_k1 = goal_k2 = INF
+        goal_done = False
         while True:
             while heap:
                 top = heap[0]
@@ -301,20 +306,17 @@ class MTDStarLite:
                 heappop(heap)
             else:
                 return True, count
-            g_goal, rhs_goal = g[goal], rhs[goal]
-            m = g_goal if g_goal < rhs_goal else rhs_goal
-            k1, k2, u = top
-            if m < INF:
+            if refresh_goal:
+                refresh_goal = False
+                g_goal, rhs_goal = g[goal], rhs[goal]
+                m = g_goal if g_goal < rhs_goal else rhs_goal
+                # An unreached goal has key (∞, ∞): continue while any finite key remains.
+                goal_done = m < INF and g_goal == rhs_goal
                 goal_k1 = m + km
-                if paper:
-                    goal_k2 = m
-                elif g_goal < rhs_goal:
-                    goal_k2 = g_goal - UNDER
-                else:
-                    goal_k2 = -rhs_goal
-                if not (k1 < goal_k1 or (k1 == goal_k1 and k2 < goal_k2) or rhs_goal != g_goal):
-                    return True, count
-            # An unreached goal has key (∞, ∞): continue while any finite key remains.
+                goal_k2 = m if paper else -m
+            k1, k2, u = top
+            if goal_done and not (k1 < goal_k1 or (k1 == goal_k1 and k2 < goal_k2)):
+                return True, count
             g_u, rhs_u = g[u], rhs[u]
             if g_u < rhs_u:
                 m = g_u
@@ -338,16 +340,21 @@ class MTDStarLite:
             ):
                 return False, count
             count += 1
+            refresh_goal = True
             if g_u > rhs_u:
                 g[u] = rhs_u
                 del open_[u]
                 heappop(heap)
                 for delta, cost, ca, cb, mdx, mdy in moves:
                     s = u + delta
-                    if blocked[s] or blocked[u + ca] or blocked[u + cb]:
-                        continue
                     value = rhs_u + cost
-                    if s != start and rhs[s] > value:
+                    # The cheap test first: most neighbours already hold a smaller rhs (a
+                    # blocked cell's rhs is ∞, so the move test still follows).
+                    if (
+                        rhs[s] > value
+                        and not (blocked[s] or blocked[u + ca] or blocked[u + cb])
+                        and s != start
+                    ):
                         par[s] = u
                         rhs[s] = value
                         # update_state(s), inlined: s is now inconsistent unless g[s] == value.
