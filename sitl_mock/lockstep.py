@@ -33,7 +33,7 @@ from companion.core.pursuer import (
     VehicleObs,
     VtAssignment,
 )
-from companion.core.result import RunResult, UavResult
+from companion.core.result import RunResult, UavResult, track_length_cells
 from companion.core.sensing import cells_from_rays
 from sitl_mock.world import World
 
@@ -220,9 +220,7 @@ def run_lockstep(
         str(s): UavResult(
             track=[(round(x, 4), round(y, 4)) for x, y in tracks[s]],
             speed_cells_per_step=speeds[s],
-            path_length_cells=round(
-                sum(_distance(a, b) for a, b in zip(tracks[s], tracks[s][1:], strict=False)), 4
-            ),
+            path_length_cells=round(track_length_cells(tracks[s]), 4),
             planner_ticks=dict(sorted(planner_ticks[s].items())),
             collisions=collisions[s],
             roles=dict(sorted(roles[s].items())),

@@ -11,9 +11,10 @@ the world advances (split at whole steps so ``truth.jsonl`` gets one snapshot pe
 vehicles react to world events (collision → crashed; caught/escaped → STATUSTEXT), then each
 vehicle sends the telemetry that is due.
 
-The chase clock: by default the world does not advance until the first tracker leaves the ground
-(its take-off begins), so step 0 is the moment the chase starts and a slow companion start-up
-does not eat into ``max_steps``; ``--target-starts immediately`` starts it at once. Landed or
+The chase clock: by default the target and the chase clock wait (the vehicles already fly) until
+the first tracker has climbed to 90 % of the mission altitude, where the companion starts tracking too, so step 0 is the same
+moment on both sides and a slow start-up does not eat into ``max_steps``;
+``--target-starts airborne`` starts it at take-off, ``immediately`` at once. Landed or
 disarmed vehicles never move. The run ends on SIGINT/SIGTERM (within one loop iteration), or
 ``--grace-s`` wall seconds after the mission ends (caught, escaped, max_steps) so the companions
 can see the outcome.
@@ -54,7 +55,7 @@ from sitl_mock.world import World, WorldEvent
 MAX_LAG_S = 0.25
 STATS_INTERVAL_S = 1.0
 
-TargetStart = Literal["airborne", "immediately"]
+TargetStart = Literal["altitude", "airborne", "immediately"]
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,7 @@ class ServeConfig:
     seed: int | None = None
     rate_hz: float = 50.0
     grace_s: float = 2.0
-    target_starts: TargetStart = "airborne"
+    target_starts: TargetStart = "altitude"
     autopilot_params: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
@@ -265,6 +266,13 @@ class Server:
             "vehicles": {str(ep.sysid): ep.stats.as_dict() for ep in self.endpoints},
         }
 
+    def _chase_may_start(self, ep: VehicleEndpoint) -> bool:
+        if not ep.autopilot.in_air:
+            return False
+        if self.config.target_starts == "airborne":
+            return True
+        return ep.autopilot.altitude_m >= 0.9 * self.world.mission.map.altitude_m
+
     async def run(self) -> ServeReport:
         """Serve until the mission ends (plus the grace period) or ``stop`` is set."""
         assert self._log is not None, "use Server as an async context manager"
@@ -283,14 +291,17 @@ class Server:
             clock.sim_s += dt_sim_s
             for ep in self.endpoints:
                 ep.control()
-            if not self.started and any(ep.autopilot.in_air for ep in self.endpoints):
+            if not self.started and any(self._chase_may_start(ep) for ep in self.endpoints):
                 self.started = True
                 log.snapshot(world)
             if self.started and not world.finished:
                 events = _advance(world, dt_steps, log)
-                if events:
-                    for ep in self.endpoints:
-                        ep.on_world_events(events)
+            else:
+                # Outside the chase the vehicles still fly (climb-out, hold, land).
+                events = world.fly_vehicles(dt_steps)
+            if events:
+                for ep in self.endpoints:
+                    ep.on_world_events(events)
             for ep in self.endpoints:
                 ep.send_telemetry()
             self.iterations += 1
@@ -381,7 +392,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description=(
             "Run the mission's world and target, and one PX4- or ArduPilot-flavoured mock "
             "autopilot per tracker sysid S, sending MAVLink 2 to 127.0.0.1:(BASE_PORT+S-1). "
-            "The target starts moving when the first tracker takes off (see --target-starts)."
+            "The target starts moving when the first tracker reaches the mission altitude "
+            "(see --target-starts)."
         ),
     )
     parser.add_argument("mission", type=Path, help="mission TOML file")
@@ -409,9 +421,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--target-starts",
-        choices=["airborne", "immediately"],
-        default="airborne",
-        help="start the chase when the first tracker takes off (default) or at once",
+        choices=["altitude", "airborne", "immediately"],
+        default="altitude",
+        help=(
+            "start the chase when the first tracker reaches 90%% of the mission altitude "
+            "(default; the companion starts tracking there too), takes off, or at once"
+        ),
     )
     parser.add_argument(
         "--param",

@@ -308,12 +308,16 @@ class World:
     def advance(self, dt_steps: float) -> list[WorldEvent]:
         """Move the target and the active vehicles for ``dt_steps`` steps; return new events.
 
-        Nothing moves once the chase is over (caught, escaped or timed out).
+        Once the chase is over (caught, escaped or timed out) the clock and the target stop
+        (a caught target is at rest), but the vehicles still fly to their setpoints: a
+        companion must be able to see the end for itself, hold and land, as a real one would.
         """
         if not math.isfinite(dt_steps) or dt_steps < 0:
             raise ValueError(f"dt_steps must be finite and >= 0, got {dt_steps}")
-        if dt_steps == 0 or self.finished:
+        if dt_steps == 0:
             return []
+        if self.finished:
+            return self.fly_vehicles(dt_steps)
         t0 = self.time_steps
         target_track, target_legs, escape_s = self._target_track(dt_steps)
         tracks: dict[int, _Track] = {}
@@ -350,18 +354,9 @@ class World:
         for sysid, track in tracks.items():
             v = self.vehicles[sysid]
             stop_s = min(end_s, crash_s.get(sysid, math.inf))
-            x, y = _at(track, stop_s)
-            # Waypoints reached by stop_s are done; the last one stays (it is held).
-            done = reached[sysid][_index_at(track, stop_s)]
-            del v.waypoints[: min(done, len(v.waypoints) - 1)]
-            v.path_length_cells += _length(track, stop_s)
-            v.vx_cells_per_step, v.vy_cells_per_step = _velocity_at(track, stop_s, dt_steps)
-            v.x, v.y = x, y
-            if sysid in crash_s and crash_s[sysid] <= end_s:
-                v.vx_cells_per_step = v.vy_cells_per_step = 0.0
-                v.crashed = True
-                v.collisions += 1
-                v.waypoints = []
+            crashed = sysid in crash_s and crash_s[sysid] <= end_s
+            x, y = _fly(v, track, reached[sysid], stop_s, dt_steps, crashed)
+            if crashed:
                 event(crash_s[sysid], "collision", sysid, (x, y))
         for v in self.vehicles.values():
             if v.sysid not in tracks:
@@ -376,6 +371,7 @@ class World:
         t.leg = target_legs[_index_at(target_track, end_s)]
         if capture is not None:
             self._outcome = "caught"
+            t.vx_cells_per_step = t.vy_cells_per_step = 0.0
             event(capture[0], "caught", capture[1], (tx, ty))
         elif escape_s is not None:
             t.finished = True
@@ -392,6 +388,27 @@ class World:
         new_events.sort(key=lambda e: e.time_s)
         self.events.extend(new_events)
         return new_events
+
+    def fly_vehicles(self, dt_steps: float) -> list[WorldEvent]:
+        """Move only the vehicles (collisions still count); the clock and the target stay.
+
+        For the time outside the chase: before it starts (the mock waits for a tracker at
+        altitude) and after it ended.
+        """
+        if not math.isfinite(dt_steps) or dt_steps < 0:
+            raise ValueError(f"dt_steps must be finite and >= 0, got {dt_steps}")
+        events: list[WorldEvent] = []
+        for sysid, v in self.vehicles.items():
+            if not v.active or v.crashed:
+                v.vx_cells_per_step = v.vy_cells_per_step = 0.0
+                continue
+            track, reached, crashed_at = self._vehicle_track(v, dt_steps)
+            stop_s = 1.0 if crashed_at is None else crashed_at
+            x, y = _fly(v, track, reached, stop_s, dt_steps, crashed_at is not None)
+            if crashed_at is not None:
+                events.append(WorldEvent(self.step_index, self.time_s, "collision", sysid, x, y))
+        self.events.extend(events)
+        return events
 
     def _target_track(self, dt_steps: float) -> tuple[_Track, list[int], float | None]:
         """The target's breakpoints over this advance, its next route index after each, and
@@ -453,6 +470,30 @@ class World:
 
 
 # -- geometry helpers -------------------------------------------------------------------------
+
+
+def _fly(
+    v: VehicleTruth,
+    track: _Track,
+    reached: list[int],
+    stop_s: float,
+    dt_steps: float,
+    crashed: bool,
+) -> Point:
+    """Move a vehicle along its track to ``stop_s``; a crash stops it for good."""
+    x, y = _at(track, stop_s)
+    # Waypoints reached by stop_s are done; the last one stays (it is held).
+    done = reached[_index_at(track, stop_s)]
+    del v.waypoints[: min(done, len(v.waypoints) - 1)]
+    v.path_length_cells += _length(track, stop_s)
+    v.vx_cells_per_step, v.vy_cells_per_step = _velocity_at(track, stop_s, dt_steps)
+    v.x, v.y = x, y
+    if crashed:
+        v.vx_cells_per_step = v.vy_cells_per_step = 0.0
+        v.crashed = True
+        v.collisions += 1
+        v.waypoints = []
+    return (x, y)
 
 
 def _centre(cell: Sequence[int]) -> Point:

@@ -6,6 +6,9 @@ plot, so anyone can judge a run from its folder alone.
 
 from __future__ import annotations
 
+import itertools
+import math
+from collections.abc import Sequence
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -61,3 +64,8 @@ class RunResult(BaseModel):
     def to_json(self) -> str:
         """Serialise with the ``schema`` key first, as the file is documented."""
         return self.model_dump_json(by_alias=True, indent=1)
+
+
+def track_length_cells(track: Sequence[Point]) -> float:
+    """Length of a polyline of positions in cells (``path_length_cells``)."""
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(track))

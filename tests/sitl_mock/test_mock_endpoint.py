@@ -38,6 +38,7 @@ async def vehicle(
         base_port=port - SYSID + 1,
         out_dir=tmp_path / "run",
         grace_s=0.1,
+        target_starts="airborne",  # these vehicles only climb to MIS_TAKEOFF_ALT
     )
     async with MavClient.listening(port) as client, running_server(config) as server:
         await client.wait_for("HEARTBEAT")

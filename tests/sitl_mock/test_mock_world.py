@@ -262,6 +262,25 @@ def test_capture_uses_the_closest_approach_within_a_step() -> None:
     assert world.distance_to_target(2) == pytest.approx(1.0)
 
 
+def test_after_the_end_the_target_rests_and_vehicles_fly_on() -> None:
+    m = mission(target_start=(10, 10), target_speed=2.0, starts=[[11, 12]], speed_ratio=2.0)
+    world = World(m)
+    world.vehicles[2].active = True
+    world.set_waypoints(2, [(11.5, 8.5)])
+    world.advance(2.0)
+    assert world.outcome == "caught"
+    target = (world.target.x, world.target.y)
+    assert (world.target.vx_cells_per_step, world.target.vy_cells_per_step) == (0.0, 0.0)
+    step = world.step_index
+    # The companion sees the end itself only if its vehicle can still close in and land.
+    world.set_waypoints(2, [(target[0], target[1] + 0.2)])
+    assert world.advance(1.0) == []
+    assert (world.target.x, world.target.y) == target
+    assert world.distance_to_target(2) == pytest.approx(0.2)
+    assert world.step_index == step
+    assert [e.kind for e in world.events] == ["caught"]
+
+
 def test_a_near_miss_is_not_a_capture() -> None:
     m = mission(target_start=(10, 10), target_speed=2.0, starts=[[14, 14]], capture_radius=1.0)
     world = World(m)

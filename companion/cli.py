@@ -1,0 +1,254 @@
+"""The ``companion`` command: fly one tracking UAV.
+
+    companion --sysid 2 --mission mission_configs/three_areas.toml \\
+        [--connect udpin:127.0.0.1:14541] [--broker mqtt://127.0.0.1:1883] [--speed 1]
+
+    companion --sysid 2 --mock      # the demo: starts a broker and the mock autopilot itself
+
+Exit codes: 0 caught, 1 escaped or timeout, 2 usage or configuration error, 3 autopilot
+unreachable or link failure, 4 broker unreachable, 5 aborted (mode taken away, link lost),
+130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import datetime as dt
+import logging
+import os
+import signal
+import socket
+import sys
+from collections.abc import AsyncIterator, Sequence
+from pathlib import Path
+
+from companion.core.mission import ConfigError, load_mission
+
+DEFAULT_MOCK_MISSION = (
+    Path(__file__).resolve().parent.parent / "mission_configs" / "open_field.toml"
+)
+MOCK_START_TIMEOUT_S = 20.0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (public so the README and tests can show its help)."""
+    parser = argparse.ArgumentParser(
+        prog="companion",
+        description="Fly one tracking UAV of a uavtrack mission over MAVLink, with peers on MQTT.",
+        epilog=(
+            "exit codes: 0 caught, 1 escaped/timeout, 2 config error, 3 autopilot unreachable, "
+            "4 broker unreachable, 5 aborted, 130 interrupted"
+        ),
+    )
+    parser.add_argument("--sysid", type=int, required=True, help="the vehicle's MAVLink sysid")
+    parser.add_argument(
+        "--mission", type=Path, help="mission TOML (default with --mock: open_field)"
+    )
+    parser.add_argument(
+        "--connect",
+        help="pymavlink-style URL to the autopilot (default udpin:127.0.0.1:<14540+S-1>)",
+    )
+    parser.add_argument("--broker", help="MQTT broker mqtt://host:port (default 127.0.0.1:1883)")
+    parser.add_argument("--username", default=os.environ.get("UAVTRACK_MQTT_USERNAME"))
+    parser.add_argument(
+        "--password",
+        default=os.environ.get("UAVTRACK_MQTT_PASSWORD"),
+        help="broker password (prefer the UAVTRACK_MQTT_PASSWORD environment variable)",
+    )
+    parser.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-live-…)")
+    parser.add_argument(
+        "--log-level", default="WARNING", choices=["DEBUG", "INFO", "WARNING", "ERROR"]
+    )
+    parser.add_argument(
+        "--mock",
+        action="store_true",
+        help="start an embedded broker and `sitl-mock serve` as child processes (the demo)",
+    )
+    parser.add_argument(
+        "--flavour", choices=["px4", "ardupilot"], default="px4", help="mock flavour (--mock)"
+    )
+    parser.add_argument("--autopilot-timeout", type=float, default=15.0, metavar="S")
+    parser.add_argument("--broker-timeout", type=float, default=10.0, metavar="S")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    return parser
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@contextlib.asynccontextmanager
+async def _mock_autopilot(
+    mission: Path, sysid: int, speed: float, flavour: str, out: Path
+) -> AsyncIterator[str]:
+    """Run ``sitl-mock serve`` as a child process; yields the companion's connection URL."""
+    port = _free_udp_port()
+    base_port = port - (sysid - 1)
+    if base_port < 1:
+        raise ConfigError("--sysid", "sysid", f"{sysid} is too large for a free port")
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable,
+        "-m",
+        "sitl_mock",
+        "serve",
+        str(mission),
+        "--speed",
+        f"{speed:g}",
+        "--flavour",
+        flavour,
+        "--base-port",
+        str(base_port),
+        "--out",
+        str(out),
+        # The companion lands after the chase: keep the mock up until it stops it.
+        "--grace-s",
+        "120",
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
+    )
+    try:
+        assert proc.stdout is not None
+        try:
+            async with asyncio.timeout(MOCK_START_TIMEOUT_S):
+                line = await proc.stdout.readline()
+        except TimeoutError:
+            line = b""
+        if not line.startswith(b"sitl-mock serve"):
+            err = b""
+            if proc.stderr is not None:
+                with contextlib.suppress(TimeoutError):
+                    async with asyncio.timeout(2.0):
+                        err = await proc.stderr.read()
+            detail = (err or line).decode(errors="replace").strip().splitlines()
+            raise RuntimeError(f"sitl-mock serve did not start: {detail[-1] if detail else '?'}")
+        yield f"udpin:127.0.0.1:{port}"
+    finally:
+        if proc.returncode is None:
+            proc.terminate()
+            try:
+                async with asyncio.timeout(1.5):
+                    await proc.wait()
+            except TimeoutError:
+                proc.kill()
+                await proc.wait()
+
+
+async def _run(args: argparse.Namespace) -> int:
+    from companion.adapters.broker import EmbeddedBroker
+    from companion.app import EXIT_CODE_OF, Companion, CompanionSettings
+
+    mission_path: Path | None = args.mission
+    if mission_path is None:
+        if not args.mock:
+            raise ConfigError("companion", "--mission", "required (or use --mock for the demo)")
+        mission_path = DEFAULT_MOCK_MISSION
+    mission = load_mission(mission_path)
+    sysid: int = args.sysid
+    if sysid not in mission.pursuers.sysid_list():
+        raise ConfigError(
+            str(mission_path),
+            "pursuers.sysids",
+            f"--sysid {sysid} is not a tracker of this mission {list(mission.pursuers.sysid_list())}",
+        )
+    if not (args.speed > 0 and args.speed <= 100):
+        raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
+    out: Path = args.out or (
+        Path("runs")
+        / f"{mission.mission.name}-live-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-uav{sysid}"
+    )
+
+    def progress(text: str) -> None:
+        if not args.quiet:
+            print(f"[uav {sysid}] {text}", file=sys.stderr, flush=True)
+
+    async with contextlib.AsyncExitStack() as stack:
+        broker_url = args.broker
+        if broker_url is None and args.mock:
+            broker = await stack.enter_async_context(EmbeddedBroker())
+            broker_url = broker.url
+            progress(f"embedded MQTT broker at {broker_url} (pid {broker.pid})")
+        connect = args.connect
+        if connect is None and args.mock:
+            connect = await stack.enter_async_context(
+                _mock_autopilot(mission_path, sysid, args.speed, args.flavour, out / "mock")
+            )
+            progress(f"sitl-mock serve for {mission_path.name} ({args.flavour})")
+        settings = CompanionSettings(
+            mission=mission,
+            sysid=sysid,
+            connect=connect or f"udpin:127.0.0.1:{14540 + sysid - 1}",
+            broker_url=broker_url or "mqtt://127.0.0.1:1883",
+            out_dir=out,
+            speed=args.speed,
+            username=args.username,
+            password=args.password,
+            autopilot_timeout_s=args.autopilot_timeout,
+            broker_timeout_s=args.broker_timeout,
+            progress=progress,
+        )
+        flight = await Companion(settings).run()
+    when = f" at step {flight.caught_step} by UAV {flight.caught_by}" if flight.caught_step else ""
+    print(f"{mission.mission.name}: {flight.outcome.value}{when} (steps {flight.steps})")
+    print(f"run folder: {out}")
+    return EXIT_CODE_OF[flight.outcome]
+
+
+async def _main_async(args: argparse.Namespace) -> int:
+    task = asyncio.current_task()
+    assert task is not None
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, task.cancel)
+    try:
+        return await _run(args)
+    except asyncio.CancelledError:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _leaf(exc: BaseException) -> BaseException:
+    # TaskGroups wrap failures in exception groups; the user wants the first real cause.
+    while isinstance(exc, BaseExceptionGroup) and exc.exceptions:
+        exc = exc.exceptions[0]
+    return exc
+
+
+def explain(exc: BaseException) -> tuple[int, str]:
+    """The exit code and the one-line message for an error that ended the run."""
+    from companion.errors import BusError, CommandRejected, LinkError, LinkTimeout
+
+    exc = _leaf(exc)
+    if isinstance(exc, ConfigError):
+        return 2, f"error: {exc}"
+    if isinstance(exc, LinkTimeout):
+        return 3, f"error: autopilot unreachable: {exc}"
+    if isinstance(exc, LinkError):
+        return 3, f"error: autopilot link: {exc}"
+    if isinstance(exc, BusError):
+        return 4, f"error: broker unreachable: {exc}"
+    if isinstance(exc, CommandRejected):
+        return 5, f"error: the autopilot refused a command: {exc}"
+    if isinstance(exc, TimeoutError):
+        return 5, "error: the vehicle did not do what was asked in time (timeout)"
+    return 5, f"error: {type(exc).__name__}: {exc}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``companion`` console script."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=getattr(logging, args.log_level), format="%(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        return asyncio.run(_main_async(args))
+    except Exception as exc:
+        code, message = explain(exc)
+        if args.log_level == "DEBUG":
+            logging.getLogger("companion").exception("run failed")
+        print(message, file=sys.stderr)
+        return code
