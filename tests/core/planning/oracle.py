@@ -91,13 +91,15 @@ def episode_failures(
     flips: bool = False,
     exact: bool = True,
     budgets: bool = False,
+    jumps: bool = False,
 ) -> list[str]:
     """Run one random pursuit episode and check every plan against the Dijkstra oracle.
 
     The map is 6–25 cells per side with 0–35 % blocked; the target random-walks (a new target
     appears when it is caught), the tracker advances 1–3 cells along each plan, and with
     ``flips`` 1–4 cells flip on half the ticks (random cells or cells on the current path,
-    both directions). With ``budgets`` some calls get a tiny expansion budget. Exact planners
+    both directions). With ``budgets`` some calls get a tiny expansion budget; with ``jumps``
+    the tracker is sometimes displaced off its path to a random free cell. Exact planners
     must return the optimum; the others ``cost <= bound * optimum``. Returns the failures.
     """
     rng = random.Random(seed)
@@ -138,7 +140,10 @@ def episode_failures(
             failures += anytime_problems(where, getattr(planner, "published", ()), optimum)
         if plan.ok:
             path = plan.path
-        if len(path) > 1 and path[0] == start:
+        if jumps and rng.random() < 0.2:
+            start = random_free_cell(rng, grid)
+            path = ()
+        elif len(path) > 1 and path[0] == start:
             start = path[min(rng.randint(1, 3), len(path) - 1)]
             path = path[path.index(start) :]
         goal = random_step(rng, grid, goal)

@@ -50,6 +50,12 @@ def test_unlimited_budget_ends_optimal(seed: int) -> None:
     assert episode_failures(IARAStar, seed) == []
 
 
+@pytest.mark.parametrize("seed", range(60))
+def test_tracker_displaced_off_its_path(seed: int) -> None:
+    # Re-rooting at any expanded cell keeps a valid subtree; others restart the search.
+    assert episode_failures(IARAStar, seed, exact=False, budgets=True, jumps=True) == []
+
+
 @pytest.mark.parametrize(
     "mutant",
     [

@@ -39,6 +39,11 @@ def test_moving_target_with_obstacle_flips_and_budgets(seed: int) -> None:
 
 
 @pytest.mark.parametrize("seed", range(60))
+def test_tracker_displaced_off_its_path(seed: int) -> None:
+    assert episode_failures(MTDStarLite, seed, flips=True, budgets=True, jumps=True) == []
+
+
+@pytest.mark.parametrize("seed", range(60))
 def test_basic_deletion_variant_is_also_exact(seed: int) -> None:
     assert episode_failures(BasicDeletion, seed, flips=True) == []
 
