@@ -192,7 +192,11 @@ class Companion:
 
     async def _fly(self) -> None:
         s = self.settings
-        pursuer = Pursuer(self.mission, s.sysid, clock=time.monotonic)
+        # The planning allowance is simulated time like everything else: at --speed K a tick
+        # lasts tick_s / K wall seconds, so the wall-clock budget shrinks with it.
+        budget_s = self.mission.planners.wall_budget_s / s.speed
+        planning = self.mission.with_overrides(planners={"wall_budget_s": budget_s})
+        pursuer = Pursuer(planning, s.sysid, clock=time.monotonic)
         tlog = s.out_dir / f"uav{s.sysid}.tlog"
         async with MavlinkLink(s.connect, s.sysid, frame=self.frame, tlog_path=tlog) as link:
             self.link = link

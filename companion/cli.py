@@ -85,8 +85,8 @@ def _free_udp_port() -> int:
 @contextlib.asynccontextmanager
 async def _mock_autopilot(
     mission: Path, sysid: int, speed: float, flavour: str, out: Path
-) -> AsyncIterator[str]:
-    """Run ``sitl-mock serve`` as a child process; yields the companion's connection URL."""
+) -> AsyncIterator[tuple[str, int]]:
+    """Run ``sitl-mock serve`` as a child process; yields (the companion's URL, its pid)."""
     port = _free_udp_port()
     base_port = port - (sysid - 1)
     if base_port < 1:
@@ -126,7 +126,7 @@ async def _mock_autopilot(
                         err = await proc.stderr.read()
             detail = (err or line).decode(errors="replace").strip().splitlines()
             raise RuntimeError(f"sitl-mock serve did not start: {detail[-1] if detail else '?'}")
-        yield f"udpin:127.0.0.1:{port}"
+        yield f"udpin:127.0.0.1:{port}", proc.pid
     finally:
         if proc.returncode is None:
             proc.terminate()
@@ -174,10 +174,10 @@ async def _run(args: argparse.Namespace) -> int:
             progress(f"embedded MQTT broker at {broker_url} (pid {broker.pid})")
         connect = args.connect
         if connect is None and args.mock:
-            connect = await stack.enter_async_context(
+            connect, pid = await stack.enter_async_context(
                 _mock_autopilot(mission_path, sysid, args.speed, args.flavour, out / "mock")
             )
-            progress(f"sitl-mock serve for {mission_path.name} ({args.flavour})")
+            progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")
         settings = CompanionSettings(
             mission=mission,
             sysid=sysid,

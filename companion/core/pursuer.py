@@ -61,6 +61,10 @@ PathFrom = Literal["new", "kept", "hold"]
 OPP_PLANNER = "mtdstar"
 #: A received VTB-T assignment older than this (in steps) is ignored in favour of our own.
 VT_ASSIGNMENT_MAX_AGE_STEPS = 2
+#: Beyond the paper: the main hunter changes only when another tracker is nearer to the target
+#: by more than this. Live, every tracker elects from its own (slightly stale) view of the
+#: others; without the margin two near-equal trackers both elect themselves and flip-flop.
+MAIN_SWITCH_MARGIN_CELLS = 1.0
 
 
 def _require_finite(label: str, *values: float) -> None:
@@ -533,7 +537,7 @@ class Pursuer:
             aim, notes = self._aim(target, own_point)
             return GoalChoice(goal=nearest_free_cell(self.belief, aim), role="solo", notes=notes)
 
-        main = nearest_tracker(positions, target_point)
+        main = self._elect(positions, target_point, observation.vt_assignment, observation.step)
         if main != self._main:
             # The step of the election that made this main hunter: monotonic, and the same on
             # every tracker that saw the same positions.
@@ -565,6 +569,37 @@ class Pursuer:
         notes["virtual_target"] = target_cell
         goal = nearest_free_cell(self.belief, target_cell)
         return GoalChoice(goal=goal, role="support", notes=notes)
+
+    def _elect(
+        self,
+        positions: Mapping[int, Point],
+        target: Point,
+        received: VtAssignment | None,
+        step: int,
+    ) -> int:
+        """Algorithm 2 with hysteresis: the incumbent main hunter keeps the role unless another
+        tracker is nearer by ``MAIN_SWITCH_MARGIN_CELLS``. The incumbent is the one we elected
+        last tick; when a fresh received assignment names another main hunter (two trackers
+        elected themselves from slightly different views), the lower sysid of the two is the
+        incumbent on every tracker, so the claims converge instead of swapping."""
+        nearest = nearest_tracker(positions, target)
+        claims = {m for m in (self._main,) if m is not None and m in positions}
+        fresh = received is not None and 0 <= step - received.step <= VT_ASSIGNMENT_MAX_AGE_STEPS
+        if fresh and received is not None and received.main in positions:
+            claims.add(received.main)
+        if not claims:
+            return nearest
+        incumbent = min(claims)
+        if incumbent == nearest:
+            return nearest
+
+        def distance(sysid: int) -> float:
+            x, y = positions[sysid]
+            return math.hypot(x - target[0], y - target[1])
+
+        if distance(nearest) < distance(incumbent) - MAIN_SWITCH_MARGIN_CELLS:
+            return nearest
+        return incumbent
 
     def _usable(self, received: VtAssignment | None, step: int) -> bool:
         """Whether a received assignment is fresh and has a slot for us."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -582,3 +583,53 @@ def test_close_releases_the_blackboard() -> None:
     pursuer.close()
     pursuer.close()  # idempotent
     assert not any(key.startswith(pursuer.namespace + "/") for key in storage)
+
+
+def _positions_obs(
+    sysid: int, step: int, positions: dict[int, tuple[float, float]], **kw: Any
+) -> Observation:
+    peers = [PeerObs(s, *p) for s, p in positions.items() if s != sysid]
+    return obs(step, positions[sysid], (12.5, 6.5), sysid=sysid, peers=peers, **kw)
+
+
+@pytest.mark.parametrize(
+    ("lead_cells", "expected_role"),
+    [
+        pytest.param(0.5, "support", id="within-margin-keeps-incumbent"),
+        pytest.param(1.5, "main", id="beyond-margin-switches"),
+    ],
+)
+def test_main_hunter_changes_only_beyond_the_hysteresis_margin(
+    build: Callable[..., tuple[Pursuer, dict[str, Recorder]]],
+    lead_cells: float,
+    expected_role: str,
+) -> None:
+    pursuer, _ = build(three_uav_mission(), 3)
+    first = {2: (8.5, 6.5), 3: (6.5, 6.5), 4: (1.5, 3.5)}  # 2 is nearest: it is main
+    assert pursuer.tick(_positions_obs(3, 0, first)).role == "support"
+    # 3 is now nearer than 2, by lead_cells.
+    later = {2: (8.5, 6.5), 3: (8.5 + lead_cells, 6.5), 4: (1.5, 3.5)}
+    assert pursuer.tick(_positions_obs(3, 1, later)).role == expected_role
+
+
+def test_conflicting_main_claims_converge_on_the_lower_sysid(
+    build: Callable[..., tuple[Pursuer, dict[str, Recorder]]],
+) -> None:
+    mission = three_uav_mission()
+    three, _ = build(mission, 3)
+    four, _ = build(mission, 4)
+    # Slightly different views: each thinks it is (just) the nearest.
+    view3 = {2: (1.5, 9.5), 3: (9.6, 6.5), 4: (9.5, 6.0)}
+    view4 = {2: (1.5, 9.5), 3: (9.4, 6.5), 4: (9.6, 6.0)}
+    d3 = three.tick(_positions_obs(3, 0, view3))
+    d4 = four.tick(_positions_obs(4, 0, view4))
+    assert (d3.role, d4.role) == ("main", "main")
+    assert d3.vt_assignment is not None
+    assert d4.vt_assignment is not None
+    # Each hears the other's claim; both settle on sysid 3 (the lower), none swaps.
+    d3 = three.tick(_positions_obs(3, 1, view3, vt=replace(d4.vt_assignment, step=1)))
+    d4 = four.tick(
+        _positions_obs(4, 1, view4, vt=replace(d3.vt_assignment or d4.vt_assignment, step=1))
+    )
+    assert d3.role == "main"
+    assert d4.role == "support"
