@@ -91,9 +91,10 @@ class IARAStar:
         self._best: tuple[int, list[int]] | None = None
         self._bound = math.inf
         self._published_iteration = -1
-        # A finished iteration's (cost, path ids, g[goal]) whose ε′ is not computed yet.
-        self._pending: tuple[int, list[int], int] | None = None
-        #: (cost, ε′) of every path published in the current episode, in order.
+        # g[goal] of a finished iteration whose ε′ is not computed yet.
+        self._pending: int | None = None
+        #: Per finished iteration of the current episode: ``(g[goal] - c0, ε′)``, the cost
+        #: ImprovePath proves for the back-pointer path (which costs at most that) and its bound.
         self.published: list[tuple[int, float]] = []
         #: States removed by the last re-rooting (diagnostics for benchmarks).
         self.last_deleted = 0
@@ -205,33 +206,29 @@ class IARAStar:
     def _begin_episode(self, goal: int) -> None:
         """Step 4 of brief §5.2: new goal, INCONS into OPEN, choose ε, re-key OPEN."""
         self._set_goal(goal)
-        self.open_set |= self.incons
+        open_set = self.open_set
+        open_set |= self.incons
         self.incons = set()
         self.iteration += 1
-        g = self.g
-        scored = self._scored_open()
-        epsilon = self.epsilon
-        g_goal = g[goal]
-        min_key = min((gs + epsilon * hs for gs, hs, _ in scored), default=math.inf)
-        if not (g_goal < INF and g_goal <= min_key):
-            # The kept tree does not already prove the current ε for this goal.
-            epsilon = self.epsilon = self.epsilon_start
-        self._heap = [(gs + epsilon * hs, -gs, s) for gs, hs, s in scored]
-        heapify(self._heap)
-        self._new_episode_record()
-
-    def _scored_open(self) -> list[tuple[int, int, int]]:
-        """``(g, h, id)`` for every OPEN state under a new goal; refreshes the h cache."""
         g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
         goal_row, goal_col = self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
-        scored = []
-        for s in self.open_set:
+        epsilon = self.epsilon
+        min_key = math.inf
+        for s in open_set:
             row, col = divmod(s, stride)
             dx, dy = ab[col - goal_col], ab[row - goal_row]
             h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-            scored.append((g[s], h, s))
-        return scored
+            key = g[s] + epsilon * h
+            if key < min_key:
+                min_key = key
+        g_goal = g[goal]
+        if not (g_goal < INF and g_goal <= min_key):
+            # The kept tree does not already prove the current ε for this goal.
+            epsilon = self.epsilon = self.epsilon_start
+        self._heap = [(g[s] + epsilon * hval[s], -g[s], s) for s in open_set]
+        heapify(self._heap)
+        self._new_episode_record()
 
     def _next_iteration(self) -> None:
         """ARA*: decrease ε, move INCONS into OPEN, logically clear CLOSED, re-key.
@@ -257,8 +254,7 @@ class IARAStar:
         heapify(heap)
         self._heap = heap
         if self._pending is not None:
-            cost, ids, g_goal = self._pending
-            self._publish(cost, ids, self._bound_from(lower, g_goal, previous_epsilon))
+            self._publish(self._pending, self._bound_from(lower, self._pending, previous_epsilon))
 
     # -- ARA* -----------------------------------------------------------------------------------
 
@@ -363,22 +359,18 @@ class IARAStar:
         return cost, ids
 
     def _finish_iteration(self) -> None:
-        cost, ids = self._extract()
         self._published_iteration = self.iteration
+        g_goal = self.g[self._goal]
         if self.epsilon <= 1.0:
-            self._publish(cost, ids, 1.0)
+            self._publish(g_goal, 1.0)
         else:
             # ε′ comes with the next re-key's scan (or eps_prime() if the call ends first).
-            self._pending = (cost, ids, self.g[self._goal])
+            self._pending = g_goal
 
-    def _publish(self, cost: int, ids: list[int], bound: float) -> None:
+    def _publish(self, g_goal: int, bound: float) -> None:
         self._pending = None
-        # ARA*'s successive g[goal] never increase, but a later back-pointer path can cost a
-        # little more than an earlier one; the cheaper path meets the newer bound too.
-        if self._best is None or cost < self._best[0]:
-            self._best = (cost, ids)
         self._bound = min(self._bound, bound)
-        self.published.append((self._best[0], self._bound))
+        self.published.append((g_goal - self.g[self._root], self._bound))
 
     # -- the planner protocol -------------------------------------------------------------------
 
@@ -435,10 +427,16 @@ class IARAStar:
             if count >= limit or (clock is not None and clock() >= deadline):
                 break
         if self._pending is not None:
-            cost, ids, _ = self._pending
-            self._publish(cost, ids, self.eps_prime())
-        if self._best is None:
+            self._publish(self._pending, self.eps_prime())
+        if self._published_iteration < 0:
             return Plan(PlanStatus.BUDGET_EXHAUSTED, (), None, count, math.inf, self.name)
+        # One path walk per call, not per iteration: g[goal] never increases, and the
+        # back-pointer path costs at most g[goal] - c0, so it meets every bound published in
+        # this episode even if an iteration was cut short since. An earlier call's path on
+        # the same episode may be cheaper still (successive bp paths need not improve).
+        cost, ids = self._extract()
+        if self._best is None or cost < self._best[0]:
+            self._best = (cost, ids)
         cost, ids = self._best
         stride = self.grid.stride
         path = tuple((i % stride - 1, i // stride - 1) for i in ids)
