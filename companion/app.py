@@ -136,6 +136,8 @@ class FlightLog:
     final_distance_cells: float = math.inf
     steps: int = 0
     flavour: str = "unknown"
+    #: ticks this tracker flew to a virtual target received from the main hunter over MQTT
+    vt_followed_ticks: int = 0
 
 
 class Companion:
@@ -376,6 +378,8 @@ class Companion:
         if decision.planner:
             self.flight.planner_ticks[decision.planner] += 1
         self.flight.roles[decision.role] += 1
+        if str(decision.diagnostics.get("vt_source", "")).startswith("received"):
+            self.flight.vt_followed_ticks += 1
         self.flight.steps = step + 1
         tx, ty = self._last_target
         self.flight.final_distance_cells = math.hypot(tx - x, ty - y)
@@ -560,6 +564,7 @@ class Companion:
                 "broker": self.settings.broker_url,
                 "flavour": f.flavour,
                 "reason": f.reason,
+                "vt_followed_ticks": f.vt_followed_ticks,
                 "link_drops": dict(link.drops) if link is not None else {},
             },
         )

@@ -1,0 +1,153 @@
+"""Helpers for the multi-process tests: brokers, the mock autopilot and companions as real
+OS processes on loopback, each stopped by the pid we started."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSIONS = ROOT / "mission_configs"
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def free_udp_base(count: int) -> int:
+    """A base port B such that B+1 .. B+count are free UDP ports (checked just now)."""
+    for _ in range(50):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            base = int(probe.getsockname()[1]) - 1
+        if base + count >= 65535:
+            continue
+        socks = []
+        try:
+            for port in range(base + 1, base + count + 1):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free UDP port range")
+
+
+def wait_accepting(port: int, timeout_s: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.05)
+    raise TimeoutError(f"nothing accepts on 127.0.0.1:{port}")
+
+
+def stop(proc: subprocess.Popen[Any], timeout_s: float = 5.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@contextmanager
+def broker(kind: str, workdir: Path) -> Iterator[str]:
+    """An MQTT broker child process: ``amqtt`` (embedded) or ``mosquitto``; yields its URL."""
+    port = free_tcp_port()
+    if kind == "amqtt":
+        cmd = [sys.executable, "-m", "companion.adapters.broker", "--port", str(port)]
+    else:
+        exe = shutil.which("mosquitto")
+        assert exe is not None
+        conf = workdir / "mosquitto.conf"
+        conf.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
+        cmd = [exe, "-c", str(conf)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_accepting(port)
+        yield f"mqtt://127.0.0.1:{port}"
+    finally:
+        stop(proc)
+
+
+@contextmanager
+def serve(
+    mission: Path, base_port: int, out: Path, speed: float
+) -> Iterator[subprocess.Popen[str]]:
+    """``sitl-mock serve`` as a child process, returned once it printed its start line."""
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl_mock",
+            "serve",
+            str(mission),
+            "--speed",
+            f"{speed:g}",
+            "--base-port",
+            str(base_port),
+            "--out",
+            str(out),
+            "--grace-s",
+            "60",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line.startswith("sitl-mock serve"), line + (
+            proc.stderr.read() if proc.stderr else ""
+        )
+        yield proc
+    finally:
+        stop(proc)
+        for pipe in (proc.stdout, proc.stderr):
+            if pipe is not None:
+                pipe.close()
+
+
+def companion_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "companion", *args]
+
+
+def truth_summary(mock_dir: Path) -> dict[str, Any]:
+    lines = (mock_dir / "truth.jsonl").read_text().splitlines()
+    summary = json.loads(lines[-1])
+    assert summary["type"] == "summary"
+    return summary
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie still answers kill(0): look at its state
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except OSError:
+        return False
+    return state != "Z"

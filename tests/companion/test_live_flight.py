@@ -1,0 +1,260 @@
+"""The companion as a real OS process: against `sitl-mock serve`, a real broker, real UDP.
+
+These are the acceptance tests of the live path: a demo that exits 0 on a fresh install, one
+companion whose result agrees with the mock's own truth, three companions rounding the target up
+over MQTT (amqtt and mosquitto), clear one-line failures, and a clean SIGTERM.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink import mavutil
+
+from tests.companion.live import (
+    MISSIONS,
+    broker,
+    companion_cmd,
+    free_tcp_port,
+    free_udp_base,
+    pid_alive,
+    serve,
+    truth_summary,
+)
+
+pytestmark = pytest.mark.integration
+
+BROKERS = [
+    pytest.param("amqtt", id="amqtt"),
+    pytest.param(
+        "mosquitto",
+        id="mosquitto",
+        marks=pytest.mark.skipif(shutil.which("mosquitto") is None, reason="mosquitto absent"),
+    ),
+]
+
+
+def _result(folder: Path) -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((folder / "result.json").read_text())
+    return data
+
+
+def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
+    exe = shutil.which("companion")
+    cmd = [exe] if exe else companion_cmd()
+    proc = subprocess.run(
+        [*cmd, "--sysid", "2", "--mock", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+        cwd=tmp_path,  # nothing in the working directory is needed
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "open_field: caught" in proc.stdout
+    assert f"run folder: {tmp_path / 'run'}" in proc.stdout
+    assert "Traceback" not in proc.stderr
+
+
+def test_one_companion_result_agrees_with_the_mock_truth(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        companion_cmd("--sysid", "2", "--mock", "--speed", "5", "--out", str(out), "--quiet"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = _result(out)
+    truth = truth_summary(out / "mock")
+    assert result["schema"] == "uavtrack.result/1"
+    assert result["mode"] == "live"
+    assert result["outcome"] == truth["outcome"] == "caught"
+    caught = next(e for e in truth["events"] if e["kind"] == "caught")
+    assert result["caught_by"] == caught["sysid"] == 2
+    # Both start the chase clock at the mission altitude; ticks are wall-clock driven.
+    assert abs(result["caught_step"] - caught["step"]) <= 2
+    track = result["uavs"]["2"]["track"]
+    assert len(track) == len(result["target_track"]) == result["steps"]
+    # Where the companion thought it was when it declared the catch vs where the world had it.
+    snapshots = [
+        json.loads(line)
+        for line in (out / "mock" / "truth.jsonl").read_text().splitlines()
+        if '"snapshot"' in line
+    ]
+    at_catch = next(s for s in snapshots if s["step"] == caught["step"])
+    vehicle = at_catch["vehicles"]["2"]
+    assert abs(track[-1][0] - vehicle["x"]) <= 2.5
+    assert abs(track[-1][1] - vehicle["y"]) <= 1.5
+
+
+def test_tlog_replays_with_pymavlink_and_holds_both_directions(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        companion_cmd("--sysid", "2", "--mock", "--speed", "5", "--out", str(out), "--quiet"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
+    seen: set[tuple[str, int]] = set()
+    try:
+        while (msg := log.recv_match()) is not None:
+            seen.add((msg.get_type(), msg.get_srcComponent()))
+    finally:
+        log.close()
+    assert ("HEARTBEAT", 1) in seen  # from the autopilot
+    assert ("ADSB_VEHICLE", 1) in seen
+    assert ("HEARTBEAT", 191) in seen  # ours, as MAV_COMP_ID_ONBOARD_COMPUTER
+    assert ("SET_POSITION_TARGET_LOCAL_NED", 191) in seen
+    assert ("COMMAND_LONG", 191) in seen
+
+
+@pytest.mark.parametrize("broker_kind", BROKERS)
+def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_kind: str) -> None:
+    mission = MISSIONS / "three_areas_3uav.toml"
+    base = free_udp_base(5)
+    speed = 8.0
+    with (
+        broker(broker_kind, tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", speed),
+    ):
+        procs = {}
+        for s in (2, 3, 4):
+            args = ["--sysid", str(s), "--mission", str(mission), "--speed", f"{speed:g}"]
+            args += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", url]
+            args += ["--out", str(tmp_path / f"uav{s}"), "--quiet"]
+            procs[s] = subprocess.Popen(
+                companion_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            )
+        outputs = {s: p.communicate(timeout=150) for s, p in procs.items()}
+    for s, p in procs.items():
+        assert p.returncode == 0, outputs[s][1][-2000:]
+    truth = truth_summary(tmp_path / "mock")
+    assert truth["outcome"] == "caught"
+    results = {s: _result(tmp_path / f"uav{s}") for s in procs}
+    assert {r["outcome"] for r in results.values()} == {"caught"}
+    roles = {s: r["uavs"][str(s)]["roles"] for s, r in results.items()}
+    mains = [s for s, r in roles.items() if r.get("main", 0) > r.get("support", 0)]
+    supports = [s for s, r in roles.items() if r.get("support", 0) > r.get("main", 0)]
+    assert len(mains) == 1, roles
+    assert len(supports) == 2, roles
+    # The supports flew to virtual targets that came from the main hunter over MQTT.
+    for s in supports:
+        assert results[s]["options"]["vt_followed_ticks"] > 0
+        received = [
+            json.loads(line)
+            for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines()
+        ]
+        assignments = [
+            m
+            for m in received
+            if m["dir"] == "in" and m["topic"].endswith("vt/assignment") and m["drop"] is None
+        ]
+        assert assignments
+        assert {m["payload"]["main_sysid"] for m in assignments} >= {mains[0]}
+        assert str(s) in assignments[-1]["payload"]["targets"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        pytest.param(
+            ["--mission", "nope.toml"], "error: nope.toml: cannot read mission file", id="no-file"
+        ),
+        pytest.param(
+            ["--mission", str(MISSIONS / "open_field.toml"), "--speed", "-1"],
+            "error: companion: --speed",
+            id="bad-speed",
+        ),
+        pytest.param(["--sysid", "9", "--mock"], "pursuers.sysids: --sysid 9", id="foreign-sysid"),
+        pytest.param([], "--mission: required", id="no-mission"),
+    ],
+)
+def test_config_errors_are_one_line_and_exit_2(
+    tmp_path: Path, args: list[str], message: str
+) -> None:
+    if "--sysid" not in args:
+        args = ["--sysid", "2", *args]
+    proc = subprocess.run(
+        companion_cmd(*args), capture_output=True, text=True, timeout=60, check=False, cwd=tmp_path
+    )
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_unreachable_autopilot_exits_3(tmp_path: Path) -> None:
+    port = free_udp_base(1) + 1
+    proc = subprocess.run(
+        companion_cmd(
+            "--sysid", "2", "--mission", str(MISSIONS / "open_field.toml"),
+            "--connect", f"udpin:127.0.0.1:{port}", "--autopilot-timeout", "1",
+            "--out", str(tmp_path / "run"), "--quiet",
+        ),
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 3
+    assert proc.stderr.strip().startswith("error: autopilot unreachable: HEARTBEAT")
+    assert "Traceback" not in proc.stderr
+
+
+def test_unreachable_broker_exits_4(tmp_path: Path) -> None:
+    mission = MISSIONS / "open_field.toml"
+    base = free_udp_base(1)
+    with serve(mission, base, tmp_path / "mock", 4.0):
+        proc = subprocess.run(
+            companion_cmd(
+                "--sysid", "2", "--mission", str(mission),
+                "--connect", f"udpin:127.0.0.1:{base + 1}",
+                "--broker", f"mqtt://127.0.0.1:{free_tcp_port()}", "--broker-timeout", "1",
+                "--out", str(tmp_path / "run"), "--quiet",
+            ),
+            capture_output=True, text=True, timeout=60, check=False,
+        )  # fmt: skip
+    assert proc.returncode == 4, proc.stderr
+    assert proc.stderr.strip().startswith("error: broker unreachable")
+    assert "Traceback" not in proc.stderr
+
+
+def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    children: list[int] = []
+    with subprocess.Popen(
+        companion_cmd("--sysid", "2", "--mock", "--out", str(out)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    ) as proc:
+        assert proc.stderr is not None
+        deadline = time.monotonic() + 60
+        for line in proc.stderr:
+            children += [int(p) for p in re.findall(r"pid (\d+)", line)]
+            if "tracking with" in line or time.monotonic() > deadline:
+                break
+        assert len(children) == 2, children  # the broker and the mock autopilot
+        start = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+        assert time.monotonic() - start < 2.5
+        assert proc.returncode == 130
+    for pid in children:
+        assert not pid_alive(pid), f"child {pid} survived"
+    result = _result(out)
+    assert result["outcome"] == "aborted"
+    assert result["options"]["reason"] == "interrupted"
+    log = (out / "mqtt-uav2.jsonl").read_text().splitlines()
+    statuses = [json.loads(x)["payload"] for x in log if '"status"' in x and '"out"' in x]
+    assert statuses[-1]["status"] == "offline"
