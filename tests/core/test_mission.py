@@ -97,15 +97,9 @@ def test_layers_from_cells_rows_and_generator() -> None:
     hidden = maps.hidden
     assert hidden[:, 14:].sum() > 0
     assert not hidden[:, :14].any()
-    assert (
-        maps.area_at(0) == "open"
-    )
-    assert (
-        maps.area_at(8) == "known"
-    )
-    assert (
-        maps.area_at(19) == "unknown"
-    )
+    assert maps.area_at(0) == "open"
+    assert maps.area_at(8) == "known"
+    assert maps.area_at(19) == "unknown"
     assert maps.area_at(20) is None
 
 
