@@ -100,7 +100,7 @@ def plot_run(run_dir: Path, out: Path | None = None, title: str | None = None) -
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         fig.tight_layout()
         target = out or run_dir / "trajectories.png"
-        fig.savefig(target, dpi=110)
+        fig.savefig(target, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
     return target

@@ -1,0 +1,62 @@
+"""`sitl-mock run`: broker + mock + one companion process per tracker, judged from the truth."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.integration
+def test_run_flies_a_mission_and_writes_a_truth_result(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sitl_mock",
+            "run",
+            str(ROOT / "mission_configs" / "open_field.toml"),
+            "--speed",
+            "5",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "open_field: caught" in proc.stdout
+    result = json.loads((out / "result.json").read_text())
+    assert result["mode"] == "live"
+    assert result["outcome"] == "caught"
+    assert result["options"]["source"] == "sitl-mock truth.jsonl"
+    assert len(result["uavs"]["2"]["track"]) == result["steps"] + 1
+    assert result["clairvoyant_bound_steps"] <= result["caught_step"]
+    assert (out / "trajectories.png").stat().st_size > 10_000
+    companion = json.loads((out / "uav2" / "result.json").read_text())
+    assert companion["outcome"] == "caught"
+    assert (out / "uav2" / "uav2.tlog").stat().st_size > 1000
+
+
+@pytest.mark.integration
+def test_run_config_error_exits_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mission]\nname = 'x'\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_mock", "run", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"error: {bad}: map: ")
+    assert "Traceback" not in proc.stderr
