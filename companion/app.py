@@ -58,6 +58,11 @@ from companion.protocol.topics import TopicKind
 
 log = logging.getLogger(__name__)
 
+#: A live capture is declared this far inside the capture radius: it covers the error of the
+#: position estimates (telemetry a message period old, the target extrapolated), so the world
+#: has really seen the capture by the time the companion stops chasing.
+CAPTURE_MARGIN_CELLS = 0.3
+
 #: MAVLink message ids whose rate the companion asks for.
 LOCAL_POSITION_NED_ID = 32
 GLOBAL_POSITION_INT_ID = 33
@@ -198,7 +203,15 @@ class Companion:
         # lasts tick_s / K wall seconds, so the wall-clock budget shrinks with it.
         budget_s = self.mission.planners.wall_budget_s / s.speed
         planning = self.mission.with_overrides(planners={"wall_budget_s": budget_s})
-        pursuer = Pursuer(planning, s.sysid, clock=time.monotonic)
+        pursuer = Pursuer(
+            planning,
+            s.sysid,
+            clock=time.monotonic,
+            capture_margin_cells=min(
+                CAPTURE_MARGIN_CELLS, 0.5 * self.mission.mission.capture_radius_cells
+            ),
+            peer_captures=False,
+        )
         tlog = s.out_dir / f"uav{s.sysid}.tlog"
         async with MavlinkLink(s.connect, s.sysid, frame=self.frame, tlog_path=tlog) as link:
             self.link = link

@@ -296,6 +296,11 @@ class Pursuer:
             ``planners.expansions_per_tick`` expansions (lockstep).
         planner_factory: ``factory(name, grid, **options) -> Planner``; default
             ``companion.core.planning.make_planner``. Tests inject recording doubles here.
+        capture_margin_cells: declare a capture only this much inside the capture radius. Live,
+            positions are estimates: declaring at the exact radius can stop a tracker that the
+            world still sees just outside it.
+        peer_captures: whether our view of a peer inside the radius ends the chase (lockstep:
+            yes, positions are exact; live: no, peers announce their own captures).
 
     Raises:
         ValueError: unknown sysid, a mask of the wrong shape, or an unknown planner name.
@@ -309,7 +314,14 @@ class Pursuer:
         maps: MissionMaps | NDArray[np.bool_] | None = None,
         clock: Callable[[], float] | None = None,
         planner_factory: PlannerFactoryFn | None = None,
+        capture_margin_cells: float = 0.0,
+        peer_captures: bool = True,
     ) -> None:
+        radius = mission.mission.capture_radius_cells
+        if not 0.0 <= capture_margin_cells < radius:
+            raise ValueError(
+                f"capture_margin_cells must be in [0, {radius}), got {capture_margin_cells}"
+            )
         sysids = mission.pursuers.sysid_list()
         if sysid not in sysids:
             raise ValueError(f"sysid {sysid} is not a tracker of this mission (sysids {sysids})")
@@ -360,7 +372,8 @@ class Pursuer:
             namespace=self.namespace,
             width=width,
             height=height,
-            capture_radius_cells=mission.mission.capture_radius_cells,
+            capture_radius_cells=radius - capture_margin_cells,
+            peer_captures=peer_captures,
             area_at=self.area_at,
             select_goal=self._select_goal,
             budget=budget,

@@ -633,3 +633,31 @@ def test_conflicting_main_claims_converge_on_the_lower_sysid(
     )
     assert d3.role == "main"
     assert d4.role == "support"
+
+
+@pytest.mark.parametrize(
+    ("own", "peers", "kwargs", "caught"),
+    [
+        pytest.param((14.6, 6.5), (), {}, True, id="own-inside-radius"),
+        pytest.param((14.6, 6.5), (), {"capture_margin_cells": 0.3}, False, id="own-inside-margin"),
+        pytest.param((14.9, 6.5), (), {"capture_margin_cells": 0.3}, True, id="own-well-inside"),
+        pytest.param((1.5, 6.5), (PeerObs(3, 15.0, 7.0),), {}, True, id="peer-counts"),
+        pytest.param(
+            (1.5, 6.5), (PeerObs(3, 15.0, 7.0),), {"peer_captures": False}, False, id="peer-ignored"
+        ),
+    ],
+)
+def test_live_capture_options(
+    build: Callable[..., tuple[Pursuer, dict[str, Recorder]]],
+    own: tuple[float, float],
+    peers: tuple[PeerObs, ...],
+    kwargs: dict[str, Any],
+    caught: bool,
+) -> None:
+    pursuer, _ = build(**kwargs)
+    assert pursuer.tick(obs(0, own, (15.5, 6.5), peers=peers)).caught is caught
+
+
+def test_capture_margin_must_lie_inside_the_radius() -> None:
+    with pytest.raises(ValueError, match="capture_margin_cells"):
+        Pursuer(make_mission(), 2, capture_margin_cells=1.0)

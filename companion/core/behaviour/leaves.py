@@ -103,11 +103,16 @@ class TargetCaught(_Leaf):
     """Condition "target caught?": SUCCESS when any tracker is within the capture radius.
 
     Peers count too: the chase ends for everyone once one tracker has the target (DESIGN §4).
+    Live, a peer's position is a few ticks old, so ``count_peers=False`` leaves a peer's capture
+    to that peer's own announcement (the MQTT ``events`` topic) instead of a stale guess.
     """
 
-    def __init__(self, namespace: str, capture_radius_cells: float) -> None:
+    def __init__(
+        self, namespace: str, capture_radius_cells: float, *, count_peers: bool = True
+    ) -> None:
         super().__init__("Target caught?", namespace)
         self.capture_radius_cells = capture_radius_cells
+        self.count_peers = count_peers
         self.blackboard.register_key(keys.OBSERVATION, access=Access.READ)
         self.blackboard.register_key(keys.CAUGHT_BY, access=Access.WRITE)
 
@@ -119,7 +124,8 @@ class TargetCaught(_Leaf):
             self.feedback_message = "target not observed"
             return Status.FAILURE
         trackers = [(observation.own.sysid, observation.own.x, observation.own.y)]
-        trackers += sorted((p.sysid, p.x, p.y) for p in observation.peers)
+        if self.count_peers:
+            trackers += sorted((p.sysid, p.x, p.y) for p in observation.peers)
         for sysid, x, y in trackers:
             if math.hypot(x - target.x, y - target.y) <= self.capture_radius_cells:
                 self.blackboard.set(keys.CAUGHT_BY, sysid)

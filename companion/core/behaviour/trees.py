@@ -76,6 +76,7 @@ class TreeContext:
         width: map width in cells.
         height: map height in cells.
         capture_radius_cells: distance at which the target counts as caught.
+        peer_captures: whether a peer within the radius (by our view of it) ends the chase too.
         area_at: area kind of a column (None off the map).
         select_goal: the goal/role decision (target or VTB-T virtual target).
         budget: the planning budget of one planner call.
@@ -88,6 +89,7 @@ class TreeContext:
     area_at: Callable[[int], AreaKind | None]
     select_goal: Callable[[Observation], GoalChoice]
     budget: Budget
+    peer_captures: bool = True
 
 
 def _chase_root(
@@ -105,7 +107,12 @@ def _chase_root(
     root = py_trees.composites.Selector(
         name=name,
         memory=False,
-        children=[TargetCaught(context.namespace, context.capture_radius_cells), chase],
+        children=[
+            TargetCaught(
+                context.namespace, context.capture_radius_cells, count_peers=context.peer_captures
+            ),
+            chase,
+        ],
     )
     return py_trees.trees.BehaviourTree(root)
 
