@@ -285,9 +285,12 @@ async def test_tlog_replays_both_directions(tmp_path: Path) -> None:
         await asyncio.sleep(0.05)
     log = mavutil.mavlink_connection(str(path))
     seen: dict[tuple[str, int, int], set[int]] = {}
-    while (msg := log.recv_match()) is not None:
-        key = (msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent())
-        seen.setdefault(key, set()).add(msg._link)
+    try:
+        while (msg := log.recv_match()) is not None:
+            key = (msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent())
+            seen.setdefault(key, set()).add(msg._link)
+    finally:
+        log.close()  # an unclosed replay surfaces as a ResourceWarning in a later test
     assert seen[("HEARTBEAT", SYSID, 1)] == {0}  # the vehicle's, direction "from vehicle"
     assert seen[("HEARTBEAT", SYSID, 191)] == {1}  # ours
     assert seen[("SET_POSITION_TARGET_LOCAL_NED", SYSID, 191)] == {1}
