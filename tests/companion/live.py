@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -13,6 +14,7 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -90,6 +92,20 @@ def broker(kind: str, workdir: Path) -> Iterator[str]:
         stop(proc)
 
 
+@dataclass(frozen=True)
+class Served:
+    """A running ``sitl-mock serve`` and the start line it printed (its bound ports)."""
+
+    proc: subprocess.Popen[str]
+    start_line: str
+
+    def vehicle_port(self, sysid: int) -> int:
+        """The UDP port the mock vehicle ``sysid`` listens on (where a GCS sends commands)."""
+        match = re.search(rf"sysid {sysid} 127\.0\.0\.1:(\d+)", self.start_line)
+        assert match is not None, self.start_line
+        return int(match.group(1))
+
+
 @contextmanager
 def serve(
     mission: Path, base_port: int, out: Path, speed: float
@@ -121,7 +137,7 @@ def serve(
         assert line.startswith("sitl-mock serve"), line + (
             proc.stderr.read() if proc.stderr else ""
         )
-        yield proc
+        yield Served(proc, line)
     finally:
         stop(proc)
         for pipe in (proc.stdout, proc.stderr):

@@ -258,3 +258,49 @@ def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) ->
     log = (out / "mqtt-uav2.jsonl").read_text().splitlines()
     statuses = [json.loads(x)["payload"] for x in log if '"status"' in x and '"out"' in x]
     assert statuses[-1]["status"] == "offline"
+
+
+def test_companion_does_not_fight_the_pilot(tmp_path: Path) -> None:
+    """A GCS switches the vehicle to Hold mid-chase: the companion stops and reports it."""
+    mission = MISSIONS / "three_areas.toml"
+    base = free_udp_base(1)
+    out = tmp_path / "run"
+    with broker("amqtt", tmp_path) as url, serve(mission, base, tmp_path / "mock", 4.0) as mock:
+        vehicle_port = mock.vehicle_port(2)
+        with subprocess.Popen(
+            companion_cmd(
+                *("--sysid", "2", "--mission", str(mission), "--speed", "4"),
+                *("--connect", f"udpin:127.0.0.1:{base + 1}", "--broker", url),
+                *("--out", str(out)),
+            ),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        ) as proc:
+            assert proc.stderr is not None
+            for line in proc.stderr:
+                if "step 10:" in line:
+                    break
+            pilot = mavutil.mavlink_connection(
+                f"udpout:127.0.0.1:{vehicle_port}", source_system=255, source_component=190
+            )
+            try:
+                # PX4 AUTO.LOITER (Hold): DO_SET_MODE(custom, main 4, sub 3), as a GCS sends it.
+                for _ in range(3):
+                    pilot.mav.command_long_send(2, 1, 176, 0, 129, 4, 3, 0, 0, 0, 0)
+                    time.sleep(0.05)
+            finally:
+                pilot.close()
+            proc.wait(timeout=30)
+            assert proc.returncode == 5
+    result = _result(out)
+    assert result["outcome"] == "aborted"
+    assert result["options"]["reason"].startswith("mode taken away (AUTO.LOITER")
+    changes = [
+        json.loads(line)
+        for line in (tmp_path / "mock" / "autopilot.jsonl").read_text().splitlines()
+        if '"ModeChanged"' in line
+    ]
+    to_hold = next(i for i, c in enumerate(changes) if c["new"] == "AUTO.LOITER" and i > 0)
+    # Nobody switched it back, and no land command took the vehicle from the pilot either.
+    assert all(c["new"] == "AUTO.LOITER" for c in changes[to_hold:]), changes
