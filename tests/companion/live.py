@@ -167,3 +167,28 @@ def pid_alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+def start_companion(
+    mission: Path, sysid: int, base_port: int, broker_url: str, out: Path, speed: float
+) -> subprocess.Popen[str]:
+    """One companion process for tracker ``sysid`` of a ``serve`` at ``base_port``."""
+    return subprocess.Popen(
+        companion_cmd(
+            *("--sysid", str(sysid), "--mission", str(mission), "--speed", f"{speed:g}"),
+            *("--connect", f"udpin:127.0.0.1:{base_port + sysid - 1}", "--broker", broker_url),
+            *("--out", str(out)),
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_progress(proc: subprocess.Popen[str], text: str) -> None:
+    """Read the companion's progress lines until one contains ``text``."""
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if text in line:
+            return
+    raise AssertionError(f"the companion ended before printing {text!r}")

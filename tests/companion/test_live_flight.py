@@ -27,7 +27,9 @@ from tests.companion.live import (
     free_udp_base,
     pid_alive,
     serve,
+    start_companion,
     truth_summary,
+    wait_for_progress,
 )
 
 pytestmark = pytest.mark.integration
@@ -130,14 +132,10 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
         broker(broker_kind, tmp_path) as url,
         serve(mission, base, tmp_path / "mock", speed),
     ):
-        procs = {}
-        for s in (2, 3, 4):
-            args = ["--sysid", str(s), "--mission", str(mission), "--speed", f"{speed:g}"]
-            args += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", url]
-            args += ["--out", str(tmp_path / f"uav{s}"), "--quiet"]
-            procs[s] = subprocess.Popen(
-                companion_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-            )
+        procs = {
+            s: start_companion(mission, s, base, url, tmp_path / f"uav{s}", speed)
+            for s in (2, 3, 4)
+        }
         outputs = {s: p.communicate(timeout=150) for s, p in procs.items()}
     for s, p in procs.items():
         assert p.returncode == 0, outputs[s][1][-2000:]
@@ -265,34 +263,24 @@ def test_companion_does_not_fight_the_pilot(tmp_path: Path) -> None:
     mission = MISSIONS / "three_areas.toml"
     base = free_udp_base(1)
     out = tmp_path / "run"
-    with broker("amqtt", tmp_path) as url, serve(mission, base, tmp_path / "mock", 4.0) as mock:
-        vehicle_port = mock.vehicle_port(2)
-        with subprocess.Popen(
-            companion_cmd(
-                *("--sysid", "2", "--mission", str(mission), "--speed", "4"),
-                *("--connect", f"udpin:127.0.0.1:{base + 1}", "--broker", url),
-                *("--out", str(out)),
-            ),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        ) as proc:
-            assert proc.stderr is not None
-            for line in proc.stderr:
-                if "step 10:" in line:
-                    break
-            pilot = mavutil.mavlink_connection(
-                f"udpout:127.0.0.1:{vehicle_port}", source_system=255, source_component=190
-            )
-            try:
-                # PX4 AUTO.LOITER (Hold): DO_SET_MODE(custom, main 4, sub 3), as a GCS sends it.
-                for _ in range(3):
-                    pilot.mav.command_long_send(2, 1, 176, 0, 129, 4, 3, 0, 0, 0, 0)
-                    time.sleep(0.05)
-            finally:
-                pilot.close()
-            proc.wait(timeout=30)
-            assert proc.returncode == 5
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", 4.0) as mock,
+        start_companion(mission, 2, base, url, out, 4.0) as proc,
+    ):
+        wait_for_progress(proc, "step 10:")
+        pilot = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{mock.vehicle_port(2)}", source_system=255, source_component=190
+        )
+        try:
+            # PX4 AUTO.LOITER (Hold): DO_SET_MODE(custom, main 4, sub 3), as a GCS sends it.
+            for _ in range(3):
+                pilot.mav.command_long_send(2, 1, 176, 0, 129, 4, 3, 0, 0, 0, 0)
+                time.sleep(0.05)
+        finally:
+            pilot.close()
+        proc.wait(timeout=30)
+        assert proc.returncode == 5
     result = _result(out)
     assert result["outcome"] == "aborted"
     assert result["options"]["reason"].startswith("mode taken away (AUTO.LOITER")
@@ -304,3 +292,24 @@ def test_companion_does_not_fight_the_pilot(tmp_path: Path) -> None:
     to_hold = next(i for i, c in enumerate(changes) if c["new"] == "AUTO.LOITER" and i > 0)
     # Nobody switched it back, and no land command took the vehicle from the pilot either.
     assert all(c["new"] == "AUTO.LOITER" for c in changes[to_hold:]), changes
+
+
+def test_autopilot_link_loss_mid_chase_aborts_cleanly(tmp_path: Path) -> None:
+    mission = MISSIONS / "three_areas.toml"
+    base = free_udp_base(1)
+    out = tmp_path / "run"
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", 4.0) as mock,
+        start_companion(mission, 2, base, url, out, 4.0) as proc,
+    ):
+        wait_for_progress(proc, "step 10:")
+        mock.proc.kill()  # the autopilot goes silent mid-chase
+        start = time.monotonic()
+        proc.wait(timeout=30)
+        # the link watchdog declares the loss after 3 s of silence
+        assert time.monotonic() - start < 8.0
+        assert proc.returncode == 5
+    result = _result(out)
+    assert result["outcome"] == "aborted"
+    assert result["options"]["reason"] == "autopilot link lost"
