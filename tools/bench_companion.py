@@ -7,7 +7,10 @@ generated 120x60 open-field mission (VTB-T on, trackers only 5 % faster than the
 chase is still going during the measurement). It waits until every companion streams setpoints
 that come from its own decisions (the first setpoint that differs from the take-off hold), lets
 the fleet settle, then measures for ``--window-s`` wall seconds and stops every process it
-started by pid (SIGTERM, then SIGKILL), even on Ctrl-C, SIGTERM or an error.
+started by pid, even on Ctrl-C, SIGTERM or an error: companions first, then the mock, then the
+broker, each with SIGTERM, a second SIGTERM after 2.5 s (a companion should be gone within 2 s;
+the footer names any that needed it) and SIGKILL after 5 s. The children also get
+``PR_SET_PDEATHSIG``, so even a SIGKILLed benchmark leaves nothing behind.
 
 What is measured, per configuration:
 
@@ -90,6 +93,7 @@ COMPANION_COMPID = 191
 
 READY_TIMEOUT_S = 45.0
 STOP_TIMEOUT_S = 5.0
+RESIGNAL_AFTER_S = 2.5
 SAMPLE_PERIOD_S = 0.5
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 PR_SET_PDEATHSIG = 1
@@ -345,6 +349,8 @@ class Fleet:
     def __init__(self, workdir: Path) -> None:
         self.workdir = workdir
         self.procs: list[tuple[int, str, subprocess.Popen[bytes]]] = []
+        self.stop_s: dict[str, float] = {}
+        self.resignalled: set[str] = set()
 
     def start(self, tier: int, name: str, cmd: list[str]) -> subprocess.Popen[bytes]:
         out = (self.workdir / f"{name}.out").open("wb")
@@ -374,26 +380,44 @@ class Fleet:
         return ""
 
     def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> dict[str, int | None]:
-        """Stop everything still running; returns each process's exit code."""
+        """Stop everything still running; returns each process's exit code.
+
+        ``stop_s`` gets how long each one took to exit after its signal (SIGKILL after
+        ``timeout_s``; at once on a second Ctrl-C).
+        """
         kill_now = False
         for tier in sorted({t for t, _, _ in self.procs}):
-            group = [p for t, _, p in self.procs if t == tier and p.poll() is None]
-            for proc in group:
+            waiting = {n: p for t, n, p in self.procs if t == tier and p.poll() is None}
+            signalled_s = time.monotonic()
+            for proc in waiting.values():
                 with contextlib.suppress(ProcessLookupError):
                     proc.send_signal(signal.SIGKILL if kill_now else signal.SIGTERM)
-            deadline = time.monotonic() + timeout_s
-            for proc in group:
+            # Poll rather than wait() one by one, so every exit time is measured.
+            while waiting and not kill_now and time.monotonic() - signalled_s < timeout_s:
                 try:
-                    proc.wait(max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
+                    for name, proc in list(waiting.items()):
+                        if proc.poll() is not None:
+                            self.stop_s[name] = time.monotonic() - signalled_s
+                            del waiting[name]
+                        elif (
+                            name not in self.resignalled
+                            and time.monotonic() - signalled_s > RESIGNAL_AFTER_S
+                        ):
+                            # The companions promise to exit within 2 s of SIGTERM. One that
+                            # has not gets a second SIGTERM: if that works, the first one was
+                            # lost (not a hang in its shutdown), which the table footer reports.
+                            self.resignalled.add(name)
+                            with contextlib.suppress(ProcessLookupError):
+                                proc.send_signal(signal.SIGTERM)
+                    time.sleep(0.02)
                 except KeyboardInterrupt:
                     kill_now = True  # a second Ctrl-C: no more patience
-            for proc in group:
+            for name, proc in waiting.items():
                 if proc.poll() is None:
                     with contextlib.suppress(ProcessLookupError):
                         proc.kill()
-                    proc.wait()
+                proc.wait()
+                self.stop_s[name] = time.monotonic() - signalled_s
         return {name: proc.returncode for _, name, proc in self.procs}
 
 
@@ -479,6 +503,8 @@ class ConfigResult:
     broker_rss_mib: float = math.nan
     effective_speed: float = math.nan
     exit_codes: dict[str, int | None] = field(default_factory=dict)
+    stop_s: dict[str, float] = field(default_factory=dict)
+    resignalled: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     error: str | None = None
 
@@ -623,6 +649,8 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
     finally:
         # Cleanup first, so an exception (or Ctrl-C) below never leaves processes running.
         result.exit_codes = fleet.stop()
+        result.stop_s = dict(fleet.stop_s)
+        result.resignalled = sorted(fleet.resignalled)
     if result.error is None:
         horizon_s = 2 * TICK_S / speed + 0.2
         for sysid in sysids:
@@ -758,9 +786,19 @@ def render_table(results: Sequence[ConfigResult], window_s: float) -> str:
             f"start-up {r.startup_s:.1f} s, {len(r.latencies_ms)} latency samples "
             f"({len(r.new_cell_latencies_ms)} new-cell)"
         )
+        stops = [v for k, v in r.stop_s.items() if k.startswith("uav")]
+        if stops:
+            extra.append(f"companions exited {max(stops):.1f} s after SIGTERM at the latest")
+        if r.resignalled:
+            extra.append(
+                f"still running {RESIGNAL_AFTER_S:g} s after SIGTERM, sent a second one: "
+                + ", ".join(
+                    f"{n} (exited {r.stop_s.get(n, math.nan):.1f} s)" for n in r.resignalled
+                )
+            )
         bad = {k: v for k, v in r.exit_codes.items() if k.startswith("uav") and v != 130}
         if bad:
-            extra.append(f"companion exit codes other than 130: {bad}")
+            extra.append(f"companion exit codes other than 130 (-9 = SIGKILLed): {bad}")
         lines.append(f"{tag}: " + "; ".join(extra))
     return "\n".join(lines)
 
