@@ -25,8 +25,9 @@ What is measured, per configuration:
   (wall / K). The companion streams at 15 Hz of simulated time, so 15 Hz wall at K=1 and 150 Hz
   wall at K=10 is the target.
 * New-setpoint rate: setpoints whose position differs from the previous setpoint (a new
-  decision, or a waypoint passed), per simulated second, median over the fleet; one decision
-  per mission tick (``tick_s`` = 1 s simulated) gives about 1.0.
+  decision, or a waypoint passed), per simulated second, median over the fleet. The setpoint is
+  the centre of the goal cell, so this follows the target's cell changes (about the target's
+  speed in cells per step when no change is missed), not the tick rate.
 * Decision latency: for every incoming ``ADSB_VEHICLE`` (a target sighting) recorded in a
   companion's tlog during the window, the wall time until the first outgoing
   ``SET_POSITION_TARGET_LOCAL_NED`` after it whose position differs from the setpoint sent just
@@ -487,6 +488,7 @@ class ConfigResult:
     count: int
     speed: float
     window_s: float = 0.0
+    target_speed: float = math.nan
     startup_s: float = 0.0
     companion_cpu: list[float] = field(default_factory=list)
     companion_rss_mib: list[float] = field(default_factory=list)
@@ -523,6 +525,7 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
     workdir.mkdir(parents=True, exist_ok=True)
     mission = workdir / "mission.toml"
     text, parsed = build_mission(count, speed, window_s)
+    result.target_speed = parsed.target.speed_cells_per_step
     mission.write_text(text, encoding="utf-8")
     sysids = list(range(FIRST_SYSID, FIRST_SYSID + count))
     fleet = Fleet(workdir)
@@ -763,7 +766,8 @@ def render_table(results: Sequence[ConfigResult], window_s: float) -> str:
         f"(min/median over the fleet; sim = wall / K). The companion streams {STREAM_SIM_HZ:g} Hz "
         f"simulated: {expected}.",
         "new sp/sim s = setpoints whose position differs from the previous one, per simulated "
-        "second (one decision per 1 s tick ~ 1.0).",
+        "second (median over the fleet). Setpoints are goal-cell centres, so this follows the "
+        "target's cell changes (about its speed in cells/step, given below), not the tick rate.",
         "latency = from an incoming ADSB_VEHICLE (target sighting) to the first outgoing "
         "setpoint after it whose position differs from the setpoint before it, both stamped in "
         "the companion's own tlog (wall ms, pooled over the fleet). Setpoints are goal-cell "
@@ -779,7 +783,7 @@ def render_table(results: Sequence[ConfigResult], window_s: float) -> str:
         if r.error is not None:
             lines.append(f"{tag}: not measured: {r.error}")
             continue
-        extra = [*r.notes]
+        extra = [f"target {r.target_speed:g} cells/step", *r.notes]
         if r.unresolved:
             extra.append(f"{r.unresolved} of {r.sightings} sampled sightings unresolved")
         extra.append(
