@@ -111,6 +111,8 @@ class CompanionSettings:
         autopilot_timeout_s: how long to wait for the first HEARTBEAT.
         broker_timeout_s: how long to wait for the first MQTT session.
         progress: called with one line of text per progress report (the CLI prints it).
+        stop: set by the CLI's signal handler; the flight unwinds as if cancelled at the next
+            tick even if a cancellation got lost.
     """
 
     mission: Mission
@@ -124,6 +126,7 @@ class CompanionSettings:
     autopilot_timeout_s: float = 15.0
     broker_timeout_s: float = 10.0
     progress: Callable[[str], None] | None = None
+    stop: asyncio.Event | None = None
 
 
 @dataclass
@@ -321,6 +324,8 @@ class Companion:
         next_tick = loop.time()
         self._say(f"tracking with {mission.pursuers.method}, tick {self.tick_wall_s:.3g} s")
         for step in range(max_steps + 1):
+            if self.settings.stop is not None and self.settings.stop.is_set():
+                raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
             state = link.state
             if not state.link_alive:
                 return self._end(Outcome.ABORTED, step, "autopilot link lost")
@@ -377,7 +382,7 @@ class Companion:
             time_s=step * self.mission.mission.tick_s,
             own=VehicleObs(sysid=self.settings.sysid, x=x, y=y),
             target=self.table.target(now, live_s, self.tick_wall_s),
-            peers=self.table.live_peers(now, live_s),
+            peers=self.table.live_peers(now, live_s, self.tick_wall_s),
             sensed_cells=tuple(sorted(sensed)),
             vt_assignment=self.table.fresh_assignment(now, 2 * live_s, step),
         )
@@ -491,21 +496,34 @@ class Companion:
             elif isinstance(event, StatusText):
                 log.info("uav %d autopilot: %s", self.settings.sysid, event.text)
 
-    def _sighting(
-        self, cells: tuple[float, float], velocity: VelocityNED | None, source: int | None = None
-    ) -> Sighting:
-        # ADS-B velocity is m/s of simulated time; the pursuer wants cells per step.
+    def _cells_per_step(self, velocity: VelocityNED) -> tuple[float, float]:
+        # MAVLink velocities are m/s of simulated time; the core wants cells per step.
         scale = self.mission.mission.tick_s / self.mission.map.cell_m
+        return (velocity.east_m_s * scale, velocity.north_m_s * scale)
+
+    @staticmethod
+    def _transit_s(sent_t: float) -> float:
+        # Sender stamps are wall-clock (time.time); on one host or NTP-synced drones the
+        # difference is the transit time. A clock ahead of ours must not make data "younger".
+        return min(5.0, max(0.0, time.time() - sent_t))
+
+    def _sighting(
+        self,
+        cells: tuple[float, float],
+        velocity: VelocityNED | None,
+        source: int | None = None,
+        age_s: float = 0.0,
+    ) -> Sighting:
         vx = vy = None
         if velocity is not None:
-            vx, vy = velocity.east_m_s * scale, velocity.north_m_s * scale
+            vx, vy = self._cells_per_step(velocity)
         return Sighting(
             x=cells[0],
             y=cells[1],
             vx=vx,
             vy=vy,
             source_sysid=self.settings.sysid if source is None else source,
-            received_s=self._now(),
+            received_s=self._now() - age_s,
         )
 
     async def _pump_bus(self, bus: MqttBus) -> None:
@@ -516,14 +534,21 @@ class Companion:
         m = inbound.message
         now = self._now()
         if isinstance(m, UavStateMsg):
-            self.table.update_state(m.sysid, m.position_cells[0], m.position_cells[1], m.role, now)
+            v = self._cells_per_step(m.velocity_ned.to_core())
+            x, y = m.position_cells
+            self.table.update_state(m.sysid, x, y, m.role, now - self._transit_s(m.t), v)
         elif isinstance(m, UavStatusMsg):
             if m.status == "offline":
                 self.table.set_offline(m.sysid)
         elif isinstance(m, TargetMsg):
             point = self.frame.ned_to_point(m.position_ned.to_core())
             velocity = m.velocity_ned.to_core() if m.velocity_ned is not None else None
-            self.table.update_sighting(self._sighting(point, velocity, source=m.source_sysid))
+            # A relayed sighting is as old as the peer says plus its time in transit: dated so,
+            # it never displaces a newer sighting of our own.
+            age_s = m.age_s + self._transit_s(m.t)
+            self.table.update_sighting(
+                self._sighting(point, velocity, source=m.source_sysid, age_s=age_s)
+            )
         elif isinstance(m, VtAssignmentMsg):
             targets = {int(s): (c[0], c[1]) for s, c in m.targets.items()}
             self.table.update_assignment(

@@ -111,6 +111,7 @@ async def _mock_autopilot(
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.PIPE,
     )
+    _CHILD_PIDS.add(proc.pid)
     try:
         assert proc.stdout is not None
         try:
@@ -138,7 +139,7 @@ async def _mock_autopilot(
                 await proc.wait()
 
 
-async def _run(args: argparse.Namespace) -> int:
+async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> int:
     from companion.adapters.broker import EmbeddedBroker
     from companion.app import EXIT_CODE_OF, Companion, CompanionSettings
 
@@ -171,6 +172,8 @@ async def _run(args: argparse.Namespace) -> int:
         if broker_url is None and args.mock:
             broker = await stack.enter_async_context(EmbeddedBroker())
             broker_url = broker.url
+            if broker.pid is not None:
+                _CHILD_PIDS.add(broker.pid)
             progress(f"embedded MQTT broker at {broker_url} (pid {broker.pid})")
         connect = args.connect
         if connect is None and args.mock:
@@ -190,6 +193,7 @@ async def _run(args: argparse.Namespace) -> int:
             autopilot_timeout_s=args.autopilot_timeout,
             broker_timeout_s=args.broker_timeout,
             progress=progress,
+            stop=stop,
         )
         flight = await Companion(settings).run()
     when = f" at step {flight.caught_step} by UAV {flight.caught_by}" if flight.caught_step else ""
@@ -198,17 +202,45 @@ async def _run(args: argparse.Namespace) -> int:
     return EXIT_CODE_OF[flight.outcome]
 
 
+#: After SIGINT/SIGTERM the companion has this long to hold, say offline and stop its
+#: children; past it the children are killed and the process exits regardless.
+SHUTDOWN_DEADLINE_S = 2.5
+
+#: Child processes this command started (the last-resort exit kills them first).
+_CHILD_PIDS: set[int] = set()
+
+
 async def _main_async(args: argparse.Namespace) -> int:
     task = asyncio.current_task()
     assert task is not None
     loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+
+    def on_signal() -> None:
+        if stop.is_set():
+            return
+        # One cancel unwinds everything; the event covers the case where Python 3.11's
+        # asyncio.wait_for (inside aiomqtt's publish) swallows that cancel: the tick loop sees
+        # it on its next tick. The deadline is the last resort.
+        stop.set()
+        task.cancel()
+        loop.call_later(SHUTDOWN_DEADLINE_S, _give_up)
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, task.cancel)
+        loop.add_signal_handler(sig, on_signal)
     try:
-        return await _run(args)
+        return await _run(args, stop)
     except asyncio.CancelledError:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def _give_up() -> None:
+    for pid in _CHILD_PIDS:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+    print("interrupted (shutdown deadline passed)", file=sys.stderr, flush=True)
+    os._exit(130)
 
 
 def _leaf(exc: BaseException) -> BaseException:

@@ -16,13 +16,15 @@ from companion.core.vtbt import VtAssignment
 
 @dataclass(frozen=True, slots=True)
 class PeerState:
-    """A peer's last reported state (positions in cells)."""
+    """A peer's last reported state (positions in cells, velocity in cells per step)."""
 
     sysid: int
     x: float
     y: float
     role: str
     received_s: float
+    vx: float = 0.0
+    vy: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,11 +56,19 @@ class PeerTable:
     pending_obstacles: set[Cell] = field(default_factory=set)
     ended: tuple[str, int | None] | None = None
 
-    def update_state(self, sysid: int, x: float, y: float, role: str, now_s: float) -> None:
-        """A peer's state arrived."""
+    def update_state(
+        self,
+        sysid: int,
+        x: float,
+        y: float,
+        role: str,
+        now_s: float,
+        velocity: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        """A peer's state arrived (``velocity`` in cells per step)."""
         if sysid == self.own_sysid:
             return
-        self.peers[sysid] = PeerState(sysid, x, y, role, now_s)
+        self.peers[sysid] = PeerState(sysid, x, y, role, now_s, velocity[0], velocity[1])
         self.offline.discard(sysid)
 
     def set_offline(self, sysid: int) -> None:
@@ -95,13 +105,25 @@ class PeerTable:
 
     # -- queries ------------------------------------------------------------------------------
 
-    def live_peers(self, now_s: float, max_age_s: float) -> tuple[PeerObs, ...]:
-        """Peers heard from within ``max_age_s``, by sysid."""
-        return tuple(
-            PeerObs(sysid=p.sysid, x=p.x, y=p.y, role=p.role)
-            for p in sorted(self.peers.values(), key=lambda p: p.sysid)
-            if now_s - p.received_s <= max_age_s
-        )
+    def live_peers(
+        self, now_s: float, max_age_s: float, tick_s: float | None = None
+    ) -> tuple[PeerObs, ...]:
+        """Peers heard from within ``max_age_s``, by sysid, moved on to ``now_s``.
+
+        A peer's report is up to a tick old; projected with its velocity (``tick_s`` = wall
+        seconds per step), every tracker sees the others where they are now, so the main-hunter
+        election agrees across trackers instead of each seeing the others a tick behind.
+        """
+        out = []
+        for p in sorted(self.peers.values(), key=lambda p: p.sysid):
+            age_s = now_s - p.received_s
+            if age_s > max_age_s:
+                continue
+            steps = max(0.0, age_s) / tick_s if tick_s else 0.0
+            out.append(
+                PeerObs(sysid=p.sysid, x=p.x + p.vx * steps, y=p.y + p.vy * steps, role=p.role)
+            )
+        return tuple(out)
 
     def target(self, now_s: float, max_age_s: float, tick_s: float) -> TargetObs | None:
         """The freshest sighting within ``max_age_s``, moved on to ``now_s``.
