@@ -82,8 +82,11 @@ class PeerTable:
             self.sighting = sighting
 
     def update_assignment(self, assignment: VtAssignment, now_s: float) -> None:
-        """An assignment arrived; an older term never replaces a newer one."""
-        if self.assignment is not None and assignment.term < self.assignment.term:
+        """An assignment arrived; the latest wins, except an older term of the same main hunter
+        (a late duplicate). Terms are each main hunter's own election step, so the terms of
+        two different main hunters say nothing about which is newer."""
+        last = self.assignment
+        if last is not None and assignment.main == last.main and assignment.term < last.term:
             return
         self.assignment = assignment
         self.assignment_received_s = now_s

@@ -39,13 +39,17 @@ def test_target_sighting_is_extrapolated_and_newest_wins() -> None:
     assert table.target(103.0, 2.0, tick_s=1.0) is None
 
 
-def test_assignments_keep_the_newest_term_and_expire() -> None:
+def test_assignments_latest_wins_but_not_a_late_duplicate_and_expire() -> None:
     table = PeerTable(own_sysid=2)
     table.update_assignment(VtAssignment(term=5, main=3, targets={2: (1, 1)}), 0.0)
+    table.update_assignment(VtAssignment(term=4, main=3, targets={2: (2, 2)}), 0.05)
+    assert table.assignment is not None
+    assert table.assignment.targets[2] == (1, 1)  # an older term of the same main hunter
+    # A new main hunter's term is its own election step: lower, but newer all the same.
     table.update_assignment(VtAssignment(term=4, main=4, targets={2: (9, 9)}), 0.1)
     fresh = table.fresh_assignment(0.5, 1.0, step=7)
     assert fresh is not None
-    assert (fresh.main, fresh.step) == (3, 7)
+    assert (fresh.main, fresh.step, fresh.targets[2]) == (4, 7, (9, 9))
     assert table.fresh_assignment(2.0, 1.0, step=8) is None
 
 
