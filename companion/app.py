@@ -492,7 +492,7 @@ class Companion:
                 self._own_sighting = event
                 self.table.update_sighting(self._sighting(event.position_cells, event.velocity_ned))
             elif isinstance(event, LinkStatusChanged):
-                self._say(f"autopilot link {'back' if event.alive else 'lost'}")
+                self._say(f"autopilot link {'up' if event.alive else 'lost'}")
             elif isinstance(event, StatusText):
                 log.info("uav %d autopilot: %s", self.settings.sysid, event.text)
 

@@ -313,3 +313,23 @@ def test_autopilot_link_loss_mid_chase_aborts_cleanly(tmp_path: Path) -> None:
     result = _result(out)
     assert result["outcome"] == "aborted"
     assert result["options"]["reason"] == "autopilot link lost"
+
+
+def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        companion_cmd(
+            *("--sysid", "2", "--mock", "--flavour", "ardupilot", "--speed", "5"),
+            *("--out", str(out), "--quiet"),
+        ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = _result(out)
+    assert result["options"]["flavour"] == "ardupilot"
+    assert truth_summary(out / "mock")["outcome"] == result["outcome"] == "caught"
+    modes = (out / "mock" / "autopilot.jsonl").read_text()
+    assert '"new": "GUIDED"' in modes
