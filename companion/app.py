@@ -156,6 +156,9 @@ class Companion:
         self.mission = settings.mission
         self.frame: GridFrame = settings.mission.frame()
         self.tick_wall_s = settings.mission.mission.tick_s / settings.speed
+        # Live data (states, sightings) older than three ticks is useless for pursuit; never
+        # under 0.5 s, so loopback jitter at high --speed does not drop fresh messages.
+        self.live_s = max(0.5, 3 * self.tick_wall_s)
         self.flight = FlightLog()
         self.table = PeerTable(settings.sysid)
         self._own_sensed: set[Cell] = set()
@@ -247,20 +250,21 @@ class Companion:
                     except asyncio.CancelledError:
                         # Ctrl-C / SIGTERM: hold where we are before the links close.
                         streamer.hold()
-                        with contextlib.suppress(BaseException):
+                        # best effort: a second signal or a silent autopilot must not stop
+                        # the shutdown itself
+                        with contextlib.suppress(
+                            CompanionError, TimeoutError, asyncio.CancelledError
+                        ):
                             async with asyncio.timeout(0.7):
                                 await link.set_mode(FlightMode.HOLD)
                         raise
-                    await self._finish(link, bus, streamer)
+                    await self._finish(link, streamer)
         pursuer.close()
 
     def _stale_bounds(self) -> dict[TopicKind, float | None]:
-        # Live data older than three ticks is useless for pursuit (and never under 0.5 s, so
-        # loopback jitter at high --speed does not drop fresh messages).
-        live_s = max(0.5, 3 * self.tick_wall_s)
         return {
-            TopicKind.STATE: live_s,
-            TopicKind.TARGET: live_s,
+            TopicKind.STATE: self.live_s,
+            TopicKind.TARGET: self.live_s,
             TopicKind.VT_ASSIGNMENT: max(1.0, 5 * self.tick_wall_s),
             TopicKind.STATUS: None,
             TopicKind.OBSTACLES: None,
@@ -374,7 +378,7 @@ class Companion:
 
     def _observation(self, step: int, x: float, y: float) -> Observation:
         now = self._now()
-        live_s = max(0.5, 3 * self.tick_wall_s)
+        live_s = self.live_s
         sensed = self._own_sensed | set(self.table.take_obstacles())
         self._own_sensed = set()
         return Observation(
@@ -388,7 +392,7 @@ class Companion:
         )
 
     def _record(self, step: int, x: float, y: float, decision: Decision) -> None:
-        sighting = self.table.target(self._now(), max(0.5, 3 * self.tick_wall_s), self.tick_wall_s)
+        sighting = self.table.target(self._now(), self.live_s, self.tick_wall_s)
         if sighting is not None:
             self._last_target = (sighting.x, sighting.y)
         self.flight.track.append((x, y))
@@ -415,7 +419,7 @@ class Companion:
         if target is not None and target.x >= width - 1.5:
             self._seen_near_exit = True
         fresh = self.table.sighting is not None and (
-            self._now() - self.table.sighting.received_s <= max(0.5, 3 * self.tick_wall_s)
+            self._now() - self.table.sighting.received_s <= self.live_s
         )
         self._unseen_ticks = 0 if fresh else self._unseen_ticks + 1
         if self._seen_near_exit and self._unseen_ticks >= 3:
@@ -463,7 +467,7 @@ class Companion:
         self._sensed_since_publish = set()
         return fresh
 
-    async def _finish(self, link: MavlinkLink, bus: MqttBus, streamer: SetpointStreamer) -> None:
+    async def _finish(self, link: MavlinkLink, streamer: SetpointStreamer) -> None:
         """Hold, then land, unless someone else has the vehicle."""
         streamer.hold()
         if self.flight.reason.startswith("mode taken away") or not link.state.link_alive:
