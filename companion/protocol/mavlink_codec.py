@@ -256,6 +256,8 @@ class VehicleState:
     landed_state: LandedState = LandedState.UNDEFINED
     position_ned: LocalNED | None = None
     velocity_ned: VelocityNED | None = None
+    #: LOCAL_POSITION_NED.time_boot_ms of ``position_ned`` (the autopilot's clock).
+    position_time_ms: int | None = None
     global_position: GlobalPosition | None = None
     relative_alt_m: float | None = None
     heading_deg: float | None = None
@@ -307,6 +309,7 @@ def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState
             state,
             position_ned=LocalNED(msg.x, msg.y, msg.z),
             velocity_ned=VelocityNED(msg.vx, msg.vy, msg.vz),
+            position_time_ms=msg.time_boot_ms,
         )
     if kind == "GLOBAL_POSITION_INT":
         heading = None if msg.hdg == UNKNOWN_HEADING_CDEG else msg.hdg / 100.0
@@ -585,6 +588,35 @@ class ObstacleScan:
     time_s: float
 
 
+#: A scan stamped further than this from the last position sample is not corrected.
+MAX_SCAN_POSITION_GAP_S = 1.0
+
+
+def scan_position(state: VehicleState, scan_time_usec: int) -> LocalNED:
+    """Where the vehicle was when a scan was taken.
+
+    Rays are measured from the vehicle; a position sample a message period older or newer than
+    the scan shifts every hit by the distance flown meanwhile (0.1–0.2 cells at pursuit speed),
+    which puts hits near a cell edge into the free neighbour. Both messages carry the
+    autopilot's boot clock, so the last sample is moved along its velocity to the scan's time.
+    """
+    position = state.position_ned
+    assert position is not None
+    v = state.velocity_ned
+    if scan_time_usec <= 0 or state.position_time_ms is None or v is None:
+        return position
+    gap_s = scan_time_usec / 1e6 - state.position_time_ms / 1e3
+    if not abs(gap_s) <= MAX_SCAN_POSITION_GAP_S or not all(
+        math.isfinite(c) for c in (v.north_m_s, v.east_m_s, v.down_m_s)
+    ):
+        return position
+    return LocalNED(
+        position.north_m + v.north_m_s * gap_s,
+        position.east_m + v.east_m_s * gap_s,
+        position.down_m + v.down_m_s * gap_s,
+    )
+
+
 def obstacle_scan(
     msg: MAVLinkMessage, state: VehicleState, frame: GridFrame, now_s: float
 ) -> ObstacleScan:
@@ -622,7 +654,7 @@ def obstacle_scan(
             free += 1
         else:
             distances.append(d_cm / cm_per_cell)
-    x, y = frame.ned_to_point(state.position_ned)
+    x, y = frame.ned_to_point(scan_position(state, msg.time_usec))
     cells = cells_from_rays(
         x,
         y,

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from pymavlink import mavutil
 
@@ -163,6 +164,15 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
         assert assignments
         assert {m["payload"]["main_sysid"] for m in assignments} >= {mains[0]}
         assert str(s) in assignments[-1]["payload"]["targets"]
+    # Obstacles shared on map/obstacles are real ones: scans are placed where the vehicle was
+    # when it took them, so no phantom obstacle lands in a free cell.
+    with np.load(tmp_path / "mock" / "world.npz") as world:
+        truth = world["truth"]
+    for s in procs:
+        for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines():
+            message = json.loads(line)
+            if message["dir"] == "out" and message["topic"].endswith("map/obstacles"):
+                assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
 
 
 @pytest.mark.parametrize(

@@ -20,6 +20,7 @@ from companion.protocol.mavlink_codec import (
     MavlinkEncoder,
     UnusableMessage,
     VehicleState,
+    VelocityNED,
     arm_command,
     check_link,
     custom_mode_for,
@@ -320,3 +321,48 @@ def test_adsb_without_valid_coords_is_unusable() -> None:
     msg = VEHICLE.adsb_vehicle_encode(1, 0, 0, 0, 0, 0, 0, 0, b"", 0, 0, 0, 0)
     with pytest.raises(UnusableMessage, match="no_coords"):
         target_sighting(_decode_one(_pack(msg)), FRAME, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("stamped", "phantoms_allowed"),
+    [
+        pytest.param(True, False, id="scan-time-corrected"),
+        pytest.param(False, True, id="unstamped-uses-last-sample"),
+    ],
+)
+def test_scan_is_taken_from_where_the_vehicle_was_at_scan_time(
+    stamped: bool, phantoms_allowed: bool
+) -> None:
+    # A wall of obstacles East of the vehicle; the vehicle flies East at 1 cell/s (5 m/s) and
+    # the scan was taken 0.2 s after the last LOCAL_POSITION_NED.
+    blocked = {(12, y0) for y0 in range(20)}
+    grid = Grid(30, 20, blocked)
+    x_sample, y = 6.5, 10.3
+    x_true = x_sample + 0.2
+    rays = cast_rays(grid, x_true, y, max_range_cells=6.0)
+    time_usec = 10_200_000 if stamped else 0
+    msg = VEHICLE.obstacle_distance_encode(
+        time_usec,
+        0,
+        _wire(rays, 6.0),
+        5,
+        0,
+        round(6.0 * 500),
+        0.0,
+        0.0,
+        mavlink.MAV_FRAME_LOCAL_NED,
+    )
+    state = VehicleState(
+        sysid=S,
+        position_ned=FRAME.point_to_ned(x_sample, y, 20.0),
+        velocity_ned=VelocityNED(0.0, 5.0, 0.0),
+        position_time_ms=10_000,
+    )
+    scan = obstacle_scan(_decode_one(_pack(msg)), state, FRAME, now_s=0.0)
+    assert scan.cells
+    phantoms = scan.cells - blocked
+    if phantoms_allowed:
+        assert phantoms  # the last sample is 0.2 cells short: hits land in the free column
+    else:
+        assert phantoms == set()
+        assert scan.origin_cells == pytest.approx((x_true, y))
