@@ -20,8 +20,12 @@ INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
 UNDER = 2 * INFINITE_COST
 _DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
+#: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
+#: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
+REKEY_ALL_SHARE = 3
 
-Entry = tuple[int, int, int]
+#: ``(k1, k2, id, epoch)``: the key, the state, and the goal epoch the key was computed in.
+Entry = tuple[int, int, int, int]
 
 
 class MTDStarLite:
@@ -67,12 +71,22 @@ class MTDStarLite:
         self._size = grid.stride * (grid.height + 2)
         self._moves = moves_with_offsets(grid)
         self._deltas = [move[0] for move in self._moves]
+        self._straight_moves = [
+            (d, mdx, mdy) for d, cost, _, _, mdx, mdy in self._moves if cost == STRAIGHT_COST
+        ]
+        self._diagonal_moves = [
+            (d, ca, cb, mdx, mdy) for d, cost, ca, cb, mdx, mdy in self._moves if ca
+        ]
+        self._grid_moves = grid.moves
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
         self._clean = False
         self._allocate()
         self.km = 0
+        # Bumped whenever the goal moves: an entry stamped with the current epoch holds its
+        # exact key (keys depend on g, rhs, h(·, goal) and km only), older ones a lower bound.
+        self._epoch = 0
         self._open: dict[int, Entry] = {}
         self._heap: list[Entry] = []
         self._start = -1
@@ -82,6 +96,8 @@ class MTDStarLite:
         self._goal_row = self._goal_col = 0
         #: States removed by the last optimized deletion (diagnostics for benchmarks).
         self.last_deleted = 0
+        # Stale entries the last search re-keyed one by one (chooses the next one's re-keying).
+        self._rekeys = 0
 
     def reset(self) -> None:
         """Forget all search state (the next call re-initialises)."""
@@ -89,6 +105,7 @@ class MTDStarLite:
         self._open, self._heap = {}, []
         self._start = self._goal = -1
         self.km = 0
+        self._rekeys = 0
 
     # -- the paper's procedures -----------------------------------------------------------------
 
@@ -108,9 +125,11 @@ class MTDStarLite:
         self._start = start
         self._set_goal(goal)
         self.rhs[start] = 0
-        entry = (self._h(start), 0, start)
+        self._epoch += 1
+        entry = (self._h(start), 0, start, self._epoch)
         self._open = {start: entry}
         self._heap = [entry]
+        self._rekeys = 0
 
     def _set_goal(self, goal: int) -> None:
         self._goal = goal
@@ -165,7 +184,7 @@ class MTDStarLite:
             k1, k2 = self.calculate_key(u)
             old = self._open.get(u)
             if old is None or old[0] != k1 or old[1] != k2:
-                entry = (k1, k2, u)
+                entry = (k1, k2, u, self._epoch)
                 self._open[u] = entry
                 heappush(self._heap, entry)
         elif u in self._open:
@@ -217,41 +236,38 @@ class MTDStarLite:
         open_ = self._open
         deltas = self._deltas
         par[start] = -1
-        deleted: list[int] = []
-        stack = [old_start]
-        while stack:
-            u = stack.pop()
-            deleted.append(u)
-            # Clearing par on visit also stops the walk from looping on a transient cycle.
+        # Walk the par-children from the old root; the list grows while it is read. Each state
+        # joins once, from its parent, and clearing par on visit ends a transient cycle.
+        deleted = [old_start]
+        for u in deleted:
             par[u] = -1
             g[u] = rhs[u] = INF
+            if u in open_:
+                del open_[u]
             for delta in deltas:
                 v = u + delta
                 if par[v] == u:
-                    stack.append(v)
-        for u in deleted:
-            open_.pop(u, None)
+                    deleted.append(v)
         blocked = self.grid.blocked
-        moves = self._moves
+        moves = self._grid_moves
         heap = self._heap
         h = self._h
-        km = self.km
+        km, epoch = self.km, self._epoch
         paper = self._paper_tie_breaking
         for u in deleted:
             if blocked[u]:
                 continue
             # best_pred(u), inlined: only kept states have a finite g now.
             best, best_p = INF, -1
-            for delta, cost, ca, cb, _, _ in moves:
-                p = u + delta
-                value = g[p] + cost
-                if value < best and not (blocked[p] or blocked[u + ca] or blocked[u + cb]):
-                    best, best_p = value, p
+            for delta, cost, ca, cb in moves:
+                value = g[u + delta] + cost
+                if value < best and not (blocked[u + delta] or blocked[u + ca] or blocked[u + cb]):
+                    best, best_p = value, u + delta
             if best_p >= 0:
                 rhs[u] = best
                 par[u] = best_p
                 # update_state(u): g[u] is ∞ here, so u is over-consistent and goes on OPEN.
-                entry = (best + h(u) + km, best if paper else -best, u)
+                entry = (best + h(u) + km, best if paper else -best, u, epoch)
                 open_[u] = entry
                 heappush(heap, entry)
         self.last_deleted = len(deleted)
@@ -272,6 +288,42 @@ class MTDStarLite:
                 rhs[v], par[v] = self.best_pred(v)
                 self.update_state(v)
 
+    def _rekey_all(self) -> int:
+        """Give every OPEN entry its current key and rebuild the heap (dead entries go too).
+
+        Stored keys are lower bounds that only grow as ``km`` does, so this changes no
+        expansion, only when the re-keying is done: when the target's moves leave most of OPEN
+        stale, one pass and a heapify are cheaper than re-keying entries as they reach the top.
+        """
+        g, rhs, open_ = self.g, self.rhs, self._open
+        stride = self.grid.stride
+        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        km, paper, epoch = self.km, self._paper_tie_breaking, self._epoch
+        heap = self._heap
+        heap.clear()
+        stale = 0
+        for u, old in open_.items():
+            g_u, rhs_u = g[u], rhs[u]
+            if g_u < rhs_u:
+                m = g_u
+                k2 = g_u if paper else g_u - UNDER
+            else:
+                m = rhs_u
+                k2 = rhs_u if paper else -rhs_u
+            row, col = divmod(u, stride)
+            dx, dy = ab[col - goal_col], ab[row - goal_row]
+            h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+            k1 = m + h + km
+            if k1 != old[0] or k2 != old[1]:
+                stale += 1
+            entry = (k1, k2, u, epoch)
+            # Replacing a value while iterating is allowed (the dict's size is fixed).
+            open_[u] = entry
+            heap.append(entry)
+        heapify(heap)
+        return stale
+
     def compute_cost_minimal_path(self, budget: Budget) -> tuple[bool, int]:
         """Expand states until the goal is settled; returns ``(finished, expansions)``.
 
@@ -281,15 +333,22 @@ class MTDStarLite:
         """
         g, rhs, par = self.g, self.rhs, self.par
         heap, open_ = self._heap, self._open
-        if len(heap) > 2 * len(open_) + 1024:
+        # Re-keys done here, or by the up-front pass (counted as if done one by one).
+        rekeys = 0
+        if self._rekeys and self._rekeys * REKEY_ALL_SHARE >= len(open_):
+            rekeys = self._rekey_all()
+        elif len(heap) > 2 * len(open_) + 1024:
             heap[:] = open_.values()
             heapify(heap)
         blocked = self.grid.blocked
         stride = self.grid.stride
         moves = self._moves
+        # Straight moves have no corner cells to test (an expanded over-consistent state has
+        # a finite rhs, so it is free); diagonal ones test both.
+        straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
-        start, goal, km = self._start, self._goal, self.km
+        straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, _DIAGONAL_EXTRA
+        start, goal, km, epoch = self._start, self._goal, self.km, self._epoch
         paper = self._paper_tie_breaking
         limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
@@ -305,6 +364,7 @@ class MTDStarLite:
                     break
                 heappop(heap)
             else:
+                self._rekeys = rekeys
                 return True, count
             if refresh_goal:
                 refresh_goal = False
@@ -314,30 +374,33 @@ class MTDStarLite:
                 goal_done = m < INF and g_goal == rhs_goal
                 goal_k1 = m + km
                 goal_k2 = m if paper else -m
-            k1, k2, u = top
+            k1, k2, u, stamp = top
             if goal_done and not (k1 < goal_k1 or (k1 == goal_k1 and k2 < goal_k2)):
+                self._rekeys = rekeys
                 return True, count
             g_u, rhs_u = g[u], rhs[u]
-            if g_u < rhs_u:
-                m = g_u
-                new_k2 = g_u if paper else g_u - UNDER
-            else:
-                m = rhs_u
-                new_k2 = rhs_u if paper else -rhs_u
-            row, col = divmod(u, stride)
-            row -= goal_row
-            col -= goal_col
-            dx, dy = ab[col], ab[row]
-            h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-            new_k1 = m + h + km
-            if k1 < new_k1 or (k1 == new_k1 and k2 < new_k2):
-                entry = (new_k1, new_k2, u)
-                open_[u] = entry
-                heapreplace(heap, entry)
-                continue
+            if stamp != epoch:
+                # Keyed for an earlier goal: a lower bound that may have grown since.
+                if g_u < rhs_u:
+                    m = g_u
+                    new_k2 = g_u if paper else g_u - UNDER
+                else:
+                    m = rhs_u
+                    new_k2 = rhs_u if paper else -rhs_u
+                row, col = divmod(u, stride)
+                dx, dy = ab[col - goal_col], ab[row - goal_row]
+                h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                new_k1 = m + h + km
+                if k1 < new_k1 or (k1 == new_k1 and k2 < new_k2):
+                    entry = (new_k1, new_k2, u, epoch)
+                    open_[u] = entry
+                    heapreplace(heap, entry)
+                    rekeys += 1
+                    continue
             if count >= limit or (
                 clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
             ):
+                self._rekeys = rekeys
                 return False, count
             count += 1
             refresh_goal = True
@@ -345,16 +408,15 @@ class MTDStarLite:
                 g[u] = rhs_u
                 del open_[u]
                 heappop(heap)
-                for delta, cost, ca, cb, mdx, mdy in moves:
+                row, col = divmod(u, stride)
+                row -= goal_row
+                col -= goal_col
+                # The cheap test first: most neighbours already hold a smaller rhs (a blocked
+                # cell's rhs is ∞, so the move test still follows).
+                value = rhs_u + straight
+                for delta, mdx, mdy in straight_moves:
                     s = u + delta
-                    value = rhs_u + cost
-                    # The cheap test first: most neighbours already hold a smaller rhs (a
-                    # blocked cell's rhs is ∞, so the move test still follows).
-                    if (
-                        rhs[s] > value
-                        and not (blocked[s] or blocked[u + ca] or blocked[u + cb])
-                        and s != start
-                    ):
+                    if rhs[s] > value and not blocked[s] and s != start:
                         par[s] = u
                         rhs[s] = value
                         # update_state(s), inlined: s is now inconsistent unless g[s] == value.
@@ -368,9 +430,36 @@ class MTDStarLite:
                                 k2 = value if paper else -value
                             dx, dy = ab[col + mdx], ab[row + mdy]
                             if dx > dy:
-                                entry = (m + straight * dx + extra * dy + km, k2, s)
+                                entry = (m + straight * dx + extra * dy + km, k2, s, epoch)
                             else:
-                                entry = (m + straight * dy + extra * dx + km, k2, s)
+                                entry = (m + straight * dy + extra * dx + km, k2, s, epoch)
+                            open_[s] = entry
+                            heappush(heap, entry)
+                        elif s in open_:
+                            del open_[s]
+                value = rhs_u + diagonal
+                for delta, ca, cb, mdx, mdy in diagonal_moves:
+                    s = u + delta
+                    if (
+                        rhs[s] > value
+                        and not (blocked[s] or blocked[u + ca] or blocked[u + cb])
+                        and s != start
+                    ):
+                        par[s] = u
+                        rhs[s] = value
+                        g_s = g[s]
+                        if g_s != value:
+                            if g_s < value:
+                                m = g_s
+                                k2 = g_s if paper else g_s - UNDER
+                            else:
+                                m = value
+                                k2 = value if paper else -value
+                            dx, dy = ab[col + mdx], ab[row + mdy]
+                            if dx > dy:
+                                entry = (m + straight * dx + extra * dy + km, k2, s, epoch)
+                            else:
+                                entry = (m + straight * dy + extra * dx + km, k2, s, epoch)
                             open_[s] = entry
                             heappush(heap, entry)
                         elif s in open_:
@@ -410,6 +499,7 @@ class MTDStarLite:
                 self.km += grid.heuristic(old_goal, t)
             if t != old_goal:
                 self._set_goal(t)
+                self._epoch += 1
             if s != old_start:
                 if self._skip_deletion:
                     self._start = s
