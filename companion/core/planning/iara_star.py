@@ -71,6 +71,8 @@ class IARAStar:
         self.epsilon_step = float(epsilon_step)
         self._size = grid.stride * (grid.height + 2)
         self._moves = moves_with_offsets(grid)
+        self._deltas = [move[0] for move in self._moves]
+        self._grid_moves = grid.moves
         self.g: list[int] = []
         self.v: list[int] = []
         self.bp: list[int] = []
@@ -161,27 +163,23 @@ class IARAStar:
         g, v, bp = self.g, self.v, self.bp
         open_set, incons = self.open_set, self.incons
         blocked = self.grid.blocked
-        moves = self._moves
-        deltas = [move[0] for move in moves]
+        deltas = self._deltas
         old_root = self._root
         # Step 1: the new root keeps the value its children were computed from.
         open_set.discard(start)
         incons.discard(start)
         g[start] = v[start]
         bp[start] = -1
-        # Step 2: delete the old tree outside the new subtree (bp strictly decreases g along
-        # a chain, so the walk cannot loop).
-        deleted: list[int] = []
-        stack = [old_root]
-        while stack:
-            u = stack.pop()
-            deleted.append(u)
+        # Step 2: delete the old tree outside the new subtree, walking bp-children from the
+        # old root (the list grows while it is read; bp strictly decreases g along a chain, so
+        # each state joins once, from its parent).
+        deleted = [old_root]
+        for u in deleted:
+            g[u] = v[u] = INF
             for delta in deltas:
                 w = u + delta
                 if bp[w] == u:
-                    stack.append(w)
-        for u in deleted:
-            g[u] = v[u] = INF
+                    deleted.append(w)
             bp[u] = -1
         # (CLOSED needs no clearing: step 4 starts a new iteration.)
         open_set.difference_update(deleted)
@@ -191,11 +189,10 @@ class IARAStar:
             if blocked[d]:
                 continue
             best, best_p = INF, -1
-            for delta, cost, ca, cb, _, _ in moves:
-                p = d + delta
-                value = v[p] + cost
-                if value < best and not (blocked[p] or blocked[d + ca] or blocked[d + cb]):
-                    best, best_p = value, p
+            for delta, cost, ca, cb in self._grid_moves:
+                value = v[d + delta] + cost
+                if value < best and not (blocked[d + delta] or blocked[d + ca] or blocked[d + cb]):
+                    best, best_p = value, d + delta
             if best_p >= 0:
                 g[d] = best
                 bp[d] = best_p
@@ -204,7 +201,13 @@ class IARAStar:
         self.last_deleted = len(deleted)
 
     def _begin_episode(self, goal: int) -> None:
-        """Step 4 of brief §5.2: new goal, INCONS into OPEN, choose ε, re-key OPEN."""
+        """Step 4 of brief §5.2: new goal, INCONS into OPEN, choose ε, re-key OPEN.
+
+        The heap holds only entries keyed below ``g[goal]``: ImprovePath stops once the
+        smallest key reaches ``g[goal]``, which only falls during an iteration, so the others
+        would never be popped and leaving them out changes no expansion. They stay in
+        ``open_set``, from which every iteration rebuilds the heap.
+        """
         self._set_goal(goal)
         open_set = self.open_set
         open_set |= self.incons
@@ -213,21 +216,45 @@ class IARAStar:
         g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
         goal_row, goal_col = self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        g_goal = g[goal]
+        heap = []
+        if g_goal >= INF:
+            # The goal is not reached yet, so the kept tree proves nothing for it: the
+            # schedule restarts, and every key goes on the heap.
+            epsilon = self.epsilon = self.epsilon_start
+            for s in open_set:
+                row, col = divmod(s, stride)
+                dx, dy = ab[col - goal_col], ab[row - goal_row]
+                h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                gs = g[s]
+                heap.append((gs + epsilon * h, -gs, s))
+            heapify(heap)
+            self._heap = heap
+            self._new_episode_record()
+            return
         epsilon = self.epsilon
         min_key = math.inf
+        # Keyed below g[goal] at the current ε: a superset of those below it at ε0 >= ε.
+        below = []
         for s in open_set:
             row, col = divmod(s, stride)
             dx, dy = ab[col - goal_col], ab[row - goal_row]
             h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
             key = g[s] + epsilon * h
+            if key < g_goal:
+                below.append(s)
             if key < min_key:
                 min_key = key
-        g_goal = g[goal]
-        if not (g_goal < INF and g_goal <= min_key):
+        if g_goal > min_key:
             # The kept tree does not already prove the current ε for this goal.
             epsilon = self.epsilon = self.epsilon_start
-        self._heap = [(g[s] + epsilon * hval[s], -g[s], s) for s in open_set]
-        heapify(self._heap)
+        for s in below:
+            gs = g[s]
+            key = gs + epsilon * hval[s]
+            if key < g_goal:
+                heap.append((key, -gs, s))
+        heapify(heap)
+        self._heap = heap
         self._new_episode_record()
 
     def _next_iteration(self) -> None:
@@ -242,6 +269,7 @@ class IARAStar:
         self.incons = set()
         self.iteration += 1
         g, hval = self.g, self._hval
+        g_goal = g[self._goal]
         lower = INF
         heap = []
         # Same goal as the episode's first iteration, so every member's cached h is current.
@@ -250,7 +278,10 @@ class IARAStar:
             h = hval[s]
             if gs + h < lower:
                 lower = gs + h
-            heap.append((gs + epsilon * h, -gs, s))
+            key = gs + epsilon * h
+            # As in _begin_episode: keys >= g[goal] would never be popped.
+            if key < g_goal:
+                heap.append((key, -gs, s))
         heapify(heap)
         self._heap = heap
         if self._pending is not None:
