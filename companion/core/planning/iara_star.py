@@ -73,6 +73,12 @@ class IARAStar:
         self._moves = moves_with_offsets(grid)
         self._deltas = [move[0] for move in self._moves]
         self._grid_moves = grid.moves
+        self._straight_moves = [
+            (d, mdx, mdy) for d, cost, _, _, mdx, mdy in self._moves if cost == STRAIGHT_COST
+        ]
+        self._diagonal_moves = [
+            (d, ca, cb, mdx, mdy) for d, cost, ca, cb, mdx, mdy in self._moves if ca
+        ]
         self.g: list[int] = []
         self.v: list[int] = []
         self.bp: list[int] = []
@@ -175,11 +181,13 @@ class IARAStar:
         # each state joins once, from its parent).
         deleted = [old_root]
         for u in deleted:
+            # Only expanded states (finite v) are back-pointer targets: skip the OPEN leaves.
+            if v[u] < INF:
+                for delta in deltas:
+                    w = u + delta
+                    if bp[w] == u:
+                        deleted.append(w)
             g[u] = v[u] = INF
-            for delta in deltas:
-                w = u + delta
-                if bp[w] == u:
-                    deleted.append(w)
             bp[u] = -1
         # (CLOSED needs no clearing: step 4 starts a new iteration.)
         open_set.difference_update(deleted)
@@ -296,10 +304,10 @@ class IARAStar:
         g, v, bp, closed, hval = self.g, self.v, self.bp, self.closed, self._hval
         open_set, incons, heap = self.open_set, self.incons, self._heap
         blocked = self.grid.blocked
-        moves = self._moves
+        straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         stride = self.grid.stride
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, _DIAGONAL_EXTRA
         root, goal = self._root, self._goal
         epsilon, iteration = self.epsilon, self.iteration
         count = 0
@@ -322,10 +330,26 @@ class IARAStar:
             row, col = divmod(s, stride)
             row -= goal_row
             col -= goal_col
-            for delta, cost, ca, cb, mdx, mdy in moves:
+            # The cheap test first (a blocked cell's g stays ∞, so the move test follows).
+            # Straight moves have no corner cells to test (s itself is free); diagonal ones
+            # test both.
+            value = v_s + straight
+            for delta, mdx, mdy in straight_moves:
                 t = s + delta
-                value = v_s + cost
-                # The cheap test first (a blocked cell's g stays ∞, so the move test follows).
+                if value < g[t] and not blocked[t] and t != root:
+                    g[t] = value
+                    bp[t] = s
+                    if closed[t] != iteration:
+                        open_set.add(t)
+                        dx, dy = ab[col + mdx], ab[row + mdy]
+                        h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                        hval[t] = h
+                        heappush(heap, (value + epsilon * h, -value, t))
+                    else:
+                        incons.add(t)
+            value = v_s + diagonal
+            for delta, ca, cb, mdx, mdy in diagonal_moves:
+                t = s + delta
                 if (
                     value < g[t]
                     and not (blocked[t] or blocked[s + ca] or blocked[s + cb])

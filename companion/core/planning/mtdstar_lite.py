@@ -237,17 +237,22 @@ class MTDStarLite:
         deltas = self._deltas
         par[start] = -1
         # Walk the par-children from the old root; the list grows while it is read. Each state
-        # joins once, from its parent, and clearing par on visit ends a transient cycle.
+        # joins once, from its parent, and clearing par on visit ends a transient cycle. Only
+        # a state with a finite g can be a parent (par is only ever set to such a state, and
+        # a state raised to g = ∞ hands its children to other parents at once), so the OPEN
+        # leaves of the tree skip the scan.
         deleted = [old_start]
         for u in deleted:
             par[u] = -1
+            is_parent = g[u] < INF
             g[u] = rhs[u] = INF
             if u in open_:
                 del open_[u]
-            for delta in deltas:
-                v = u + delta
-                if par[v] == u:
-                    deleted.append(v)
+            if is_parent:
+                for delta in deltas:
+                    v = u + delta
+                    if par[v] == u:
+                        deleted.append(v)
         blocked = self.grid.blocked
         moves = self._grid_moves
         heap = self._heap
