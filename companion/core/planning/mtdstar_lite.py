@@ -300,7 +300,7 @@ class MTDStarLite:
         expansion, only when the re-keying is done: when the target's moves leave most of OPEN
         stale, one pass and a heapify are cheaper than re-keying entries as they reach the top.
         """
-        g, rhs, open_ = self.g, self.rhs, self._open
+        open_ = self._open
         stride = self.grid.stride
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
@@ -308,21 +308,22 @@ class MTDStarLite:
         heap = self._heap
         heap.clear()
         stale = 0
-        for u, old in open_.items():
-            g_u, rhs_u = g[u], rhs[u]
-            if g_u < rhs_u:
-                m = g_u
-                k2 = g_u if paper else g_u - UNDER
+        for u, (k1, k2, _, _) in open_.items():
+            # g and rhs have not changed since the entry was made (any change re-keys it),
+            # so k2 still holds min(g, rhs): -rhs, or g - UNDER (below -∞) when under-consistent.
+            if paper:
+                m = k2
+            elif k2 > -INF:
+                m = -k2
             else:
-                m = rhs_u
-                k2 = rhs_u if paper else -rhs_u
+                m = k2 + UNDER
             row, col = divmod(u, stride)
             dx, dy = ab[col - goal_col], ab[row - goal_row]
             h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-            k1 = m + h + km
-            if k1 != old[0] or k2 != old[1]:
+            new_k1 = m + h + km
+            if new_k1 != k1:
                 stale += 1
-            entry = (k1, k2, u, epoch)
+            entry = (new_k1, k2, u, epoch)
             # Replacing a value while iterating is allowed (the dict's size is fixed).
             open_[u] = entry
             heap.append(entry)
