@@ -290,15 +290,20 @@ class MTDStarLite:
                 if v in seen or v == start:
                     continue
                 seen.add(v)
-                rhs[v], par[v] = self.best_pred(v)
-                self.update_state(v)
+                value, par[v] = self.best_pred(v)
+                if value != rhs[v]:
+                    # Same rhs, same g: v's consistency and OPEN membership stand as they are.
+                    rhs[v] = value
+                    self.update_state(v)
 
     def _rekey_all(self) -> int:
         """Give every OPEN entry its current key and rebuild the heap (dead entries go too).
 
-        Stored keys are lower bounds that only grow as ``km`` does, so this changes no
+        Stored keys are lower bounds of the current ones (that is what ``km`` maintains), and
+        an entry is only expanded once its stored key is current, so this changes no
         expansion, only when the re-keying is done: when the target's moves leave most of OPEN
         stale, one pass and a heapify are cheaper than re-keying entries as they reach the top.
+        Returns how many keys changed.
         """
         open_ = self._open
         stride = self.grid.stride
