@@ -783,6 +783,12 @@ class VehicleEndpoint:
         return distances, 0, max_cm
 
     def _send_obstacle_distance(self) -> None:
+        # A scan is only as good as the position it is placed at. Between two position samples
+        # the vehicle may start, stop or turn (it flies setpoint to setpoint), so a companion
+        # extrapolating the last sample can be off by a tenth of a cell, enough to put a hit on
+        # a wall's free side. A sample of the same instant right before the scan removes that.
+        if self._streams[32].interval_s is not None:
+            self._send_local_position()
         distances, min_cm, max_cm = self.obstacle_distances_cm()
         self._send(
             self._mav.obstacle_distance_encode(

@@ -189,6 +189,32 @@ async def test_obstacle_distance_matches_the_true_map(tmp_path: Path) -> None:
         assert msg.distances[18] == 1250  # East: x 12.5 → 15.0 is 2.5 cells of 5 m
 
 
+@pytest.mark.asyncio
+async def test_every_scan_comes_with_a_position_of_the_same_instant(tmp_path: Path) -> None:
+    # A companion places a scan's hits at where the vehicle was when it was taken; while the
+    # vehicle starts, stops and turns an older sample moved along its velocity can be off by a
+    # tenth of a cell, which puts a wall's hits into the free cell before it.
+    async with vehicle(tmp_path) as (_server, client):
+        await take_off(client)
+        # Out of phase with the 10 Hz position stream, as a real sensor driver would be.
+        assert await client.command(511, 330, 130_000) == 0
+        goal = (3.5 * CELL_M, 12.5 * CELL_M, -10.0)
+        await stream(client, 0.4, *goal)
+        assert await client.command(176, 129, 6, 0) == 0
+        since = client.mark()
+        await stream(client, 1.0, *goal)
+        window = client.messages[since:]
+        scans = [i for i, m in enumerate(window) if m.get_type() == "OBSTACLE_DISTANCE"]
+        assert len(scans) >= 3
+        moving = 0
+        for i in scans:
+            before = [m for m in window[:i] if m.get_type() == "LOCAL_POSITION_NED"]
+            assert before, "a scan before any position"
+            assert before[-1].time_boot_ms == window[i].time_usec // 1000
+            moving += math.hypot(before[-1].vx, before[-1].vy) > 0.5
+        assert moving >= 1  # the check ran while the vehicle was flying
+
+
 def march(
     truth: object, start: tuple[float, float], bearing_deg: float, max_cells: float
 ) -> float | None:
