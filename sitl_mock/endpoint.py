@@ -324,6 +324,7 @@ class VehicleEndpoint:
         self._last_warning_s: dict[str, float] = {}
         self._last_altitude_m = 0.0
         self._last_sim_s = clock.sim_s
+        self._local_position_sent_sim_s: float | None = None
         self._vz_mps = 0.0
         self._heading_deg = 0.0
 
@@ -726,6 +727,7 @@ class VehicleEndpoint:
         )
 
     def _send_local_position(self) -> None:
+        self._local_position_sent_sim_s = self.clock.sim_s
         ned = self._ned_now()
         vn, ve, vd = self._velocity_ned_mps()
         self._send(
@@ -787,7 +789,8 @@ class VehicleEndpoint:
         # the vehicle may start, stop or turn (it flies setpoint to setpoint), so a companion
         # extrapolating the last sample can be off by a tenth of a cell, enough to put a hit on
         # a wall's free side. A sample of the same instant right before the scan removes that.
-        if self._streams[32].interval_s is not None:
+        stream_on = self._streams[32].interval_s is not None
+        if stream_on and self._local_position_sent_sim_s != self.clock.sim_s:
             self._send_local_position()
         distances, min_cm, max_cm = self.obstacle_distances_cm()
         self._send(

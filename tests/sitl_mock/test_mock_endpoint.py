@@ -211,6 +211,8 @@ async def test_every_scan_comes_with_a_position_of_the_same_instant(tmp_path: Pa
             before = [m for m in window[:i] if m.get_type() == "LOCAL_POSITION_NED"]
             assert before, "a scan before any position"
             assert before[-1].time_boot_ms == window[i].time_usec // 1000
+            same_instant = [m for m in before if m.time_boot_ms == before[-1].time_boot_ms]
+            assert len(same_instant) == 1, "a duplicate position sample"
             moving += math.hypot(before[-1].vx, before[-1].vy) > 0.5
         assert moving >= 1  # the check ran while the vehicle was flying
 
