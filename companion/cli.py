@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--connect",
-        help="pymavlink-style URL to the autopilot (default udpin:127.0.0.1:<14540+S-1>)",
+        help="autopilot URL: udpin:H:P, udpout:H:P, tcp:H:P, serial:DEV:BAUD (default udpin:127.0.0.1:<14540+S-1>)",
     )
     parser.add_argument("--broker", help="MQTT broker mqtt://host:port (default 127.0.0.1:1883)")
     parser.add_argument("--username", default=os.environ.get("UAVTRACK_MQTT_USERNAME"))

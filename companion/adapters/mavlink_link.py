@@ -34,6 +34,7 @@ from types import TracebackType
 from typing import Literal, Self
 
 from companion.adapters.channel import Channel
+from companion.adapters.serial_port import SerialPort, termios_speed
 from companion.adapters.tasks import cancel_and_wait
 from companion.adapters.tlog import Direction, TlogWriter
 from companion.core.geometry import GridFrame, LocalNED
@@ -91,11 +92,15 @@ class Endpoint:
 def parse_connection_url(url: str) -> Endpoint:
     """Parse ``udpin:HOST:PORT``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT`` or ``serial:DEV:BAUD``.
 
-    The MAVSDK spellings with ``//`` (``udpin://127.0.0.1:14540``) and ``tcpout`` are accepted.
+    The MAVSDK spellings with ``//`` (``udpin://127.0.0.1:14540``, ``serial:///dev/ttyACM0:57600``)
+    and ``tcpout``, and MAVProxy's ``/dev/ttyUSB0,57600`` are accepted.
 
     Raises:
         ConfigError: anything else (source ``connect``, key ``url``).
     """
+    device, comma, baud = url.strip().rpartition(",")
+    if comma and device.startswith("/") and baud.isdigit():  # MAVProxy's DEVICE,BAUD
+        return parse_connection_url(f"serial:{device}:{baud}")
     match = _URL_RE.match(url.strip())
     if match is None:
         raise ConfigError("connect", "url", f"{url!r}: expected udpin:|udpout:|tcp:|serial: URL")
@@ -189,9 +194,10 @@ class MavlinkLink:
                 raise ConfigError("connect", name, f"must be finite and > 0, got {value}")
         self.endpoint = parse_connection_url(url)
         if self.endpoint.scheme == "serial":
-            raise ConfigError(
-                "connect", "url", f"{url!r}: serial links are not supported yet (use udpin/tcp)"
-            )
+            try:
+                termios_speed(self.endpoint.baud)
+            except (ImportError, ValueError) as exc:
+                raise ConfigError("connect", "url", f"{url!r}: {exc}") from None
         self.url = url
         self.sysid = sysid
         self.frame = frame
@@ -211,6 +217,7 @@ class MavlinkLink:
         self._udp: asyncio.DatagramTransport | None = None
         self._tcp_reader: asyncio.StreamReader | None = None
         self._tcp_writer: asyncio.StreamWriter | None = None
+        self._serial: SerialPort | None = None
         self._peer: tuple[str | int, ...] | None = None
         self._stack: AsyncExitStack | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -268,7 +275,7 @@ class MavlinkLink:
         if stack is not None:
             await stack.aclose()
         self._tlog = None
-        self._udp = self._tcp_reader = self._tcp_writer = None
+        self._udp = self._tcp_reader = self._tcp_writer = self._serial = None
         failures = [t.exception() for t in tasks if not t.cancelled() and t.exception()]
         if failures and exc is None:
             raise LinkError("link background task failed") from failures[0]
@@ -281,6 +288,17 @@ class MavlinkLink:
                 transport, _ = await loop.create_datagram_endpoint(
                     lambda: _UdpProtocol(self), local_addr=(ep.host, ep.port)
                 )
+            elif ep.scheme == "serial":
+                port = SerialPort(
+                    ep.device,
+                    ep.baud,
+                    lambda data: self._on_bytes(data, None, datagram=False),
+                    self._on_stream_lost,
+                )
+                await port.open()
+                self._serial = port
+                stack.callback(port.close)
+                return
             elif ep.scheme == "udpout":
                 transport, _ = await loop.create_datagram_endpoint(
                     lambda: _UdpProtocol(self), remote_addr=(ep.host, ep.port)
@@ -457,11 +475,16 @@ class MavlinkLink:
                 data = b""
                 log.warning("sysid %d: tcp read failed: %s", self.sysid, exc)
             if not data:
-                self._closed_reason = "tcp connection closed"
-                self._set_state(check_link(self._state, math.inf, self.link_timeout_s))
-                self._emit(LinkStatusChanged(False, self._clock()))
+                self._on_stream_lost("tcp connection closed")
                 return
             self._on_bytes(data, None, datagram=False)
+
+    def _on_stream_lost(self, reason: str) -> None:
+        """A byte stream (TCP, serial) ended: the link is lost for good, no heartbeat wait."""
+        log.warning("sysid %d: %s", self.sysid, reason)
+        self._closed_reason = reason
+        self._set_state(check_link(self._state, math.inf, self.link_timeout_s))
+        self._emit(LinkStatusChanged(False, self._clock()))
 
     # -- send path ---------------------------------------------------------------------------
 
@@ -471,6 +494,10 @@ class MavlinkLink:
                 self.drops["send_closed"] += 1
                 return False
             self._tcp_writer.write(packet)
+        elif self._serial is not None:
+            if not self._serial.write(packet):
+                self.drops["send_serial_refused"] += 1
+                return False
         elif self._udp is not None:
             if self._peer is None:
                 self.drops["send_no_peer"] += 1  # udpin: the vehicle has not spoken yet

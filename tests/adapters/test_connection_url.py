@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from companion.adapters.mavlink_link import Endpoint, MavlinkLink, parse_connection_url
+from companion.adapters.mavlink_link import Endpoint, parse_connection_url
 from companion.adapters.mqtt_bus import BrokerAddress, parse_broker_url
 from companion.core import mission
 from companion.errors import (
@@ -30,6 +30,8 @@ from companion.errors import (
         pytest.param("tcp:127.0.0.1:5760", Endpoint("tcp", "127.0.0.1", 5760), id="tcp"),
         pytest.param("tcpout://127.0.0.1:5760", Endpoint("tcp", "127.0.0.1", 5760), id="tcpout"),
         pytest.param("serial:/dev/ttyACM0:57600", Endpoint("serial", "", 0, "/dev/ttyACM0", 57600), id="serial"),
+        pytest.param("serial:///dev/ttyUSB0:921600", Endpoint("serial", "", 0, "/dev/ttyUSB0", 921600), id="mavsdk-serial"),
+        pytest.param("/dev/serial0,115200", Endpoint("serial", "", 0, "/dev/serial0", 115200), id="mavproxy-serial"),
     ],
 )  # fmt: skip
 def test_connection_urls(url: str, expected: Endpoint) -> None:
@@ -50,11 +52,6 @@ def test_bad_connection_urls(url: str) -> None:
     with pytest.raises(ConfigError) as info:
         parse_connection_url(url)
     assert (info.value.source, info.value.key) == ("connect", "url")
-
-
-def test_serial_is_not_supported_yet_with_a_clear_error() -> None:
-    with pytest.raises(ConfigError, match="serial links are not supported yet"):
-        MavlinkLink("serial:/dev/ttyACM0:57600", 2)
 
 
 def test_broker_urls() -> None:
