@@ -194,6 +194,9 @@ class Companion:
         """
         s = self.settings
         s.out_dir.mkdir(parents=True, exist_ok=True)
+        replaced = self._clear_previous_run()
+        if replaced:
+            self._say(f"run folder {s.out_dir} reused: replaced {', '.join(replaced)}")
         try:
             await self._fly()
         except asyncio.CancelledError:
@@ -202,6 +205,22 @@ class Companion:
         finally:
             self._write_result()
         return self.flight
+
+    def run_files(self) -> tuple[Path, Path, Path]:
+        """This tracker's files in the run folder: the tlog, the MQTT log and result.json."""
+        out, sysid = self.settings.out_dir, self.settings.sysid
+        return out / f"uav{sysid}.tlog", out / f"mqtt-uav{sysid}.jsonl", out / "result.json"
+
+    def _clear_previous_run(self) -> list[str]:
+        # The logs append (a link or bus re-entered within this run keeps its history), so a
+        # reused folder would splice two runs into one tlog that no longer matches result.json.
+        # One folder holds one run, as the mock's truth log and result.json always did.
+        replaced = []
+        for path in self.run_files():
+            if path.exists():
+                path.unlink()
+                replaced.append(path.name)
+        return replaced
 
     async def _fly(self) -> None:
         s = self.settings
@@ -218,7 +237,7 @@ class Companion:
             ),
             peer_captures=False,
         )
-        tlog = s.out_dir / f"uav{s.sysid}.tlog"
+        tlog, mqtt_log, _ = self.run_files()
         async with MavlinkLink(s.connect, s.sysid, frame=self.frame, tlog_path=tlog) as link:
             self.link = link
             state = await link.wait_heartbeat(s.autopilot_timeout_s)
@@ -236,7 +255,7 @@ class Companion:
                 s.sysid,
                 username=s.username,
                 password=s.password,
-                log_path=s.out_dir / f"mqtt-uav{s.sysid}.jsonl",
+                log_path=mqtt_log,
                 stale_after_s=self._stale_bounds(),
             )
             async with bus:
@@ -610,6 +629,6 @@ class Companion:
                 "link_drops": dict(link.drops) if link is not None else {},
             },
         )
-        path = self.settings.out_dir / "result.json"
+        path = self.run_files()[2]
         path.write_text(result.to_json() + "\n", encoding="utf-8")
         return path

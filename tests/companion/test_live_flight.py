@@ -219,6 +219,38 @@ def test_unreachable_autopilot_exits_3(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
 
 
+def test_a_reused_run_folder_holds_only_the_last_run(tmp_path: Path) -> None:
+    port = free_udp_base(1) + 1
+    out = tmp_path / "run"
+
+    def attempt() -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            companion_cmd(
+                "--sysid", "2", "--mission", str(MISSIONS / "open_field.toml"),
+                "--connect", f"udpout:127.0.0.1:{port}", "--autopilot-timeout", "1",
+                "--out", str(out),
+            ),
+            capture_output=True, text=True, timeout=60, check=False,
+        )  # fmt: skip
+
+    first = attempt()
+    assert first.returncode == 3
+    assert "reused" not in first.stderr
+    second_started_s = time.time()
+    second = attempt()
+    assert second.returncode == 3
+    assert "reused: replaced uav2.tlog, result.json" in second.stderr
+    # udpout sends heartbeats with nobody listening: each run leaves about one a second
+    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
+    stamps_s = []
+    while (msg := log.recv_match()) is not None:
+        stamps_s.append(msg._timestamp)
+    assert stamps_s
+    assert min(stamps_s) >= second_started_s
+    result = json.loads((out / "result.json").read_text())
+    assert result["outcome"] == "aborted"
+
+
 def test_unreachable_broker_exits_4(tmp_path: Path) -> None:
     mission = MISSIONS / "open_field.toml"
     base = free_udp_base(1)
