@@ -24,11 +24,14 @@ import sys
 from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
 
-from companion.core.mission import ConfigError, load_mission
-
-DEFAULT_MOCK_MISSION = (
-    Path(__file__).resolve().parent.parent / "mission_configs" / "open_field.toml"
+from companion.core.mission import (
+    ConfigError,
+    load_mission,
+    resolve_mission_path,
+    shipped_missions_dir,
 )
+
+DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
 MOCK_START_TIMEOUT_S = 20.0
 
 
@@ -148,6 +151,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
         if not args.mock:
             raise ConfigError("companion", "--mission", "required (or use --mock for the demo)")
         mission_path = DEFAULT_MOCK_MISSION
+    mission_path = resolve_mission_path(mission_path)
     mission = load_mission(mission_path)
     sysid: int = args.sysid
     if sysid not in mission.pursuers.sysid_list():

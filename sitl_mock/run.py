@@ -29,7 +29,7 @@ import numpy as np
 
 from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Grid
-from companion.core.mission import ConfigError, Mission, load_mission
+from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
 from companion.core.result import Outcome, RunResult, UavResult, track_length_cells
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
@@ -43,7 +43,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="fly a mission with a broker, the mock and one companion process per tracker",
         description=__doc__.split("\n\n")[1] if __doc__ else None,
     )
-    parser.add_argument("mission", type=Path, help="mission TOML file")
+    parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
     parser.add_argument("--speed", type=float, default=5.0, help="simulation speed factor K")
     parser.add_argument("--broker", help="use this broker (mqtt://host:port), else start amqtt")
     parser.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
@@ -178,6 +178,7 @@ def result_from_truth(mission: Mission, mock_dir: Path) -> RunResult:
 
 def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
+    args.mission = resolve_mission_path(args.mission)  # the children get the same file
     mission = load_mission(args.mission)
     if not 0 < args.speed <= 100:
         raise ConfigError("sitl-mock run", "--speed", f"must be in (0, 100], got {args.speed}")

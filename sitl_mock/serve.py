@@ -396,7 +396,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "(see --target-starts)."
         ),
     )
-    parser.add_argument("mission", type=Path, help="mission TOML file")
+    parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
     parser.add_argument(
         "--speed", type=_positive_float, default=1.0, help="simulated time per wall second"
     )

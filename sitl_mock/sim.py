@@ -21,7 +21,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "and write result.json, world.npz and trajectories.png to a run folder."
         ),
     )
-    parser.add_argument("mission", type=Path, help="mission TOML file")
+    parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
     parser.add_argument("--method", choices=["bt-opp", "opp"], help="override pursuers.method")
     parser.add_argument(
         "--vtbt",

@@ -12,6 +12,7 @@ generators draw from their own seed, or from the mission seed and the area's ind
 
 from __future__ import annotations
 
+import importlib.util
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -207,18 +208,55 @@ def _dotted(loc: Sequence[int | str]) -> str:
     return out
 
 
+def shipped_missions_dir() -> Path:
+    """The folder of the bundled missions.
+
+    A wheel carries ``mission_configs/`` as the data-only package ``companion.missions``; a
+    source checkout (and an editable install of it) has them at the repository root.
+    """
+    try:
+        spec = importlib.util.find_spec("companion.missions")
+    except ImportError:
+        spec = None
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return Path(__file__).resolve().parents[2] / "mission_configs"
+
+
+def shipped_mission_names() -> list[str]:
+    """Names of the bundled missions (``open_field``, ``three_areas``, ...), sorted."""
+    return sorted(p.stem for p in shipped_missions_dir().glob("*.toml"))
+
+
+def resolve_mission_path(path: str | Path) -> Path:
+    """A mission argument as a file: a path as given, or a bare bundled name.
+
+    ``three_areas`` or ``three_areas.toml`` with no such file here means the bundled mission,
+    so the demos work from any directory and from a non-editable install.
+    """
+    path = Path(path)
+    if path.exists() or path.parent != Path():
+        return path
+    name = path.name if path.suffix == ".toml" else f"{path.name}.toml"
+    shipped = shipped_missions_dir() / name
+    return shipped if shipped.is_file() else path
+
+
 def load_mission(path: str | Path) -> Mission:
-    """Read and validate a mission TOML file.
+    """Read and validate a mission TOML file (or a bundled mission by name).
 
     Raises:
         ConfigError: the file is missing, not TOML, or fails validation (names the dotted key).
     """
-    path = Path(path)
+    path = resolve_mission_path(path)
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(source, "", f"cannot read mission file ({exc.strerror or exc})") from exc
+        reason = f"cannot read mission file ({exc.strerror or exc})"
+        if path.parent == Path():
+            reason += f"; bundled missions: {', '.join(shipped_mission_names())}"
+        raise ConfigError(source, "", reason) from exc
     return parse_mission(text, source=source)
 
 

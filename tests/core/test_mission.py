@@ -7,7 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.core.mission import ConfigError, Mission, build_maps, load_mission, parse_mission
+from companion.core.mission import (
+    ConfigError,
+    Mission,
+    build_maps,
+    load_mission,
+    parse_mission,
+    resolve_mission_path,
+    shipped_mission_names,
+    shipped_missions_dir,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))
@@ -200,6 +209,40 @@ def test_missing_file_and_bad_toml(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="not valid TOML") as info:
         load_mission(broken)
     assert info.value.source == str(broken)
+
+
+@pytest.mark.parametrize("name", ["three_areas", "three_areas.toml"], ids=["bare", "with-suffix"])
+def test_a_bundled_mission_loads_by_name_from_anywhere(
+    name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert resolve_mission_path(name) == shipped_missions_dir() / "three_areas.toml"
+    assert (
+        load_mission(name).mission.name
+        == load_mission(ROOT / "mission_configs" / "three_areas.toml").mission.name
+    )
+
+
+def test_a_local_file_wins_over_a_bundled_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "open_field.toml").write_text(MINIMAL)
+    assert resolve_mission_path("open_field.toml") == Path("open_field.toml")
+    assert load_mission("open_field.toml").mission.name == "t"
+    # a path with a folder is never redirected, even when it does not exist
+    assert resolve_mission_path("sub/open_field.toml") == Path("sub/open_field.toml")
+
+
+def test_an_unknown_name_lists_the_bundled_missions(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert shipped_mission_names() == sorted(p.stem for p in MISSIONS)
+    with pytest.raises(
+        ConfigError, match="bundled missions: open_field, three_areas, three_areas_3uav"
+    ):
+        load_mission("nope")
 
 
 def test_models_are_frozen_and_overrides_revalidate() -> None:
