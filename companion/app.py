@@ -37,6 +37,7 @@ from companion.core.result import RunResult, UavResult, track_length_cells
 from companion.core.vtbt import VtAssignment
 from companion.errors import CompanionError, LinkLost
 from companion.protocol.mavlink_codec import (
+    MAV_SEVERITY_CRITICAL,
     Flavour,
     FlightMode,
     LandedState,
@@ -146,6 +147,10 @@ class FlightLog:
     flavour: str = "unknown"
     #: ticks this tracker flew to a virtual target received from the main hunter over MQTT
     vt_followed_ticks: int = 0
+    #: 1 if the autopilot went down reporting a collision (it stays down), else 0
+    collisions: int = 0
+    #: the last CRITICAL-or-worse STATUSTEXT, the autopilot's own word on why it went down
+    critical_text: str | None = None
 
 
 class Companion:
@@ -352,6 +357,15 @@ class Companion:
             state = link.state
             if not state.link_alive:
                 return self._end(Outcome.ABORTED, step, "autopilot link lost")
+            if not state.armed:
+                # Disarmed in flight: a crash, a kill switch, a failure. Nothing left to fly,
+                # and nothing to land: stop commanding and say what the autopilot said.
+                streamer.hold()
+                text = self.flight.critical_text
+                if text is not None and "collision" in text.lower():
+                    self.flight.collisions = 1
+                why = f" ({text})" if text else ""
+                return self._end(Outcome.ABORTED, step, f"vehicle disarmed in flight{why}")
             if state.custom_mode != engaged_mode:
                 # Someone else (a pilot, a failsafe) has the vehicle now: stop commanding.
                 streamer.hold()
@@ -489,7 +503,11 @@ class Companion:
     async def _finish(self, link: MavlinkLink, streamer: SetpointStreamer) -> None:
         """Hold, then land, unless someone else has the vehicle."""
         streamer.hold()
-        if self.flight.reason.startswith("mode taken away") or not link.state.link_alive:
+        if (
+            self.flight.reason.startswith("mode taken away")
+            or not link.state.link_alive
+            or not link.state.armed
+        ):
             return
         await asyncio.sleep(min(1.0, 2 * self.tick_wall_s))
         try:
@@ -518,6 +536,9 @@ class Companion:
                 self._say(f"autopilot link {'up' if event.alive else 'lost'}")
             elif isinstance(event, StatusText):
                 log.info("uav %d autopilot: %s", self.settings.sysid, event.text)
+                if event.severity <= MAV_SEVERITY_CRITICAL:
+                    self.flight.critical_text = event.text
+                    self._say(f"autopilot: {event.text}")
 
     def _cells_per_step(self, velocity: VelocityNED) -> tuple[float, float]:
         # MAVLink velocities are m/s of simulated time; the core wants cells per step.
@@ -596,7 +617,7 @@ class Companion:
             speed_cells_per_step=speed,
             path_length_cells=round(track_length_cells(track), 4),
             planner_ticks=dict(sorted(f.planner_ticks.items())),
-            collisions=0,
+            collisions=f.collisions,
             roles=dict(sorted(f.roles.items())),
         )
         link = self.link

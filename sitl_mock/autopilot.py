@@ -49,6 +49,9 @@ MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_INJECT_FAILURE = 420
+FAILURE_UNIT_SYSTEM_MOTOR = 101
+FAILURE_TYPE_OFF = 1
 
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_MODE_FLAG_SAFETY_ARMED = 128
@@ -151,6 +154,8 @@ PX4_PARAMS: tuple[tuple[str, float], ...] = (
     ("COM_DISARM_PRFLT", 10.0),
     ("MPC_Z_VEL_MAX_UP", 2.5),
     ("MPC_Z_VEL_MAX_DN", 2.5),
+    # PX4 refuses MAV_CMD_INJECT_FAILURE unless this is 1 (as in PX4 SITL)
+    ("SYS_FAILURE_EN", 0.0),
 )
 ARDUPILOT_PARAMS: tuple[tuple[str, float], ...] = (
     ("GUID_TIMEOUT", 3.0),
@@ -180,7 +185,14 @@ class ArmedChanged:
     reason: str
 
 
-Effect = StatusText | ModeChanged | ArmedChanged
+@dataclass(frozen=True, slots=True)
+class VehicleDown:
+    """The vehicle fell out of the sky (a collision or an injected failure) and stays down."""
+
+    cause: str
+
+
+Effect = StatusText | ModeChanged | ArmedChanged | VehicleDown
 
 
 @dataclass(frozen=True, slots=True)
@@ -248,6 +260,8 @@ class Autopilot:
             MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
             MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
         }
+        if self.flavour is Flavour.PX4:  # ArduPilot has no MAV_CMD_INJECT_FAILURE handler
+            self._commands[MAV_CMD_INJECT_FAILURE] = self._cmd_inject_failure
 
     # -- what the heartbeat and the sys state say ---------------------------------------------
 
@@ -336,10 +350,13 @@ class Autopilot:
         outcome = handler(padded, now_s)
         return CommandOutcome(outcome.result, (*effects, *outcome.effects))
 
-    def crash(self, now_s: float, where: str) -> list[Effect]:
-        """A collision: the vehicle is down, disarmed and stays so."""
+    def crash(self, now_s: float, where: str, cause: str = "Collision") -> list[Effect]:
+        """A collision (or another way down): the vehicle is down, disarmed and stays so."""
         self._last_update_s = now_s
-        effects: list[Effect] = [StatusText(MAV_SEVERITY_CRITICAL, f"Collision: crashed {where}")]
+        effects: list[Effect] = [
+            StatusText(MAV_SEVERITY_CRITICAL, f"{cause}: crashed {where}".rstrip()),
+            VehicleDown(cause.lower()),
+        ]
         self.crashed = True
         if self.armed:
             self.armed = False
@@ -548,6 +565,22 @@ class Autopilot:
         if not self.in_air:
             effects += self._disarm("land on ground")
         return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(effects))
+
+    def _cmd_inject_failure(self, p: Sequence[float], now_s: float) -> CommandOutcome:
+        # PX4's failure injection (p1 failure_unit, p2 failure_type): only "all motors off" is
+        # modelled; in the air that brings the vehicle down like a collision does.
+        if self.params["SYS_FAILURE_EN"] < 0.5:
+            return CommandOutcome(
+                MAV_RESULT_DENIED,
+                (StatusText(MAV_SEVERITY_WARNING, "Failure injection disabled"),),
+            )
+        if p[0] != FAILURE_UNIT_SYSTEM_MOTOR or p[1] != FAILURE_TYPE_OFF:
+            return CommandOutcome(MAV_RESULT_UNSUPPORTED)
+        if self.crashed:
+            return CommandOutcome(MAV_RESULT_DENIED)
+        if not self.in_air:
+            return CommandOutcome(MAV_RESULT_TEMPORARILY_REJECTED)
+        return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(self.crash(now_s, "", "Motor failure")))
 
     def _cmd_rtl(self, p: Sequence[float], now_s: float) -> CommandOutcome:
         if not self.in_air:

@@ -45,6 +45,7 @@ from sitl_mock.autopilot import (
     Flavour,
     ModeChanged,
     StatusText,
+    VehicleDown,
 )
 from sitl_mock.world import Point, World, WorldEvent
 
@@ -416,6 +417,8 @@ class VehicleEndpoint:
             elif isinstance(effect, ModeChanged | ArmedChanged):
                 # Heartbeat shows modes/arming at 1 Hz; send one now so clients see it at once.
                 self._send_now(0)
+            elif isinstance(effect, VehicleDown) and not self.world.vehicles[self.sysid].crashed:
+                self.world.vehicle_down(self.sysid)  # a collision is already in the world
             if self._on_effect is not None:
                 self._on_effect(self.sysid, effect)
 

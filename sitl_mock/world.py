@@ -31,7 +31,7 @@ from companion.core.mission import ConfigError, Mission, MissionMaps, build_maps
 from companion.core.sensing import cast_rays
 
 Point = tuple[float, float]
-EventKind = Literal["caught", "escaped", "collision"]
+EventKind = Literal["caught", "escaped", "collision", "failure"]
 Outcome = Literal["caught", "escaped", "timeout"]
 
 #: Distances below this (in cells) count as "already there"; far below any cell size.
@@ -46,7 +46,8 @@ class WorldEvent:
         step: the step during which it happened: step ``k`` covers times ``(k-1, k]`` (an event at
             exactly time 0 is step 0), so a lockstep ``advance(1.0)`` from step k-1 reports k.
         time_s: simulated seconds since the world started.
-        kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None) or ``collision``.
+        kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None), ``collision``, or
+            ``failure`` (the autopilot brought the vehicle down, e.g. an injected motor failure).
         sysid: the tracker involved, if any.
         x: position in cells, East (the target's for caught/escaped, the vehicle's for a collision).
         y: position in cells, North.
@@ -262,6 +263,17 @@ class World:
     @property
     def finished(self) -> bool:
         return self.outcome is not None
+
+    def vehicle_down(self, sysid: int) -> WorldEvent:
+        """A vehicle fell without a collision (an injected failure): it stops where it is."""
+        v = self.vehicles[sysid]
+        v.crashed = True
+        v.active = False
+        v.vx_cells_per_step = v.vy_cells_per_step = 0.0
+        v.waypoints = []
+        event = WorldEvent(self.step_index, self.time_s, "failure", sysid, v.x, v.y)
+        self.events.append(event)
+        return event
 
     def obstacle_distances(self, sysid: int) -> list[float | None]:
         """The range sensor of a vehicle: 72 ray distances in cells (None = nothing in range)."""

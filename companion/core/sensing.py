@@ -19,6 +19,9 @@ INCREMENT_DEG = 360.0 / SECTORS
 #: How far past the hit point the obstacle cell is sampled, in cells. It must exceed the
 #: wire's rounding (1 cm in OBSTACLE_DISTANCE) or a hit rounded short lands in the free cell.
 HIT_EPSILON_CELLS = 0.02
+#: A hit this close to a grid line is on a cell face (grid obstacles are whole cells; the wire's
+#: centimetres and float32 positions leave errors far below this).
+GRID_LINE_TOLERANCE_CELLS = 0.01
 
 
 def cast_ray(
@@ -79,19 +82,36 @@ def cells_from_rays(
     width: int | None = None,
     height: int | None = None,
     hit_epsilon_cells: float = HIT_EPSILON_CELLS,
+    grid_line_tolerance_cells: float = GRID_LINE_TOLERANCE_CELLS,
 ) -> set[Cell]:
     """Obstacle cells implied by ray distances measured from ``(x, y)``.
 
-    Each finite distance marks the cell just past the hit point. Cells off the map (when the
-    map size is given) are dropped; non-finite or negative distances are ignored.
+    Each finite distance marks the cell just past the hit point. A hit on a cell face (within
+    ``grid_line_tolerance_cells`` of one grid line) marks the cell behind that face, whatever
+    rounding did to the distance; a hit on a corner (near two grid lines) marks nothing, since
+    any of the cells meeting there may be the blocked one. Other hits mark the cell
+    ``hit_epsilon_cells`` further along the ray. Cells off the map (when the map size is given)
+    are dropped; non-finite or negative distances are ignored.
     """
     cells: set[Cell] = set()
+    tol = grid_line_tolerance_cells
     for i, distance in enumerate(distances):
         if distance is None or not math.isfinite(distance) or distance < 0:
             continue
         theta = math.radians(angle_offset_deg + i * increment_deg)
-        d = distance + hit_epsilon_cells
-        cell = (math.floor(x + d * math.sin(theta)), math.floor(y + d * math.cos(theta)))
+        sx, sy = math.sin(theta), math.cos(theta)
+        px, py = x + distance * sx, y + distance * sy
+        line_x, line_y = round(px), round(py)
+        near_x, near_y = abs(px - line_x) <= tol, abs(py - line_y) <= tol
+        if near_x and near_y:
+            continue  # a corner, or a ray running along a grid line
+        if near_x and abs(sx) > 1e-9:
+            cell = (line_x if sx > 0 else line_x - 1, math.floor(py))
+        elif near_y and abs(sy) > 1e-9:
+            cell = (math.floor(px), line_y if sy > 0 else line_y - 1)
+        else:
+            d = distance + hit_epsilon_cells
+            cell = (math.floor(x + d * sx), math.floor(y + d * sy))
         off_map = (
             width is not None
             and height is not None

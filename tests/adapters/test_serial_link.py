@@ -126,8 +126,11 @@ async def test_heartbeats_and_a_command_cross_a_raw_serial_line(
     # the tlog holds both directions, as on UDP
     log = mavutil.mavlink_connection(str(tmp_path / "serial.tlog"))
     seen: set[tuple[str, int]] = set()
-    while (msg := log.recv_match()) is not None:
-        seen.add((msg.get_type(), msg.get_srcComponent()))
+    try:
+        while (msg := log.recv_match()) is not None:
+            seen.add((msg.get_type(), msg.get_srcComponent()))
+    finally:
+        log.close()
     assert {("HEARTBEAT", 1), ("HEARTBEAT", 191), ("COMMAND_LONG", 191)} <= seen
     assert ("COMMAND_ACK", 1) in seen
 

@@ -243,8 +243,11 @@ def test_a_reused_run_folder_holds_only_the_last_run(tmp_path: Path) -> None:
     # udpout sends heartbeats with nobody listening: each run leaves about one a second
     log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
     stamps_s = []
-    while (msg := log.recv_match()) is not None:
-        stamps_s.append(msg._timestamp)
+    try:
+        while (msg := log.recv_match()) is not None:
+            stamps_s.append(msg._timestamp)
+    finally:
+        log.close()
     assert stamps_s
     assert min(stamps_s) >= second_started_s
     result = json.loads((out / "result.json").read_text())
@@ -334,6 +337,53 @@ def test_companion_does_not_fight_the_pilot(tmp_path: Path) -> None:
     to_hold = next(i for i, c in enumerate(changes) if c["new"] == "AUTO.LOITER" and i > 0)
     # Nobody switched it back, and no land command took the vehicle from the pilot either.
     assert all(c["new"] == "AUTO.LOITER" for c in changes[to_hold:]), changes
+
+
+def test_a_vehicle_brought_down_mid_chase_ends_the_flight_and_says_why(tmp_path: Path) -> None:
+    """PX4-style failure injection (all motors off) mid-chase: the vehicle falls and disarms.
+    The companion must notice at once, report the autopilot's reason, and not try to land it."""
+    mission = MISSIONS / "three_areas.toml"
+    base = free_udp_base(1)
+    out = tmp_path / "run"
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", 4.0) as mock,
+        start_companion(mission, 2, base, url, out, 4.0) as proc,
+    ):
+        wait_for_progress(proc, "step 10:")
+        gcs = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{mock.vehicle_port(2)}", source_system=255, source_component=190
+        )
+        try:
+            gcs.mav.param_set_send(2, 1, b"SYS_FAILURE_EN", 1.0, 9)
+            time.sleep(0.1)
+            for _ in range(2):  # MAV_CMD_INJECT_FAILURE: FAILURE_UNIT_SYSTEM_MOTOR, TYPE_OFF
+                gcs.mav.command_long_send(2, 1, 420, 0, 101, 1, 0, 0, 0, 0, 0)
+                time.sleep(0.05)
+        finally:
+            gcs.close()
+        proc.wait(timeout=30)
+        assert proc.returncode == 5
+    result = _result(out)
+    assert result["outcome"] == "aborted"
+    assert result["options"]["reason"] == "vehicle disarmed in flight (Motor failure: crashed)"
+    assert result["uavs"]["2"]["collisions"] == 0  # down, but it hit nothing
+    summary = truth_summary(tmp_path / "mock")
+    assert [e["kind"] for e in summary["events"] if e["sysid"] == 2] == ["failure"]
+    # The companion sent no LAND (21) or mode change to a vehicle that is already down.
+    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
+    down_s = None
+    after: list[int] = []
+    try:
+        while (msg := log.recv_match(type=["STATUSTEXT", "COMMAND_LONG"])) is not None:
+            if msg.get_type() == "STATUSTEXT" and "Motor failure" in msg.text:
+                down_s = msg._timestamp
+            elif msg.get_type() == "COMMAND_LONG" and down_s is not None:
+                after.append(msg.command)
+    finally:
+        log.close()
+    assert down_s is not None
+    assert not {21, 176} & set(after), after
 
 
 def test_autopilot_link_loss_mid_chase_aborts_cleanly(tmp_path: Path) -> None:

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.core.grid import Grid
 from companion.core.sensing import SECTORS, cast_ray, cast_rays, cells_from_rays
@@ -50,3 +55,46 @@ def test_cells_from_rays_survives_centimetre_rounding() -> None:
 def test_cells_from_rays_ignores_bad_values_and_off_map_hits() -> None:
     distances: list[float | None] = [float("nan"), -1.0, None, 50.0]
     assert cells_from_rays(1.0, 1.0, distances, width=10, height=10) == set()
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    fx=st.floats(0.0, 0.999),
+    fy=st.floats(0.0, 0.999),
+    cm_per_cell=st.sampled_from([None, 100.0, 500.0]),
+)
+def test_no_scan_marks_a_free_cell(
+    seed: int, fx: float, fy: float, cm_per_cell: float | None
+) -> None:
+    # Rays that end within a hair of a block's corner used to be pushed past it into the
+    # free cell beside it: a phantom obstacle shared with every peer.
+    rng = np.random.default_rng(seed)
+    blocked_mask = rng.random((12, 12)) < 0.3
+    blocked_mask[6, 6] = False
+    grid = Grid.from_array(blocked_mask)
+    x, y = 6 + fx, 6 + fy
+    distances = cast_rays(grid, x, y, max_range_cells=6.0)
+    if cm_per_cell is not None:  # what OBSTACLE_DISTANCE's whole centimetres leave of them
+        distances = [None if d is None else round(d * cm_per_cell) / cm_per_cell for d in distances]
+    seen = cells_from_rays(x, y, distances, width=12, height=12)
+    phantoms = {c for c in seen if not blocked_mask[c[1], c[0]]}
+    assert not phantoms
+
+
+def test_a_hit_beside_a_corner_never_marks_the_free_neighbour() -> None:
+    # East-south-east onto the west face of (5, 5), a thousandth of a cell above its corner:
+    # pushing the hit on along the ray crossed y = 5 into the free cell (5, 4). So close to a
+    # corner the ray cannot tell which cell it hit, and marks none (other rays see the block).
+    grid = Grid(12, 12, [(5, 5)])
+    bearing_deg = 95.0
+    theta = math.radians(bearing_deg)
+    t = 2.5 / math.sin(theta)
+    x, y = 2.5, 5.001 - t * math.cos(theta)
+    distance = cast_ray(grid, x, y, bearing_deg, 6.0)
+    assert distance == pytest.approx(t)
+    assert cells_from_rays(x, y, [distance], angle_offset_deg=bearing_deg) == set()
+    # a little higher up the face the hit is unambiguous
+    y_face = 5.05 - t * math.cos(theta)
+    distance = cast_ray(grid, x, y_face, bearing_deg, 6.0)
+    assert cells_from_rays(x, y_face, [distance], angle_offset_deg=bearing_deg) == {(5, 5)}

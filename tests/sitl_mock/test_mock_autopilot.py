@@ -19,6 +19,7 @@ from sitl_mock.autopilot import (
     Flavour,
     LandedState,
     StatusText,
+    VehicleDown,
 )
 
 NAN = math.nan
@@ -28,6 +29,11 @@ FORCE_DISARM = (400, 0.0, 21196.0)
 TAKEOFF = (22, NAN, NAN, NAN, NAN, NAN, NAN, NAN)
 LAND = (21,)
 RTL = (20,)
+MOTORS_OFF = (
+    420,
+    101.0,
+    1.0,
+)  # MAV_CMD_INJECT_FAILURE: FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_OFF
 
 
 def px4_mode(main: int, sub: int = 0) -> tuple[float, ...]:
@@ -343,6 +349,39 @@ SCENARIOS: dict[str, Scenario] = {
             Cmd(TAKEOFF, MAV_RESULT_TEMPORARILY_REJECTED),
         ],
     ),
+    "px4-failure-injection-needs-sys-failure-en": Scenario(
+        PX4,
+        [
+            Cmd(ARM, 0),
+            Cmd(TAKEOFF, 0),
+            Wait(2.0),
+            Cmd(MOTORS_OFF, MAV_RESULT_DENIED),
+            Expect(armed=True, landed=IN_AIR, text="Failure injection disabled"),
+        ],
+    ),
+    "px4-motor-failure-brings-the-vehicle-down": Scenario(
+        PX4,
+        [
+            Cmd(MOTORS_OFF, MAV_RESULT_TEMPORARILY_REJECTED),  # on the ground: nothing to fail
+            Cmd(ARM, 0),
+            Cmd(TAKEOFF, 0),
+            Wait(2.0),
+            Cmd((420, 101.0, 2.0), MAV_RESULT_UNSUPPORTED),  # "stuck" motors are not modelled
+            Cmd((420, 0.0, 1.0), MAV_RESULT_UNSUPPORTED),  # nor gyro failures
+            Expect(armed=True, landed=IN_AIR),
+            Cmd(MOTORS_OFF, MAV_RESULT_ACCEPTED),
+            Expect(
+                armed=False, landed=ON_GROUND, altitude_m=0.0, horizontal=None, text="Motor failure"
+            ),
+            Cmd(MOTORS_OFF, MAV_RESULT_DENIED),
+            Cmd(ARM, MAV_RESULT_DENIED),
+        ],
+        params={"SYS_FAILURE_EN": 1.0},
+    ),
+    "ardupilot-has-no-failure-injection": Scenario(
+        AP,
+        [Cmd(MOTORS_OFF, MAV_RESULT_UNSUPPORTED)],
+    ),
     "ardupilot-boot-stabilize": Scenario(AP, [Expect(mode="STABILIZE", armed=False)]),
     "ardupilot-takeoff-only-in-guided": Scenario(
         AP,
@@ -443,6 +482,17 @@ def test_heartbeat_fields() -> None:
 )
 def test_px4_mode_numbers(name: str, custom_mode: int) -> None:
     assert Autopilot(PX4).modes_by_name[name].custom_mode == custom_mode
+
+
+def test_every_way_down_says_so_as_an_effect() -> None:
+    ap = Autopilot(PX4, params={"SYS_FAILURE_EN": 1.0})
+    ap.handle_command(400, [1.0], 0.0)
+    ap.handle_command(22, [NAN] * 7, 0.0)
+    ap.update(3.0)
+    outcome = ap.handle_command(420, [101.0, 1.0], 3.0)
+    assert VehicleDown("motor failure") in outcome.effects
+    collided = Autopilot(PX4)
+    assert VehicleDown("collision") in collided.crash(0.0, "at cell (1, 1)")
 
 
 def test_params() -> None:
