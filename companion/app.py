@@ -112,6 +112,7 @@ class CompanionSettings:
         autopilot_timeout_s: how long to wait for the first HEARTBEAT.
         broker_timeout_s: how long to wait for the first MQTT session.
         progress: called with one line of text per progress report (the CLI prints it).
+        signing_key: MAVLink 2 signing key for the autopilot link (None = unsigned).
         stop: set by the CLI's signal handler; the flight unwinds as if cancelled at the next
             tick even if a cancellation got lost.
     """
@@ -128,6 +129,7 @@ class CompanionSettings:
     broker_timeout_s: float = 10.0
     progress: Callable[[str], None] | None = None
     stop: asyncio.Event | None = None
+    signing_key: bytes | None = None
 
 
 @dataclass
@@ -243,11 +245,16 @@ class Companion:
             peer_captures=False,
         )
         tlog, mqtt_log, _ = self.run_files()
-        async with MavlinkLink(s.connect, s.sysid, frame=self.frame, tlog_path=tlog) as link:
+        async with MavlinkLink(
+            s.connect, s.sysid, frame=self.frame, tlog_path=tlog, signing_key=s.signing_key
+        ) as link:
             self.link = link
             state = await link.wait_heartbeat(s.autopilot_timeout_s)
             self.flight.flavour = state.flavour.value
-            self._say(f"autopilot {state.flavour.value}, mode {state.mode_name}, via {s.connect}")
+            signed = ", signed" if s.signing_key is not None else ""
+            self._say(
+                f"autopilot {state.flavour.value}, mode {state.mode_name}, via {s.connect}{signed}"
+            )
             rate_hz = min(50.0, 10.0 * s.speed)
             for msgid in (LOCAL_POSITION_NED_ID, GLOBAL_POSITION_INT_ID, ADSB_VEHICLE_ID):
                 with contextlib.suppress(CompanionError):

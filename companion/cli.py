@@ -30,6 +30,7 @@ from companion.core.mission import (
     resolve_mission_path,
     shipped_missions_dir,
 )
+from companion.core.signing import load_key_file
 
 DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
 MOCK_START_TIMEOUT_S = 20.0
@@ -61,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="broker password (prefer the UAVTRACK_MQTT_PASSWORD environment variable)",
     )
     parser.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
+    parser.add_argument(
+        "--signing-key-file",
+        type=Path,
+        help="MAVLink 2 signing: a file holding the 32-byte key as 64 hex digits, or a passphrase"
+        " (key = its SHA-256, as MAVProxy's 'signing setup'); unsigned packets are then dropped",
+    )
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-live-…)")
     parser.add_argument(
         "--log-level", default="WARNING", choices=["DEBUG", "INFO", "WARNING", "ERROR"]
@@ -87,7 +94,7 @@ def _free_udp_port() -> int:
 
 @contextlib.asynccontextmanager
 async def _mock_autopilot(
-    mission: Path, sysid: int, speed: float, flavour: str, out: Path
+    mission: Path, sysid: int, speed: float, flavour: str, out: Path, signing_key_file: Path | None
 ) -> AsyncIterator[tuple[str, int]]:
     """Run ``sitl-mock serve`` as a child process; yields (the companion's URL, its pid)."""
     port = _free_udp_port()
@@ -108,6 +115,7 @@ async def _mock_autopilot(
         str(base_port),
         "--out",
         str(out),
+        *(["--signing-key-file", str(signing_key_file)] if signing_key_file else []),
         # The companion lands after the chase: keep the mock up until it stops it.
         "--grace-s",
         "120",
@@ -162,6 +170,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
         )
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
+    signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
     out: Path = args.out or (
         Path("runs")
         / f"{mission.mission.name}-live-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-uav{sysid}"
@@ -182,7 +191,14 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
         connect = args.connect
         if connect is None and args.mock:
             connect, pid = await stack.enter_async_context(
-                _mock_autopilot(mission_path, sysid, args.speed, args.flavour, out / "mock")
+                _mock_autopilot(
+                    mission_path,
+                    sysid,
+                    args.speed,
+                    args.flavour,
+                    out / "mock",
+                    args.signing_key_file,
+                )
             )
             progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")
         settings = CompanionSettings(
@@ -198,6 +214,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             broker_timeout_s=args.broker_timeout,
             progress=progress,
             stop=stop,
+            signing_key=signing_key,
         )
         flight = await Companion(settings).run()
     when = f" at step {flight.caught_step} by UAV {flight.caught_by}" if flight.caught_step else ""

@@ -32,6 +32,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import GlobalPosition, LocalNED
+from companion.core.signing import install_signing
 from sitl_mock.autopilot import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -125,6 +126,8 @@ class EndpointStats:
     bytes: int = 0
     parsed: int = 0
     bad_datagrams: int = 0
+    #: of the bad datagrams, those refused by signing (unsigned, forged, replayed, MAVLink 1)
+    signature_rejected: int = 0
     messages: int = 0
     ignored_other_sysid: int = 0
     unhandled_messages: int = 0
@@ -146,6 +149,7 @@ class EndpointStats:
             "bytes": self.bytes,
             "parsed": self.parsed,
             "bad_datagrams": self.bad_datagrams,
+            "signature_rejected": self.signature_rejected,
             "messages": self.messages,
             "ignored_other_sysid": self.ignored_other_sysid,
             "unhandled_messages": self.unhandled_messages,
@@ -266,6 +270,7 @@ class VehicleEndpoint:
         bind_port: int = 0,
         autopilot_params: dict[str, float] | None = None,
         on_effect: Callable[[int, Effect], None] | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         if sysid not in world.vehicles:
             raise KeyError(
@@ -293,6 +298,17 @@ class VehicleEndpoint:
         self.local_port = 0
         self._mav = mavlink.MAVLink(_Sink(self), srcSystem=sysid, srcComponent=COMPONENT_ID)
         self._rx = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
+        self.signing = signing_key is not None
+        if signing_key is not None:
+            # Signing clocks are wall time by definition (10 µs since 2015-01-01).
+            install_signing(self._mav, signing_key, unix_s=time.time(), sign_outgoing=True)
+            install_signing(
+                self._rx,
+                signing_key,
+                unix_s=time.time(),
+                sign_outgoing=False,
+                allow_unsigned_ids=frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS}),
+            )
         self._streams = {mid: _Stream(iv) for mid, iv in DEFAULT_INTERVALS_S.items()}
         self._senders: dict[int, Callable[[], None]] = {
             0: self._send_heartbeat,
@@ -430,8 +446,10 @@ class VehicleEndpoint:
         self.stats.bytes += len(data)
         try:
             messages = decode_datagram(self._rx, data)
-        except _BadDatagram:
+        except _BadDatagram as exc:
             self.stats.bad_datagrams += 1
+            if "signature" in str(exc):
+                self.stats.signature_rejected += 1
             return
         self.stats.parsed += 1
         if addr not in self._learned and addr not in self._configured:

@@ -31,6 +31,7 @@ from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Grid
 from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
 from companion.core.result import Outcome, RunResult, UavResult, track_length_cells
+from companion.core.signing import load_key_file
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
 _SLACK_S = 60.0
@@ -49,6 +50,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-run-…)")
     parser.add_argument("--no-plot", action="store_true", help="skip trajectories.png")
+    parser.add_argument(
+        "--signing-key-file", type=Path, help="sign every MAVLink link with this key (see serve)"
+    )
     parser.set_defaults(handler=run)
     return parser
 
@@ -180,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
     args.mission = resolve_mission_path(args.mission)  # the children get the same file
     mission = load_mission(args.mission)
+    if args.signing_key_file is not None:
+        load_key_file(args.signing_key_file)  # a bad key file stops us before any child starts
     if not 0 < args.speed <= 100:
         raise ConfigError("sitl-mock run", "--speed", f"must be in (0, 100], got {args.speed}")
     sysids = mission.pursuers.sysid_list()
@@ -202,11 +208,13 @@ def run(args: argparse.Namespace) -> int:
             broker_url = f"mqtt://127.0.0.1:{port}"
             print(f"broker: embedded amqtt {broker_url} (pid {broker.pid})", file=sys.stderr)
         base = _free_udp_base(sysids)
+        key_file = args.signing_key_file
+        signing = ["--signing-key-file", str(key_file)] if key_file else []
         mock = subprocess.Popen(
             [
                 py, "-m", "sitl_mock", "serve", str(args.mission), "--speed", f"{args.speed:g}",
                 "--flavour", args.flavour, "--base-port", str(base), "--out", str(out / "mock"),
-                "--grace-s", "60",
+                "--grace-s", "60", *signing,
             ],
             stdout=subprocess.PIPE,
         )  # fmt: skip
@@ -224,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
             cmd = [py, "-m", "companion", "--sysid", str(s), "--mission", str(args.mission)]
             cmd += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", broker_url]
             cmd += ["--speed", f"{args.speed:g}", "--out", str(out / f"uav{s}"), "--quiet"]
+            cmd += signing
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
             companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
             stack.callback(_stop, companions[s])

@@ -47,6 +47,7 @@ from typing import IO, Any, Literal
 import numpy as np
 
 from companion.core.mission import ConfigError, load_mission
+from companion.core.signing import load_key_file
 from sitl_mock.autopilot import Autopilot, Effect, Flavour
 from sitl_mock.endpoint import Clock, VehicleEndpoint
 from sitl_mock.world import World, WorldEvent
@@ -74,6 +75,7 @@ class ServeConfig:
     grace_s: float = 2.0
     target_starts: TargetStart = "altitude"
     autopilot_params: tuple[tuple[str, float], ...] = ()
+    signing_key: bytes | None = None
 
     def __post_init__(self) -> None:
         for name in ("speed", "rate_hz"):
@@ -220,6 +222,7 @@ class Server:
                 gcs_port=config.gcs_base_port + sysid - 1 if config.gcs else None,
                 autopilot_params=dict(config.autopilot_params),
                 on_effect=lambda s, e: log.effect(clock.sim_s, s, e),
+                signing_key=config.signing_key,
             )
             self.endpoints.append(await self._stack.enter_async_context(ep))
         if self._install_signal_handlers:
@@ -235,7 +238,8 @@ class Server:
         )
         self.ready_line = (
             f"sitl-mock serve: mission {self.mission.mission.name} flavour {config.flavour} "
-            f"speed {config.speed:g}; {links}; out {self.out_dir}"
+            f"speed {config.speed:g}{', signed' if config.signing_key else ''}; {links}; "
+            f"out {self.out_dir}"
         )
 
     def endpoint(self, sysid: int) -> VehicleEndpoint:
@@ -436,6 +440,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="override an autopilot parameter, e.g. COM_OF_LOSS_T=2 (repeatable)",
     )
+    parser.add_argument(
+        "--signing-key-file",
+        type=Path,
+        help="MAVLink 2 signing key file (64 hex digits, or a passphrase); unsigned input is dropped",
+    )
     parser.set_defaults(handler=run)
     return parser
 
@@ -455,6 +464,7 @@ def run(args: argparse.Namespace) -> int:
         grace_s=args.grace_s,
         target_starts=args.target_starts,
         autopilot_params=tuple(args.param),
+        signing_key=load_key_file(args.signing_key_file) if args.signing_key_file else None,
     )
     try:
         report = asyncio.run(serve(config, on_ready=lambda line: print(line, flush=True)))

@@ -166,6 +166,8 @@ class MavlinkLink:
         link_timeout_s: autopilot heartbeat silence after which the link counts as lost.
         clock: monotonic time source for state times and command deadlines.
         event_queue_size: bound of the sensing-event queue (oldest dropped when full, counted).
+        signing_key: a 32-byte MAVLink 2 signing key: everything we send is signed, and only
+            packets signed with it are accepted (``unsigned`` / ``bad_signature`` drops).
 
     Attributes:
         drops: everything dropped, by reason (decoder, sensing conversions, sends, queue).
@@ -183,6 +185,7 @@ class MavlinkLink:
         link_timeout_s: float = 3.0,
         clock: Callable[[], float] = time.monotonic,
         event_queue_size: int = 4096,
+        signing_key: bytes | None = None,
     ) -> None:
         if not 1 <= sysid <= 254:
             raise ConfigError("connect", "sysid", f"must be 1..254, got {sysid}")
@@ -205,8 +208,14 @@ class MavlinkLink:
         self.link_timeout_s = link_timeout_s
         self._clock = clock
         self._tlog_path = Path(tlog_path) if tlog_path is not None else None
-        self._decoder = MavlinkDecoder(sysid, AUTOPILOT_COMPID)
-        self._encoder = MavlinkEncoder(sysid, COMPANION_COMPID)
+        # Signing timestamps are wall-clock by definition (10 µs since 2015-01-01).
+        self.signing = signing_key is not None
+        self._decoder = MavlinkDecoder(
+            sysid, AUTOPILOT_COMPID, signing_key=signing_key, unix_s=time.time()
+        )
+        self._encoder = MavlinkEncoder(
+            sysid, COMPANION_COMPID, signing_key=signing_key, unix_s=time.time()
+        )
         self._tracker = CommandTracker()
         self._futures: dict[CommandKey, asyncio.Future[CommandDone]] = {}
         self._command_locks: dict[CommandKey, asyncio.Lock] = {}

@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.core.grid import Cell
 from companion.core.sensing import cells_from_rays
+from companion.core.signing import install_signing
 from companion.errors import ProtocolError
 
 MAVLinkMessage = Any  # pymavlink's generated classes are untyped
@@ -31,6 +32,8 @@ AUTOPILOT_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
 #: Position-only SET_POSITION_TARGET_LOCAL_NED mask: ignore velocity, acceleration, yaw, yaw rate.
 POSITION_ONLY_TYPE_MASK = 0x0DF8
 UINT16_MAX = 0xFFFF
+#: Accepted unsigned on a signed link: a SiK radio's RADIO_STATUS (radios cannot sign).
+UNSIGNED_OK_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 UNKNOWN_HEADING_CDEG = 0xFFFF
 #: STATUSTEXT severities up to this one (EMERGENCY 0, ALERT 1, CRITICAL 2) mean the vehicle is in trouble.
 MAV_SEVERITY_CRITICAL: int = mavlink.MAV_SEVERITY_CRITICAL
@@ -369,6 +372,10 @@ _REQUIRED_FINITE: dict[str, tuple[str, ...]] = {
 
 def _bad_data_reason(msg: MAVLinkMessage) -> str:
     reason = str(getattr(msg, "reason", "")).lower()
+    if "signature" in reason:
+        data = bytes(getattr(msg, "data", b"") or b"")
+        signed = len(data) > 2 and data[0] == mavlink.PROTOCOL_MARKER_V2 and data[2] & 1
+        return "bad_signature" if signed else "unsigned"
     if "crc" in reason:
         return "bad_crc"
     if "prefix" in reason:
@@ -395,11 +402,23 @@ class MavlinkDecoder:
     vehicle_compid: int = AUTOPILOT_COMPID
     drops: Counter[str] = field(default_factory=Counter)
     accepted: int = 0
+    #: with a key, only packets signed with it pass (``unsigned`` / ``bad_signature`` drops)
+    signing_key: bytes | None = None
+    #: the signing clock starts from this UNIX time (the caller's wall clock)
+    unix_s: float = 0.0
 
     def __post_init__(self) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
         # robust parsing turns corrupt packets into BAD_DATA objects instead of exceptions
         self._mav.robust_parsing = True
+        if self.signing_key is not None:
+            install_signing(
+                self._mav,
+                self.signing_key,
+                unix_s=self.unix_s,
+                sign_outgoing=False,
+                allow_unsigned_ids=UNSIGNED_OK_IDS,
+            )
 
     def feed(self, data: bytes, *, datagram: bool = False) -> list[MAVLinkMessage]:
         """Parse bytes; return the messages that pass validation, in order.
@@ -486,9 +505,21 @@ class MavlinkEncoder:
         compid: our component id (191).
     """
 
-    def __init__(self, sysid: int, compid: int = COMPANION_COMPID) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        compid: int = COMPANION_COMPID,
+        *,
+        signing_key: bytes | None = None,
+        unix_s: float = 0.0,
+        link_id: int = 0,
+    ) -> None:
         self._sink = _Sink()
         self._mav = mavlink.MAVLink(self._sink, srcSystem=sysid, srcComponent=compid)
+        if signing_key is not None:
+            install_signing(
+                self._mav, signing_key, unix_s=unix_s, sign_outgoing=True, link_id=link_id
+            )
         self.sysid = sysid
         self.compid = compid
 

@@ -108,7 +108,7 @@ class Served:
 
 @contextmanager
 def serve(
-    mission: Path, base_port: int, out: Path, speed: float
+    mission: Path, base_port: int, out: Path, speed: float, *extra: str
 ) -> Iterator[subprocess.Popen[str]]:
     """``sitl-mock serve`` as a child process, returned once it printed its start line."""
     proc = subprocess.Popen(
@@ -126,6 +126,7 @@ def serve(
             str(out),
             "--grace-s",
             "60",
+            *extra,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

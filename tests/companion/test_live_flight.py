@@ -67,6 +67,66 @@ def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
 
 
+def _signed_share(tlog: Path) -> tuple[int, int]:
+    """(signed, unsigned) MAVLink 2 packets in a tlog, both directions."""
+    data, i, signed, unsigned = tlog.read_bytes(), 0, 0, 0
+    while i + 8 + 3 <= len(data):
+        i += 8  # the record's timestamp
+        assert data[i] == 0xFD, "the companion only speaks MAVLink 2"
+        flags = data[i + 2]
+        signed += flags & 1
+        unsigned += not flags & 1
+        i += 12 + data[i + 1] + (13 if flags & 1 else 0)
+    return signed, unsigned
+
+
+def test_a_signed_demo_flight_signs_every_packet_both_ways(tmp_path: Path) -> None:
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text("correct horse battery staple\n")
+    proc = subprocess.run(
+        companion_cmd(
+            "--sysid", "2", "--mock", "--speed", "8", "--signing-key-file", str(key_file),
+            "--out", str(tmp_path / "run"),
+        ),
+        capture_output=True, text=True, timeout=150, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert ", signed" in proc.stderr
+    signed, unsigned = _signed_share(tmp_path / "run" / "uav2.tlog")
+    assert signed > 100
+    assert unsigned == 0
+    assert "correct horse" not in (tmp_path / "run" / "result.json").read_text()
+
+
+def test_a_companion_with_the_wrong_key_hears_nothing_and_commands_nothing(
+    tmp_path: Path,
+) -> None:
+    mission = MISSIONS / "open_field.toml"
+    (tmp_path / "vehicle.key").write_text("the vehicle's passphrase\n")
+    (tmp_path / "other.key").write_text("somebody else's passphrase\n")
+    base = free_udp_base(1)
+    vehicle_key = ("--signing-key-file", str(tmp_path / "vehicle.key"))
+    with serve(mission, base, tmp_path / "mock", 4.0, *vehicle_key):
+        proc = subprocess.run(
+            companion_cmd(
+                "--sysid", "2", "--mission", str(mission), "--speed", "4",
+                "--connect", f"udpin:127.0.0.1:{base + 1}", "--broker", "mqtt://127.0.0.1:9",
+                "--signing-key-file", str(tmp_path / "other.key"), "--autopilot-timeout", "2",
+                "--out", str(tmp_path / "run"),
+            ),
+            capture_output=True, text=True, timeout=60, check=False,
+        )  # fmt: skip
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    result = _result(tmp_path / "run")
+    assert result["options"]["link_drops"]["bad_signature"] > 0
+    # An unauthenticated vehicle is never answered (udpin learns its peer from good packets
+    # only), so the mock got nothing at all; the mock's own refusals are in test_mock_signing.
+    stats = json.loads((tmp_path / "mock" / "serve_stats.json").read_text())["vehicles"]["2"]
+    assert stats["datagrams"] == 0
+    assert stats["commands"] == 0
+    assert stats["accepted_setpoints"] == 0
+
+
 def test_one_companion_result_agrees_with_the_mock_truth(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.run(

@@ -111,6 +111,31 @@ def test_garbage_before_a_packet_is_skipped(garbage: bytes) -> None:
         assert dec.drops["bad_prefix"] >= 1
 
 
+def test_a_signing_decoder_keeps_genuine_packets_and_names_what_it_drops() -> None:
+    key, now_s = bytes(range(32)), 1_797_000_000.0
+    dec = MavlinkDecoder(S, signing_key=key, unix_s=now_s)
+    autopilot = MavlinkEncoder(S, 1, signing_key=key, unix_s=now_s)
+    forger = MavlinkEncoder(S, 1, signing_key=b"\x09" * 32, unix_s=now_s)
+    forger._mav.signing.timestamp = 2**48 - 10  # the E1 attack: a forged packet "from the future"
+    genuine = autopilot.heartbeat()
+    radio = mavlink.MAVLink(None, srcSystem=S, srcComponent=1)
+    for data in (
+        genuine,
+        _pack(VEHICLE.heartbeat_encode(2, 12, 1, 0, 3)),  # unsigned
+        forger.heartbeat(),
+        genuine,  # replayed
+        autopilot.heartbeat(),  # still heard after the forgery
+        radio.radio_status_encode(200, 180, 50, 10, 20, 0, 0).pack(radio),  # radios cannot sign
+    ):
+        dec.feed(data, datagram=True)
+    assert dec.drops == {"unsigned": 1, "bad_signature": 2}
+    assert dec.accepted == 3
+    # and our own packets are signed for the autopilot to check
+    ours = MavlinkEncoder(S, signing_key=key, unix_s=now_s).heartbeat()
+    assert ours[2] & mavlink.MAVLINK_IFLAG_SIGNED
+    assert MavlinkDecoder(S, 191, signing_key=key, unix_s=now_s).feed(ours, datagram=True)
+
+
 def test_drop_reasons_are_counted() -> None:
     dec = MavlinkDecoder(S)
     hb = _pack(VEHICLE.heartbeat_encode(2, 12, 1, 0, 3))

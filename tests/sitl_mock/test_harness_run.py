@@ -60,3 +60,32 @@ def test_run_config_error_exits_2(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stderr.startswith(f"error: {bad}: map: ")
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.integration
+def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text("ab" * 32 + "\n")  # 64 hex digits: the key itself
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [
+            sys.executable, "-m", "sitl_mock", "run", "three_areas_3uav", "--speed", "8",
+            "--signing-key-file", str(key_file), "--no-plot", "--out", str(out),
+        ],
+        capture_output=True, text=True, timeout=150, check=False, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "caught" in proc.stdout
+    vehicles = json.loads((out / "mock" / "serve_stats.json").read_text())["vehicles"]
+    assert set(vehicles) == {"2", "3", "4"}
+    for stats in vehicles.values():
+        assert stats["accepted_setpoints"] > 0
+        assert stats["signature_rejected"] == 0
+    for s in (2, 3, 4):
+        tlog = (out / f"uav{s}" / f"uav{s}.tlog").read_bytes()
+        # every record's packet has the signed flag (records: 8-byte stamp + MAVLink 2 packet)
+        i = 0
+        while i < len(tlog):
+            flags, length = tlog[i + 10], tlog[i + 9]
+            assert flags & 1, f"unsigned packet in uav{s}.tlog at {i}"
+            i += 8 + 12 + length + 13
