@@ -235,6 +235,48 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
                 assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
 
 
+def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> None:
+    """Reliability matrix T1: kill -9 one companion mid-chase. The others stop counting on it
+    (no slot is assigned to it again, a main hunter among them decides) and still catch."""
+    mission = MISSIONS / "three_areas_3uav.toml"
+    base = free_udp_base(5)
+    speed = 8.0
+    victim = 3
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", speed),
+    ):
+        procs = {
+            s: start_companion(mission, s, base, url, tmp_path / f"uav{s}", speed)
+            for s in (2, 3, 4)
+        }
+        wait_for_progress(procs[victim], "step 10:")
+        procs[victim].kill()
+        killed_at_s = time.time()
+        procs[victim].communicate(timeout=10)  # drains and closes its pipes
+        outputs = {s: procs[s].communicate(timeout=150) for s in (2, 4)}
+    for s in (2, 4):
+        assert procs[s].returncode == 0, outputs[s][1][-2000:]
+    assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
+    # Assignments the survivors received well after the kill leave the dead tracker out.
+    grace_s = 2.0
+    early, late = [], []
+    for s in (2, 4):
+        for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines():
+            m = json.loads(line)
+            if not m["topic"].endswith("vt/assignment"):
+                continue
+            if m["wall_t"] < killed_at_s:
+                early.append(m["payload"])
+            elif m["wall_t"] > killed_at_s + grace_s:
+                late.append(m["payload"])
+    # the victim had a part before (a slot, or the main hunter's role)
+    assert any(str(victim) in a["targets"] or a["main_sysid"] == victim for a in early)
+    assert late, "the survivors kept coordinating after the kill"
+    assert all(str(victim) not in a["targets"] for a in late), late[-1:]
+    assert all(a["main_sysid"] != victim for a in late)
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
