@@ -446,6 +446,9 @@ class MqttBus(PeerBusBase):
         self._outbox: deque[tuple[str, bytes, int, bool]] = deque(maxlen=outbox_size)
         self._task: asyncio.Task[None] | None = None
         self.last_error: str | None = None
+        #: why the broker refused our very first session (credentials, ACL); no retry then
+        self.refused: str | None = None
+        self._settled = asyncio.Event()  # set on every connect and on a refusal
 
     @property
     def queued(self) -> int:
@@ -465,7 +468,14 @@ class MqttBus(PeerBusBase):
         """
         try:
             async with asyncio.timeout(timeout_s):
-                await self._connected.wait()
+                while not self._connected.is_set():
+                    if self.refused is not None:
+                        raise BusError(
+                            f"{self.url} refused the session: {self.refused} "
+                            "(check --username / --password and the broker's ACL)"
+                        )
+                    self._settled.clear()
+                    await self._settled.wait()
         except TimeoutError:
             raise BusError(
                 f"no MQTT session with {self.url} within {timeout_s} s: {self.last_error}"
@@ -539,6 +549,7 @@ class MqttBus(PeerBusBase):
                     self._client = client
                     self.connects += 1
                     self._connected.set()
+                    self._settled.set()
                     backoff_s = self.backoff_initial_s
                     log.info("bus %d: connected to %s", self.sysid, self.url)
                     await self._flush_outbox(client)
@@ -549,6 +560,11 @@ class MqttBus(PeerBusBase):
             except aiomqtt.MqttError as exc:
                 self.last_error = str(exc)
                 log.info("bus %d: broker %s: %s", self.sysid, self.url, exc)
+                if self.connects == 0 and _refused_for_good(exc):
+                    # Wrong credentials do not get better by retrying: say so at once.
+                    self.refused = str(exc)
+                    self._settled.set()
+                    return
             finally:
                 self._client = None
                 self._connected.clear()
@@ -663,3 +679,16 @@ class MemoryBus(PeerBusBase):
             return False
         self.hub.deliver(topic, payload, retain)
         return True
+
+
+#: CONNACK refusals no retry can fix: MQTT 3.1.1's "bad user name or password" (4) and "not
+#: authorised" (5), and the MQTT 5 reason codes paho maps them to (0x86, 0x87).
+_REFUSED_FOR_GOOD = frozenset({4, 5, 0x86, 0x87})
+
+
+def _refused_for_good(exc: aiomqtt.MqttError) -> bool:
+    # aiomqtt raises its MqttConnectError (a MqttCodeError) for a refused CONNACK
+    if not isinstance(exc, aiomqtt.MqttCodeError):
+        return False
+    rc = getattr(exc, "rc", None)
+    return getattr(rc, "value", rc) in _REFUSED_FOR_GOOD

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import os
 import shutil
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -26,13 +27,21 @@ class LocalBroker(Protocol):
 class MosquittoBroker:
     """A mosquitto child on 127.0.0.1 with a generated config; stopped by the pid we started."""
 
-    def __init__(self, workdir: Path, port: int | None = None) -> None:
+    def __init__(
+        self, workdir: Path, port: int | None = None, password_file: Path | None = None
+    ) -> None:
         self.host = LOCALHOST
         self.port = port or free_port()
         self.config = workdir / "mosquitto.conf"
-        self.config.write_text(
-            f"listener {self.port} {self.host}\nallow_anonymous true\npersistence false\n"
+        # Started as root, mosquitto drops to user "mosquitto", which cannot read a file in
+        # pytest's private tmp folder; "user root" keeps it as it was started.
+        auth = (
+            f"allow_anonymous false\npassword_file {password_file}\n"
+            + ("user root\n" if os.geteuid() == 0 else "")
+            if password_file is not None
+            else "allow_anonymous true\n"
         )
+        self.config.write_text(f"listener {self.port} {self.host}\n{auth}persistence false\n")
         self._process: asyncio.subprocess.Process | None = None
 
     @property

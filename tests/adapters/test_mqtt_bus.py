@@ -5,6 +5,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import shutil
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -16,6 +18,7 @@ import pytest
 from companion.adapters.broker import EmbeddedBroker
 from companion.adapters.mqtt_bus import InboundMessage, MqttBus
 from companion.core.geometry import LocalNED
+from companion.errors import BusError
 from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_wire import (
     EventMsg,
@@ -27,7 +30,7 @@ from companion.protocol.peer_wire import (
     encode,
 )
 from companion.protocol.topics import TopicKind
-from tests.adapters.conftest import LocalBroker
+from tests.adapters.conftest import LocalBroker, MosquittoBroker
 
 pytestmark = pytest.mark.integration
 
@@ -316,3 +319,46 @@ async def test_embedded_broker_reports_a_taken_port() -> None:
         with pytest.raises(BusError, match="address already in use"):
             await broker.start()
         assert broker.pid is None
+
+
+@pytest.fixture
+def mosquitto_passwords(tmp_path: Path) -> Path:
+    """A mosquitto password file with one user, uav2 / secret-2."""
+    tool = shutil.which("mosquitto_passwd")
+    if tool is None or shutil.which("mosquitto") is None:
+        pytest.skip("mosquitto / mosquitto_passwd are not installed")
+    passwords = tmp_path / "passwd"
+    subprocess.run([tool, "-b", "-c", str(passwords), "uav2", "secret-2"], check=True)
+    return passwords
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize(
+    ("username", "password", "admitted"),
+    [
+        pytest.param("uav2", "secret-2", True, id="right-credentials"),
+        pytest.param("uav2", "guess", False, id="wrong-password"),
+        pytest.param(None, None, False, id="anonymous"),
+        pytest.param("intruder", "secret-2", False, id="unknown-user"),
+    ],
+)
+async def test_a_password_protected_broker_admits_only_the_right_credentials(
+    tmp_path: Path,
+    mosquitto_passwords: Path,
+    username: str | None,
+    password: str | None,
+    admitted: bool,
+) -> None:
+    """Reliability matrix T9 (first half) on mosquitto: a refused CONNACK is a clear, immediate
+    error (no retrying with credentials that cannot work), and the right ones get a session."""
+    async with MosquittoBroker(tmp_path, password_file=mosquitto_passwords) as broker:
+        bus = MqttBus(broker.url, MISSION, 2, username=username, password=password)
+        async with bus:
+            if admitted:
+                await bus.wait_connected(5.0)
+                assert bus.connects == 1
+            else:
+                with pytest.raises(BusError, match=r"refused the session: .*Not authorized"):
+                    await bus.wait_connected(30.0)
+                assert bus.refused is not None
+                assert bus.connects == 0
