@@ -43,7 +43,9 @@ from companion.protocol.mavlink_codec import (
     LandedState,
     ObstacleScan,
     TargetSighting,
+    VehicleState,
     VelocityNED,
+    custom_mode_for,
 )
 from companion.protocol.peer_wire import (
     EventKind,
@@ -63,6 +65,12 @@ log = logging.getLogger(__name__)
 #: position estimates (telemetry a message period old, the target extrapolated), so the world
 #: has really seen the capture by the time the companion stops chasing.
 CAPTURE_MARGIN_CELLS = 0.3
+#: Heartbeat silence (1 Hz heartbeats) that counts as a link outage: longer than PX4's default
+#: COM_OF_LOSS_T, so the vehicle may have left OFFBOARD meanwhile.
+OUTAGE_S = 1.25
+#: After an outage ends, a switch to Hold seen this soon (wall seconds) is taken for the
+#: autopilot's offboard-loss failsafe, not a pilot, and OFFBOARD is asked for again.
+REENGAGE_WINDOW_S = 3.0
 
 #: MAVLink message ids whose rate the companion asks for.
 LOCAL_POSITION_NED_ID = 32
@@ -111,6 +119,8 @@ class CompanionSettings:
         password: broker password, if any.
         autopilot_timeout_s: how long to wait for the first HEARTBEAT.
         broker_timeout_s: how long to wait for the first MQTT session.
+        link_loss_timeout_s: how long a lost autopilot link may stay lost mid-chase before the
+            flight is given up (wall seconds); the companion holds and waits meanwhile.
         progress: called with one line of text per progress report (the CLI prints it).
         signing_key: MAVLink 2 signing key for the autopilot link (None = unsigned).
         stop: set by the CLI's signal handler; the flight unwinds as if cancelled at the next
@@ -127,6 +137,7 @@ class CompanionSettings:
     password: str | None = None
     autopilot_timeout_s: float = 15.0
     broker_timeout_s: float = 10.0
+    link_loss_timeout_s: float = 10.0
     progress: Callable[[str], None] | None = None
     stop: asyncio.Event | None = None
     signing_key: bytes | None = None
@@ -153,6 +164,10 @@ class FlightLog:
     collisions: int = 0
     #: the last CRITICAL-or-worse STATUSTEXT, the autopilot's own word on why it went down
     critical_text: str | None = None
+    #: autopilot link outages survived mid-chase (heartbeat silence over OUTAGE_S)
+    link_outages: int = 0
+    #: times OFFBOARD was taken back after an outage made the vehicle fail safe into Hold
+    reengagements: int = 0
 
 
 class Companion:
@@ -179,6 +194,9 @@ class Companion:
         self._seen_near_exit = False
         self._unseen_ticks = 0
         self.link: MavlinkLink | None = None
+        self._link_down_since: float | None = None
+        self._outage_heartbeat_s: float | None = None
+        self._failsafe_window_until = -math.inf
 
     # -- reporting ----------------------------------------------------------------------------
 
@@ -363,7 +381,38 @@ class Companion:
                 raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
             state = link.state
             if not state.link_alive:
-                return self._end(Outcome.ABORTED, step, "autopilot link lost")
+                # Hold on: a radio link comes back more often than not. Meanwhile nothing is
+                # published, so peers soon count this tracker out and re-plan without it.
+                now = loop.time()
+                if self._link_down_since is None:
+                    self._link_down_since = now
+                    streamer.hold()
+                    self._say(
+                        f"autopilot link lost: holding, waiting up to "
+                        f"{self.settings.link_loss_timeout_s:g} s for it"
+                    )
+                elif now - self._link_down_since > self.settings.link_loss_timeout_s:
+                    return self._end(Outcome.ABORTED, step, "autopilot link lost")
+                next_tick = now + self.tick_wall_s
+                await asyncio.sleep(self.tick_wall_s)
+                continue
+            self._link_down_since = None
+            if state.heartbeat_gap_s > OUTAGE_S and self._outage_heartbeat_s != (
+                state.last_heartbeat_s
+            ):
+                # The first heartbeat after a silence: an outage has just ended.
+                self._outage_heartbeat_s = state.last_heartbeat_s
+                self._failsafe_window_until = loop.time() + REENGAGE_WINDOW_S
+                self.flight.link_outages += 1
+                self._say(f"autopilot link back after {state.heartbeat_gap_s:.1f} s")
+            if (
+                state.custom_mode != engaged_mode
+                and state.armed
+                and self._failsafe_after_outage(state, loop.time())
+                and await self._reengage(link, streamer, engaged_mode)
+            ):
+                next_tick = loop.time()
+                continue
             if not state.armed:
                 # Disarmed in flight: a crash, a kill switch, a failure. Nothing left to fly,
                 # and nothing to land: stop commanding and say what the autopilot said.
@@ -407,6 +456,40 @@ class Companion:
             next_tick += self.tick_wall_s
             await asyncio.sleep(max(0.0, next_tick - loop.time()))
         return None
+
+    def _failsafe_after_outage(self, state: VehicleState, now: float) -> bool:
+        """Whether a mode change looks like the autopilot's offboard-loss failsafe.
+
+        Only a switch to Hold, seen within ``REENGAGE_WINDOW_S`` of the end of an outage long
+        enough for the setpoint stream to have timed out, counts; any other change is someone
+        else's (a pilot, another failsafe) and is left alone.
+        """
+        if now > self._failsafe_window_until:
+            return False
+        if state.flavour not in (Flavour.PX4, Flavour.ARDUPILOT):
+            return False
+        return state.custom_mode == custom_mode_for(state.flavour, FlightMode.HOLD)
+
+    async def _reengage(
+        self, link: MavlinkLink, streamer: SetpointStreamer, engaged_mode: int
+    ) -> bool:
+        """Take OFFBOARD back after an outage: hold, prove the stream for > 1 s, switch."""
+        s = self.settings
+        self._say(f"vehicle in {link.state.mode_name} after the outage: taking OFFBOARD back")
+        streamer.hold()
+        await asyncio.sleep(1.3 / s.speed)  # PX4's proof of life, counted from the link's return
+        try:
+            await link.set_mode(FlightMode.OFFBOARD)
+            state = await link.wait_for_mode(FlightMode.OFFBOARD, timeout_s=max(3.0, 3.0 / s.speed))
+        except (CompanionError, TimeoutError) as exc:
+            self._say(f"could not take OFFBOARD back: {exc}")
+            return False
+        if state.custom_mode != engaged_mode:
+            return False
+        self.flight.reengagements += 1
+        self._failsafe_window_until = -math.inf
+        self._say("OFFBOARD again: tracking")
+        return True
 
     def _end(self, outcome: Outcome, steps: int, reason: str) -> None:
         self.flight.outcome = outcome
@@ -654,6 +737,8 @@ class Companion:
                 "flavour": f.flavour,
                 "reason": f.reason,
                 "vt_followed_ticks": f.vt_followed_ticks,
+                "link_outages": f.link_outages,
+                "reengagements": f.reengagements,
                 "link_drops": dict(link.drops) if link is not None else {},
             },
         )

@@ -82,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--autopilot-timeout", type=float, default=15.0, metavar="S")
     parser.add_argument("--broker-timeout", type=float, default=10.0, metavar="S")
+    parser.add_argument(
+        "--link-loss-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="mid-chase, how long to hold and wait for a lost autopilot link to come back",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
@@ -212,6 +219,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             password=args.password,
             autopilot_timeout_s=args.autopilot_timeout,
             broker_timeout_s=args.broker_timeout,
+            link_loss_timeout_s=args.link_loss_timeout,
             progress=progress,
             stop=stop,
             signing_key=signing_key,

@@ -272,6 +272,9 @@ class VehicleState:
     battery_remaining_pct: int | None = None
     last_statustext: str | None = None
     last_heartbeat_s: float | None = None
+    #: silence before the latest HEARTBEAT (0 for the first): a long one means the vehicle
+    #: heard nothing from us either, if the outage went both ways
+    heartbeat_gap_s: float = 0.0
     heartbeats: int = 0
     link_alive: bool = False
 
@@ -306,6 +309,9 @@ def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState
             mode_name=mode_name(flavour, msg.custom_mode),
             system_status=msg.system_status,
             last_heartbeat_s=now_s,
+            heartbeat_gap_s=(
+                0.0 if state.last_heartbeat_s is None else max(0.0, now_s - state.last_heartbeat_s)
+            ),
             heartbeats=state.heartbeats + 1,
             link_alive=True,
         )

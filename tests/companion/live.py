@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -171,14 +172,23 @@ def pid_alive(pid: int) -> bool:
 
 
 def start_companion(
-    mission: Path, sysid: int, base_port: int, broker_url: str, out: Path, speed: float
+    mission: Path,
+    sysid: int,
+    base_port: int,
+    broker_url: str,
+    out: Path,
+    speed: float,
+    *extra: str,
+    connect: str | None = None,
 ) -> subprocess.Popen[str]:
     """One companion process for tracker ``sysid`` of a ``serve`` at ``base_port``."""
+    connect = connect or f"udpin:127.0.0.1:{base_port + sysid - 1}"
     return subprocess.Popen(
         companion_cmd(
             *("--sysid", str(sysid), "--mission", str(mission), "--speed", f"{speed:g}"),
-            *("--connect", f"udpin:127.0.0.1:{base_port + sysid - 1}", "--broker", broker_url),
+            *("--connect", connect, "--broker", broker_url),
             *("--out", str(out)),
+            *extra,
         ),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -193,3 +203,45 @@ def wait_for_progress(proc: subprocess.Popen[str], text: str) -> None:
         if text in line:
             return
     raise AssertionError(f"the companion ended before printing {text!r}")
+
+
+class UdpRelay:
+    """A loopback UDP relay between a companion and its mock vehicle that can go silent.
+
+    It binds the port the mock sends to (``14540+S-1`` style) and forwards to the companion's
+    own port; whatever comes back from the companion goes on to the vehicle's port. While
+    ``cut`` is set, both directions are dropped: a radio link out of range.
+    """
+
+    def __init__(self, listen_port: int, companion_port: int, vehicle_port: int) -> None:
+        self.companion = ("127.0.0.1", companion_port)
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", listen_port))
+        self.sock.settimeout(0.05)
+        self.cut = threading.Event()
+        self.dropped = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="udp relay", daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            if self.cut.is_set():
+                self.dropped += 1
+                continue
+            self.sock.sendto(data, self.vehicle if addr == self.companion else self.companion)
+
+    def __enter__(self) -> UdpRelay:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.sock.close()

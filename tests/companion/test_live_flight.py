@@ -22,6 +22,7 @@ from pymavlink import mavutil
 
 from tests.companion.live import (
     MISSIONS,
+    UdpRelay,
     broker,
     companion_cmd,
     free_tcp_port,
@@ -495,18 +496,84 @@ def test_autopilot_link_loss_mid_chase_aborts_cleanly(tmp_path: Path) -> None:
     with (
         broker("amqtt", tmp_path) as url,
         serve(mission, base, tmp_path / "mock", 4.0) as mock,
-        start_companion(mission, 2, base, url, out, 4.0) as proc,
+        start_companion(mission, 2, base, url, out, 4.0, "--link-loss-timeout", "2") as proc,
     ):
         wait_for_progress(proc, "step 10:")
-        mock.proc.kill()  # the autopilot goes silent mid-chase
+        mock.proc.kill()  # the autopilot goes silent mid-chase, for good
         start = time.monotonic()
         proc.wait(timeout=30)
-        # the link watchdog declares the loss after 3 s of silence
-        assert time.monotonic() - start < 8.0
+        # the watchdog declares the loss after 3 s of silence, then 2 s of waiting for it
+        assert 4.5 < time.monotonic() - start < 10.0
         assert proc.returncode == 5
     result = _result(out)
     assert result["outcome"] == "aborted"
     assert result["options"]["reason"] == "autopilot link lost"
+
+
+@pytest.mark.parametrize(
+    ("outage_s", "speed"),
+    [
+        pytest.param(2.0, 4.0, id="2s-shorter-than-the-link-timeout"),
+        pytest.param(4.0, 2.0, id="4s-link-declared-lost"),
+    ],
+)
+def test_the_chase_goes_on_after_a_radio_outage(
+    tmp_path: Path, outage_s: float, speed: float
+) -> None:
+    """Reliability matrix T3: both directions of the MAVLink link go silent mid-chase. The
+    vehicle fails safe into Hold (PX4's offboard loss); once the link is back the companion
+    streams setpoints for more than a second, takes OFFBOARD back and finishes the chase."""
+    mission = MISSIONS / "open_field.toml"
+    base = free_udp_base(1)
+    companion_port = free_udp_base(1) + 1
+    out = tmp_path / "run"
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", speed) as mock,
+        UdpRelay(base + 1, companion_port, mock.vehicle_port(2)) as relay,
+        start_companion(
+            mission, 2, base, url, out, speed, connect=f"udpin:127.0.0.1:{companion_port}"
+        ) as proc,
+    ):
+        wait_for_progress(proc, "tracking with")
+        relay.cut.set()
+        cut_at = time.time()
+        time.sleep(outage_s)
+        relay.cut.clear()
+        restored_at = time.time()
+        proc.wait(timeout=90)
+    assert relay.dropped > 0
+    result = _result(out)
+    assert proc.returncode == 0, result["options"]["reason"]
+    assert result["outcome"] == "caught"
+    assert result["options"]["link_outages"] == 1
+    assert result["options"]["reengagements"] == 1
+    modes = [
+        json.loads(line)["new"]
+        for line in (tmp_path / "mock" / "autopilot.jsonl").read_text().splitlines()
+        if '"ModeChanged"' in line
+    ]
+    assert "OFFBOARD" in modes
+    i = modes.index("OFFBOARD")
+    assert modes[i : i + 3] == ["OFFBOARD", "AUTO.LOITER", "OFFBOARD"], modes
+    # From the companion's tlog: nothing got through during the cut, and after it the
+    # setpoint stream ran for more than a simulated second before OFFBOARD was asked for.
+    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
+    setpoints_after, mode_request_s = [], None
+    try:
+        while (msg := log.recv_match()) is not None:
+            t = msg._timestamp
+            if cut_at + 0.2 < t < restored_at - 0.2 and msg.get_srcComponent() == 1:
+                raise AssertionError(f"{msg.get_type()} from the vehicle during the cut")
+            if t > restored_at and mode_request_s is None:
+                if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                    setpoints_after.append(t)
+                elif msg.get_type() == "COMMAND_LONG" and msg.command == 176:
+                    mode_request_s = t
+    finally:
+        log.close()
+    assert mode_request_s is not None
+    assert (mode_request_s - setpoints_after[0]) * speed > 1.0
 
 
 def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:

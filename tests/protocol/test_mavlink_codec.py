@@ -228,6 +228,16 @@ def test_check_link_marks_loss_after_timeout() -> None:
     assert check_link(never, 1e9, 3.0) is never
 
 
+def test_a_heartbeat_records_the_silence_before_it() -> None:
+    hb = VEHICLE.heartbeat_encode(2, 12, 1, 0, 3)
+    first = fold(VehicleState(sysid=S), hb, 100.0)
+    assert first.heartbeat_gap_s == 0.0
+    assert fold(first, hb, 101.0).heartbeat_gap_s == pytest.approx(1.0)
+    after_an_outage = fold(check_link(first, 104.0, 3.0), hb, 104.5)
+    assert after_an_outage.link_alive
+    assert after_an_outage.heartbeat_gap_s == pytest.approx(4.5)
+
+
 # -- commands ---------------------------------------------------------------------------------
 
 
