@@ -636,10 +636,10 @@ class Companion:
         return (velocity.east_m_s * scale, velocity.north_m_s * scale)
 
     @staticmethod
-    def _transit_s(sent_t: float) -> float:
-        # Sender stamps are wall-clock (time.time); on one host or NTP-synced drones the
-        # difference is the transit time. A clock ahead of ours must not make data "younger".
-        return min(5.0, max(0.0, time.time() - sent_t))
+    def _transit_s(inbound: InboundMessage) -> float:
+        # The bus's age does not trust the sender's clock (drones without NTP disagree by
+        # seconds); capped, so one odd delivery cannot age data without bound.
+        return min(5.0, max(0.0, inbound.age_s))
 
     def _sighting(
         self,
@@ -670,7 +670,7 @@ class Companion:
         if isinstance(m, UavStateMsg):
             v = self._cells_per_step(m.velocity_ned.to_core())
             x, y = m.position_cells
-            self.table.update_state(m.sysid, x, y, m.role, now - self._transit_s(m.t), v)
+            self.table.update_state(m.sysid, x, y, m.role, now - self._transit_s(inbound), v)
         elif isinstance(m, UavStatusMsg):
             if m.status == "offline":
                 self.table.set_offline(m.sysid)
@@ -679,7 +679,7 @@ class Companion:
             velocity = m.velocity_ned.to_core() if m.velocity_ned is not None else None
             # A relayed sighting is as old as the peer says plus its time in transit: dated so,
             # it never displaces a newer sighting of our own.
-            age_s = m.age_s + self._transit_s(m.t)
+            age_s = m.age_s + self._transit_s(inbound)
             self.table.update_sighting(
                 self._sighting(point, velocity, source=m.source_sysid, age_s=age_s)
             )

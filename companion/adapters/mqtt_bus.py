@@ -77,12 +77,15 @@ class InboundMessage:
         topic: the topic it arrived on.
         message: the payload model (``message.sysid`` is the sender).
         received_t: receive time on the bus clock (wall seconds).
+        age_s: how old it was on arrival, measured without trusting the sender's clock
+            (``PeerFilter.age_s``): a peer's data is ``age_s`` older than our receive time.
     """
 
     kind: TopicKind
     topic: str
     message: PeerMessage
     received_t: float
+    age_s: float = 0.0
 
 
 class PeerBus(Protocol):
@@ -321,7 +324,7 @@ class PeerBusBase:
             self._log_line("in", topic, payload, None, retain, reason)
             return None
         self._log_line("in", topic, payload, None, retain, None)
-        inbound = InboundMessage(ref.kind, topic, message, now)
+        inbound = InboundMessage(ref.kind, topic, message, now, self._filter.last_age_s)
         if not self._inbound.send(inbound):
             self._filter.count("queue_overflow")
         return inbound

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
@@ -228,9 +228,20 @@ DEFAULT_STALE_AFTER_S: Mapping[TopicKind, float | None] = {
 }
 
 
+#: Messages per sender over which the smallest receive lag is taken (see ``PeerFilter``).
+LAG_WINDOW = 32
+
+
 @dataclass
 class PeerFilter:
     """The receiver's keep/drop decision.
+
+    Ages are measured without trusting the sender's clock to agree with ours. Each message's
+    lag (receive time minus its stamp ``t``) is the transit time plus the clock offset; the
+    smallest lag over the sender's last ``LAG_WINDOW`` messages estimates that offset (plus the
+    fastest transit), so ``lag - smallest`` is how much later than the best case a message
+    came. Drones without NTP, seconds apart, keep their fresh messages; a message that sat in
+    a queue still shows its delay. A clock stepped back is forgotten after a window.
 
     Args:
         own_sysid: our sysid (our own messages come back from the broker and are dropped).
@@ -246,6 +257,19 @@ class PeerFilter:
     )
     drops: Counter[str] = field(default_factory=Counter)
     _last: dict[tuple[int, TopicKind], tuple[int, int]] = field(default_factory=dict)
+    _lags: dict[tuple[int, int], deque[float]] = field(default_factory=dict)
+    #: the age ``check`` measured for the message it judged last
+    last_age_s: float = 0.0
+
+    def age_s(self, message: PeerMessage, now_s: float) -> float:
+        """How much later than its sender's fastest recent delivery ``message`` arrived (>= 0).
+
+        Feeds the sender's lag window, so call it once per delivery (``check`` does).
+        """
+        lag = now_s - message.t
+        window = self._lags.setdefault((message.sysid, message.epoch), deque(maxlen=LAG_WINDOW))
+        window.append(lag)
+        return lag - min(window)
 
     def check(self, ref: TopicRef, message: PeerMessage, now_s: float) -> str | None:
         """Why to drop ``message`` received on ``ref`` at ``now_s``, or None to keep it.
@@ -258,7 +282,8 @@ class PeerFilter:
         if message.sysid == self.own_sysid:
             return "own"
         bound = self.stale_after_s.get(kind)
-        if bound is not None and now_s - message.t > bound:
+        self.last_age_s = self.age_s(message, now_s)
+        if bound is not None and self.last_age_s > bound:
             return "stale"
         key = (message.sysid, kind)
         last = self._last.get(key)

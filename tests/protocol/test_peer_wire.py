@@ -9,6 +9,7 @@ import pytest
 
 from companion.errors import ProtocolError
 from companion.protocol.peer_wire import (
+    LAG_WINDOW,
     EventMsg,
     NedModel,
     ObstaclesMsg,
@@ -112,12 +113,48 @@ def test_filter_duplicates_and_epochs() -> None:
 def test_filter_staleness_per_kind() -> None:
     f = PeerFilter(own_sysid=2)
     ref = TopicRef(TopicKind.STATE, 3)
-    assert f.check(ref, _state(1, 47.0), now_s=50.0) == "stale"  # default bound 2 s
-    assert f.check(ref, _state(2, 48.5), now_s=50.0) is None
+    # The first message sets the sender's baseline (transit plus clock offset) ...
+    assert f.check(ref, _state(1, 50.0), now_s=50.01) is None
+    # ... against which one that arrives 3 s later than its stamp says is stale (bound 2 s)
+    assert f.check(ref, _state(2, 47.0), now_s=50.02) == "stale"
+    assert f.check(ref, _state(3, 48.5), now_s=50.02) is None
     # events and status never go stale (QoS 1 / retained / will)
     assert f.check(EVENTS, _event(t=0.0), now_s=1e6) is None
     f2 = PeerFilter(own_sysid=2, stale_after_s={TopicKind.STATE: 10.0})
-    assert f2.check(ref, _state(1, 41.0), now_s=50.0) is None
+    assert f2.check(ref, _state(1, 50.0), now_s=50.0) is None
+    assert f2.check(ref, _state(2, 41.0), now_s=50.0) is None
+
+
+@pytest.mark.parametrize("skew_s", [-5.0, 5.0, 3600.0], ids=["behind-5s", "ahead-5s", "hour"])
+def test_a_peer_with_a_skewed_clock_is_neither_stale_nor_young(skew_s: float) -> None:
+    # Reliability matrix T13: drones without NTP. Transit times are 5..40 ms; the sender's
+    # stamps are off by skew_s. Every fresh message is kept and aged by its transit only.
+    f = PeerFilter(own_sysid=2)
+    ref = TopicRef(TopicKind.STATE, 3)
+    transits = [0.012, 0.005, 0.040, 0.020, 0.007, 0.031] * 6
+    for seq, transit in enumerate(transits):
+        sent = 100.0 + 0.1 * seq
+        assert f.check(ref, _state(seq, sent + skew_s), now_s=sent + transit) is None
+        assert 0.0 <= f.last_age_s <= 0.040 - 0.005 + 1e-9
+    # a message that sat 3 s in a queue is still found out
+    late = len(transits)
+    sent = 100.0 + 0.1 * late
+    assert f.check(ref, _state(late, sent + skew_s), now_s=sent + 3.0) == "stale"
+
+
+def test_a_clock_stepped_back_is_forgotten_after_a_window() -> None:
+    f = PeerFilter(own_sysid=2)
+    ref = TopicRef(TopicKind.STATE, 3)
+    for seq in range(LAG_WINDOW):
+        assert f.check(ref, _state(seq, 100.0 + seq), now_s=100.0 + seq) is None
+    # NTP steps the sender's clock 10 s back: its messages look 10 s late ...
+    verdicts = [
+        f.check(ref, _state(LAG_WINDOW + k, 90.0 + LAG_WINDOW + k), now_s=100.0 + LAG_WINDOW + k)
+        for k in range(LAG_WINDOW + 2)
+    ]
+    assert verdicts[0] == "stale"
+    # ... until the window no longer holds a lag from before the step
+    assert verdicts[-1] is None
 
 
 def test_filter_rejects_topic_payload_mismatch() -> None:
