@@ -24,25 +24,33 @@ class LocalBroker(Protocol):
     async def restart(self) -> None: ...
 
 
+#: Started as root, mosquitto drops to user "mosquitto", which cannot read files in pytest's
+#: private tmp folder; "user root" keeps it as it was started.
+AS_ROOT = "user root\n" if os.geteuid() == 0 else ""
+
+
 class MosquittoBroker:
     """A mosquitto child on 127.0.0.1 with a generated config; stopped by the pid we started."""
 
     def __init__(
-        self, workdir: Path, port: int | None = None, password_file: Path | None = None
+        self,
+        workdir: Path,
+        port: int | None = None,
+        password_file: Path | None = None,
+        config_text: str | None = None,
     ) -> None:
         self.host = LOCALHOST
         self.port = port or free_port()
         self.config = workdir / "mosquitto.conf"
-        # Started as root, mosquitto drops to user "mosquitto", which cannot read a file in
-        # pytest's private tmp folder; "user root" keeps it as it was started.
-        auth = (
-            f"allow_anonymous false\npassword_file {password_file}\n"
-            + ("user root\n" if os.geteuid() == 0 else "")
-            if password_file is not None
-            else "allow_anonymous true\n"
-        )
-        self.config.write_text(f"listener {self.port} {self.host}\n{auth}persistence false\n")
         self._process: asyncio.subprocess.Process | None = None
+        if config_text is None:
+            auth = (
+                f"allow_anonymous false\npassword_file {password_file}\n{AS_ROOT}"
+                if password_file is not None
+                else "allow_anonymous true\n"
+            )
+            config_text = f"listener {self.port} {self.host}\n{auth}persistence false\n"
+        self.config.write_text(config_text)  # a caller's own config names its listener itself
 
     @property
     def url(self) -> str:

@@ -30,7 +30,7 @@ from companion.protocol.peer_wire import (
     encode,
 )
 from companion.protocol.topics import TopicKind
-from tests.adapters.conftest import LocalBroker, MosquittoBroker
+from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
 
 pytestmark = pytest.mark.integration
 
@@ -362,3 +362,90 @@ async def test_a_password_protected_broker_admits_only_the_right_credentials(
                     await bus.wait_connected(30.0)
                 assert bus.refused is not None
                 assert bus.connects == 0
+
+
+def _state_payload(sysid: int, seq: int, epoch: int = 100) -> bytes:
+    return encode(
+        UavStateMsg(
+            sysid=sysid,
+            epoch=epoch,
+            seq=seq,
+            t=time.time(),
+            position_ned={"north_m": 0, "east_m": 0, "down_m": -20},  # type: ignore[arg-type]
+            position_cells=(0.5, 0.5),
+            cell=(0, 0),
+            velocity_ned={"north_m_s": 0, "east_m_s": 0, "down_m_s": 0},  # type: ignore[arg-type]
+            role="helper",
+            planner="straight",
+            status="tracking",
+        )
+    )
+
+
+SHIPPED_BROKER = Path(__file__).resolve().parents[2] / "docs" / "mosquitto"
+
+
+@pytest.fixture
+def fleet_broker(tmp_path: Path) -> tuple[int, str]:
+    """docs/mosquitto/'s config and ACL on a free port, users uav2..uav4 (password pw-<user>)."""
+    tool = shutil.which("mosquitto_passwd")
+    if tool is None or shutil.which("mosquitto") is None:
+        pytest.skip("mosquitto / mosquitto_passwd are not installed")
+    passwords = tmp_path / "passwd"
+    for n, user in enumerate(("uav2", "uav3", "uav4")):
+        create = ["-c"] if n == 0 else []
+        subprocess.run([tool, "-b", *create, str(passwords), user, f"pw-{user}"], check=True)
+    acl = tmp_path / "acl"
+    acl.write_text((SHIPPED_BROKER / "acl").read_text())
+    from companion.adapters.broker import free_port
+
+    port = free_port()
+    config = (
+        (SHIPPED_BROKER / "mosquitto.conf")
+        .read_text()
+        .replace("listener 1883 0.0.0.0", f"listener {port} 127.0.0.1")
+        .replace("password_file passwd", f"password_file {passwords}")
+        .replace("acl_file acl", f"acl_file {acl}")
+    )
+    assert f"listener {port}" in config
+    assert str(acl) in config
+    return port, config + AS_ROOT
+
+
+@pytest.mark.asyncio
+async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeover(
+    tmp_path: Path, fleet_broker: tuple[int, str]
+) -> None:
+    """Reliability matrix T9 (second half) with docs/mosquitto/: uav2's credentials cannot
+    publish as uav4, and cannot knock uav3 off the broker with uav3's client id."""
+    port, config = fleet_broker
+    async with MosquittoBroker(tmp_path, port=port, config_text=config) as broker:
+        uav3 = MqttBus(broker.url, MISSION, 3, username="uav3", password="pw-uav3")
+        async with uav3:
+            await uav3.wait_connected(5.0)
+
+            def client(user: str, identifier: str | None = None) -> aiomqtt.Client:
+                return aiomqtt.Client(
+                    "127.0.0.1", port, username=user, password=f"pw-{user}", identifier=identifier
+                )
+
+            prefix = f"uavtrack/{MISSION}/uav"
+            async with client("uav2") as uav2, client("uav4") as uav4:
+                # uav2 forges uav4's state (payload and topic agree, so only the ACL stops it)
+                await uav2.publish(f"{prefix}/4/state", _state_payload(4, 1), qos=1)
+                await uav2.publish(f"{prefix}/2/state", _state_payload(2, 1), qos=1)
+                await uav4.publish(f"{prefix}/4/state", _state_payload(4, 2, epoch=200), qos=1)
+                seen: list[tuple[int, int]] = []
+                async with asyncio.timeout(5):
+                    async for inbound in uav3.messages():
+                        if inbound.kind is TopicKind.STATE:
+                            seen.append((inbound.message.sysid, inbound.message.epoch))
+                        if len(seen) == 2:
+                            break
+            assert sorted(seen) == [(2, 100), (4, 200)]  # the forgery (4, 100) never arrived
+            # uav2 logs in with uav3's client id: the broker makes it "uav2" (its user name)
+            identifier = f"uavtrack-{MISSION}-3-{uav3.epoch}"
+            async with client("uav2", identifier=identifier):
+                await asyncio.sleep(1.0)
+                assert uav3.connected
+            assert uav3.connects == 1
