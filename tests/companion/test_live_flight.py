@@ -7,7 +7,9 @@ over MQTT (amqtt and mosquitto), clear one-line failures, and a clean SIGTERM.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 import re
 import shutil
 import signal
@@ -22,6 +24,8 @@ from pymavlink import mavutil
 
 from tests.companion.live import (
     MISSIONS,
+    LineCollector,
+    TcpPauseProxy,
     UdpRelay,
     broker,
     companion_cmd,
@@ -234,6 +238,58 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
             message = json.loads(line)
             if message["dir"] == "out" and message["topic"].endswith("map/obstacles"):
                 assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
+
+
+def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path: Path) -> None:
+    """Reliability matrix T14: the main hunter's broker connection stalls for 4 s (a
+    partition, the TCP session stays up). The others elect a main among themselves; after the
+    heal one main is left, and the target is still caught."""
+    mission = MISSIONS / "three_areas_3uav.toml"
+    base = free_udp_base(5)
+    speed = 1.5
+    sysids = (2, 3, 4)
+    with broker("amqtt", tmp_path) as url, serve(mission, base, tmp_path / "mock", speed):
+        port = int(url.rsplit(":", 1)[1])
+        with contextlib.ExitStack() as stack:
+            proxies = {s: stack.enter_context(TcpPauseProxy(port)) for s in sysids}
+            procs = {
+                s: stack.enter_context(
+                    start_companion(mission, s, base, proxies[s].url, tmp_path / f"uav{s}", speed)
+                )
+                for s in sysids
+            }
+            logs = {s: LineCollector(p) for s, p in procs.items()}
+            roles = {s: logs[s].wait_for("step 10:") for s in sysids}
+            mains = [s for s, line in roles.items() if "step 10: main" in line]
+            assert len(mains) == 1, roles
+            cut = mains[0]
+            proxies[cut].paused.set()
+            cut_at = time.time()
+            time.sleep(4.0)
+            proxies[cut].paused.clear()
+            healed_at = time.time()
+            for s, p in procs.items():
+                p.wait(timeout=120)
+                assert p.returncode == 0, "".join(logs[s].lines[-20:])
+    assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
+    others = [s for s in sysids if s != cut]
+
+    def assignments(s: int, after: float, before: float) -> list[dict[str, Any]]:
+        found = []
+        for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines():
+            m = json.loads(line)
+            fresh = m["dir"] == "out" or m["drop"] is None
+            if fresh and m["topic"].endswith("vt/assignment") and after < m["wall_t"] < before:
+                found.append(m["payload"])
+        return found
+
+    # during the cut, the others coordinate under a main of their own
+    during = [a for s in others for a in assignments(s, cut_at + 2.5, healed_at)]
+    assert during, "the others kept coordinating"
+    assert {a["main_sysid"] for a in during} <= set(others)
+    # a few seconds after the heal, everyone hears one main
+    after = [a for s in sysids for a in assignments(s, healed_at + 3.0, math.inf)]
+    assert len({a["main_sysid"] for a in after}) <= 1, {a["main_sysid"] for a in after}
 
 
 def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> None:
