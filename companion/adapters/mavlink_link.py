@@ -172,6 +172,7 @@ class MavlinkLink:
     Attributes:
         drops: everything dropped, by reason (decoder, sensing conversions, sends, queue).
         sent: packets sent, by message type.
+        received_chunks: datagrams (or stream reads) received, good or bad.
     """
 
     def __init__(
@@ -235,6 +236,8 @@ class MavlinkLink:
         self._closed_reason: str | None = None
         self.drops: Counter[str] = self._decoder.drops
         self.sent: Counter[str] = Counter()
+        #: datagrams (UDP) or reads (TCP, serial) taken in, whatever became of them
+        self.received_chunks = 0
 
     # -- lifetime ------------------------------------------------------------------------------
 
@@ -409,6 +412,7 @@ class MavlinkLink:
 
     def _on_bytes(self, data: bytes, addr: tuple[str | int, ...] | None, *, datagram: bool) -> None:
         now = self._clock()
+        self.received_chunks += 1
         for msg, reason in self._decoder.feed_all(data, datagram=datagram):
             if self._tlog is not None and msg.get_type() != "BAD_DATA":
                 self._tlog.record(msg.get_msgbuf(), Direction.FROM_VEHICLE)

@@ -356,7 +356,12 @@ class PeerBusBase:
             "drop": drop,
             "payload": payload_for_log(payload),
         }
-        self._log.write((json.dumps(record, separators=(",", ":")) + "\n").encode("utf-8"))
+        try:
+            line = json.dumps(record, separators=(",", ":"))
+        except RecursionError:  # nested just deep enough to pass alone, not inside the record
+            record["payload"] = payload.decode("utf-8", "replace")
+            line = json.dumps(record, separators=(",", ":"))
+        self._log.write((line + "\n").encode("utf-8"))
 
     async def _begin(self) -> None:
         self._inbound.reopen()
@@ -557,9 +562,13 @@ class MqttBus(PeerBusBase):
                     log.info("bus %d: connected to %s", self.sysid, self.url)
                     await self._flush_outbox(client)
                     async for message in client.messages:
-                        self._receive(
-                            str(message.topic), _as_bytes(message.payload), message.retain
-                        )
+                        try:
+                            self._receive(
+                                str(message.topic), _as_bytes(message.payload), message.retain
+                            )
+                        except Exception:  # one bad delivery must not take the bus down
+                            log.exception("bus %d: failed to handle a message", self.sysid)
+                            self._filter.count("handler_error")
             except aiomqtt.MqttError as exc:
                 self.last_error = str(exc)
                 log.info("bus %d: broker %s: %s", self.sysid, self.url, exc)

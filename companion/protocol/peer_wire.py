@@ -183,12 +183,25 @@ def decode(payload: bytes | str) -> PeerMessage:
         raise ProtocolError(f"invalid peer payload at {where or '<root>'}: {first['msg']}") from exc
 
 
+#: Payloads longer than this go to the traffic log as their size and first bytes only.
+MAX_LOGGED_PAYLOAD_BYTES = 64 * 1024
+
+
 def payload_for_log(payload: bytes) -> Any:
-    """A payload as JSON for the traffic log: parsed if it is JSON, else the text."""
+    """A payload as JSON for the traffic log: parsed if it is JSON, else the text.
+
+    Hostile payloads must not break the log line: a huge one is cut short, and one nested too
+    deeply to parse (or to write back) is logged as text.
+    """
+    if len(payload) > MAX_LOGGED_PAYLOAD_BYTES:
+        head = payload[:256].decode("utf-8", "replace")
+        return {"truncated": True, "bytes": len(payload), "head": head}
     try:
-        return json.loads(payload)
-    except (ValueError, UnicodeDecodeError):
+        parsed = json.loads(payload)
+        json.dumps(parsed)
+    except (ValueError, UnicodeDecodeError, RecursionError):
         return payload.decode("utf-8", "replace")
+    return parsed
 
 
 @dataclass

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import random
 import shutil
 import subprocess
 import sys
@@ -449,3 +450,50 @@ async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeov
                 await asyncio.sleep(1.0)
                 assert uav3.connected
             assert uav3.connects == 1
+
+
+def _malformed_payloads(rng: random.Random, count: int) -> list[bytes]:
+    """Reliability matrix T10's MQTT half: bad JSON, wrong types, NaN, 1 MB, deep nesting."""
+    good = json.loads(_state_payload(7, 1))
+    kinds = [
+        lambda: rng.randbytes(rng.randrange(1, 200)),
+        lambda: b"{" + rng.randbytes(20),
+        lambda: json.dumps({**good, "seq": "seven"}).encode(),
+        lambda: json.dumps({**good, "sysid": -3}).encode(),
+        lambda: json.dumps({**good, "t": None}).encode(),
+        lambda: json.dumps({**good, "position_cells": [1e400, 0]}).encode(),
+        lambda: json.dumps(good).replace('"east_m": 0', '"east_m": NaN').encode(),
+        lambda: json.dumps({**good, "type": "nope"}).encode(),
+        lambda: json.dumps([good]).encode(),
+        lambda: b"[" * rng.choice([100, 990, 100_000]),
+        lambda: b'{"a":' * 5000 + b"1" + b"}" * 5000,
+        lambda: b'"' + b"x" * (1 << 20) + b'"',
+    ]
+    return [kinds[i % len(kinds)]() for i in range(count)]
+
+
+@pytest.mark.asyncio
+async def test_malformed_payloads_are_counted_and_dropped_and_the_bus_lives_on(
+    broker: LocalBroker, tmp_path: Path
+) -> None:
+    payloads = _malformed_payloads(random.Random(7), 2_400)
+    host, port = broker.url.removeprefix("mqtt://").split(":")
+    log = tmp_path / "mqtt.jsonl"
+    async with (
+        MqttBus(broker.url, MISSION, 3, log_path=log) as bus,
+        aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw,
+    ):
+        await bus.wait_connected()
+        topic = f"uavtrack/{MISSION}/uav/7/state"
+        for i, payload in enumerate(payloads):
+            await raw.publish(topic, payload, qos=1)
+            if i % 100 == 99:
+                await asyncio.sleep(0)
+        await raw.publish(topic, _state_payload(7, 2), qos=1)  # the marker: a good one
+        got = await _next_matching(bus, _is(TopicKind.STATE, 7), timeout_s=60)
+        assert got.message.seq == 2
+        assert bus.drops["invalid"] == len(payloads)
+    # and every one of them is in the traffic log, which stays one JSON object per line
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    assert sum(1 for line in lines if line["drop"] == "invalid") == len(payloads)
+    assert log.stat().st_size < 30 * (1 << 20)  # the 1 MB payloads are logged cut short
