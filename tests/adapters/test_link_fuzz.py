@@ -6,19 +6,17 @@ from __future__ import annotations
 import asyncio
 import math
 import random
-import struct
 from collections.abc import Callable
 from typing import Any
 
 import pytest
-from pymavlink.dialects.v20 import common as mavlink
-from pymavlink.generator.mavcrc import x25crc
 
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.protocol.setpoint import WaypointFollower
 from tests.adapters.fake_autopilot import FakeAutopilot
+from tools.bench_fuzz import mutated, random_bytes, valid_crc_frame
 
 pytestmark = pytest.mark.integration
 
@@ -27,41 +25,6 @@ FRAME = GridFrame(cell_m=5.0, width=20, height=10, origin=GlobalPosition(47.0, 8
 DATAGRAMS = 100_000
 #: Datagrams per burst before yielding to the link: the socket buffer never overflows.
 BURST = 50
-MESSAGE_IDS = sorted(mavlink.mavlink_map)
-
-
-def random_bytes(rng: random.Random) -> bytes:
-    return rng.randbytes(rng.randrange(1, 300))
-
-
-def valid_crc_frame(rng: random.Random, seq: int) -> bytes:
-    """A MAVLink 2 frame from the vehicle (S/1) with a correct CRC and a random payload: the
-    framing is perfect, the content is anything (the E3 recipe)."""
-    msg_id = rng.choice(MESSAGE_IDS)
-    spec = mavlink.mavlink_map[msg_id]
-    payload = rng.randbytes(rng.randrange(1, spec.unpacker.size + 1))
-    header = struct.pack(
-        "<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq % 256, SYSID, 1, msg_id & 0xFFFF, msg_id >> 16
-    )
-    crc = x25crc(header[1:] + payload)
-    crc.accumulate(bytes([spec.crc_extra]))
-    return header + payload + struct.pack("<H", crc.crc)
-
-
-def mutated(rng: random.Random, good: bytes) -> bytes:
-    data = bytearray(good)
-    kind = rng.randrange(4)
-    if kind == 0:  # bit flips
-        for _ in range(rng.randrange(1, 4)):
-            i = rng.randrange(len(data))
-            data[i] ^= 1 << rng.randrange(8)
-    elif kind == 1:  # truncated
-        del data[rng.randrange(1, len(data)) :]
-    elif kind == 2:  # a wrong length byte
-        data[1] = rng.randrange(256)
-    else:  # two frames spliced
-        data += good[: rng.randrange(1, len(good))]
-    return bytes(data)
 
 
 @pytest.mark.asyncio

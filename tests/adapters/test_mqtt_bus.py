@@ -32,6 +32,7 @@ from companion.protocol.peer_wire import (
 )
 from companion.protocol.topics import TopicKind
 from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
+from tools.bench_fuzz import malformed_payloads
 
 pytestmark = pytest.mark.integration
 
@@ -452,31 +453,11 @@ async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeov
             assert uav3.connects == 1
 
 
-def _malformed_payloads(rng: random.Random, count: int) -> list[bytes]:
-    """Reliability matrix T10's MQTT half: bad JSON, wrong types, NaN, 1 MB, deep nesting."""
-    good = json.loads(_state_payload(7, 1))
-    kinds = [
-        lambda: rng.randbytes(rng.randrange(1, 200)),
-        lambda: b"{" + rng.randbytes(20),
-        lambda: json.dumps({**good, "seq": "seven"}).encode(),
-        lambda: json.dumps({**good, "sysid": -3}).encode(),
-        lambda: json.dumps({**good, "t": None}).encode(),
-        lambda: json.dumps({**good, "position_cells": [1e400, 0]}).encode(),
-        lambda: json.dumps(good).replace('"east_m": 0', '"east_m": NaN').encode(),
-        lambda: json.dumps({**good, "type": "nope"}).encode(),
-        lambda: json.dumps([good]).encode(),
-        lambda: b"[" * rng.choice([100, 990, 100_000]),
-        lambda: b'{"a":' * 5000 + b"1" + b"}" * 5000,
-        lambda: b'"' + b"x" * (1 << 20) + b'"',
-    ]
-    return [kinds[i % len(kinds)]() for i in range(count)]
-
-
 @pytest.mark.asyncio
 async def test_malformed_payloads_are_counted_and_dropped_and_the_bus_lives_on(
     broker: LocalBroker, tmp_path: Path
 ) -> None:
-    payloads = _malformed_payloads(random.Random(7), 2_400)
+    payloads = malformed_payloads(random.Random(7), 2_400)
     host, port = broker.url.removeprefix("mqtt://").split(":")
     log = tmp_path / "mqtt.jsonl"
     async with (

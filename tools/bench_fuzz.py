@@ -1,0 +1,335 @@
+"""Hostile input at a companion's two doors, with the figures the reliability matrix asks for (T10).
+
+    python tools/bench_fuzz.py [--datagrams 100000] [--payloads 2400]
+
+1. MAVLink: a real ``MavlinkLink`` on loopback UDP streams setpoints while a fake vehicle sends
+   it random bytes, mutated good frames and frames with a valid CRC but random payloads.
+2. MQTT: a real ``MqttBus`` on the embedded broker receives malformed payloads (bad JSON, wrong
+   types, NaN, 1 MB, deep nesting).
+
+For each it prints what came in and what was dropped, handler errors, the event loop's lag
+(a 10 ms sleeper's oversleep, p50/p99/max) and the growth of the process's resident memory. The
+generators are shared with ``tests/adapters/test_link_fuzz.py`` and ``test_mqtt_bus.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import random
+import resource
+import statistics
+import struct
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import aiomqtt
+from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.generator.mavcrc import x25crc
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from companion.adapters.broker import EmbeddedBroker  # noqa: E402
+from companion.adapters.mavlink_link import MavlinkLink  # noqa: E402
+from companion.adapters.mqtt_bus import MqttBus  # noqa: E402
+from companion.adapters.setpoint_streamer import SetpointStreamer  # noqa: E402
+from companion.core.geometry import GlobalPosition, GridFrame, LocalNED  # noqa: E402
+from companion.protocol.setpoint import WaypointFollower  # noqa: E402
+
+SYSID = 2
+FRAME = GridFrame(cell_m=5.0, width=20, height=10, origin=GlobalPosition(47.0, 8.0, 488.0))
+MESSAGE_IDS = sorted(mavlink.mavlink_map)
+#: Datagrams sent before waiting for the link to take them in (no socket-buffer overflow).
+BURST = 50
+
+# -- generators ---------------------------------------------------------------------------------
+
+
+def random_bytes(rng: random.Random) -> bytes:
+    """Noise, 1..299 bytes."""
+    return rng.randbytes(rng.randrange(1, 300))
+
+
+def valid_crc_frame(rng: random.Random, seq: int, sysid: int = SYSID) -> bytes:
+    """A MAVLink 2 frame from ``sysid``/1 with a correct CRC and a random payload: perfect
+    framing, any content (the reliability matrix's E3 recipe)."""
+    msg_id = rng.choice(MESSAGE_IDS)
+    spec = mavlink.mavlink_map[msg_id]
+    payload = rng.randbytes(rng.randrange(1, spec.unpacker.size + 1))
+    header = struct.pack(
+        "<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq % 256, sysid, 1, msg_id & 0xFFFF, msg_id >> 16
+    )
+    crc = x25crc(header[1:] + payload)
+    crc.accumulate(bytes([spec.crc_extra]))
+    return header + payload + struct.pack("<H", crc.crc)
+
+
+def mutated(rng: random.Random, good: bytes) -> bytes:
+    """A good frame with flipped bits, cut short, a wrong length byte, or another spliced on."""
+    data = bytearray(good)
+    kind = rng.randrange(4)
+    if kind == 0:
+        for _ in range(rng.randrange(1, 4)):
+            i = rng.randrange(len(data))
+            data[i] ^= 1 << rng.randrange(8)
+    elif kind == 1:
+        del data[rng.randrange(1, len(data)) :]
+    elif kind == 2:
+        data[1] = rng.randrange(256)
+    else:
+        data += good[: rng.randrange(1, len(good))]
+    return bytes(data)
+
+
+def state_payload(sysid: int, seq: int, epoch: int = 100) -> bytes:
+    """A valid ``uav/<sysid>/state`` payload."""
+    return json.dumps(
+        {
+            "v": 1,
+            "type": "state",
+            "sysid": sysid,
+            "epoch": epoch,
+            "seq": seq,
+            "t": time.time(),
+            "position_ned": {"north_m": 0, "east_m": 0, "down_m": -20},
+            "position_cells": [0.5, 0.5],
+            "cell": [0, 0],
+            "velocity_ned": {"north_m_s": 0, "east_m_s": 0, "down_m_s": 0},
+            "role": "helper",
+            "planner": "straight",
+            "status": "tracking",
+        }
+    ).encode()
+
+
+def malformed_payloads(rng: random.Random, count: int) -> list[bytes]:
+    """Bad JSON, wrong types, NaN, out-of-range numbers, 1 MB, deep nesting, in turn."""
+    good = json.loads(state_payload(7, 1))
+    kinds: list[Callable[[], bytes]] = [
+        lambda: rng.randbytes(rng.randrange(1, 200)),
+        lambda: b"{" + rng.randbytes(20),
+        lambda: json.dumps({**good, "seq": "seven"}).encode(),
+        lambda: json.dumps({**good, "sysid": -3}).encode(),
+        lambda: json.dumps({**good, "t": None}).encode(),
+        lambda: json.dumps({**good, "position_cells": [1e400, 0]}).encode(),
+        lambda: json.dumps(good).replace('"east_m": 0', '"east_m": NaN').encode(),
+        lambda: json.dumps({**good, "type": "nope"}).encode(),
+        lambda: json.dumps([good]).encode(),
+        lambda: b"[" * rng.choice([100, 990, 100_000]),
+        lambda: b'{"a":' * 5000 + b"1" + b"}" * 5000,
+        lambda: b'"' + b"x" * (1 << 20) + b'"',
+    ]
+    return [kinds[i % len(kinds)]() for i in range(count)]
+
+
+# -- measuring ----------------------------------------------------------------------------------
+
+
+def rss_mb() -> float:
+    """Resident memory now (Linux /proc), else the peak (getrusage)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+@dataclass
+class LagProbe:
+    """Oversleep of a 10 ms sleeper: how long the loop was kept from running it."""
+
+    lags_ms: list[float] = field(default_factory=list)
+
+    async def run(self) -> None:
+        loop = asyncio.get_running_loop()
+        while True:
+            start = loop.time()
+            await asyncio.sleep(0.01)
+            self.lags_ms.append(max(0.0, (loop.time() - start - 0.01) * 1000))
+
+    def summary(self) -> tuple[float, float, float]:
+        ordered = sorted(self.lags_ms) or [0.0]
+        p99 = ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
+        return statistics.median(ordered), p99, ordered[-1]
+
+
+@dataclass
+class Row:
+    name: str
+    inputs: int
+    taken_in: int
+    dropped: int
+    handler_errors: int
+    lag_ms: tuple[float, float, float]
+    rss_growth_mb: float
+    setpoints: int = 0
+    bad_setpoints: int = 0
+
+
+class _Vehicle(asyncio.DatagramProtocol):
+    """A minimal vehicle end: sends what it is given, keeps the setpoints it receives."""
+
+    def __init__(self) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=SYSID, srcComponent=1)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.setpoints: list[Any] = []
+        self.transport: asyncio.DatagramTransport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        for msg in self.parser.parse_buffer(data) or []:
+            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                self.setpoints.append(msg)
+
+    def send(self, data: bytes) -> None:
+        assert self.transport is not None
+        self.transport.sendto(data)
+
+    def pack(self, msg: Any) -> bytes:
+        data: bytes = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return data
+
+
+async def fuzz_mavlink(datagrams: int, seed: int) -> Row:
+    rng = random.Random(seed)
+    loop = asyncio.get_running_loop()
+    probe = LagProbe()
+    async with MavlinkLink(
+        "udpin:127.0.0.1:0", SYSID, frame=FRAME, heartbeat_period_s=0.1, link_timeout_s=30.0
+    ) as link:
+        transport, vehicle = await loop.create_datagram_endpoint(
+            _Vehicle, remote_addr=("127.0.0.1", link.local_address[1])
+        )
+        try:
+            heartbeat = vehicle.pack(vehicle.mav.heartbeat_encode(2, 12, 1, 0, 3))
+            vehicle.send(heartbeat)
+            await link.wait_heartbeat(3)
+            vehicle.send(
+                vehicle.pack(vehicle.mav.local_position_ned_encode(0, 12.5, 12.5, -10, 0, 0, 0))
+            )
+            good = [
+                heartbeat,
+                vehicle.pack(vehicle.mav.local_position_ned_encode(0, 1, 1, -10, 0, 0, 0)),
+            ]
+            makers: list[Callable[[int], bytes]] = [
+                lambda _i: random_bytes(rng),
+                lambda _i: mutated(rng, rng.choice(good)),
+                lambda i: valid_crc_frame(rng, i),
+            ]
+            follower = WaypointFollower(FRAME, 10.0)
+            follower.set_waypoints([(5.5, 5.5), (12.5, 7.5)])
+            before_mb = rss_mb()
+            async with asyncio.TaskGroup() as tg, SetpointStreamer(link, follower, rate_hz=50.0):
+                lag_task = tg.create_task(probe.run())
+                start = link.received_chunks
+                for i in range(datagrams):
+                    vehicle.send(makers[i % 3](i))
+                    if i % BURST == BURST - 1:
+                        # polled: the link has no event for "datagram taken in"
+                        while link.received_chunks - start < i + 1:  # noqa: ASYNC110
+                            await asyncio.sleep(0)
+                await asyncio.sleep(0.2)
+                lag_task.cancel()
+            taken_in = link.received_chunks - start
+        finally:
+            transport.close()
+    bad = sum(1 for sp in vehicle.setpoints if not FRAME.contains_ned(LocalNED(sp.x, sp.y, sp.z)))
+    dropped = sum(n for reason, n in link.drops.items() if not reason.startswith("send"))
+    return Row(
+        "mavlink datagrams",
+        datagrams,
+        taken_in,
+        dropped,
+        link.drops["handler_error"] + link.drops["parser_error"],
+        probe.summary(),
+        rss_mb() - before_mb,
+        len(vehicle.setpoints),
+        bad,
+    )
+
+
+async def fuzz_mqtt(payloads: int, seed: int) -> Row:
+    bad_payloads = malformed_payloads(random.Random(seed), payloads)
+    probe = LagProbe()
+    async with EmbeddedBroker() as broker:
+        host, port = broker.url.removeprefix("mqtt://").split(":")
+        async with (
+            MqttBus(broker.url, "fuzz", 3) as bus,
+            aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw,
+        ):
+            await bus.wait_connected(10)
+            before_mb = rss_mb()
+            topic = "uavtrack/fuzz/uav/7/state"
+            async with asyncio.TaskGroup() as tg:
+                lag_task = tg.create_task(probe.run())
+                for i, payload in enumerate(bad_payloads):
+                    await raw.publish(topic, payload, qos=1)
+                    if i % 100 == 99:
+                        await asyncio.sleep(0)
+                await raw.publish(topic, state_payload(7, 2), qos=1)
+                async with asyncio.timeout(120):
+                    async for inbound in bus.messages():
+                        if inbound.message.sysid == 7:
+                            break
+                lag_task.cancel()
+            invalid = bus.drops["invalid"]
+            errors = bus.drops["handler_error"]
+    return Row(
+        "mqtt payloads",
+        payloads,
+        invalid + 1,
+        invalid,
+        errors,
+        probe.summary(),
+        rss_mb() - before_mb,
+    )
+
+
+def format_rows(rows: list[Row]) -> str:
+    header = (
+        f"{'fuzz':<18} {'inputs':>7} {'taken in':>9} {'dropped':>8} {'errors':>6} "
+        f"{'lag p50/p99/max ms':>20} {'RSS +MB':>8} {'setpoints':>9} {'bad':>4}"
+    )
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        lag = "/".join(f"{v:.1f}" for v in r.lag_ms)
+        lines.append(
+            f"{r.name:<18} {r.inputs:>7} {r.taken_in:>9} {r.dropped:>8} {r.handler_errors:>6} "
+            f"{lag:>20} {r.rss_growth_mb:>8.1f} {r.setpoints:>9} {r.bad_setpoints:>4}"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--datagrams", type=int, default=100_000)
+    parser.add_argument("--payloads", type=int, default=2_400)
+    parser.add_argument("--seed", type=int, default=20261212)
+    args = parser.parse_args(argv)
+
+    async def both() -> list[Row]:
+        return [
+            await fuzz_mavlink(args.datagrams, args.seed),
+            await fuzz_mqtt(args.payloads, args.seed),
+        ]
+
+    rows = asyncio.run(both())
+    print(format_rows(rows))
+    return 0 if all(r.handler_errors == 0 and r.bad_setpoints == 0 for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
