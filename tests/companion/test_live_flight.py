@@ -545,6 +545,57 @@ def test_a_vehicle_brought_down_mid_chase_ends_the_flight_and_says_why(tmp_path:
     assert not {21, 176} & set(after), after
 
 
+BLIND_WALL_MISSION = """
+[mission]
+name = "blind_wall"
+seed = 1
+tick_s = 1.0
+max_steps = 60
+[map]
+width = 24
+height = 12
+cell_m = 5.0
+altitude_m = 15.0
+[[map.areas]]
+kind = "unknown"
+x = [0, 24]
+cells = [[10, 3], [10, 4], [10, 5], [10, 6], [10, 7], [10, 8]]
+[target]
+start = [16, 5]
+speed_cells_per_step = 0.2
+route = { kind = "waypoints", waypoints = [[23, 5]] }
+[pursuers]
+count = 1
+sysids = [2]
+starts = [[4, 5]]
+speed_ratio = 6.0
+method = "bt-opp"
+vtbt = false
+# A sensor that sees 0.2 cells ahead, on a tracker flying 1.2 cells per scan: it finds the
+# hidden wall by flying into it.
+sensor_range_cells = 0.2
+"""
+
+
+def test_a_collision_mid_chase_is_reported_and_counted(tmp_path: Path) -> None:
+    mission = tmp_path / "blind_wall.toml"
+    mission.write_text(BLIND_WALL_MISSION)
+    base = free_udp_base(1)
+    out = tmp_path / "run"
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", 4.0),
+        start_companion(mission, 2, base, url, out, 4.0) as proc,
+    ):
+        proc.wait(timeout=60)
+    result = _result(out)
+    assert proc.returncode == 5, result["options"]["reason"]
+    assert result["options"]["reason"].startswith("vehicle disarmed in flight (Collision: crashed")
+    assert result["uavs"]["2"]["collisions"] == 1
+    truth = truth_summary(tmp_path / "mock")
+    assert [e["kind"] for e in truth["events"] if e["sysid"] == 2] == ["collision"]
+
+
 def test_autopilot_link_loss_mid_chase_aborts_cleanly(tmp_path: Path) -> None:
     mission = MISSIONS / "three_areas.toml"
     base = free_udp_base(1)
