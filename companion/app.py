@@ -65,9 +65,6 @@ log = logging.getLogger(__name__)
 #: position estimates (telemetry a message period old, the target extrapolated), so the world
 #: has really seen the capture by the time the companion stops chasing.
 CAPTURE_MARGIN_CELLS = 0.3
-#: Heartbeat silence (1 Hz heartbeats) that counts as a link outage: longer than PX4's default
-#: COM_OF_LOSS_T, so the vehicle may have left OFFBOARD meanwhile.
-OUTAGE_S = 1.25
 #: After an outage ends, a switch to Hold seen this soon (wall seconds) is taken for the
 #: autopilot's offboard-loss failsafe, not a pilot, and OFFBOARD is asked for again.
 REENGAGE_WINDOW_S = 3.0
@@ -164,7 +161,7 @@ class FlightLog:
     collisions: int = 0
     #: the last CRITICAL-or-worse STATUSTEXT, the autopilot's own word on why it went down
     critical_text: str | None = None
-    #: autopilot link outages survived mid-chase (heartbeat silence over OUTAGE_S)
+    #: autopilot link outages survived mid-chase (heartbeat silence over HEARTBEAT_OUTAGE_S)
     link_outages: int = 0
     #: times OFFBOARD was taken back after an outage made the vehicle fail safe into Hold
     reengagements: int = 0
@@ -376,6 +373,7 @@ class Companion:
         loop = asyncio.get_running_loop()
         next_tick = loop.time()
         self._say(f"tracking with {mission.pursuers.method}, tick {self.tick_wall_s:.3g} s")
+        self._outage_heartbeat_s = link.state.last_outage_end_s  # earlier ones are not ours
         for step in range(max_steps + 1):
             if self.settings.stop is not None and self.settings.stop.is_set():
                 raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
@@ -397,14 +395,16 @@ class Companion:
                 await asyncio.sleep(self.tick_wall_s)
                 continue
             self._link_down_since = None
-            if state.heartbeat_gap_s > OUTAGE_S and self._outage_heartbeat_s != (
-                state.last_heartbeat_s
+            if (
+                state.last_outage_end_s is not None
+                and state.last_outage_end_s != self._outage_heartbeat_s
             ):
-                # The first heartbeat after a silence: an outage has just ended.
-                self._outage_heartbeat_s = state.last_heartbeat_s
+                # A heartbeat after a silence (the vehicle's failsafe may have fired): the
+                # outage has just ended, whether the link or this process was stalled.
+                self._outage_heartbeat_s = state.last_outage_end_s
                 self._failsafe_window_until = loop.time() + REENGAGE_WINDOW_S
                 self.flight.link_outages += 1
-                self._say(f"autopilot link back after {state.heartbeat_gap_s:.1f} s")
+                self._say(f"autopilot link back after {state.last_outage_s:.1f} s")
             if (
                 state.custom_mode != engaged_mode
                 and state.armed

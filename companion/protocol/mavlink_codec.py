@@ -32,6 +32,9 @@ AUTOPILOT_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
 #: Position-only SET_POSITION_TARGET_LOCAL_NED mask: ignore velocity, acceleration, yaw, yaw rate.
 POSITION_ONLY_TYPE_MASK = 0x0DF8
 UINT16_MAX = 0xFFFF
+#: Heartbeat silence (1 Hz heartbeats) that counts as a link outage: longer than PX4's default
+#: COM_OF_LOSS_T (1 s), so the vehicle may have left OFFBOARD meanwhile.
+HEARTBEAT_OUTAGE_S = 1.25
 #: Accepted unsigned on a signed link: a SiK radio's RADIO_STATUS (radios cannot sign).
 UNSIGNED_OK_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 UNKNOWN_HEADING_CDEG = 0xFFFF
@@ -275,6 +278,10 @@ class VehicleState:
     #: silence before the latest HEARTBEAT (0 for the first): a long one means the vehicle
     #: heard nothing from us either, if the outage went both ways
     heartbeat_gap_s: float = 0.0
+    #: when the last heartbeat silence over ``HEARTBEAT_OUTAGE_S`` ended, and how long it was;
+    #: kept until the next one, so a burst of queued heartbeats behind it cannot hide it
+    last_outage_end_s: float | None = None
+    last_outage_s: float = 0.0
     heartbeats: int = 0
     link_alive: bool = False
 
@@ -300,6 +307,8 @@ def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState
         if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
             return state  # a GCS or peripheral reusing compid 1: not the autopilot
         flavour = flavour_of(msg.autopilot)
+        gap_s = 0.0 if state.last_heartbeat_s is None else max(0.0, now_s - state.last_heartbeat_s)
+        outage = gap_s > HEARTBEAT_OUTAGE_S
         return replace(
             state,
             flavour=flavour,
@@ -309,9 +318,9 @@ def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState
             mode_name=mode_name(flavour, msg.custom_mode),
             system_status=msg.system_status,
             last_heartbeat_s=now_s,
-            heartbeat_gap_s=(
-                0.0 if state.last_heartbeat_s is None else max(0.0, now_s - state.last_heartbeat_s)
-            ),
+            heartbeat_gap_s=gap_s,
+            last_outage_end_s=now_s if outage else state.last_outage_end_s,
+            last_outage_s=gap_s if outage else state.last_outage_s,
             heartbeats=state.heartbeats + 1,
             link_alive=True,
         )

@@ -292,6 +292,53 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
     assert len({a["main_sysid"] for a in after}) <= 1, {a["main_sysid"] for a in after}
 
 
+def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
+    """Reliability matrix T2: SIGSTOP the main hunter for 5 s, then SIGCONT. Meanwhile the
+    others elect a new main; the vehicle of the frozen one fails safe into Hold. Woken up, it
+    takes OFFBOARD back, does not claim the main role from its stale view, and all catch."""
+    mission = MISSIONS / "three_areas_3uav.toml"
+    base = free_udp_base(5)
+    speed = 1.5
+    sysids = (2, 3, 4)
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", speed),
+        contextlib.ExitStack() as stack,
+    ):
+        procs = {
+            s: stack.enter_context(
+                start_companion(mission, s, base, url, tmp_path / f"uav{s}", speed)
+            )
+            for s in sysids
+        }
+        logs = {s: LineCollector(p) for s, p in procs.items()}
+        roles = {s: logs[s].wait_for("step 10:") for s in sysids}
+        mains = [s for s, line in roles.items() if "step 10: main" in line]
+        assert len(mains) == 1, roles
+        zombie = mains[0]
+        procs[zombie].send_signal(signal.SIGSTOP)
+        time.sleep(5.0)
+        procs[zombie].send_signal(signal.SIGCONT)
+        woke_at = time.time()
+        for s, p in procs.items():
+            p.wait(timeout=120)
+            assert p.returncode == 0, "".join(logs[s].lines[-20:])
+    assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
+    assert _result(tmp_path / f"uav{zombie}")["options"]["reengagements"] == 1
+    sent = [
+        json.loads(line)
+        for line in (tmp_path / f"uav{zombie}" / f"mqtt-uav{zombie}.jsonl").read_text().splitlines()
+    ]
+    claims = [
+        m
+        for m in sent
+        if m["dir"] == "out"
+        and m["topic"].endswith("vt/assignment")
+        and woke_at < m["wall_t"] < woke_at + 3.0
+    ]
+    assert claims == [], "the woken main hunter claimed the role from its stale view"
+
+
 def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> None:
     """Reliability matrix T1: kill -9 one companion mid-chase. The others stop counting on it
     (no slot is assigned to it again, a main hunter among them decides) and still catch."""

@@ -236,6 +236,12 @@ def test_a_heartbeat_records_the_silence_before_it() -> None:
     after_an_outage = fold(check_link(first, 104.0, 3.0), hb, 104.5)
     assert after_an_outage.link_alive
     assert after_an_outage.heartbeat_gap_s == pytest.approx(4.5)
+    assert (after_an_outage.last_outage_end_s, after_an_outage.last_outage_s) == (104.5, 4.5)
+    # heartbeats queued during a stall come in a burst: the outage stays on record
+    burst = fold(fold(after_an_outage, hb, 104.501), hb, 104.502)
+    assert burst.heartbeat_gap_s < 0.01
+    assert burst.last_outage_end_s == 104.5
+    assert fold(burst, hb, 105.5).last_outage_end_s == 104.5  # a normal 1 s gap is no outage
 
 
 # -- commands ---------------------------------------------------------------------------------
