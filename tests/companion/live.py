@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager, suppress
+from contextlib import ExitStack, contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -345,3 +345,78 @@ class LineCollector:
                     return line
             time.sleep(0.02)
         raise AssertionError(f"no line with {text!r} within {timeout_s} s")
+
+
+# -- reading what a run left behind -------------------------------------------------------------
+
+
+def tlog_messages(path: Path, types: list[str] | None = None) -> list[Any]:
+    """Every message of a tlog (or those of ``types``), each with its ``_timestamp``."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path))
+    try:
+        messages = []
+        while (msg := log.recv_match(type=types)) is not None:
+            messages.append(msg)
+        return messages
+    finally:
+        log.close()
+
+
+def mqtt_log(folder: Path, sysid: int) -> list[dict[str, Any]]:
+    """A companion's MQTT traffic log (``mqtt-uav<S>.jsonl``), one record per message."""
+    lines = (folder / f"mqtt-uav{sysid}.jsonl").read_text().splitlines()
+    return [json.loads(line) for line in lines]
+
+
+def mode_changes(mock_dir: Path) -> list[str]:
+    """The modes the mock's autopilots went into, in order (``autopilot.jsonl``)."""
+    lines = (mock_dir / "autopilot.jsonl").read_text().splitlines()
+    return [json.loads(line)["new"] for line in lines if '"ModeChanged"' in line]
+
+
+@contextmanager
+def gcs_link(mock: Served, sysid: int = 2) -> Iterator[Any]:
+    """A pymavlink GCS (255/190) talking to the mock vehicle ``sysid``, closed afterwards."""
+    from pymavlink import mavutil
+
+    link = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{mock.vehicle_port(sysid)}", source_system=255, source_component=190
+    )
+    try:
+        yield link
+    finally:
+        link.close()
+
+
+def start_fleet(
+    stack: ExitStack,
+    mission: Path,
+    base_port: int,
+    broker_urls: dict[int, str],
+    out_root: Path,
+    speed: float,
+) -> tuple[dict[int, subprocess.Popen[str]], dict[int, LineCollector], int]:
+    """One companion per sysid of ``broker_urls`` (each with its own broker URL), watched until
+    step 10; returns the processes, their progress lines and the main hunter at step 10."""
+    procs = {
+        s: stack.enter_context(
+            start_companion(mission, s, base_port, url, out_root / f"uav{s}", speed)
+        )
+        for s, url in broker_urls.items()
+    }
+    logs = {s: LineCollector(p) for s, p in procs.items()}
+    roles = {s: logs[s].wait_for("step 10:") for s in procs}
+    mains = [s for s, line in roles.items() if "step 10: main" in line]
+    assert len(mains) == 1, roles
+    return procs, logs, mains[0]
+
+
+def wait_all_exit_0(
+    procs: dict[int, subprocess.Popen[str]], logs: dict[int, LineCollector], timeout_s: float = 120
+) -> None:
+    """Wait for every companion of a fleet; each must exit 0 (its last lines if not)."""
+    for s, p in procs.items():
+        p.wait(timeout=timeout_s)
+        assert p.returncode == 0, "".join(logs[s].lines[-20:])

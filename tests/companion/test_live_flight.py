@@ -20,21 +20,25 @@ from typing import Any
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 
 from tests.companion.live import (
     MISSIONS,
-    LineCollector,
     TcpPauseProxy,
     UdpRelay,
     broker,
     companion_cmd,
     free_tcp_port,
     free_udp_base,
+    gcs_link,
+    mode_changes,
+    mqtt_log,
     pid_alive,
     serve,
     start_companion,
+    start_fleet,
+    tlog_messages,
     truth_summary,
+    wait_all_exit_0,
     wait_for_progress,
 )
 
@@ -175,13 +179,7 @@ def test_tlog_replays_with_pymavlink_and_holds_both_directions(tmp_path: Path) -
         check=False,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
-    seen: set[tuple[str, int]] = set()
-    try:
-        while (msg := log.recv_match()) is not None:
-            seen.add((msg.get_type(), msg.get_srcComponent()))
-    finally:
-        log.close()
+    seen = {(m.get_type(), m.get_srcComponent()) for m in tlog_messages(out / "uav2.tlog")}
     assert ("HEARTBEAT", 1) in seen  # from the autopilot
     assert ("ADSB_VEHICLE", 1) in seen
     assert ("HEARTBEAT", 191) in seen  # ours, as MAV_COMP_ID_ONBOARD_COMPUTER
@@ -217,10 +215,7 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
     # The supports flew to virtual targets that came from the main hunter over MQTT.
     for s in supports:
         assert results[s]["options"]["vt_followed_ticks"] > 0
-        received = [
-            json.loads(line)
-            for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines()
-        ]
+        received = mqtt_log(tmp_path / f"uav{s}", s)
         assignments = [
             m
             for m in received
@@ -234,8 +229,7 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
     with np.load(tmp_path / "mock" / "world.npz") as world:
         truth = world["truth"]
     for s in procs:
-        for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines():
-            message = json.loads(line)
+        for message in mqtt_log(tmp_path / f"uav{s}", s):
             if message["dir"] == "out" and message["topic"].endswith("map/obstacles"):
                 assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
 
@@ -252,32 +246,20 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
         port = int(url.rsplit(":", 1)[1])
         with contextlib.ExitStack() as stack:
             proxies = {s: stack.enter_context(TcpPauseProxy(port)) for s in sysids}
-            procs = {
-                s: stack.enter_context(
-                    start_companion(mission, s, base, proxies[s].url, tmp_path / f"uav{s}", speed)
-                )
-                for s in sysids
-            }
-            logs = {s: LineCollector(p) for s, p in procs.items()}
-            roles = {s: logs[s].wait_for("step 10:") for s in sysids}
-            mains = [s for s, line in roles.items() if "step 10: main" in line]
-            assert len(mains) == 1, roles
-            cut = mains[0]
+            urls = {s: proxies[s].url for s in sysids}
+            procs, logs, cut = start_fleet(stack, mission, base, urls, tmp_path, speed)
             proxies[cut].paused.set()
             cut_at = time.time()
             time.sleep(4.0)
             proxies[cut].paused.clear()
             healed_at = time.time()
-            for s, p in procs.items():
-                p.wait(timeout=120)
-                assert p.returncode == 0, "".join(logs[s].lines[-20:])
+            wait_all_exit_0(procs, logs)
     assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
     others = [s for s in sysids if s != cut]
 
     def assignments(s: int, after: float, before: float) -> list[dict[str, Any]]:
         found = []
-        for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines():
-            m = json.loads(line)
+        for m in mqtt_log(tmp_path / f"uav{s}", s):
             fresh = m["dir"] == "out" or m["drop"] is None
             if fresh and m["topic"].endswith("vt/assignment") and after < m["wall_t"] < before:
                 found.append(m["payload"])
@@ -305,30 +287,16 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
         serve(mission, base, tmp_path / "mock", speed),
         contextlib.ExitStack() as stack,
     ):
-        procs = {
-            s: stack.enter_context(
-                start_companion(mission, s, base, url, tmp_path / f"uav{s}", speed)
-            )
-            for s in sysids
-        }
-        logs = {s: LineCollector(p) for s, p in procs.items()}
-        roles = {s: logs[s].wait_for("step 10:") for s in sysids}
-        mains = [s for s, line in roles.items() if "step 10: main" in line]
-        assert len(mains) == 1, roles
-        zombie = mains[0]
+        urls = dict.fromkeys(sysids, url)
+        procs, logs, zombie = start_fleet(stack, mission, base, urls, tmp_path, speed)
         procs[zombie].send_signal(signal.SIGSTOP)
         time.sleep(5.0)
         procs[zombie].send_signal(signal.SIGCONT)
         woke_at = time.time()
-        for s, p in procs.items():
-            p.wait(timeout=120)
-            assert p.returncode == 0, "".join(logs[s].lines[-20:])
+        wait_all_exit_0(procs, logs)
     assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
     assert _result(tmp_path / f"uav{zombie}")["options"]["reengagements"] == 1
-    sent = [
-        json.loads(line)
-        for line in (tmp_path / f"uav{zombie}" / f"mqtt-uav{zombie}.jsonl").read_text().splitlines()
-    ]
+    sent = mqtt_log(tmp_path / f"uav{zombie}", zombie)
     claims = [
         m
         for m in sent
@@ -366,8 +334,7 @@ def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> 
     grace_s = 2.0
     early, late = [], []
     for s in (2, 4):
-        for line in (tmp_path / f"uav{s}" / f"mqtt-uav{s}.jsonl").read_text().splitlines():
-            m = json.loads(line)
+        for m in mqtt_log(tmp_path / f"uav{s}", s):
             if not m["topic"].endswith("vt/assignment"):
                 continue
             if m["wall_t"] < killed_at_s:
@@ -447,13 +414,7 @@ def test_a_reused_run_folder_holds_only_the_last_run(tmp_path: Path) -> None:
     assert second.returncode == 3
     assert "reused: replaced uav2.tlog, result.json" in second.stderr
     # udpout sends heartbeats with nobody listening: each run leaves about one a second
-    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
-    stamps_s = []
-    try:
-        while (msg := log.recv_match()) is not None:
-            stamps_s.append(msg._timestamp)
-    finally:
-        log.close()
+    stamps_s = [m._timestamp for m in tlog_messages(out / "uav2.tlog")]
     assert stamps_s
     assert min(stamps_s) >= second_started_s
     result = json.loads((out / "result.json").read_text())
@@ -520,29 +481,20 @@ def test_companion_does_not_fight_the_pilot(tmp_path: Path) -> None:
         start_companion(mission, 2, base, url, out, 4.0) as proc,
     ):
         wait_for_progress(proc, "step 10:")
-        pilot = mavutil.mavlink_connection(
-            f"udpout:127.0.0.1:{mock.vehicle_port(2)}", source_system=255, source_component=190
-        )
-        try:
+        with gcs_link(mock) as pilot:
             # PX4 AUTO.LOITER (Hold): DO_SET_MODE(custom, main 4, sub 3), as a GCS sends it.
             for _ in range(3):
                 pilot.mav.command_long_send(2, 1, 176, 0, 129, 4, 3, 0, 0, 0, 0)
                 time.sleep(0.05)
-        finally:
-            pilot.close()
         proc.wait(timeout=30)
         assert proc.returncode == 5
     result = _result(out)
     assert result["outcome"] == "aborted"
     assert result["options"]["reason"].startswith("mode taken away (AUTO.LOITER")
-    changes = [
-        json.loads(line)
-        for line in (tmp_path / "mock" / "autopilot.jsonl").read_text().splitlines()
-        if '"ModeChanged"' in line
-    ]
-    to_hold = next(i for i, c in enumerate(changes) if c["new"] == "AUTO.LOITER" and i > 0)
+    changes = mode_changes(tmp_path / "mock")
+    to_hold = next(i for i, new in enumerate(changes) if new == "AUTO.LOITER" and i > 0)
     # Nobody switched it back, and no land command took the vehicle from the pilot either.
-    assert all(c["new"] == "AUTO.LOITER" for c in changes[to_hold:]), changes
+    assert all(new == "AUTO.LOITER" for new in changes[to_hold:]), changes
 
 
 def test_a_vehicle_brought_down_mid_chase_ends_the_flight_and_says_why(tmp_path: Path) -> None:
@@ -557,17 +509,12 @@ def test_a_vehicle_brought_down_mid_chase_ends_the_flight_and_says_why(tmp_path:
         start_companion(mission, 2, base, url, out, 4.0) as proc,
     ):
         wait_for_progress(proc, "step 10:")
-        gcs = mavutil.mavlink_connection(
-            f"udpout:127.0.0.1:{mock.vehicle_port(2)}", source_system=255, source_component=190
-        )
-        try:
+        with gcs_link(mock) as gcs:
             gcs.mav.param_set_send(2, 1, b"SYS_FAILURE_EN", 1.0, 9)
             time.sleep(0.1)
             for _ in range(2):  # MAV_CMD_INJECT_FAILURE: FAILURE_UNIT_SYSTEM_MOTOR, TYPE_OFF
                 gcs.mav.command_long_send(2, 1, 420, 0, 101, 1, 0, 0, 0, 0, 0)
                 time.sleep(0.05)
-        finally:
-            gcs.close()
         proc.wait(timeout=30)
         assert proc.returncode == 5
     result = _result(out)
@@ -577,17 +524,13 @@ def test_a_vehicle_brought_down_mid_chase_ends_the_flight_and_says_why(tmp_path:
     summary = truth_summary(tmp_path / "mock")
     assert [e["kind"] for e in summary["events"] if e["sysid"] == 2] == ["failure"]
     # The companion sent no LAND (21) or mode change to a vehicle that is already down.
-    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
     down_s = None
     after: list[int] = []
-    try:
-        while (msg := log.recv_match(type=["STATUSTEXT", "COMMAND_LONG"])) is not None:
-            if msg.get_type() == "STATUSTEXT" and "Motor failure" in msg.text:
-                down_s = msg._timestamp
-            elif msg.get_type() == "COMMAND_LONG" and down_s is not None:
-                after.append(msg.command)
-    finally:
-        log.close()
+    for msg in tlog_messages(out / "uav2.tlog", ["STATUSTEXT", "COMMAND_LONG"]):
+        if msg.get_type() == "STATUSTEXT" and "Motor failure" in msg.text:
+            down_s = msg._timestamp
+        elif msg.get_type() == "COMMAND_LONG" and down_s is not None:
+            after.append(msg.command)
     assert down_s is not None
     assert not {21, 176} & set(after), after
 
@@ -702,30 +645,22 @@ def test_the_chase_goes_on_after_a_radio_outage(
     assert result["outcome"] == "caught"
     assert result["options"]["link_outages"] == 1
     assert result["options"]["reengagements"] == 1
-    modes = [
-        json.loads(line)["new"]
-        for line in (tmp_path / "mock" / "autopilot.jsonl").read_text().splitlines()
-        if '"ModeChanged"' in line
-    ]
+    modes = mode_changes(tmp_path / "mock")
     assert "OFFBOARD" in modes
     i = modes.index("OFFBOARD")
     assert modes[i : i + 3] == ["OFFBOARD", "AUTO.LOITER", "OFFBOARD"], modes
     # From the companion's tlog: nothing got through during the cut, and after it the
     # setpoint stream ran for more than a simulated second before OFFBOARD was asked for.
-    log = mavutil.mavlink_connection(str(out / "uav2.tlog"))
     setpoints_after, mode_request_s = [], None
-    try:
-        while (msg := log.recv_match()) is not None:
-            t = msg._timestamp
-            if cut_at + 0.2 < t < restored_at - 0.2 and msg.get_srcComponent() == 1:
-                raise AssertionError(f"{msg.get_type()} from the vehicle during the cut")
-            if t > restored_at and mode_request_s is None:
-                if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
-                    setpoints_after.append(t)
-                elif msg.get_type() == "COMMAND_LONG" and msg.command == 176:
-                    mode_request_s = t
-    finally:
-        log.close()
+    for msg in tlog_messages(out / "uav2.tlog"):
+        t = msg._timestamp
+        if cut_at + 0.2 < t < restored_at - 0.2 and msg.get_srcComponent() == 1:
+            raise AssertionError(f"{msg.get_type()} from the vehicle during the cut")
+        if t > restored_at and mode_request_s is None:
+            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                setpoints_after.append(t)
+            elif msg.get_type() == "COMMAND_LONG" and msg.command == 176:
+                mode_request_s = t
     assert mode_request_s is not None
     assert (mode_request_s - setpoints_after[0]) * speed > 1.0
 
