@@ -68,6 +68,9 @@ CAPTURE_MARGIN_CELLS = 0.3
 #: After an outage ends, a switch to Hold seen this soon (wall seconds) is taken for the
 #: autopilot's offboard-loss failsafe, not a pilot, and OFFBOARD is asked for again.
 REENGAGE_WINDOW_S = 3.0
+#: A setpoint-stream stall this long (simulated seconds) may have tripped the vehicle's
+#: offboard-loss timeout (PX4's COM_OF_LOSS_T, 1 s by default) and opens the same window.
+STREAM_STALL_SIM_S = 0.5
 
 #: MAVLink message ids whose rate the companion asks for.
 LOCAL_POSITION_NED_ID = 32
@@ -194,6 +197,7 @@ class Companion:
         self._link_down_since: float | None = None
         self._outage_heartbeat_s: float | None = None
         self._failsafe_window_until = -math.inf
+        self._seen_stall: tuple[float, float] | None = None
 
     # -- reporting ----------------------------------------------------------------------------
 
@@ -374,6 +378,7 @@ class Companion:
         next_tick = loop.time()
         self._say(f"tracking with {mission.pursuers.method}, tick {self.tick_wall_s:.3g} s")
         self._outage_heartbeat_s = link.state.last_outage_end_s  # earlier ones are not ours
+        self._seen_stall = streamer.last_stall
         for step in range(max_steps + 1):
             if self.settings.stop is not None and self.settings.stop.is_set():
                 raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
@@ -405,6 +410,16 @@ class Companion:
                 self._failsafe_window_until = loop.time() + REENGAGE_WINDOW_S
                 self.flight.link_outages += 1
                 self._say(f"autopilot link back after {state.last_outage_s:.1f} s")
+            stall = streamer.last_stall
+            if stall is not None and stall != self._seen_stall:
+                # Our own stall (a loaded or paused machine) starves the vehicle just as an
+                # outage does; at --speed K a wall stall is K times longer for the autopilot.
+                self._seen_stall = stall
+                if stall[1] * self.settings.speed >= STREAM_STALL_SIM_S:
+                    self._failsafe_window_until = max(
+                        self._failsafe_window_until, stall[0] + REENGAGE_WINDOW_S
+                    )
+                    self._say(f"setpoint stream stalled for {stall[1]:.2f} s")
             if (
                 state.custom_mode != engaged_mode
                 and state.armed

@@ -34,6 +34,10 @@ class SetpointSink(Protocol):
         ...
 
 
+#: A gap between two sends this many stream periods long counts as a stall.
+STALL_PERIODS = 5
+
+
 class SetpointStreamer:
     """Async context manager owning the setpoint task.
 
@@ -65,6 +69,9 @@ class SetpointStreamer:
         self.period_s = 1.0 / (rate_hz * speed)
         self.sent = 0
         self.last_choice: SetpointChoice | None = None
+        #: ``(loop time it ended, wall seconds)`` of the last gap between sends over
+        #: ``STALL_PERIODS`` periods: a stalled process, which PX4 may have timed out
+        self.last_stall: tuple[float, float] | None = None
         self._task: asyncio.Task[None] | None = None
 
     def set_waypoints(self, points: Iterable[Point]) -> None:
@@ -96,8 +103,13 @@ class SetpointStreamer:
         """Stream forever (for callers that prefer their own TaskGroup to ``async with``)."""
         loop = asyncio.get_running_loop()
         next_s = loop.time()
+        sent_at: float | None = None
         while True:
             self.step()
+            now = loop.time()
+            if sent_at is not None and now - sent_at > STALL_PERIODS * self.period_s:
+                self.last_stall = (now, now - sent_at)
+            sent_at = now
             next_s += self.period_s
             delay_s = next_s - loop.time()
             if delay_s < -self.period_s:

@@ -665,6 +665,29 @@ def test_the_chase_goes_on_after_a_radio_outage(
     assert (mode_request_s - setpoints_after[0]) * speed > 1.0
 
 
+def test_a_stalled_companion_takes_offboard_back(tmp_path: Path) -> None:
+    """A loaded machine: the companion's process stops for 0.2 s wall (1.6 s simulated at
+    --speed 8), long enough for PX4's offboard-loss failsafe but too short to miss a heartbeat.
+    The companion sees its own setpoint stream stalled and takes OFFBOARD back."""
+    mission = MISSIONS / "open_field.toml"
+    base = free_udp_base(1)
+    out = tmp_path / "run"
+    with (
+        broker("amqtt", tmp_path) as url,
+        serve(mission, base, tmp_path / "mock", 8.0),
+        start_companion(mission, 2, base, url, out, 8.0) as proc,
+    ):
+        wait_for_progress(proc, "tracking with")
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGCONT)
+        proc.wait(timeout=60)
+    result = _result(out)
+    assert proc.returncode == 0, result["options"]["reason"]
+    assert result["options"]["reengagements"] == 1
+    assert "AUTO.LOITER" in mode_changes(tmp_path / "mock")
+
+
 def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.run(
