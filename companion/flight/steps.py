@@ -1,0 +1,38 @@
+"""Steps on the autopilot's clock: the one definition of "step" the companion and the mock share.
+
+Step k is the instant ``k * tick_s`` after tracking began, measured on the autopilot's own boot
+clock (``time_boot_ms`` of LOCAL_POSITION_NED). On a real vehicle that clock runs at wall speed;
+in the mock it is the simulated clock that also counts the world's steps, so a loaded machine
+that slows the simulation slows the companion's steps with it instead of letting the two drift
+apart. Pure: the caller passes the times in.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class StepClock:
+    """Maps autopilot boot times (ms) to steps of ``tick_s`` since ``start_ms``.
+
+    Steps never go backwards: an autopilot clock that jumps back (a reboot) holds the step where
+    it was until its time catches up again.
+    """
+
+    def __init__(self, tick_s: float, start_ms: int) -> None:
+        if not (math.isfinite(tick_s) and tick_s > 0):
+            raise ValueError(f"tick_s must be finite and > 0, got {tick_s}")
+        self.tick_ms = tick_s * 1000.0
+        self.start_ms = start_ms
+        self._last_step = 0
+
+    def step_at(self, time_ms: int) -> int:
+        """The step the autopilot's clock is in at ``time_ms`` (never less than the last one)."""
+        # A hair of slack so a sample stamped exactly on a boundary counts for that step.
+        step = math.floor((time_ms - self.start_ms) / self.tick_ms + 1e-9)
+        self._last_step = max(self._last_step, step)
+        return self._last_step
+
+    def boundary_ms(self, step: int) -> float:
+        """The autopilot time at which ``step`` begins."""
+        return self.start_ms + step * self.tick_ms
