@@ -48,8 +48,10 @@ import numpy as np
 
 from companion.core.mission import ConfigError, load_mission
 from companion.core.signing import load_key_file
-from sitl_mock.autopilot import Autopilot, Effect, Flavour
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.effects import Effect
 from sitl_mock.endpoint import Clock, VehicleEndpoint
+from sitl_mock.mav_numbers import Flavour
 from sitl_mock.world import World, WorldEvent
 
 #: If the loop falls this far behind its schedule it stops trying to catch up.

@@ -8,19 +8,18 @@ from typing import Any
 
 import pytest
 
-from sitl_mock.autopilot import (
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.effects import StatusText, VehicleDown
+from sitl_mock.mav_numbers import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
     MAV_RESULT_TEMPORARILY_REJECTED,
     MAV_RESULT_UNSUPPORTED,
-    Autopilot,
-    Behaviour,
     Flavour,
     LandedState,
-    StatusText,
-    VehicleDown,
 )
+from sitl_mock.modes import Behaviour
 
 NAN = math.nan
 ARM = (400, 1.0)

@@ -13,7 +13,7 @@ import pytest
 from sitl_mock_testkit import MavClient, free_udp_port, running_server, write_small_mission
 
 from companion.core.geometry import GlobalPosition
-from sitl_mock.autopilot import Flavour, px4_custom_mode
+from sitl_mock.mav_numbers import Flavour, px4_custom_mode
 from sitl_mock.serve import ServeConfig, Server
 
 pytestmark = pytest.mark.integration
@@ -144,7 +144,7 @@ async def test_bad_setpoints_are_rejected_counted_and_the_last_valid_one_kept(
         }
         assert ep.stats.ignored_other_sysid == 1
         assert ep.stats.accepted_setpoints == 1
-        assert ep._setpoint_cells == pytest.approx((2.5, 3.5))
+        assert ep.setpoint_cells == pytest.approx((2.5, 3.5))
         warnings = [m.text for m in client.messages[since:] if m.get_type() == "STATUSTEXT"]
         assert len(warnings) == 5  # one per reason (rate-limited)
         setpoint(client, math.nan, 1.0, -10.0)
@@ -153,7 +153,7 @@ async def test_bad_setpoints_are_rejected_counted_and_the_last_valid_one_kept(
         # LOCAL_OFFSET_NED is relative to where the vehicle is (cell (2.5, 2.5), on the ground).
         setpoint(client, CELL_M, 2 * CELL_M, -10.0, frame=7)
         await asyncio.sleep(0.2)
-        assert ep._setpoint_cells == pytest.approx((4.5, 3.5))
+        assert ep.setpoint_cells == pytest.approx((4.5, 3.5))
         assert ep.autopilot.setpoint_altitude_m == pytest.approx(10.0)
         assert len([m for m in client.messages[since:] if m.get_type() == "STATUSTEXT"]) == 5
 

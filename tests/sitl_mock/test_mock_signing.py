@@ -92,7 +92,7 @@ async def test_only_genuine_signed_setpoints_reach_the_vehicle(tmp_path: Path) -
         raw_send(client, genuine)
         await settle(ep, ep.stats.datagrams + 1)
         assert ep.stats.accepted_setpoints == 1
-        held = ep._setpoint_cells
+        held = ep.setpoint_cells
         before = ep.stats.datagrams
         unsigned = mavlink.MAVLink(None, srcSystem=SYSID, srcComponent=191)
         v1 = mavlink1.MAVLink(None, srcSystem=SYSID, srcComponent=191)
@@ -108,7 +108,7 @@ async def test_only_genuine_signed_setpoints_reach_the_vehicle(tmp_path: Path) -
         await settle(ep, before + len(attacks))
         assert ep.stats.signature_rejected == len(attacks)
         assert ep.stats.accepted_setpoints == 1
-        assert ep._setpoint_cells == held
+        assert ep.setpoint_cells == held
         raw_send(client, setpoint_msg(good, 4.5 * CELL_M, 2.5 * CELL_M).pack(good))
         await settle(ep, before + len(attacks) + 1)
         assert ep.stats.accepted_setpoints == 2
@@ -143,5 +143,5 @@ async def test_one_forged_packet_from_the_future_does_not_deafen_the_vehicle(
         await settle(ep, 7)
         assert ep.stats.signature_rejected == 1
         assert ep.stats.accepted_setpoints == 6
-        assert ep._setpoint_cells == pytest.approx((2.5, 8.5))
+        assert ep.setpoint_cells == pytest.approx((2.5, 8.5))
         assert good.signing.timestamp > signing_timestamp(time.time()) - 6_000_000
