@@ -28,7 +28,7 @@ from sitl_mock.streams import StreamSchedule
 
 if TYPE_CHECKING:
     from sitl_mock.autopilot import Autopilot
-    from sitl_mock.endpoint import Clock
+    from sitl_mock.clock import Clock
 
 _AUTOPILOT_VERSION_ID: int = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 _NS_PER_S = 1e9

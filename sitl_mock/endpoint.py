@@ -19,10 +19,8 @@ while the vehicle keeps its last valid setpoint.
 
 from __future__ import annotations
 
-import asyncio
 import logging
 import math
-import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -30,6 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import LocalNED
 from sitl_mock.autopilot import Autopilot
+from sitl_mock.clock import Clock
 from sitl_mock.commands import CommandService
 from sitl_mock.effects import ArmedChanged, Effect, ModeChanged, StatusText, VehicleDown
 from sitl_mock.framing import (
@@ -52,42 +51,17 @@ from sitl_mock.setpoints import (
 )
 from sitl_mock.streams import HEARTBEAT_ID, StreamSchedule
 from sitl_mock.telemetry import Telemetry
+from sitl_mock.udp_link import LOCALHOST, UdpLink
 from sitl_mock.world import Point, World, WorldEvent
 
 log = logging.getLogger(__name__)
 
-LOCALHOST = "127.0.0.1"
 #: At most one STATUSTEXT warning per rejection reason per this many wall seconds.
 WARNING_INTERVAL_S = 2.0
-#: Peers learned from incoming datagrams (beyond the configured ones); the oldest is dropped.
-MAX_LEARNED_PEERS = 8
 #: RTL counts home as reached within this many cells.
 HOME_RADIUS_CELLS = 0.05
 #: STATUSTEXT carries at most this many characters.
 STATUSTEXT_MAX_CHARS = 50
-
-
-class Clock:
-    """The serve loop's time: ``sim_s`` (advanced by the loop) and the wall clock."""
-
-    def __init__(self) -> None:
-        self.sim_s = 0.0
-        self._wall0 = time.monotonic()
-
-    def wall_s(self) -> float:
-        return time.monotonic() - self._wall0
-
-
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, endpoint: VehicleEndpoint) -> None:
-        self._endpoint = endpoint
-
-    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        self._endpoint.handle_datagram(data, (str(addr[0]), int(addr[1])))
-
-    def error_received(self, exc: Exception) -> None:
-        # ICMP port-unreachable from a peer that is not listening yet: harmless on UDP.
-        self._endpoint.stats.send_errors += 1
 
 
 class _Sink:
@@ -97,7 +71,7 @@ class _Sink:
         self._endpoint = endpoint
 
     def write(self, buf: bytes) -> None:
-        self._endpoint.sendto_peers(bytes(buf))
+        self._endpoint.link.sendto_peers(bytes(buf))
 
 
 class VehicleEndpoint:
@@ -110,7 +84,7 @@ class VehicleEndpoint:
         sysid: MAVLink system id (the world vehicle's key).
         autopilot: the mode/arming state machine.
         stats: link counters.
-        local_port: the bound UDP port (after start).
+        link: the UDP socket and its peers.
         home_cells: where RTL flies to (the centre of the start cell).
     """
 
@@ -143,15 +117,17 @@ class VehicleEndpoint:
             home_alt_amsl_m=self.frame.origin.alt_m,  # home is on the ground at the origin
         )
         self.stats = EndpointStats()
-        self._bind_port = bind_port
-        self._configured: list[Address] = []
+        configured: list[Address] = []
         if target_port is not None:
-            self._configured.append((LOCALHOST, target_port))
+            configured.append((LOCALHOST, target_port))
         if gcs_port is not None:
-            self._configured.append((LOCALHOST, gcs_port))
-        self._learned: dict[Address, None] = {}
-        self._transport: asyncio.DatagramTransport | None = None
-        self.local_port = 0
+            configured.append((LOCALHOST, gcs_port))
+        self.link = UdpLink(
+            configured=configured,
+            bind_port=bind_port,
+            on_datagram=self.handle_datagram,
+            stats=self.stats,
+        )
         self._mav = mavlink.MAVLink(_Sink(self), srcSystem=sysid, srcComponent=COMPONENT_ID)
         self._rx = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
         self.signing = signing_key is not None
@@ -195,17 +171,10 @@ class VehicleEndpoint:
     # -- lifecycle ----------------------------------------------------------------------------
 
     async def start(self) -> None:
-        loop = asyncio.get_running_loop()
-        transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Protocol(self), local_addr=(LOCALHOST, self._bind_port)
-        )
-        self._transport = transport
-        self.local_port = int(transport.get_extra_info("sockname")[1])
+        await self.link.start()
 
     def close(self) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+        self.link.close()
 
     async def __aenter__(self) -> VehicleEndpoint:
         await self.start()
@@ -215,8 +184,13 @@ class VehicleEndpoint:
         self.close()
 
     @property
+    def local_port(self) -> int:
+        """The bound UDP port (after ``start``)."""
+        return self.link.local_port
+
+    @property
     def peers(self) -> list[Address]:
-        return list(dict.fromkeys([*self._configured, *self._learned]))
+        return self.link.peers
 
     @property
     def setpoint_cells(self) -> Point | None:
@@ -303,10 +277,7 @@ class VehicleEndpoint:
                 self.stats.signature_rejected += 1
             return
         self.stats.parsed += 1
-        if addr not in self._learned and addr not in self._configured:
-            if len(self._learned) >= MAX_LEARNED_PEERS:
-                del self._learned[next(iter(self._learned))]
-            self._learned[addr] = None
+        self.link.learn(addr)
         for msg in messages:
             self.stats.messages += 1
             name = msg.get_type()
@@ -362,16 +333,6 @@ class VehicleEndpoint:
             self._statustext(MAV_SEVERITY_WARNING, f"Setpoint rejected: {reason}")
 
     # -- sending ------------------------------------------------------------------------------
-
-    def sendto_peers(self, buf: bytes) -> None:
-        """Send one packed datagram to every peer (before ``start`` and after ``close``: none)."""
-        if self._transport is None:
-            return
-        for peer in self.peers:
-            try:
-                self._transport.sendto(buf, peer)
-            except OSError:
-                self.stats.send_errors += 1
 
     def _send(self, msg: Any) -> None:
         self.stats.sent_by_type[msg.get_type()] += 1

@@ -12,51 +12,51 @@ vehicles react to world events (collision → crashed; caught/escaped → STATUS
 vehicle sends the telemetry that is due.
 
 The chase clock: by default the target and the chase clock wait (the vehicles already fly) until
-the first tracker has climbed to 90 % of the mission altitude, where the companion starts tracking too, so step 0 is the same
-moment on both sides and a slow start-up does not eat into ``max_steps``;
+the first tracker has climbed to 90 % of the mission altitude, where the companion starts
+tracking too, so step 0 is the same moment on both sides and a slow start-up does not eat into
+``max_steps``;
 ``--target-starts airborne`` starts it at take-off, ``immediately`` at once. Landed or
 disarmed vehicles never move. The run ends on SIGINT/SIGTERM (within one loop iteration), or
 ``--grace-s`` wall seconds after the mission ends (caught, escaped, max_steps) so the companions
 can see the outcome.
 
-Run folder (``--out``, default ``runs/<mission>-serve-<UTC timestamp>/``):
-    ``truth.jsonl``   one ``{"type": "snapshot", ...World.snapshot()}`` line per step (with
-                      that step's events), then one ``{"type": "summary", ...}`` line.
-    ``autopilot.jsonl`` one line per autopilot effect (mode change, arming, STATUSTEXT).
-    ``world.npz``     ``truth`` and ``known`` ``(height, width)`` bool ``[y, x]``,
-                      ``area_kinds`` per column.
-    ``serve_stats.json`` loop rate, effective speed and per-vehicle link counters (rewritten
-                      every second and at the end).
+Run folder (``--out``, default ``runs/<mission>-serve-<UTC timestamp>/``): see
+``sitl_mock.run_folder``. The command line is ``sitl_mock.serve_cli``.
 """
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
-import datetime as dt
-import json
 import math
 import signal
-import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import IO, Any, Literal
-
-import numpy as np
+from typing import Any, Literal
 
 from companion.core.mission import ConfigError, load_mission
-from companion.core.signing import load_key_file
 from sitl_mock.autopilot import Autopilot
-from sitl_mock.effects import Effect
-from sitl_mock.endpoint import Clock, VehicleEndpoint
+from sitl_mock.clock import Clock
+from sitl_mock.endpoint import VehicleEndpoint
 from sitl_mock.mav_numbers import Flavour
+from sitl_mock.run_folder import RunLog, default_out_dir, write_world_npz
 from sitl_mock.world import World, WorldEvent
 
 #: If the loop falls this far behind its schedule it stops trying to catch up.
 MAX_LAG_S = 0.25
 STATS_INTERVAL_S = 1.0
+
+#: PX4 SITL's ports: the companion of sysid S listens on 14540+S-1, a GCS on 14550+S-1.
+COMPANION_BASE_PORT = 14540
+GCS_BASE_PORT = 14550
+DEFAULT_RATE_HZ = 50.0
+DEFAULT_GRACE_S = 2.0
+#: With ``--target-starts altitude`` the chase starts when a tracker has climbed this share of
+#: the mission altitude (where the companion starts tracking too).
+CHASE_START_ALTITUDE_FRACTION = 0.9
+#: Left-over fractions of a step below this are rounding, not time to advance.
+_STEP_EPS = 1e-12
 
 TargetStart = Literal["altitude", "airborne", "immediately"]
 
@@ -69,12 +69,12 @@ class ServeConfig:
     speed: float = 1.0
     flavour: Flavour = Flavour.PX4
     gcs: bool = False
-    base_port: int = 14540
-    gcs_base_port: int = 14550
+    base_port: int = COMPANION_BASE_PORT
+    gcs_base_port: int = GCS_BASE_PORT
     out_dir: Path | None = None
     seed: int | None = None
-    rate_hz: float = 50.0
-    grace_s: float = 2.0
+    rate_hz: float = DEFAULT_RATE_HZ
+    grace_s: float = DEFAULT_GRACE_S
     target_starts: TargetStart = "altitude"
     autopilot_params: tuple[tuple[str, float], ...] = ()
     signing_key: bytes | None = None
@@ -99,57 +99,6 @@ class ServeReport:
     stopped_by_signal: bool
 
 
-def default_out_dir(mission_name: str) -> Path:
-    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    base = Path("runs") / f"{mission_name}-serve-{stamp}"
-    out, n = base, 1
-    while out.exists():
-        n += 1
-        out = base.with_name(f"{base.name}-{n}")
-    return out
-
-
-class _RunLog:
-    """The run folder's line files (small buffered writes: fine on the loop)."""
-
-    def __init__(self, out_dir: Path) -> None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        self.out_dir = out_dir
-        self._truth: IO[str] = (out_dir / "truth.jsonl").open("w", encoding="utf-8")
-        self._autopilot: IO[str] = (out_dir / "autopilot.jsonl").open("w", encoding="utf-8")
-
-    def snapshot(self, world: World) -> None:
-        self._truth.write(json.dumps({"type": "snapshot", **world.snapshot()}) + "\n")
-        self._truth.flush()  # at most a few steps per wall second: let readers follow live
-
-    def summary(self, record: dict[str, Any]) -> None:
-        self._truth.write(json.dumps({"type": "summary", **record}) + "\n")
-
-    def effect(self, sim_s: float, sysid: int, effect: Effect) -> None:
-        record = {"time_s": round(sim_s, 6), "sysid": sysid, "kind": type(effect).__name__}
-        self._autopilot.write(json.dumps({**record, **asdict(effect)}) + "\n")
-
-    def stats(self, record: dict[str, Any]) -> None:
-        path = self.out_dir / "serve_stats.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
-        tmp.replace(path)  # readers (the bench) never see a half-written file
-
-    def close(self) -> None:
-        self._truth.close()
-        self._autopilot.close()
-
-
-def write_world_npz(world: World, out_dir: Path) -> None:
-    maps = world.maps
-    np.savez_compressed(
-        out_dir / "world.npz",
-        truth=maps.truth,
-        known=maps.known,
-        area_kinds=np.array(maps.area_kinds),
-    )
-
-
 def _check_params(config: ServeConfig) -> None:
     try:
         Autopilot(config.flavour, params=dict(config.autopilot_params))
@@ -157,11 +106,11 @@ def _check_params(config: ServeConfig) -> None:
         raise ConfigError("command line", "--param", str(exc.args[0])) from None
 
 
-def _advance(world: World, dt_steps: float, log: _RunLog) -> list[WorldEvent]:
+def _advance(world: World, dt_steps: float, log: RunLog) -> list[WorldEvent]:
     """Advance in pieces that end on whole steps, logging one snapshot per step."""
     events: list[WorldEvent] = []
     remaining = dt_steps
-    while remaining > 1e-12 and not world.finished:
+    while remaining > _STEP_EPS and not world.finished:
         chunk = min(remaining, world.step_index + 1 - world.time_steps)
         before = world.step_index
         events += world.advance(chunk)
@@ -193,7 +142,7 @@ class Server:
         self.overruns = 0
         self._install_signal_handlers = install_signal_handlers
         self._stack = contextlib.AsyncExitStack()
-        self._log: _RunLog | None = None
+        self._log: RunLog | None = None
         self._wall0 = 0.0
         self._window = (0.0, 0)
 
@@ -210,7 +159,7 @@ class Server:
 
     async def _open(self) -> None:
         config, world, clock = self.config, self.world, self.clock
-        log = _RunLog(self.out_dir)
+        log = RunLog(self.out_dir)
         self._log = log
         self._stack.callback(log.close)
         write_world_npz(world, self.out_dir)
@@ -277,7 +226,10 @@ class Server:
             return False
         if self.config.target_starts == "airborne":
             return True
-        return ep.autopilot.altitude_m >= 0.9 * self.world.mission.map.altitude_m
+        return (
+            ep.autopilot.altitude_m
+            >= CHASE_START_ALTITUDE_FRACTION * self.world.mission.map.altitude_m
+        )
 
     async def run(self) -> ServeReport:
         """Serve until the mission ends (plus the grace period) or ``stop`` is set."""
@@ -371,112 +323,3 @@ async def serve(
         if on_ready is not None:
             on_ready(server.ready_line)
         return await server.run()
-
-
-# -- CLI ----------------------------------------------------------------------------------------
-
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
-    return value
-
-
-def _param(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text}")
-    return (name.strip().upper(), float(value))
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register the ``serve`` subcommand."""
-    parser: argparse.ArgumentParser = subparsers.add_parser(
-        "serve",
-        help="run the world and one mock autopilot per tracker over MAVLink/UDP",
-        description=(
-            "Run the mission's world and target, and one PX4- or ArduPilot-flavoured mock "
-            "autopilot per tracker sysid S, sending MAVLink 2 to 127.0.0.1:(BASE_PORT+S-1). "
-            "The target starts moving when the first tracker reaches the mission altitude "
-            "(see --target-starts)."
-        ),
-    )
-    parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
-    parser.add_argument(
-        "--speed", type=_positive_float, default=1.0, help="simulated time per wall second"
-    )
-    parser.add_argument(
-        "--flavour", choices=[f.value for f in Flavour], default="px4", help="autopilot flavour"
-    )
-    parser.add_argument(
-        "--gcs", action="store_true", help="also send to the GCS port 14550+S-1 (QGC, MAVProxy)"
-    )
-    parser.add_argument("--base-port", type=int, default=14540, help="companion port of sysid 1")
-    parser.add_argument("--gcs-base-port", type=int, default=14550, help="GCS port of sysid 1")
-    parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-serve-<ts>)")
-    parser.add_argument("--seed", type=int, help="override mission.seed")
-    parser.add_argument(
-        "--rate-hz", type=_positive_float, default=50.0, help="world updates per simulated second"
-    )
-    parser.add_argument(
-        "--grace-s",
-        type=float,
-        default=2.0,
-        help="wall seconds to keep serving after the mission ends",
-    )
-    parser.add_argument(
-        "--target-starts",
-        choices=["altitude", "airborne", "immediately"],
-        default="altitude",
-        help=(
-            "start the chase when the first tracker reaches 90%% of the mission altitude "
-            "(default; the companion starts tracking there too), takes off, or at once"
-        ),
-    )
-    parser.add_argument(
-        "--param",
-        type=_param,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override an autopilot parameter, e.g. COM_OF_LOSS_T=2 (repeatable)",
-    )
-    parser.add_argument(
-        "--signing-key-file",
-        type=Path,
-        help="MAVLink 2 signing key file (64 hex digits, or a passphrase); unsigned input is dropped",
-    )
-    parser.set_defaults(handler=run)
-    return parser
-
-
-def run(args: argparse.Namespace) -> int:
-    """The ``serve`` subcommand: 0 on a normal end or a signal, 2 on a config error."""
-    config = ServeConfig(
-        mission_path=args.mission,
-        speed=args.speed,
-        flavour=Flavour(args.flavour),
-        gcs=args.gcs,
-        base_port=args.base_port,
-        gcs_base_port=args.gcs_base_port,
-        out_dir=args.out,
-        seed=args.seed,
-        rate_hz=args.rate_hz,
-        grace_s=args.grace_s,
-        target_starts=args.target_starts,
-        autopilot_params=tuple(args.param),
-        signing_key=load_key_file(args.signing_key_file) if args.signing_key_file else None,
-    )
-    try:
-        report = asyncio.run(serve(config, on_ready=lambda line: print(line, flush=True)))
-    except OSError as exc:
-        print(f"error: cannot open the vehicle sockets: {exc}", file=sys.stderr)
-        return 1
-    how = "stopped" if report.stopped_by_signal else "ended"
-    print(
-        f"sitl-mock serve: {how}: outcome {report.outcome or 'none'} at step {report.steps}, "
-        f"{report.iterations / max(1e-9, report.wall_s):.0f} loop/s, run folder {report.out_dir}",
-        flush=True,
-    )
-    return 0

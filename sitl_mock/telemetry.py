@@ -18,7 +18,7 @@ from sitl_mock.streams import LOCAL_POSITION_ID, StreamSchedule
 
 if TYPE_CHECKING:
     from sitl_mock.autopilot import Autopilot
-    from sitl_mock.endpoint import Clock
+    from sitl_mock.clock import Clock
     from sitl_mock.world import Point, World
 
 #: ADS-B identity of the target UAV.

@@ -1,4 +1,4 @@
-"""MAVLink 2 signing at a mock vehicle (reliability matrix T7 and T8), over real UDP."""
+"""MAVLink 2 signing at a mock vehicle (reliability matrix T7 and T8 in docs/architecture.md), over real UDP."""
 
 from __future__ import annotations
 
