@@ -1,0 +1,79 @@
+"""Every MAVLink number the mock types itself, pinned against pymavlink's own tables."""
+
+from __future__ import annotations
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl_mock import mav_numbers
+from sitl_mock.mav_numbers import (
+    ARDUCOPTER_CUSTOM_MODES,
+    MAV_AUTOPILOT_BY_FLAVOUR,
+    PX4_CUSTOM_MODES,
+    Flavour,
+    LandedState,
+    px4_custom_mode,
+)
+from sitl_mock.modes import ARDUPILOT_MODES, BOOT_MODE, LAND_MODE, MODES, PX4_HOLD, RTL_MODE
+
+#: The numbers named after a pymavlink ``common`` constant of the same name.
+_DIALECT_NAMES = sorted(
+    name
+    for name in vars(mav_numbers)
+    if name.startswith(("MAV_", "FAILURE_")) and isinstance(getattr(mav_numbers, name), int)
+)
+
+
+def test_every_dialect_number_is_checked() -> None:
+    assert len(_DIALECT_NAMES) >= 25
+
+
+@pytest.mark.parametrize("name", _DIALECT_NAMES)
+def test_number_matches_the_pymavlink_dialect(name: str) -> None:
+    assert getattr(mav_numbers, name) == getattr(mavlink, name)
+
+
+@pytest.mark.parametrize("state", list(LandedState), ids=lambda s: s.name)
+def test_landed_state_matches_mav_landed_state(state: LandedState) -> None:
+    assert state == getattr(mavlink, f"MAV_LANDED_STATE_{state.name}")
+
+
+def test_heartbeat_autopilot_of_each_flavour() -> None:
+    assert MAV_AUTOPILOT_BY_FLAVOUR == {
+        Flavour.PX4: mavlink.MAV_AUTOPILOT_PX4,
+        Flavour.ARDUPILOT: mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+    }
+
+
+@pytest.mark.parametrize("name", sorted(PX4_CUSTOM_MODES))
+def test_px4_mode_matches_mavutil(name: str) -> None:
+    main_name, _, sub_name = name.partition(".")
+    main = getattr(mavutil, f"PX4_CUSTOM_MAIN_MODE_{main_name}")
+    sub = getattr(mavutil, f"PX4_CUSTOM_SUB_MODE_AUTO_{sub_name}") if sub_name else 0
+    assert PX4_CUSTOM_MODES[name] == px4_custom_mode(main, sub)
+
+
+def test_px4_modes_decode_to_their_names_in_mavutil() -> None:
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    decoded = {name: mavutil.interpret_px4_mode(base, n) for name, n in PX4_CUSTOM_MODES.items()}
+    assert decoded["OFFBOARD"] == "OFFBOARD"
+    assert decoded["AUTO.LOITER"] == "LOITER"
+    assert decoded["AUTO.TAKEOFF"] == "TAKEOFF"
+    assert decoded["AUTO.RTL"] == "RTL"
+    assert decoded["AUTO.LAND"] == "LAND"
+
+
+@pytest.mark.parametrize("name", sorted(ARDUCOPTER_CUSTOM_MODES))
+def test_arducopter_mode_matches_mavutil(name: str) -> None:
+    assert mavutil.mode_mapping_acm[ARDUCOPTER_CUSTOM_MODES[name]] == name
+
+
+@pytest.mark.parametrize("flavour", list(Flavour))
+def test_mode_table_rows_use_the_numbers(flavour: Flavour) -> None:
+    numbers = PX4_CUSTOM_MODES if flavour is Flavour.PX4 else ARDUCOPTER_CUSTOM_MODES
+    assert {m.name: m.custom_mode for m in MODES[flavour]} == numbers
+    names = {m.name for m in MODES[flavour]}
+    assert {BOOT_MODE[flavour], LAND_MODE[flavour], RTL_MODE[flavour]} <= names
+    assert PX4_HOLD in PX4_CUSTOM_MODES
+    assert MODES[Flavour.ARDUPILOT] is ARDUPILOT_MODES
