@@ -302,9 +302,10 @@ class Autopilot:
             effects += self.disarm("preflight timeout")
         return effects
 
-    # -- transitions --------------------------------------------------------------------------
+    # -- transitions (also used by the command rules) ------------------------------------------
 
     def disarm(self, reason: str) -> list[Effect]:
+        """Disarm if armed (``reason`` goes into the effect)."""
         if not self.armed:
             return []
         self.armed = False
@@ -334,6 +335,7 @@ class Autopilot:
         return [ModeChanged(old.name, mode.name)]
 
     def begin_takeoff(self, altitude_m: float) -> None:
+        """Climb vertically to ``altitude_m`` above home."""
         self.landed_state = LandedState.TAKEOFF
         self.altitude_target_m = altitude_m
         self._offboard_takeoff = False

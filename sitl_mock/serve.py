@@ -36,10 +36,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from companion.core.mission import ConfigError, load_mission
-from sitl_mock.autopilot import Autopilot
 from sitl_mock.clock import Clock
 from sitl_mock.endpoint import VehicleEndpoint
 from sitl_mock.mav_numbers import Flavour
+from sitl_mock.params import initial_params
 from sitl_mock.run_folder import RunLog, default_out_dir, write_world_npz
 from sitl_mock.world import World, WorldEvent
 
@@ -101,7 +101,7 @@ class ServeReport:
 
 def _check_params(config: ServeConfig) -> None:
     try:
-        Autopilot(config.flavour, params=dict(config.autopilot_params))
+        initial_params(config.flavour, dict(config.autopilot_params))
     except KeyError as exc:
         raise ConfigError("command line", "--param", str(exc.args[0])) from None
 
