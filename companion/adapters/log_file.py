@@ -2,7 +2,9 @@
 
 Writers call ``write`` from the loop; it only appends to an in-memory buffer. A background task
 hands the buffer to a worker thread every ``flush_period_s``, so a slow disk never stalls the
-20 Hz setpoint stream. Only that thread touches the file object.
+20 Hz setpoint stream. Only that thread touches the file object. The flush task belongs to the
+file's ``BackgroundTasks``: if writing fails (a full disk), the file's user is cancelled at once
+and leaving the file raises ``OSError`` naming it.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO, Self
 
-from companion.adapters.tasks import cancel_and_wait
+from companion.adapters.background import BackgroundTasks
 
 
 class AppendOnlyFile:
@@ -31,7 +33,7 @@ class AppendOnlyFile:
         self.bytes_written = 0
         self._buffer = bytearray()
         self._file: BinaryIO | None = None
-        self._task: asyncio.Task[None] | None = None
+        self._tasks = BackgroundTasks(f"log {self.path}", OSError)
 
     def write(self, data: bytes) -> None:
         """Queue bytes for the file (never blocks)."""
@@ -58,7 +60,8 @@ class AppendOnlyFile:
         if self._file is not None:
             raise RuntimeError(f"{self.path} is already open")
         self._file = await asyncio.to_thread(_open_append, self.path)
-        self._task = asyncio.create_task(self._flush_forever(), name=f"flush {self.path.name}")
+        await self._tasks.__aenter__()
+        self._tasks.start(self._flush_forever(), name=f"flush {self.path.name}")
         return self
 
     async def __aexit__(
@@ -67,11 +70,9 @@ class AppendOnlyFile:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        task, self._task = self._task, None
-        if task is not None:
-            await cancel_and_wait(task)
         file = self._file
         try:
+            await self._tasks.__aexit__(exc_type, exc, tb)
             await self.flush()
         finally:
             self._file = None

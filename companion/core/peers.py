@@ -1,8 +1,25 @@
 """What one tracker knows about the others: latest states, target sightings, assignments.
 
-Pure bookkeeping fed by the MQTT adapter (or the lockstep simulator): every update carries the
-receive time in seconds, and every query takes "now" and a maximum age, so staleness is decided
-here and never by reading a clock.
+Pure bookkeeping fed by the peer exchange (or a test): every update says when its data was true
+and every query takes "now", so nothing here reads a clock.
+
+The staleness rule, the only one applied to live peer data:
+
+* Every time is in seconds of simulated (mission) time, on the caller's clock. A live companion
+  at ``--speed K`` counts K simulated seconds per wall second; the mission's ``tick_s`` is one
+  step of that time on every tracker.
+* A datum is dated by when it was true, not when it arrived: the arrival time minus its transit
+  age (the bus measures that without trusting the sender's clock) and, for a relayed sighting,
+  minus the age its sender reported.
+* A peer's state or a target sighting is usable while its age is at most ``Freshness.live_s``
+  (``LIVE_TICKS`` ticks, never under ``JITTER_FLOOR_WALL_S`` wall seconds); a virtual-target
+  assignment while its age is at most ``Freshness.assignment_s`` (twice that).
+* The same test is applied when data arrives (an update already too old is ignored, so it cannot
+  displace what we hold) and when it is read.
+
+A fresh assignment is handed out stamped with the step it is read at: the table has judged it,
+so for the pursuer it is a current one (``Pursuer``'s own age-in-steps check exists for callers
+that hand it assignments unjudged, as the lockstep simulator does).
 """
 
 from __future__ import annotations
@@ -13,30 +30,69 @@ from companion.core.grid import Cell
 from companion.core.pursuer import PeerObs, TargetObs
 from companion.core.vtbt import VtAssignment
 
+#: A state or sighting older than this many ticks is useless for pursuit.
+LIVE_TICKS = 3
+#: ...but never drop data younger than this in wall seconds: at a high ``--speed`` a tick is a
+#: few tens of milliseconds, less than the jitter of a loaded loopback.
+JITTER_FLOOR_WALL_S = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class Freshness:
+    """How long peer data stays usable, in seconds of simulated time.
+
+    Attributes:
+        tick_s: simulated seconds per step (the mission's ``tick_s``), for extrapolation.
+        live_s: the bound for a peer's state and a target sighting.
+        assignment_s: the bound for a virtual-target assignment.
+    """
+
+    tick_s: float
+    live_s: float
+    assignment_s: float
+
+    def __post_init__(self) -> None:
+        if not (self.tick_s > 0 and self.live_s > 0 and self.assignment_s > 0):
+            raise ValueError(f"freshness bounds must be > 0, got {self}")
+
+    @classmethod
+    def for_mission(cls, tick_s: float, speed: float = 1.0) -> Freshness:
+        """The rule for a mission ticking every ``tick_s`` flown at ``speed`` × real time."""
+        if not speed > 0:
+            raise ValueError(f"speed must be > 0, got {speed}")
+        live_s = max(LIVE_TICKS * tick_s, JITTER_FLOOR_WALL_S * speed)
+        return cls(tick_s=tick_s, live_s=live_s, assignment_s=2 * live_s)
+
 
 @dataclass(frozen=True, slots=True)
 class PeerState:
-    """A peer's last reported state (positions in cells, velocity in cells per step)."""
+    """A peer's last reported state (positions in cells, velocity in cells per step).
+
+    ``as_of_s`` is when the report was true (simulated seconds on the table's clock).
+    """
 
     sysid: int
     x: float
     y: float
     role: str
-    received_s: float
+    as_of_s: float
     vx: float = 0.0
     vy: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
 class Sighting:
-    """A target sighting (own ADS-B or shared by a peer); velocity in cells per step."""
+    """A target sighting (own ADS-B or shared by a peer); velocity in cells per step.
+
+    ``as_of_s`` is when the target was there (simulated seconds on the table's clock).
+    """
 
     x: float
     y: float
     vx: float | None
     vy: float | None
     source_sysid: int
-    received_s: float
+    as_of_s: float
 
 
 @dataclass
@@ -45,16 +101,23 @@ class PeerTable:
 
     Args:
         own_sysid: our sysid (our own reports are never stored as a peer's).
+        freshness: the staleness rule (see the module docstring).
     """
 
     own_sysid: int
+    freshness: Freshness
     peers: dict[int, PeerState] = field(default_factory=dict)
     offline: set[int] = field(default_factory=set)
     sighting: Sighting | None = None
     assignment: VtAssignment | None = None
-    assignment_received_s: float | None = None
+    assignment_as_of_s: float | None = None
     pending_obstacles: set[Cell] = field(default_factory=set)
     ended: tuple[str, int | None] | None = None
+
+    def _fresh(self, as_of_s: float, now_s: float, bound_s: float) -> bool:
+        return now_s - as_of_s <= bound_s
+
+    # -- updates -------------------------------------------------------------------------------
 
     def update_state(
         self,
@@ -64,11 +127,13 @@ class PeerTable:
         role: str,
         now_s: float,
         velocity: tuple[float, float] = (0.0, 0.0),
+        age_s: float = 0.0,
     ) -> None:
-        """A peer's state arrived (``velocity`` in cells per step)."""
-        if sysid == self.own_sysid:
+        """A peer's state arrived at ``now_s``, ``age_s`` old (``velocity`` in cells per step)."""
+        as_of_s = now_s - age_s
+        if sysid == self.own_sysid or not self._fresh(as_of_s, now_s, self.freshness.live_s):
             return
-        self.peers[sysid] = PeerState(sysid, x, y, role, now_s, velocity[0], velocity[1])
+        self.peers[sysid] = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1])
         self.offline.discard(sysid)
 
     def set_offline(self, sysid: int) -> None:
@@ -76,20 +141,26 @@ class PeerTable:
         self.peers.pop(sysid, None)
         self.offline.add(sysid)
 
-    def update_sighting(self, sighting: Sighting) -> None:
-        """A sighting arrived; the newest (by receive time) wins."""
-        if self.sighting is None or sighting.received_s >= self.sighting.received_s:
+    def update_sighting(self, sighting: Sighting, now_s: float) -> None:
+        """A sighting arrived at ``now_s``; the newest (by ``as_of_s``) wins."""
+        if not self._fresh(sighting.as_of_s, now_s, self.freshness.live_s):
+            return
+        if self.sighting is None or sighting.as_of_s >= self.sighting.as_of_s:
             self.sighting = sighting
 
-    def update_assignment(self, assignment: VtAssignment, now_s: float) -> None:
-        """An assignment arrived; the latest wins, except an older term of the same main hunter
-        (a late duplicate). Terms are each main hunter's own election step, so the terms of
-        two different main hunters say nothing about which is newer."""
+    def update_assignment(self, assignment: VtAssignment, now_s: float, age_s: float = 0.0) -> None:
+        """An assignment arrived at ``now_s``, ``age_s`` old; the latest wins, except an older
+        term of the same main hunter (a late duplicate). Terms are each main hunter's own
+        election step, so the terms of two different main hunters say nothing about which is
+        newer."""
+        as_of_s = now_s - age_s
+        if not self._fresh(as_of_s, now_s, self.freshness.assignment_s):
+            return
         last = self.assignment
         if last is not None and assignment.main == last.main and assignment.term < last.term:
             return
         self.assignment = assignment
-        self.assignment_received_s = now_s
+        self.assignment_as_of_s = as_of_s
 
     def add_obstacles(self, cells: list[Cell]) -> None:
         """Obstacle cells a peer discovered; the next tick applies them."""
@@ -108,47 +179,57 @@ class PeerTable:
 
     # -- queries ------------------------------------------------------------------------------
 
-    def live_peers(
-        self, now_s: float, max_age_s: float, tick_s: float | None = None
-    ) -> tuple[PeerObs, ...]:
-        """Peers heard from within ``max_age_s``, by sysid, moved on to ``now_s``.
+    def live_peers(self, now_s: float) -> tuple[PeerObs, ...]:
+        """Fresh peers, by sysid, moved on to ``now_s``.
 
-        A peer's report is up to a tick old; projected with its velocity (``tick_s`` = wall
-        seconds per step), every tracker sees the others where they are now, so the main-hunter
-        election agrees across trackers instead of each seeing the others a tick behind.
+        A peer's report is up to a tick old; projected with its velocity, every tracker sees
+        the others where they are now, so the main-hunter election agrees across trackers
+        instead of each seeing the others a tick behind.
         """
         out = []
         for p in sorted(self.peers.values(), key=lambda p: p.sysid):
-            age_s = now_s - p.received_s
-            if age_s > max_age_s:
+            if not self._fresh(p.as_of_s, now_s, self.freshness.live_s):
                 continue
-            steps = max(0.0, age_s) / tick_s if tick_s else 0.0
+            steps = max(0.0, now_s - p.as_of_s) / self.freshness.tick_s
             out.append(
-                PeerObs(sysid=p.sysid, x=p.x + p.vx * steps, y=p.y + p.vy * steps, role=p.role)
+                PeerObs(
+                    sysid=p.sysid,
+                    x=p.x + p.vx * steps,
+                    y=p.y + p.vy * steps,
+                    role=p.role,
+                    age_steps=int(steps),
+                )
             )
         return tuple(out)
 
-    def target(self, now_s: float, max_age_s: float, tick_s: float) -> TargetObs | None:
-        """The freshest sighting within ``max_age_s``, moved on to ``now_s``.
+    def fresh_sighting(self, now_s: float) -> Sighting | None:
+        """The newest sighting if it is still fresh at ``now_s``, as it was reported."""
+        s = self.sighting
+        if s is None or not self._fresh(s.as_of_s, now_s, self.freshness.live_s):
+            return None
+        return s
+
+    def target(self, now_s: float) -> TargetObs | None:
+        """The freshest sighting, moved on to ``now_s``.
 
         A sighting is up to a message period plus a tick old when it is used; at pursuit
         distances that is the difference between "caught" and "one cell behind", so a sighting
-        with a velocity is extrapolated by its age (``tick_s`` = wall seconds per step).
+        with a velocity is extrapolated by its age.
         """
-        s = self.sighting
-        if s is None or now_s - s.received_s > max_age_s:
+        s = self.fresh_sighting(now_s)
+        if s is None:
             return None
-        age = max(0.0, now_s - s.received_s) / tick_s if tick_s > 0 else 0.0
+        age = max(0.0, now_s - s.as_of_s) / self.freshness.tick_s
         x, y = s.x, s.y
         if s.vx is not None and s.vy is not None:
             x, y = x + s.vx * age, y + s.vy * age
         return TargetObs(x=x, y=y, vx=s.vx, vy=s.vy, age_steps=int(age))
 
-    def fresh_assignment(self, now_s: float, max_age_s: float, step: int) -> VtAssignment | None:
-        """The last assignment if received within ``max_age_s``, stamped with ``step``."""
+    def fresh_assignment(self, now_s: float, step: int) -> VtAssignment | None:
+        """The last assignment if it is still fresh at ``now_s``, stamped with ``step``."""
         a = self.assignment
-        if a is None or self.assignment_received_s is None:
+        if a is None or self.assignment_as_of_s is None:
             return None
-        if now_s - self.assignment_received_s > max_age_s:
+        if not self._fresh(self.assignment_as_of_s, now_s, self.freshness.assignment_s):
             return None
         return VtAssignment(term=a.term, main=a.main, targets=a.targets, base=a.base, step=step)

@@ -1,15 +1,19 @@
-"""Versioned JSON payloads of the peer bus, and the stale/duplicate filter (DESIGN §7).
+"""Versioned JSON payloads of the peer bus, their core objects, and the duplicate filter.
 
 Every payload is one pydantic model with the envelope ``v`` (schema major version), ``type``
 (the topic kind), ``sysid``, ``epoch`` (boot id: the sender's start time in ms, so a reboot is a
 larger epoch), ``seq`` (per-sender counter) and ``t`` (sender wall time, s). Floats must be finite.
 Unknown extra fields are ignored, so a v1 sender may add fields without breaking v1 readers.
 
+This module is the one place where wire models and core objects meet: ``VtAssignmentMsg.of`` and
+``.to_core`` for the core's ``VtAssignment``, ``ObstaclesMsg.to_core`` for obstacle cells,
+``NedModel``/``VelocityModel`` for positions and velocities.
+
 ``PeerFilter`` decides what a receiver keeps: it drops its own messages, payloads whose ``type``
-does not match the topic, stale ones (``t`` older than a per-kind bound, judged on the receiver's
-clock) and duplicates (``seq`` not newer than the last accepted from the same sender, epoch and
-kind; an older epoch is a previous boot). Status messages are never stale: they are retained and
-the offline one is a will written at connect time.
+does not match the topic, and duplicates (``seq`` not newer than the last accepted from the same
+sender, epoch and kind; an older epoch is a previous boot). It also measures each message's
+transit age without trusting the sender's clock; whether that age makes the data too old to use
+is decided once, by the core's ``PeerTable`` (see ``companion/core/peers.py``).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
+from companion.core.vtbt import VtAssignment
 from companion.errors import ProtocolError
 from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.topics import TopicKind, TopicRef
@@ -129,12 +134,35 @@ class VtAssignmentMsg(Envelope):
     main_sysid: SysId
     targets: dict[SysId, CellModel]
 
+    @classmethod
+    def of(cls, assignment: VtAssignment, envelope: Mapping[str, Any]) -> VtAssignmentMsg:
+        """The wire form of a core assignment, under ``envelope`` (``Stamper.envelope``).
+
+        ``base`` and ``step`` stay with the sender: the step is its own tick count, which means
+        nothing to a receiver, and the receiver dates the assignment by its arrival instead.
+        """
+        return cls(
+            **envelope,
+            term=assignment.term,
+            main_sysid=assignment.main,
+            targets=dict(assignment.targets),
+        )
+
+    def to_core(self) -> VtAssignment:
+        """The core assignment (``base`` None, ``step`` 0: see ``of``)."""
+        targets = {int(sysid): (cell[0], cell[1]) for sysid, cell in self.targets.items()}
+        return VtAssignment(term=self.term, main=self.main_sysid, targets=targets)
+
 
 class ObstaclesMsg(Envelope):
     """``map/obstacles`` (QoS 1): obstacle cells a tracker discovered."""
 
     type: Literal["obstacles"] = "obstacles"
     cells: Annotated[list[CellModel], Field(max_length=MAX_OBSTACLE_CELLS)]
+
+    def to_core(self) -> list[Cell]:
+        """The obstacle cells as core cells."""
+        return [(x, y) for x, y in self.cells]
 
 
 class EventMsg(Envelope):
@@ -230,24 +258,13 @@ class Stamper:
         return {"sysid": self.sysid, "epoch": self.epoch, "seq": self.next_seq(), "t": t}
 
 
-#: Default staleness bounds per kind, seconds; None = never stale.
-DEFAULT_STALE_AFTER_S: Mapping[TopicKind, float | None] = {
-    TopicKind.STATE: 2.0,
-    TopicKind.TARGET: 2.0,
-    TopicKind.VT_ASSIGNMENT: 5.0,
-    TopicKind.STATUS: None,
-    TopicKind.OBSTACLES: None,
-    TopicKind.EVENT: None,
-}
-
-
 #: Messages per sender over which the smallest receive lag is taken (see ``PeerFilter``).
 LAG_WINDOW = 32
 
 
 @dataclass
 class PeerFilter:
-    """The receiver's keep/drop decision.
+    """The receiver's keep/drop decision, and the transit age of what it keeps.
 
     Ages are measured without trusting the sender's clock to agree with ours. Each message's
     lag (receive time minus its stamp ``t``) is the transit time plus the clock offset; the
@@ -258,16 +275,12 @@ class PeerFilter:
 
     Args:
         own_sysid: our sysid (our own messages come back from the broker and are dropped).
-        stale_after_s: per-kind staleness bound.
 
     Attributes:
         drops: dropped messages by reason.
     """
 
     own_sysid: int
-    stale_after_s: Mapping[TopicKind, float | None] = field(
-        default_factory=lambda: dict(DEFAULT_STALE_AFTER_S)
-    )
     drops: Counter[str] = field(default_factory=Counter)
     _last: dict[tuple[int, TopicKind], tuple[int, int]] = field(default_factory=dict)
     _lags: dict[tuple[int, int], deque[float]] = field(default_factory=dict)
@@ -294,10 +307,7 @@ class PeerFilter:
             return "topic_mismatch"
         if message.sysid == self.own_sysid:
             return "own"
-        bound = self.stale_after_s.get(kind)
         self.last_age_s = self.age_s(message, now_s)
-        if bound is not None and self.last_age_s > bound:
-            return "stale"
         key = (message.sysid, kind)
         last = self._last.get(key)
         if last is not None:
@@ -312,8 +322,3 @@ class PeerFilter:
     def count(self, reason: str) -> None:
         """Count a drop decided elsewhere (foreign topic, invalid payload)."""
         self.drops[reason] += 1
-
-
-def cells_of(message: ObstaclesMsg) -> list[Cell]:
-    """The obstacle cells as core cells."""
-    return [(x, y) for x, y in message.cells]

@@ -1,8 +1,8 @@
-"""MQTT topic builders and parsers for one mission (DESIGN §7).
+"""MQTT topic builders and parsers for one mission.
 
 Every topic lives under ``uavtrack/<mission>/``. ``Topics.parse`` is how receivers filter by topic:
-amqtt delivers retained messages nobody subscribed to (ref §6.2), so anything that does not parse
-to a known kind is dropped before its payload is looked at.
+amqtt hands a new client retained messages of topics it never subscribed to, so anything that
+does not parse to a known kind is dropped before its payload is looked at.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ _MISSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
 class TopicKind(Enum):
-    """The message kinds of DESIGN §7; the value is the payload's ``type`` field."""
+    """The message kinds of the peer bus; the value is the payload's ``type`` field."""
 
     STATE = "state"
     STATUS = "status"

@@ -8,7 +8,7 @@ import pytest
 
 from companion.adapters.channel import Channel
 from companion.adapters.mavlink_link import MavlinkLink
-from companion.adapters.mqtt_bus import MemoryBus, MemoryHub
+from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.errors import LinkLost
 
 
