@@ -1,0 +1,1 @@
+"""The flight of one companion: take-off, tracking, failsafes, peers and the finish."""
