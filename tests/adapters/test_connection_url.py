@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from companion.adapters.mavlink_link import Endpoint, parse_connection_url
 from companion.adapters.broker_url import BrokerAddress, parse_broker_url
+from companion.adapters.mavlink_link import Endpoint, parse_connection_url
 from companion.core import mission
 from companion.errors import (
     COMPANION_ERRORS,

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from companion.adapters.mqtt_bus import MemoryBus, MemoryHub
+from companion.adapters.memory_bus import MemoryBus, MemoryHub
+from companion.adapters.peer_bus import InboundMessage
 from companion.core.geometry import LocalNED
+from companion.core.vtbt import VtAssignment
 from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.topics import TopicKind
 
@@ -18,12 +20,15 @@ class FakeClock:
         return self.t
 
 
-def _drain(bus: MemoryBus) -> list[tuple[TopicKind, int]]:
+def _drain_messages(bus: MemoryBus) -> list[InboundMessage]:
     out = []
     while len(bus._inbound):
-        m = bus._inbound.get_nowait()
-        out.append((m.kind, m.message.sysid))
+        out.append(bus._inbound.get_nowait())
     return out
+
+
+def _drain(bus: MemoryBus) -> list[tuple[TopicKind, int]]:
+    return [(m.kind, m.message.sysid) for m in _drain_messages(bus)]
 
 
 @pytest.mark.asyncio
@@ -41,7 +46,7 @@ async def test_memory_bus_delivers_filters_and_wills() -> None:
         assert b.drops["foreign_topic"] == 1
         assert b.drops["invalid"] == 1
 
-        # a state from a's clock 5 s ago is stale for b
+        # a state stamped 5 s before a's usual lag reaches b 5 s old: kept, with its age
         a_clock.t -= 5.0
         await a.publish_state(
             position_ned=LocalNED(0, 0, -20),
@@ -51,8 +56,9 @@ async def test_memory_bus_delivers_filters_and_wills() -> None:
             planner="straight",
             status="tracking",
         )
-        _drain(b)
-        assert b.drops["stale"] == 1
+        (state,) = _drain_messages(b)
+        assert (state.kind, state.age_s) == (TopicKind.STATE, pytest.approx(5.0))
+        assert "stale" not in b.drops
 
         async with MemoryBus(hub, "m", 4, clock=clock) as c:
             _drain(b)
@@ -65,3 +71,24 @@ async def test_memory_bus_delivers_filters_and_wills() -> None:
     async with MemoryBus(hub, "m", 5, clock=clock) as late:
         kinds = _drain(late)
     assert sorted(kinds) == [(TopicKind.STATUS, 2), (TopicKind.STATUS, 3), (TopicKind.STATUS, 4)]
+
+
+@pytest.mark.asyncio
+async def test_an_assignment_arrives_as_the_core_object() -> None:
+    hub = MemoryHub()
+    sent = VtAssignment(term=7, main=2, targets={2: (5, 5), 3: (5, 8)}, base=(5, 5), step=7)
+    async with MemoryBus(hub, "m", 2) as a, MemoryBus(hub, "m", 3) as b:
+        _drain(b)
+        msg = await a.publish_assignment(sent)
+        (inbound,) = _drain_messages(b)
+    assert inbound.message == msg
+    assert inbound.assignment == VtAssignment(term=7, main=2, targets={2: (5, 5), 3: (5, 8)})
+    assert inbound.obstacles is None
+
+
+@pytest.mark.asyncio
+async def test_publishing_on_a_closed_bus_is_counted_not_raised() -> None:
+    bus = MemoryBus(MemoryHub(), "m", 2)
+    await bus.publish_event("aborted")
+    assert bus.send_drops["not_connected"] == 1
+    assert bus.sent["event"] == 1

@@ -17,8 +17,10 @@ import aiomqtt
 import pytest
 
 from companion.adapters.broker import EmbeddedBroker
-from companion.adapters.mqtt_bus import InboundMessage, MqttBus
+from companion.adapters.mqtt_bus import MqttBus
+from companion.adapters.peer_bus import InboundMessage
 from companion.core.geometry import LocalNED
+from companion.core.vtbt import VtAssignment
 from companion.errors import BusError
 from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_wire import (
@@ -91,10 +93,11 @@ async def test_every_message_type_round_trips(broker: LocalBroker, tmp_path: Pat
         assert isinstance(got, TargetMsg)
         assert (got.cell, got.velocity_ned, got.age_s) == ((9, 3), None, 0.2)
 
-        await a.publish_assignment(term=4, main_sysid=2, targets={3: (10, 6), 4: (10, 0)})
-        got = (await _next_matching(b, _is(TopicKind.VT_ASSIGNMENT, 2))).message
-        assert isinstance(got, VtAssignmentMsg)
-        assert got.targets == {3: (10, 6), 4: (10, 0)}
+        sent = VtAssignment(term=4, main=2, targets={2: (9, 3), 3: (10, 6), 4: (10, 0)})
+        await a.publish_assignment(sent)
+        inbound = await _next_matching(b, _is(TopicKind.VT_ASSIGNMENT, 2))
+        assert isinstance(inbound.message, VtAssignmentMsg)
+        assert inbound.assignment == sent
 
         await a.publish_obstacles([(5, 5), (5, 6), (5, 5)])
         got = (await _next_matching(b, _is(TopicKind.OBSTACLES, 2))).message
@@ -218,7 +221,9 @@ async def test_reconnect_after_broker_restart_resubscribes(broker: LocalBroker) 
 
 
 @pytest.mark.asyncio
-async def test_stale_duplicate_invalid_and_foreign_are_dropped(broker: LocalBroker) -> None:
+async def test_duplicate_invalid_and_foreign_are_dropped_and_late_ones_aged(
+    broker: LocalBroker,
+) -> None:
     host, port = broker.url.removeprefix("mqtt://").split(":")
     async with aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw:
         # retained junk on a topic only `raw` subscribes to: amqtt hands it to every new client
@@ -252,7 +257,7 @@ async def test_stale_duplicate_invalid_and_foreign_are_dropped(broker: LocalBrok
             await raw.publish(prefix + "events", event(5, now), qos=1)
             await raw.publish(prefix + "events", event(5, now), qos=1)  # duplicate
             await raw.publish(prefix + "events", event(4, now), qos=1)  # older
-            await raw.publish(prefix + "uav/7/state", state(6, now - 60.0))  # stale
+            await raw.publish(prefix + "uav/7/state", state(6, now - 60.0), qos=1)  # late
             await raw.publish(prefix + "uav/7/state", state(7, now), qos=1)
             await raw.publish(prefix + "events", b"{not json", qos=1)
             await raw.publish(prefix + "uav/8/state", state(8, now), qos=1)  # sysid mismatch
@@ -267,11 +272,15 @@ async def test_stale_duplicate_invalid_and_foreign_are_dropped(broker: LocalBrok
         await raw.publish("elsewhere/retained", b"", qos=1, retain=True)
     assert [(m.kind, m.message.seq) for m in kept] == [
         (TopicKind.EVENT, 5),
+        (TopicKind.STATE, 6),
         (TopicKind.STATE, 7),
         (TopicKind.EVENT, 9),
     ]
+    # the bus only measures how late a message is; the peer table judges it
+    assert kept[1].age_s > 59.0
+    assert kept[2].age_s < 5.0
     assert b.drops["duplicate"] == 2
-    assert b.drops["stale"] == 1
+    assert "stale" not in b.drops
     assert b.drops["invalid"] == 1
     assert b.drops["topic_mismatch"] == 1
     assert all(m.topic.startswith(prefix) for m in kept)
@@ -291,6 +300,26 @@ async def test_wait_connected_fails_without_broker() -> None:
         await bus.publish_event("aborted")
         assert bus.send_drops == {}
         assert bus.queued == 1
+
+
+@pytest.mark.asyncio
+async def test_a_crashed_session_loop_cancels_the_user_at_once_and_raises_bus_error(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from companion.adapters.broker import free_port
+
+    bus = MqttBus(f"mqtt://127.0.0.1:{free_port()}", MISSION, 2)
+
+    def broken_client() -> aiomqtt.Client:
+        raise RuntimeError("no client today")
+
+    monkeypatch.setattr(bus, "_make_client", broken_client)
+    started = time.monotonic()
+    with pytest.raises(BusError, match=r"bus 2: session loop crashed: RuntimeError: no client"):
+        async with bus:
+            await asyncio.sleep(30)  # the user's own wait: cancelled by the crash
+    assert time.monotonic() - started < 5.0
+    assert [m async for m in bus.messages()] == []  # and the inbound stream has ended
 
 
 @pytest.mark.asyncio
@@ -351,8 +380,9 @@ async def test_a_password_protected_broker_admits_only_the_right_credentials(
     password: str | None,
     admitted: bool,
 ) -> None:
-    """Reliability matrix T9 (first half) on mosquitto: a refused CONNACK is a clear, immediate
-    error (no retrying with credentials that cannot work), and the right ones get a session."""
+    """Reliability matrix T9 (first half, docs/architecture.md) on mosquitto: a refused CONNACK
+    is a clear, immediate error (no retrying with credentials that cannot work), and the right
+    ones get a session."""
     async with MosquittoBroker(tmp_path, password_file=mosquitto_passwords) as broker:
         bus = MqttBus(broker.url, MISSION, 2, username=username, password=password)
         async with bus:
@@ -418,8 +448,9 @@ def fleet_broker(tmp_path: Path) -> tuple[int, str]:
 async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeover(
     tmp_path: Path, fleet_broker: tuple[int, str]
 ) -> None:
-    """Reliability matrix T9 (second half) with docs/mosquitto/: uav2's credentials cannot
-    publish as uav4, and cannot knock uav3 off the broker with uav3's client id."""
+    """Reliability matrix T9 (second half, docs/architecture.md) with docs/mosquitto/: uav2's
+    credentials cannot publish as uav4, and cannot knock uav3 off the broker with uav3's
+    client id."""
     port, config = fleet_broker
     async with MosquittoBroker(tmp_path, port=port, config_text=config) as broker:
         uav3 = MqttBus(broker.url, MISSION, 3, username="uav3", password="pw-uav3")

@@ -1,4 +1,4 @@
-"""MQTT payload schemas, topics and the stale/duplicate filter."""
+"""MQTT payload schemas, their core objects, topics, and the duplicate filter with its ages."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from companion.core.vtbt import VtAssignment
 from companion.errors import ProtocolError
 from companion.protocol.peer_wire import (
     LAG_WINDOW,
@@ -110,25 +111,23 @@ def test_filter_duplicates_and_epochs() -> None:
     assert f.check(EVENTS, _event(sysid=2, seq=50), 50.0) == "own"
 
 
-def test_filter_staleness_per_kind() -> None:
+def test_the_filter_measures_ages_but_drops_nothing_for_age() -> None:
     f = PeerFilter(own_sysid=2)
     ref = TopicRef(TopicKind.STATE, 3)
     # The first message sets the sender's baseline (transit plus clock offset) ...
     assert f.check(ref, _state(1, 50.0), now_s=50.01) is None
-    # ... against which one that arrives 3 s later than its stamp says is stale (bound 2 s)
-    assert f.check(ref, _state(2, 47.0), now_s=50.02) == "stale"
-    assert f.check(ref, _state(3, 48.5), now_s=50.02) is None
-    # events and status never go stale (QoS 1 / retained / will)
+    assert f.last_age_s == 0.0
+    # ... against which one that arrives 3 s later than its stamp says is 3 s old: kept, the
+    # peer table decides whether that is too old
+    assert f.check(ref, _state(2, 47.0), now_s=50.02) is None
+    assert f.last_age_s == pytest.approx(3.01)
     assert f.check(EVENTS, _event(t=0.0), now_s=1e6) is None
-    f2 = PeerFilter(own_sysid=2, stale_after_s={TopicKind.STATE: 10.0})
-    assert f2.check(ref, _state(1, 50.0), now_s=50.0) is None
-    assert f2.check(ref, _state(2, 41.0), now_s=50.0) is None
 
 
 @pytest.mark.parametrize("skew_s", [-5.0, 5.0, 3600.0], ids=["behind-5s", "ahead-5s", "hour"])
-def test_a_peer_with_a_skewed_clock_is_neither_stale_nor_young(skew_s: float) -> None:
-    # Reliability matrix T13: drones without NTP. Transit times are 5..40 ms; the sender's
-    # stamps are off by skew_s. Every fresh message is kept and aged by its transit only.
+def test_a_peer_with_a_skewed_clock_is_aged_by_its_transit_only(skew_s: float) -> None:
+    # Reliability matrix T13 (docs/architecture.md): drones without NTP. Transit times are
+    # 5..40 ms; the sender's stamps are off by skew_s. Every message is aged by its transit.
     f = PeerFilter(own_sysid=2)
     ref = TopicRef(TopicKind.STATE, 3)
     transits = [0.012, 0.005, 0.040, 0.020, 0.007, 0.031] * 6
@@ -139,7 +138,8 @@ def test_a_peer_with_a_skewed_clock_is_neither_stale_nor_young(skew_s: float) ->
     # a message that sat 3 s in a queue is still found out
     late = len(transits)
     sent = 100.0 + 0.1 * late
-    assert f.check(ref, _state(late, sent + skew_s), now_s=sent + 3.0) == "stale"
+    assert f.check(ref, _state(late, sent + skew_s), now_s=sent + 3.0) is None
+    assert f.last_age_s == pytest.approx(3.0 - 0.005)
 
 
 def test_a_clock_stepped_back_is_forgotten_after_a_window() -> None:
@@ -148,13 +148,14 @@ def test_a_clock_stepped_back_is_forgotten_after_a_window() -> None:
     for seq in range(LAG_WINDOW):
         assert f.check(ref, _state(seq, 100.0 + seq), now_s=100.0 + seq) is None
     # NTP steps the sender's clock 10 s back: its messages look 10 s late ...
-    verdicts = [
-        f.check(ref, _state(LAG_WINDOW + k, 90.0 + LAG_WINDOW + k), now_s=100.0 + LAG_WINDOW + k)
-        for k in range(LAG_WINDOW + 2)
-    ]
-    assert verdicts[0] == "stale"
+    ages = []
+    for k in range(LAG_WINDOW + 2):
+        sent, now = 90.0 + LAG_WINDOW + k, 100.0 + LAG_WINDOW + k
+        assert f.check(ref, _state(LAG_WINDOW + k, sent), now_s=now) is None
+        ages.append(f.last_age_s)
+    assert ages[0] == pytest.approx(10.0)
     # ... until the window no longer holds a lag from before the step
-    assert verdicts[-1] is None
+    assert ages[-1] == pytest.approx(0.0)
 
 
 def test_filter_rejects_topic_payload_mismatch() -> None:
@@ -199,3 +200,24 @@ def test_mission_name_must_be_a_topic_level() -> None:
         Topics("a/b")
     with pytest.raises(ValueError, match="topic level"):
         Topics("#")
+
+
+ASSIGNMENT = VtAssignment(term=4, main=3, targets={2: (9, 7), 4: (9, 1)}, base=(9, 4), step=12)
+
+
+def test_an_assignment_crosses_the_wire_as_the_core_object() -> None:
+    msg = VtAssignmentMsg.of(ASSIGNMENT, Stamper(3, 1000).envelope(50.0))
+    back = decode(encode(msg))
+    assert isinstance(back, VtAssignmentMsg)
+    assert (back.sysid, back.term, back.main_sysid) == (3, 4, 3)
+    # base and step are the sender's: the receiver dates an assignment by its arrival
+    assert back.to_core() == VtAssignment(term=4, main=3, targets={2: (9, 7), 4: (9, 1)})
+
+
+def test_obstacle_cells_come_back_as_core_cells() -> None:
+    msg = ObstaclesMsg(**ENV, cells=[(1, 2), (3, 4)])
+    back = decode(encode(msg))
+    assert isinstance(back, ObstaclesMsg)
+    cells = back.to_core()
+    assert cells == [(1, 2), (3, 4)]
+    assert all(type(c) is tuple for c in cells)
