@@ -1,0 +1,312 @@
+"""PeerExchange in one process: two trackers on a MemoryHub, one manual clock, no sockets."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+
+import pytest
+
+from companion.adapters.memory_bus import MemoryBus, MemoryHub
+from companion.core.geometry import LocalNED
+from companion.core.mission import Mission, load_mission, shipped_missions_dir
+from companion.core.pursuer import Decision
+from companion.core.vtbt import VtAssignment
+from companion.flight.peer_exchange import PeerExchange
+from companion.protocol.mavlink_codec import TargetSighting, VelocityNED
+
+US, PEER = 2, 3
+#: 5 m/s East is one cell per step on the mission below (5 m cells, 1 s ticks)
+ONE_CELL_EAST = VelocityNED(north_m_s=0.0, east_m_s=5.0, down_m_s=0.0)
+
+
+class ManualClock:
+    """Wall seconds that move only when a test says so."""
+
+    def __init__(self, t: float = 1000.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class SenderClock:
+    """A sender's bus clock: the shared time, ``delay_s`` behind, so its next message is late."""
+
+    def __init__(self, clock: ManualClock) -> None:
+        self.clock = clock
+        self.delay_s = 0.0
+
+    def __call__(self) -> float:
+        return self.clock() - self.delay_s
+
+
+@dataclass
+class Fleet:
+    clock: ManualClock
+    peer_clock: SenderClock
+    hub: MemoryHub
+    us: PeerExchange
+    us_bus: MemoryBus
+    peer: PeerExchange
+    peer_bus: MemoryBus
+
+
+@pytest.fixture
+def mission() -> Mission:
+    mission = load_mission(shipped_missions_dir() / "open_field.toml")
+    assert (mission.mission.tick_s, mission.map.cell_m) == (1.0, 5.0)
+    return mission
+
+
+async def settle() -> None:
+    """Let the exchanges' receive loops take what the hub delivered."""
+    for _ in range(5):
+        await asyncio.sleep(0)
+
+
+@contextlib.asynccontextmanager
+async def fleet(mission: Mission, speed: float = 1.0) -> AsyncIterator[Fleet]:
+    clock = ManualClock()
+    peer_clock = SenderClock(clock)
+    hub = MemoryHub()
+    name = mission.mission.name
+    async with (
+        MemoryBus(hub, name, US, clock=clock) as us_bus,
+        MemoryBus(hub, name, PEER, clock=peer_clock) as peer_bus,
+    ):
+        frame = mission.frame()
+        us = PeerExchange(us_bus, mission, frame, clock=clock, speed=speed)
+        peer = PeerExchange(peer_bus, mission, frame, clock=clock, speed=speed)
+        async with asyncio.TaskGroup() as tg:
+            loops = [tg.create_task(us.run()), tg.create_task(peer.run())]
+            try:
+                await settle()
+                yield Fleet(clock, peer_clock, hub, us, us_bus, peer, peer_bus)
+            finally:
+                for loop in loops:
+                    loop.cancel()
+
+
+def decision(role: str = "main", assignment: VtAssignment | None = None) -> Decision:
+    return Decision(
+        waypoints=(),
+        path=(),
+        role=role,  # type: ignore[arg-type]
+        goal=None,
+        planner="mtdstar",
+        plan_status=None,
+        expansions=0,
+        bound=None,
+        caught=False,
+        in_area=True,
+        vt_assignment=assignment,
+    )
+
+
+async def publish(exchange: PeerExchange, cells: tuple[float, float], d: Decision) -> None:
+    await exchange.publish(
+        position_ned=LocalNED(north_m=cells[1] * 5.0, east_m=cells[0] * 5.0, down_m=-20.0),
+        position_cells=cells,
+        velocity_ned=ONE_CELL_EAST,
+        decision=d,
+    )
+
+
+def sighting(clock: ManualClock, x: float, age_s: float = 0.0) -> TargetSighting:
+    return TargetSighting(
+        icao_address=0xABC,
+        callsign="TARGET",
+        cell=(int(x), 5),
+        position_cells=(x, 5.5),
+        position_ned=LocalNED(north_m=27.5, east_m=x * 5.0, down_m=-20.0),
+        velocity_ned=ONE_CELL_EAST,
+        time_s=clock() - age_s,
+    )
+
+
+@pytest.mark.asyncio
+async def test_a_peer_state_is_a_live_peer_moved_on_to_now(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        f.clock.t += 0.5
+        (peer,) = f.us.peers()
+    assert (peer.sysid, peer.role) == (PEER, "support")
+    assert (peer.x, peer.y) == pytest.approx((4.5, 2.0))  # half a step at one cell per step
+
+
+@pytest.mark.parametrize("speed", [1.0, 10.0], ids=["real-time", "speed-10"])
+@pytest.mark.asyncio
+async def test_a_state_is_dropped_by_the_one_rule_once_stale(
+    mission: Mission, speed: float
+) -> None:
+    async with fleet(mission, speed) as f:
+        live_wall_s = f.us.table.freshness.live_s / speed
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        f.clock.t += live_wall_s - 0.01
+        assert [p.sysid for p in f.us.peers()] == [PEER]
+        f.clock.t += 0.02
+        assert f.us.peers() == ()
+
+
+@pytest.mark.asyncio
+async def test_a_state_late_on_arrival_is_dropped_by_the_table_not_the_bus(
+    mission: Mission,
+) -> None:
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        f.clock.t += 0.1
+        # the next report sat in a queue for longer than the live bound (3 ticks = 3 s)
+        f.peer_clock.delay_s = 3.5
+        await publish(f.peer, (9.0, 9.0), decision("support"))
+        await settle()
+        (peer,) = f.us.peers()
+        assert peer.x == pytest.approx(4.1)  # still the first report, moved on by 0.1 step
+        assert "stale" not in f.us_bus.drops
+        f.clock.t += 3.0
+        assert f.us.peers() == ()
+
+
+@pytest.mark.asyncio
+async def test_a_relayed_sighting_is_dated_by_the_peers_age_plus_transit(
+    mission: Mission,
+) -> None:
+    async with fleet(mission) as f:
+        await publish(f.peer, (0.0, 0.0), decision())  # sets the peer's transit baseline
+        f.peer.own_sighting(sighting(f.clock, 10.0, age_s=0.4))
+        f.peer_clock.delay_s = 0.2  # the relay is 0.2 s in transit
+        await publish(f.peer, (0.0, 0.0), decision())
+        await settle()
+        relayed = f.us.fresh_sighting()
+        assert relayed is not None
+        assert relayed.source_sysid == PEER
+        assert relayed.as_of_s == pytest.approx(f.us.now_s() - 0.6)
+        target = f.us.target()
+        assert target is not None
+        assert target.x == pytest.approx(10.6)  # moved on by its 0.6 s at one cell per step
+
+
+@pytest.mark.asyncio
+async def test_an_older_relayed_sighting_does_not_displace_our_own(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        f.us.own_sighting(sighting(f.clock, 12.0))
+        f.peer.own_sighting(sighting(f.clock, 10.0, age_s=0.4))
+        await publish(f.peer, (0.0, 0.0), decision())
+        await settle()
+        own = f.us.fresh_sighting()
+        assert own is not None
+        assert (own.source_sysid, own.x) == (US, 12.0)
+
+
+@pytest.mark.asyncio
+async def test_our_own_sighting_is_published_once_with_its_age(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        f.us.own_sighting(sighting(f.clock, 10.0, age_s=0.25))
+        await publish(f.us, (0.0, 0.0), decision())
+        await publish(f.us, (0.0, 0.0), decision())
+        await settle()
+        assert f.us_bus.sent["target"] == 1
+        relayed = f.peer.fresh_sighting()
+        assert relayed is not None
+        assert (relayed.source_sysid, relayed.as_of_s) == (US, pytest.approx(f.clock() - 0.25))
+
+
+@pytest.mark.asyncio
+async def test_an_assignment_round_trips_as_a_typed_object(mission: Mission) -> None:
+    ours = VtAssignment(term=4, main=US, targets={US: (10, 5), PEER: (10, 8)}, base=(10, 5), step=4)
+    async with fleet(mission) as f:
+        await publish(f.us, (3.0, 5.0), decision("main", ours))
+        await settle()
+        received = f.peer.assignment(step=17)
+    assert received == VtAssignment(term=4, main=US, targets=dict(ours.targets), step=17)
+
+
+@pytest.mark.asyncio
+async def test_only_the_main_hunter_publishes_its_assignment(mission: Mission) -> None:
+    theirs = VtAssignment(term=4, main=PEER, targets={US: (10, 5), PEER: (10, 8)})
+    async with fleet(mission) as f:
+        await publish(f.us, (3.0, 5.0), decision("support", theirs))
+        await settle()
+        assert f.us_bus.sent["vt_assignment"] == 0
+        assert f.peer.assignment(step=1) is None
+
+
+@pytest.mark.asyncio
+async def test_an_assignment_expires_by_the_one_rule(mission: Mission) -> None:
+    ours = VtAssignment(term=4, main=US, targets={US: (10, 5), PEER: (10, 8)})
+    async with fleet(mission) as f:
+        await publish(f.us, (3.0, 5.0), decision("main", ours))
+        await settle()
+        f.clock.t += f.peer.table.freshness.assignment_s - 0.01
+        assert f.peer.assignment(step=5) is not None
+        f.clock.t += 0.02
+        assert f.peer.assignment(step=6) is None
+
+
+@pytest.mark.asyncio
+async def test_sensed_obstacles_are_published_once(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        f.us.sensed({(1, 1), (2, 2)})
+        await publish(f.us, (0.0, 0.0), decision())
+        await settle()
+        assert f.peer.take_obstacles() == ((1, 1), (2, 2))
+        f.us.sensed({(2, 2), (3, 3)})
+        await publish(f.us, (0.0, 0.0), decision())
+        await publish(f.us, (0.0, 0.0), decision())
+        await settle()
+        assert f.peer.take_obstacles() == ((3, 3),)
+        assert f.us_bus.sent["obstacles"] == 2
+
+
+@pytest.mark.parametrize("goes", ["clean-exit", "will"])
+@pytest.mark.asyncio
+async def test_an_offline_status_removes_the_peer(mission: Mission, goes: str) -> None:
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        assert [p.sysid for p in f.us.peers()] == [PEER]
+        if goes == "will":
+            f.peer_bus.kill()
+        else:
+            await f.peer_bus.__aexit__(None, None, None)
+        await settle()
+        assert f.us.peers() == ()
+        assert f.us.table.offline == {PEER}
+
+
+@pytest.mark.parametrize(
+    ("details", "ended"),
+    [
+        pytest.param({"by": 4, "step": 9}, ("caught", 4), id="caught-by-another"),
+        pytest.param({"step": 9}, ("caught", PEER), id="caught-by-the-sender"),
+    ],
+)
+@pytest.mark.asyncio
+async def test_an_ending_event_ends_the_chase(
+    mission: Mission, details: dict[str, int], ended: tuple[str, int]
+) -> None:
+    async with fleet(mission) as f:
+        await f.peer_bus.publish_event("failsafe", {"why": "not an ending"})
+        await settle()
+        assert f.us.ended is None
+        await f.peer_bus.publish_event("caught", details)
+        await settle()
+        assert f.us.ended == ended
+
+
+@pytest.mark.asyncio
+async def test_run_ends_when_the_bus_closes(mission: Mission) -> None:
+    hub = MemoryHub()
+    async with MemoryBus(hub, mission.mission.name, US) as bus:
+        exchange = PeerExchange(bus, mission, mission.frame(), clock=ManualClock())
+        async with asyncio.TaskGroup() as tg:
+            loop = tg.create_task(exchange.run())
+            await settle()
+            assert not loop.done()
+            await bus.__aexit__(None, None, None)
+    assert loop.done()
