@@ -732,7 +732,7 @@ class Companion:
             method=m.pursuers.method,
             vtbt=m.pursuers.vtbt,
             seed=m.mission.seed,
-            outcome=f.outcome.value,
+            outcome=f.outcome.value,  # type: ignore[arg-type]  # pydantic validates the value
             steps=f.steps,
             caught_step=f.caught_step if f.outcome is Outcome.CAUGHT else None,
             caught_by=f.caught_by if f.outcome is Outcome.CAUGHT else None,

@@ -30,7 +30,8 @@ import numpy as np
 from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Grid
 from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
-from companion.core.result import Outcome, RunResult, UavResult, track_length_cells
+from companion.core.outcome import Outcome
+from companion.core.result import RunResult, UavResult, track_length_cells
 from companion.core.signing import load_key_file
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
@@ -122,8 +123,8 @@ def result_from_truth(mission: Mission, mock_dir: Path) -> RunResult:
     }
     events = summary.get("events", [])
     caught = next((e for e in events if e["kind"] == "caught"), None)
-    outcomes: dict[str, Outcome] = {"caught": "caught", "escaped": "escaped", "timeout": "timeout"}
-    outcome: Outcome = outcomes.get(str(summary.get("outcome")), "aborted")
+    flown = (Outcome.CAUGHT, Outcome.ESCAPED, Outcome.TIMEOUT)
+    outcome = next((o for o in flown if o == summary.get("outcome")), Outcome.ABORTED)
     speed = mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
     final = (
         0.0

@@ -26,13 +26,15 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
+from companion.core.geometry import Point as Point
 from companion.core.grid import Cell, Grid
 from companion.core.mission import ConfigError, Mission, MissionMaps, build_maps
+from companion.core.outcome import Outcome
 from companion.core.sensing import cast_rays
 
-Point = tuple[float, float]
 EventKind = Literal["caught", "escaped", "collision", "failure"]
-Outcome = Literal["caught", "escaped", "timeout"]
+#: The world ends a chase by capture or escape, or runs out of steps; it never aborts one.
+WorldOutcome = Literal[Outcome.CAUGHT, Outcome.ESCAPED, Outcome.TIMEOUT]
 
 #: Distances below this (in cells) count as "already there"; far below any cell size.
 _EPS = 1e-9
@@ -171,7 +173,7 @@ class World:
             self.vehicles[sysid] = VehicleTruth(
                 sysid=sysid, x=cx, y=cy, speed_cells_per_step=speed, waypoints=[]
             )
-        self._outcome: Literal["caught", "escaped"] | None = None
+        self._outcome: Literal[Outcome.CAUGHT, Outcome.ESCAPED] | None = None
 
     # -- set-up -------------------------------------------------------------------------------
 
@@ -252,12 +254,12 @@ class World:
         return self.time_steps * self.tick_s
 
     @property
-    def outcome(self) -> Outcome | None:
+    def outcome(self) -> WorldOutcome | None:
         """``caught``/``escaped`` once it happened, ``timeout`` at ``max_steps``, else None."""
         if self._outcome is not None:
             return self._outcome
         if self.step_index >= self.mission.mission.max_steps:
-            return "timeout"
+            return Outcome.TIMEOUT
         return None
 
     @property
@@ -382,13 +384,13 @@ class World:
         t.x, t.y = tx, ty
         t.leg = target_legs[_index_at(target_track, end_s)]
         if capture is not None:
-            self._outcome = "caught"
+            self._outcome = Outcome.CAUGHT
             t.vx_cells_per_step = t.vy_cells_per_step = 0.0
             event(capture[0], "caught", capture[1], (tx, ty))
         elif escape_s is not None:
             t.finished = True
             t.vx_cells_per_step = t.vy_cells_per_step = 0.0
-            self._outcome = "escaped"
+            self._outcome = Outcome.ESCAPED
             event(escape_s, "escaped", None, (tx, ty))
         # Time: a terminal event freezes the clock at its moment.
         self.time_steps = t0 + end_s * dt_steps

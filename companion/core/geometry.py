@@ -12,8 +12,16 @@ from dataclasses import dataclass
 
 from companion.core.grid import Cell
 
+#: A continuous grid position ``(x, y)`` in cells: East, North.
+Point = tuple[float, float]
+
 #: WGS-84 equatorial radius; the flat-earth approximation uses it for both axes.
 EARTH_RADIUS_M = 6_378_137.0
+
+
+def cell_centre(cell: Cell) -> Point:
+    """The continuous grid point at a cell's centre."""
+    return (cell[0] + 0.5, cell[1] + 0.5)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,7 +72,7 @@ class GridFrame:
             north_m=y_cells * self.cell_m, east_m=x_cells * self.cell_m, down_m=-altitude_m
         )
 
-    def ned_to_point(self, ned: LocalNED) -> tuple[float, float]:
+    def ned_to_point(self, ned: LocalNED) -> Point:
         """Continuous grid coordinates ``(x, y)`` in cells of a NED position."""
         return (ned.east_m / self.cell_m, ned.north_m / self.cell_m)
 

@@ -29,7 +29,8 @@ DIAGONAL_COST = 14142
 #: Sentinel for "no path / not reached"; larger than any real path cost on any sane map.
 INFINITE_COST = 1 << 62
 
-_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
+#: What a diagonal move costs beyond a straight one (the octile heuristic's second term).
+DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
 
 #: The eight moves as (dx, dy), straight ones first.
 MOVE_OFFSETS: tuple[Cell, ...] = (
@@ -50,7 +51,7 @@ def octile_cells(a: Cell, b: Cell) -> int:
     dy = abs(a[1] - b[1])
     if dx < dy:
         dx, dy = dy, dx
-    return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
+    return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
 
 
 class Grid:
@@ -197,7 +198,7 @@ class Grid:
         dy = abs(ay - by)
         if dx < dy:
             dx, dy = dy, dx
-        return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
 
     def step_cost(self, a: Cell, b: Cell) -> int | None:
         """Cost of the single move a→b, or None when it is not a legal move on this grid."""

@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from companion.core.geometry import Point, cell_centre
 from companion.core.grid import Cell, Grid
 
-Point = tuple[float, float]
 #: Margin in cells around the segment; covers float rounding and a little tracking error.
 _MARGIN = 1e-6
 
@@ -48,7 +48,7 @@ def shortcut(
     whose centre is in sight, and repeat. The first point of ``path`` is the start cell, which
     is skipped. The result never crosses a cell the path did not allow.
     """
-    centres = [(c[0] + 0.5, c[1] + 0.5) for c in path[1:]]
+    centres = [cell_centre(c) for c in path[1:]]
     if not centres:
         return []
     out: list[Point] = []

@@ -13,10 +13,10 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-SCHEMA = "uavtrack.result/1"
+from companion.core.geometry import Point
+from companion.core.outcome import Outcome
 
-Outcome = Literal["caught", "escaped", "timeout", "aborted"]
-Point = tuple[float, float]
+SCHEMA = "uavtrack.result/1"
 
 
 class UavResult(BaseModel):

@@ -55,9 +55,9 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from companion.core.geometry import Point, cell_centre
 from companion.core.grid import Cell, Grid
 
-Point = tuple[float, float]
 Assignment = Literal["paper", "hungarian"]
 
 
@@ -191,10 +191,6 @@ def slot_cells(n: int, n_above: int, target_cell: Cell, grid: Grid, spacing_t: i
     return cells
 
 
-def _cell_centre(cell: Cell) -> Point:
-    return (cell[0] + 0.5, cell[1] + 0.5)
-
-
 def virtual_targets(
     positions: Mapping[int, Point],
     target_cell: Cell,
@@ -232,7 +228,7 @@ def virtual_targets(
             f"target cell {target_cell} is outside the {grid.width}x{grid.height} grid"
         )
     if main is None:
-        main = nearest_tracker(positions, _cell_centre(target_cell))
+        main = nearest_tracker(positions, cell_centre(target_cell))
     elif main not in positions:
         raise ValueError(f"main hunter {main} is not among the trackers {sorted(positions)}")
     n = len(positions)
@@ -246,7 +242,7 @@ def virtual_targets(
         if others:
             cost = np.array(
                 [
-                    [math.dist(positions[sysid], _cell_centre(slot)) for slot in slots]
+                    [math.dist(positions[sysid], cell_centre(slot)) for slot in slots]
                     for sysid in others
                 ]
             )

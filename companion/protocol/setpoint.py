@@ -16,9 +16,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from companion.core.geometry import GridFrame, LocalNED
+from companion.core.geometry import Point as Point
 from companion.core.grid import Cell
-
-Point = tuple[float, float]  # continuous grid coordinates (x, y) in cells
 
 
 def cell_centre(cell: Cell) -> Point:

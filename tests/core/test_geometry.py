@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
+from companion.core.geometry import GlobalPosition, GridFrame, LocalNED, cell_centre
 
 FRAME = GridFrame(
     cell_m=5.0, width=120, height=60, origin=GlobalPosition(47.397742, 8.545594, 488.0)
@@ -52,3 +52,15 @@ def test_one_kilometre_north_is_about_nine_thousandths_of_a_degree() -> None:
 )
 def test_contains_ned(ned: LocalNED, inside: bool) -> None:
     assert FRAME.contains_ned(ned) is inside
+
+
+@pytest.mark.parametrize(
+    ("cell", "centre"),
+    [
+        pytest.param((0, 0), (0.5, 0.5), id="origin"),
+        pytest.param((3, 7), (3.5, 7.5), id="inside"),
+        pytest.param((-1, 2), (-0.5, 2.5), id="off-map"),
+    ],
+)
+def test_cell_centre_is_half_a_cell_in(cell: tuple[int, int], centre: tuple[float, float]) -> None:
+    assert cell_centre(cell) == centre

@@ -6,13 +6,18 @@ import zlib
 from collections.abc import Callable, Sequence
 from heapq import heappop, heappush
 
-from companion.core.grid import DIAGONAL_COST, INFINITE_COST, STRAIGHT_COST, Cell, Grid
+from companion.core.grid import (
+    DIAGONAL_COST,
+    DIAGONAL_EXTRA,
+    INFINITE_COST,
+    STRAIGHT_COST,
+    Cell,
+    Grid,
+)
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 
 #: How many expansions run between two reads of a time budget's clock.
 CLOCK_CHECK_INTERVAL = 64
-
-_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
 
 
 def checked_index(grid: Grid, cell: Cell, role: str) -> int:
@@ -132,7 +137,7 @@ class AStar:
         blocked = grid.blocked
         stride = grid.stride
         straight = STRAIGHT_COST
-        extra = _DIAGONAL_EXTRA
+        extra = DIAGONAL_EXTRA
         ab = self._ab
         goal_row, goal_col = divmod(t, stride)
         goal_row -= self._ab_offset

@@ -7,7 +7,14 @@ import math
 from collections.abc import Callable, Sequence
 from heapq import heapify, heappop, heappush
 
-from companion.core.grid import DIAGONAL_COST, INFINITE_COST, STRAIGHT_COST, Cell, Grid
+from companion.core.grid import (
+    DIAGONAL_COST,
+    DIAGONAL_EXTRA,
+    INFINITE_COST,
+    STRAIGHT_COST,
+    Cell,
+    Grid,
+)
 from companion.core.planning.astar import (
     CLOCK_CHECK_INTERVAL,
     checked_index,
@@ -19,7 +26,6 @@ from companion.core.planning.astar import (
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 
 INF = INFINITE_COST
-_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
 
 
 class _Search(enum.Enum):
@@ -126,8 +132,8 @@ class IARAStar:
         row, col = divmod(s, self.grid.stride)
         dx, dy = self._ab[col - self._goal_col], self._ab[row - self._goal_row]
         if dx > dy:
-            return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
-        return STRAIGHT_COST * dy + _DIAGONAL_EXTRA * dx
+            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
 
     # -- episodes -------------------------------------------------------------------------------
 
@@ -223,7 +229,7 @@ class IARAStar:
         self.iteration += 1
         g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
         goal_row, goal_col = self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
         g_goal = g[goal]
         heap = []
         if g_goal >= INF:
@@ -307,7 +313,7 @@ class IARAStar:
         straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         stride = self.grid.stride
-        straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, _DIAGONAL_EXTRA
+        straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
         root, goal = self._root, self._goal
         epsilon, iteration = self.epsilon, self.iteration
         count = 0

@@ -5,7 +5,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from heapq import heapify, heappop, heappush, heapreplace
 
-from companion.core.grid import DIAGONAL_COST, INFINITE_COST, STRAIGHT_COST, Cell, Grid
+from companion.core.grid import (
+    DIAGONAL_COST,
+    DIAGONAL_EXTRA,
+    INFINITE_COST,
+    STRAIGHT_COST,
+    Cell,
+    Grid,
+)
 from companion.core.planning.astar import (
     CLOCK_CHECK_INTERVAL,
     checked_index,
@@ -19,7 +26,6 @@ from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
 UNDER = 2 * INFINITE_COST
-_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
 #: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
 #: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
 REKEY_ALL_SHARE = 3
@@ -141,8 +147,8 @@ class MTDStarLite:
         row, col = divmod(s, self.grid.stride)
         dx, dy = self._ab[col - self._goal_col], self._ab[row - self._goal_row]
         if dx > dy:
-            return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
-        return STRAIGHT_COST * dy + _DIAGONAL_EXTRA * dx
+            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
 
     def calculate_key(self, s: int) -> tuple[int, int]:
         """``(min(g, rhs) + h(s, goal) + km, k2)``; ``(∞, ∞)`` for unreached states.
@@ -308,7 +314,7 @@ class MTDStarLite:
         open_ = self._open
         stride = self.grid.stride
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, _DIAGONAL_EXTRA
+        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
         km, paper, epoch = self.km, self._paper_tie_breaking, self._epoch
         heap = self._heap
         heap.clear()
@@ -358,7 +364,7 @@ class MTDStarLite:
         # a finite rhs, so it is free); diagonal ones test both.
         straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
-        straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, _DIAGONAL_EXTRA
+        straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
         start, goal, km, epoch = self._start, self._goal, self.km, self._epoch
         paper = self._paper_tie_breaking
         limit = expansion_limit(budget)
