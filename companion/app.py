@@ -28,11 +28,13 @@ from typing import cast
 from companion.adapters.mavlink_link import LinkStatusChanged, MavlinkLink, StatusText
 from companion.adapters.mqtt_bus import InboundMessage, MqttBus
 from companion.adapters.setpoint_streamer import SetpointStreamer
+from companion.core.decision import Decision, VtSource
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.grid import Cell
 from companion.core.mission import Mission
+from companion.core.observation import Observation, VehicleObs
 from companion.core.peers import PeerTable, Sighting
-from companion.core.pursuer import Decision, Observation, Pursuer, VehicleObs
+from companion.core.pursuer import Pursuer
 from companion.core.result import RunResult, UavResult, track_length_cells
 from companion.core.vtbt import VtAssignment
 from companion.errors import CompanionError, LinkLost
@@ -538,7 +540,7 @@ class Companion:
         if decision.planner:
             self.flight.planner_ticks[decision.planner] += 1
         self.flight.roles[decision.role] += 1
-        if str(decision.diagnostics.get("vt_source", "")).startswith("received"):
+        if decision.goal_notes.vt_source is VtSource.RECEIVED:
             self.flight.vt_followed_ticks += 1
         self.flight.steps = step + 1
         tx, ty = self._last_target
@@ -546,7 +548,7 @@ class Companion:
 
     def _check_end(self, step: int, decision: Decision) -> Outcome | None:
         if decision.caught:
-            by = decision.diagnostics.get("caught_by")
+            by = decision.caught_by
             self.flight.caught_by = int(by) if by is not None else self.settings.sysid
             self.flight.caught_step = step + 1
             self.flight.final_distance_cells = 0.0

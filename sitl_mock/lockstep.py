@@ -21,20 +21,15 @@ from typing import Any
 
 import numpy as np
 
+from companion.core.decision import Decision
 from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Cell
 from companion.core.mission import Mission
-from companion.core.pursuer import (
-    Decision,
-    Observation,
-    PeerObs,
-    Pursuer,
-    TargetObs,
-    VehicleObs,
-    VtAssignment,
-)
+from companion.core.observation import Observation, PeerObs, TargetObs, VehicleObs
+from companion.core.pursuer import Pursuer
 from companion.core.result import RunResult, UavResult, track_length_cells
 from companion.core.sensing import cells_from_rays
+from companion.core.vtbt import VtAssignment
 from sitl_mock.world import World
 
 ProgressCallback = Callable[[int, int], None]

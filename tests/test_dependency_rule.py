@@ -104,3 +104,8 @@ def test_the_checker_catches_a_violation(tmp_path: Path, source: str) -> None:
     bad.write_text(source)
     names = [name for _, name in _imports(bad)]
     assert any(n == f or n.startswith(f + ".") for n in names for f in CORE_FORBIDDEN)
+
+
+def test_behaviour_trees_never_import_the_pursuer() -> None:
+    """The pursuer builds the trees; the trees reach it only through the decision protocols."""
+    assert _violations("companion.core.behaviour", {"companion.core.pursuer"}) == []

@@ -14,6 +14,7 @@ side cells free (no corner cutting).
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
@@ -225,3 +226,35 @@ class Grid:
 
     def __repr__(self) -> str:
         return f"Grid({self.width}x{self.height}, blocked={self.blocked_count()})"
+
+
+def nearest_free_cell(grid: Grid, cell: Cell) -> Cell:
+    """The free cell nearest (Euclidean) to ``cell``, clamped onto the grid first.
+
+    Ties go to the smaller ``(dy, dx)`` offset in scan order, so the result is deterministic.
+
+    Raises:
+        ValueError: the grid has no free cell.
+    """
+    cx = min(max(cell[0], 0), grid.width - 1)
+    cy = min(max(cell[1], 0), grid.height - 1)
+    if grid.is_free((cx, cy)):
+        return (cx, cy)
+    best: Cell | None = None
+    best_d2 = math.inf
+    radius = 1
+    max_radius = max(grid.width, grid.height)
+    # Ring r holds distances >= r, so once r*r exceeds the best found, no ring can beat it.
+    while radius <= max_radius and radius * radius <= best_d2:
+        for dy in range(-radius, radius + 1):
+            for dx in range(-radius, radius + 1):
+                if max(abs(dx), abs(dy)) != radius:
+                    continue
+                candidate = (cx + dx, cy + dy)
+                d2 = dx * dx + dy * dy
+                if d2 < best_d2 and grid.is_free(candidate):
+                    best, best_d2 = candidate, d2
+        radius += 1
+    if best is None:
+        raise ValueError("the grid has no free cell")
+    return best

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from companion.core.grid import Cell
-from companion.core.pursuer import PeerObs, TargetObs
+from companion.core.observation import PeerObs, TargetObs
 from companion.core.vtbt import VtAssignment
 
 

@@ -1,13 +1,13 @@
-"""One tracking UAV's brain: observation in, decision out (DESIGN §5).
+"""One tracking UAV's brain: observation in, decision out.
 
 ``Pursuer.tick(observation) -> Decision`` is the whole interface; the lockstep simulator and the
 live companion call exactly this, once per step. A tick:
 
 1. adds the sensed obstacle cells to the belief grid and queues the cells that changed for
-   *every* planner instance (a planner that is not ticked now still learns of them later);
+   *every* planner slot (a planner that is not ticked now still learns of them later);
 2. writes the observation and the start cell to the blackboard and ticks the behaviour tree
-   (BT-OPP, paper Fig. 2, or the OPP baseline) once; its get-target-position action asks this
-   pursuer for the goal: the target itself, or a VTB-T virtual target (``companion.core.vtbt``);
+   (BT-OPP, paper Fig. 2, or the OPP baseline) once; its get-target-position action asks the
+   pursuer's ``GoalSelector`` for the goal: the target itself, or a VTB-T virtual target;
 3. turns the tree's outcome into a decision: the new path when a planner finished, else the
    rest of the previous path (planner unfinished or failed, target lost), else hold.
 
@@ -18,9 +18,8 @@ OPP baseline (paper §5.1) starts with no map at all, every cell free until sens
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 import py_trees
@@ -28,244 +27,35 @@ from numpy.typing import NDArray
 from py_trees.common import Access
 
 from companion.core.behaviour import keys
-from companion.core.behaviour.leaves import GoalChoice, PathSource, PlanAttempt, Role
 from companion.core.behaviour.trees import (
     TreeContext,
     create_bt_opp_tree,
     create_opp_tree,
     render_tree,
 )
-from companion.core.grid import Cell, Grid
-from companion.core.line_of_sight import shortcut
+from companion.core.decision import (
+    Decision,
+    GoalChoice,
+    GoalNotes,
+    PathFrom,
+    PathSource,
+    PlanAttempt,
+    Role,
+    TickTrace,
+)
+from companion.core.goal_selection import GoalSelector
+from companion.core.grid import Cell, Grid, nearest_free_cell
 from companion.core.mission import AreaKind, Mission, MissionMaps, build_maps
+from companion.core.observation import Observation
+from companion.core.path_following import PathFollower, hold_point
+from companion.core.planner_slot import PlannerSlot
 from companion.core.planning import make_planner
-from companion.core.planning.base import Budget, Plan, Planner, PlanStatus
-from companion.core.vtbt import VtAssignment, intercept_point, nearest_tracker, virtual_targets
+from companion.core.planning.base import Budget, Planner, PlannerFactory
 
-__all__ = [
-    "OPP_PLANNER",
-    "VT_ASSIGNMENT_MAX_AGE_STEPS",
-    "Decision",
-    "Observation",
-    "PeerObs",
-    "Pursuer",
-    "TargetObs",
-    "VehicleObs",
-    "VtAssignment",
-]
-
-Point = tuple[float, float]
-PathFrom = Literal["new", "kept", "hold"]
+__all__ = ["OPP_PLANNER", "Pursuer"]
 
 #: The OPP baseline's only planner (paper §5.1: D* Lite everywhere).
 OPP_PLANNER = "mtdstar"
-#: A received VTB-T assignment older than this (in steps) is ignored in favour of our own.
-VT_ASSIGNMENT_MAX_AGE_STEPS = 2
-#: Beyond the paper: the main hunter changes only when another tracker is nearer to the target
-#: by more than this. Live, every tracker elects from its own (slightly stale) view of the
-#: others; without the margin two near-equal trackers both elect themselves and flip-flop.
-MAIN_SWITCH_MARGIN_CELLS = 1.0
-
-
-def _require_finite(label: str, *values: float) -> None:
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{label} must be finite, got {values}")
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleObs:
-    """This tracker's own state.
-
-    Attributes:
-        sysid: MAVLink system id; must match the pursuer's.
-        x: position East in cells (continuous; the cell is ``floor(x)``).
-        y: position North in cells.
-        vx: velocity East in cells per step, if known.
-        vy: velocity North in cells per step, if known.
-    """
-
-    sysid: int
-    x: float
-    y: float
-    vx: float | None = None
-    vy: float | None = None
-
-    def __post_init__(self) -> None:
-        _require_finite(f"vehicle {self.sysid} position", self.x, self.y)
-
-
-@dataclass(frozen=True, slots=True)
-class TargetObs:
-    """The fused target estimate (ADS-B sighting, own or a peer's).
-
-    Attributes:
-        x: position East in cells.
-        y: position North in cells.
-        vx: velocity East in cells per step, if estimated.
-        vy: velocity North in cells per step, if estimated.
-        age_steps: how many steps old the sighting is.
-    """
-
-    x: float
-    y: float
-    vx: float | None = None
-    vy: float | None = None
-    age_steps: int = 0
-
-    def __post_init__(self) -> None:
-        _require_finite("target position", self.x, self.y)
-
-
-@dataclass(frozen=True, slots=True)
-class PeerObs:
-    """Another tracker as last heard over MQTT.
-
-    Attributes:
-        sysid: the peer's system id.
-        x: position East in cells.
-        y: position North in cells.
-        role: the role the peer last announced, if any (informational; roles are recomputed).
-        age_steps: how many steps old the report is (the caller drops lost peers).
-    """
-
-    sysid: int
-    x: float
-    y: float
-    role: str | None = None
-    age_steps: int = 0
-
-    def __post_init__(self) -> None:
-        _require_finite(f"peer {self.sysid} position", self.x, self.y)
-
-
-@dataclass(frozen=True, slots=True)
-class Observation:
-    """Everything one tick knows.
-
-    Attributes:
-        step: the tick index (one step = one BT tick).
-        time_s: mission time in seconds (informational; the core never reads a clock).
-        own: this tracker's state.
-        target: the target estimate, None when there is none.
-        peers: the other trackers.
-        sensed_cells: obstacle cells sensed since the last tick, by this tracker or shared by
-            peers; cells off the map are ignored.
-        vt_assignment: the VTB-T assignment received from the main hunter (when this tracker
-            is not the main hunter), None if none.
-    """
-
-    step: int
-    time_s: float
-    own: VehicleObs
-    target: TargetObs | None = None
-    peers: tuple[PeerObs, ...] = ()
-    sensed_cells: tuple[Cell, ...] = ()
-    vt_assignment: VtAssignment | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Decision:
-    """What the vehicle should do next.
-
-    Attributes:
-        waypoints: the polyline to fly next, points in cells: the centres of the path's cells
-            after the current one (the first is the next cell's centre). When holding, one point:
-            the own position (moved onto the map if it was off it).
-        path: the cells of the path being flown, from the current cell.
-        role: ``main``, ``support`` or ``solo``.
-        goal: the cell planned to this tick (target or virtual target), None if none.
-        planner: the planner the tree ran this tick (the last one, after a Straight fallback),
-            None if none ran. ``plan_status``/``expansions``/``bound`` describe that run;
-            ``diagnostics["path_from"]`` says whether ``path`` is its result or the kept one.
-        plan_status: the status of that planner run.
-        expansions: states expanded this tick, over all planner runs.
-        bound: the suboptimality bound of that run's plan (None if no planner ran).
-        caught: the target is within the capture radius of this or another tracker.
-        in_area: the target was observed on the map.
-        vt_assignment: the VTB-T assignment, set when this tracker is the main hunter.
-        diagnostics: JSON-friendly details (cells, area, attempts, tree status, messages).
-    """
-
-    waypoints: tuple[Point, ...]
-    path: tuple[Cell, ...]
-    role: Role
-    goal: Cell | None
-    planner: str | None
-    plan_status: PlanStatus | None
-    expansions: int
-    bound: float | None
-    caught: bool
-    in_area: bool
-    vt_assignment: VtAssignment | None
-    diagnostics: dict[str, Any] = field(default_factory=dict)
-
-
-class PlannerSlot:
-    """One planner instance plus the belief changes it has not been told about yet.
-
-    Implements the tree's ``PathSource``. Changes are queued for every slot when they happen and
-    handed over on the slot's next ``replan``, so a planner that sat idle while the target was in
-    another area still repairs its search state before planning again.
-    """
-
-    def __init__(self, name: str, planner: Planner) -> None:
-        self._name = name
-        self.planner = planner
-        self.pending: list[Cell] = []
-        self.calls = 0
-
-    @property
-    def name(self) -> str:
-        """Registry name of the planner."""
-        return self._name
-
-    def notify(self, changed_cells: Iterable[Cell]) -> None:
-        """Queue cells whose blocked state changed."""
-        self.pending.extend(changed_cells)
-
-    def replan(self, start: Cell, goal: Cell, budget: Budget) -> Plan:
-        """Replan, delivering the queued changes; on error reset the planner and re-raise."""
-        changed = tuple(self.pending)
-        self.pending.clear()
-        self.calls += 1
-        try:
-            return self.planner.replan(start, goal, changed, budget)
-        except Exception:
-            # Its state may be half-updated; from scratch it reads the whole (current) grid.
-            self.planner.reset()
-            raise
-
-
-def nearest_free_cell(grid: Grid, cell: Cell) -> Cell:
-    """The free cell nearest (Euclidean) to ``cell``, clamped onto the grid first.
-
-    Ties go to the smaller ``(dy, dx)`` offset in scan order, so the result is deterministic.
-
-    Raises:
-        ValueError: the grid has no free cell.
-    """
-    cx = min(max(cell[0], 0), grid.width - 1)
-    cy = min(max(cell[1], 0), grid.height - 1)
-    if grid.is_free((cx, cy)):
-        return (cx, cy)
-    best: Cell | None = None
-    best_d2 = math.inf
-    radius = 1
-    max_radius = max(grid.width, grid.height)
-    # Ring r holds distances >= r, so once r*r exceeds the best found, no ring can beat it.
-    while radius <= max_radius and radius * radius <= best_d2:
-        for dy in range(-radius, radius + 1):
-            for dx in range(-radius, radius + 1):
-                if max(abs(dx), abs(dy)) != radius:
-                    continue
-                candidate = (cx + dx, cy + dy)
-                d2 = dx * dx + dy * dy
-                if d2 < best_d2 and grid.is_free(candidate):
-                    best, best_d2 = candidate, d2
-        radius += 1
-    if best is None:
-        raise ValueError("the grid has no free cell")
-    return best
 
 
 def _area_kinds(mission: Mission) -> tuple[AreaKind, ...]:
@@ -273,13 +63,6 @@ def _area_kinds(mission: Mission) -> tuple[AreaKind, ...]:
     for area in mission.map.areas:
         kinds.extend([area.kind] * (area.x[1] - area.x[0]))
     return tuple(kinds)
-
-
-def _cell_centre(cell: Cell) -> Point:
-    return (cell[0] + 0.5, cell[1] + 0.5)
-
-
-PlannerFactoryFn = Callable[..., Planner]
 
 
 class Pursuer:
@@ -313,7 +96,7 @@ class Pursuer:
         *,
         maps: MissionMaps | NDArray[np.bool_] | None = None,
         clock: Callable[[], float] | None = None,
-        planner_factory: PlannerFactoryFn | None = None,
+        planner_factory: PlannerFactory | None = None,
         capture_margin_cells: float = 0.0,
         peer_captures: bool = True,
     ) -> None:
@@ -330,9 +113,6 @@ class Pursuer:
         self.method = mission.pursuers.method
         width, height = mission.map.width, mission.map.height
         self._width, self._height = width, height
-        self._speed_cells_per_step = (
-            mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
-        )
         if maps is None:
             maps = build_maps(mission)
         known = maps.known if isinstance(maps, MissionMaps) else np.asarray(maps, dtype=bool)
@@ -343,6 +123,10 @@ class Pursuer:
         self._area_kinds = _area_kinds(mission)
         # OPP flies with no prior map (paper §5.1); BT-OPP is told the known-area obstacles.
         self.belief = Grid.from_array(known) if self.method == "bt-opp" else Grid(width, height)
+        self.goals = GoalSelector(mission, sysid, self.belief)
+        self._follower = PathFollower(
+            self.belief, mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
+        )
 
         planners = mission.planners
         if clock is None:
@@ -375,7 +159,7 @@ class Pursuer:
             capture_radius_cells=radius - capture_margin_cells,
             peer_captures=peer_captures,
             area_at=self.area_at,
-            select_goal=self._select_goal,
+            goals=self.goals,
             budget=budget,
         )
         sources: dict[str, PathSource] = dict(self._slots)
@@ -388,7 +172,7 @@ class Pursuer:
             )
         else:
             self.tree = create_opp_tree(context, planner=sources[OPP_PLANNER])
-        # Records which nodes this tick visited, so diagnostics never show stale messages.
+        # Records which nodes this tick visited, so the trace never shows stale messages.
         self._snapshot = py_trees.visitors.SnapshotVisitor()
         self.tree.add_visitor(self._snapshot)
         self._blackboard = py_trees.blackboard.Client(
@@ -397,10 +181,7 @@ class Pursuer:
         for key in keys.PER_TICK_KEYS:
             self._blackboard.register_key(key, access=Access.WRITE)
 
-        self._last_path: tuple[Cell, ...] = ()
         self._role: Role = "solo"
-        self._main: int | None = None
-        self._term = 0
         self._closed = False
 
     # -- introspection ------------------------------------------------------------------------
@@ -467,26 +248,26 @@ class Pursuer:
         attempts: tuple[PlanAttempt, ...] = bb.get(keys.PLAN_ATTEMPTS)
         if choice is not None:
             self._role = choice.role
-        caught = caught_by is not None
         in_area = observation.target is not None and self._on_map(
             observation.target.x, observation.target.y
         )
 
         path: tuple[Cell, ...]
-        path_from: PathFrom
         last = attempts[-1] if attempts else None
-        if caught:
-            path, path_from = (), "hold"
-            self._last_path = ()
+        if caught_by is not None:
+            path, path_from = (), PathFrom.HOLD
+            self._follower.follow(())
         elif last is not None and last.plan.ok and last.plan.path:
-            path, path_from = last.plan.path, "new"
-            self._last_path = path
+            path, path_from = last.plan.path, PathFrom.NEW
+            self._follower.follow(path)
         else:
-            path = self._remaining_path(own_cell)
-            path_from = "kept" if path else "hold"
+            path = self._follower.remaining(own_cell)
+            path_from = PathFrom.KEPT if path else PathFrom.HOLD
         if path:
-            straight_line = last is not None and last.planner == "straight" and path_from == "new"
-            waypoints = self._waypoints(
+            straight_line = (
+                last is not None and last.planner == "straight" and path_from is PathFrom.NEW
+            )
+            waypoints = self._follower.waypoints(
                 path,
                 own_cell,
                 (own.x, own.y),
@@ -494,28 +275,7 @@ class Pursuer:
             )
         else:
             path = (own_cell,) if self.belief.in_bounds(own_cell) else (start,)
-            waypoints = (self._hold_point(own.x, own.y),)
-
-        diagnostics: dict[str, Any] = {
-            "step": observation.step,
-            "own_cell": own_cell,
-            "start_cell": start,
-            "sensed_new": len(changed),
-            "path_from": path_from,
-            "bt_status": self.tree.root.status.value,
-            "attempts": [(a.planner, a.plan.status.value, a.plan.expansions) for a in attempts],
-            "feedback": self._feedback(),
-        }
-        if observation.target is not None:
-            target_cell = (math.floor(observation.target.x), math.floor(observation.target.y))
-            diagnostics["target_cell"] = target_cell
-            diagnostics["target_area"] = self.area_at(target_cell[0])
-        if caught_by is not None:
-            diagnostics["caught_by"] = caught_by
-        if choice is not None:
-            diagnostics.update(choice.notes)
-        if last is not None and last.plan.cost is not None:
-            diagnostics["cost"] = last.plan.cost
+            waypoints = (hold_point(own.x, own.y, self._width, self._height),)
 
         return Decision(
             waypoints=waypoints,
@@ -526,175 +286,39 @@ class Pursuer:
             plan_status=last.plan.status if last is not None else None,
             expansions=sum(a.plan.expansions for a in attempts),
             bound=last.plan.bound if last is not None else None,
-            caught=caught,
+            caught_by=caught_by,
             in_area=in_area,
             vt_assignment=choice.vt_assignment if choice is not None else None,
-            diagnostics=diagnostics,
+            path_from=path_from,
+            goal_notes=choice.notes if choice is not None else GoalNotes(),
+            trace=self._trace(observation, own_cell, start, len(changed), attempts),
         )
-
-    # -- goal selection (called by the tree's get-target-position action) ---------------------
-
-    def _select_goal(self, observation: Observation) -> GoalChoice:
-        target = observation.target
-        if target is None:  # the tree checks first; this keeps the contract total
-            raise ValueError("no target to select a goal for")
-        own = observation.own
-        own_point = (own.x, own.y)
-        target_point = (target.x, target.y)
-        positions: dict[int, Point] = {own.sysid: own_point}
-        for peer in observation.peers:
-            if peer.sysid != own.sysid:
-                positions[peer.sysid] = (peer.x, peer.y)
-
-        if not self.mission.pursuers.vtbt or len(positions) == 1:
-            aim, notes = self._aim(target, own_point)
-            return GoalChoice(goal=nearest_free_cell(self.belief, aim), role="solo", notes=notes)
-
-        main = self._elect(positions, target_point, observation.vt_assignment, observation.step)
-        if main != self._main:
-            # The step of the election that made this main hunter: monotonic, and the same on
-            # every tracker that saw the same positions.
-            self._main = main
-            self._term = observation.step
-        base, notes = self._aim(target, positions[main])
-        assignment = virtual_targets(
-            positions,
-            base,
-            self.belief,
-            self.mission.pursuers.vt_spacing_cells,
-            main=main,
-            assignment=self.mission.pursuers.assignment,
-            term=self._term,
-        )
-        assignment = replace(assignment, step=observation.step)
-        notes = {**notes, "main": main, "term": self._term}
-        if main == own.sysid:
-            goal = nearest_free_cell(self.belief, base)
-            return GoalChoice(goal=goal, role="main", vt_assignment=assignment, notes=notes)
-        received = observation.vt_assignment
-        if self._usable(received, observation.step):
-            assert received is not None
-            target_cell = received.targets[own.sysid]
-            notes["vt_source"] = f"received from {received.main}"
-        else:
-            target_cell = assignment.targets[own.sysid]
-            notes["vt_source"] = "own"
-        notes["virtual_target"] = target_cell
-        goal = nearest_free_cell(self.belief, target_cell)
-        return GoalChoice(goal=goal, role="support", notes=notes)
-
-    def _elect(
-        self,
-        positions: Mapping[int, Point],
-        target: Point,
-        received: VtAssignment | None,
-        step: int,
-    ) -> int:
-        """Algorithm 2 with hysteresis: the incumbent main hunter keeps the role unless another
-        tracker is nearer by ``MAIN_SWITCH_MARGIN_CELLS``. The incumbent is the one we elected
-        last tick; when a fresh received assignment names another main hunter (two trackers
-        elected themselves from slightly different views), the lower sysid of the two is the
-        incumbent on every tracker, so the claims converge instead of swapping."""
-        nearest = nearest_tracker(positions, target)
-        claims = {m for m in (self._main,) if m is not None and m in positions}
-        fresh = received is not None and 0 <= step - received.step <= VT_ASSIGNMENT_MAX_AGE_STEPS
-        if fresh and received is not None and received.main in positions:
-            claims.add(received.main)
-        if not claims:
-            return nearest
-        incumbent = min(claims)
-        if incumbent == nearest:
-            return nearest
-
-        def distance(sysid: int) -> float:
-            x, y = positions[sysid]
-            return math.hypot(x - target[0], y - target[1])
-
-        if distance(nearest) < distance(incumbent) - MAIN_SWITCH_MARGIN_CELLS:
-            return nearest
-        return incumbent
-
-    def _usable(self, received: VtAssignment | None, step: int) -> bool:
-        """Whether a received assignment is fresh and has a slot for us."""
-        if received is None or received.main == self.sysid:
-            return False
-        if not 0 <= step - received.step <= VT_ASSIGNMENT_MAX_AGE_STEPS:
-            return False
-        cell = received.targets.get(self.sysid)
-        return cell is not None and self.belief.in_bounds(cell)
-
-    def _aim(self, target: TargetObs, hunter: Point) -> tuple[Cell, dict[str, object]]:
-        """The target's cell, or with ``prediction`` the intercept cell for ``hunter``."""
-        point = (target.x, target.y)
-        notes: dict[str, object] = {}
-        if self.mission.pursuers.prediction and target.vx is not None and target.vy is not None:
-            speed = self.mission.pursuers.speed_ratio * self.mission.target.speed_cells_per_step
-            intercept = intercept_point(
-                point, (target.vx, target.vy), hunter, speed, self._width, self._height
-            )
-            point = intercept.point
-            notes["lead_steps"] = intercept.lead_steps
-        cell = (math.floor(point[0]), math.floor(point[1]))
-        cell = (min(max(cell[0], 0), self._width - 1), min(max(cell[1], 0), self._height - 1))
-        return cell, notes
 
     # -- helpers ------------------------------------------------------------------------------
 
     def _on_map(self, x: float, y: float) -> bool:
         return 0.0 <= x < self._width and 0.0 <= y < self._height
 
-    def _remaining_path(self, own_cell: Cell) -> tuple[Cell, ...]:
-        """The rest of the last path from the current cell, or () if we are not on it.
-
-        The rest is cut before the first move the belief no longer allows: an obstacle sensed
-        since the path was planned must not be flown into while the planner catches up.
-        """
-        try:
-            index = self._last_path.index(own_cell)
-        except ValueError:
-            return ()
-        rest = [own_cell]
-        for cell in self._last_path[index + 1 :]:
-            if self.belief.step_cost(rest[-1], cell) is None:
-                break
-            rest.append(cell)
-        return tuple(rest) if len(rest) > 1 else ()
-
-    def _waypoints(
-        self, path: tuple[Cell, ...], own_cell: Cell, own: Point, *, shortcut_allowed: bool
-    ) -> tuple[Point, ...]:
-        """The polyline to fly: path cell centres, optionally with line-of-sight shortcuts.
-
-        Vehicles fly straight between waypoints. Straight's cell line stands for a straight
-        segment, so it is flown as one (the shortcuts, on the belief grid, never cut a known or
-        sensed obstacle); a grid planner's path is flown cell centre to cell centre, as in the
-        paper, unless ``planners.shortcut_paths`` is on. Only the first few ticks of travel are
-        returned: the next tick replans anyway.
-        """
-        lookahead = 40 if shortcut_allowed else 0
-        if path[0] == own_cell:
-            points = shortcut(self.belief, own, path, lookahead)
-        else:  # displaced off the path's start (e.g. own cell blocked): go there first
-            first = _cell_centre(path[0])
-            points = [first, *shortcut(self.belief, first, path, lookahead)]
-        if not points:  # already in the goal cell: settle on its centre
-            return (_cell_centre(path[-1]),)
-        horizon_cells = max(4.0, 3.0 * self._speed_cells_per_step)
-        out: list[Point] = []
-        here, flown = own, 0.0
-        for point in points:
-            out.append(point)
-            flown += math.hypot(point[0] - here[0], point[1] - here[1])
-            here = point
-            if flown >= horizon_cells:
-                break
-        return tuple(out)
-
-    def _hold_point(self, x: float, y: float) -> Point:
-        # Hold where we are, but never offer an off-map setpoint.
-        return (
-            min(max(x, 0.0), math.nextafter(float(self._width), 0.0)),
-            min(max(y, 0.0), math.nextafter(float(self._height), 0.0)),
+    def _trace(
+        self,
+        observation: Observation,
+        own_cell: Cell,
+        start: Cell,
+        sensed_new: int,
+        attempts: tuple[PlanAttempt, ...],
+    ) -> TickTrace:
+        target_cell: Cell | None = None
+        if observation.target is not None:
+            target_cell = (math.floor(observation.target.x), math.floor(observation.target.y))
+        return TickTrace(
+            own_cell=own_cell,
+            start_cell=start,
+            sensed_new=sensed_new,
+            bt_status=self.tree.root.status.value,
+            attempts=attempts,
+            feedback=self._feedback(),
+            target_cell=target_cell,
+            target_area=self.area_at(target_cell[0]) if target_cell is not None else None,
         )
 
     def _feedback(self) -> dict[str, str]:

@@ -12,20 +12,14 @@ import numpy as np
 import py_trees
 import pytest
 
-from companion.core.grid import Cell, Grid
+from companion.core.decision import Decision, PathFrom, VtSource
+from companion.core.grid import Cell, Grid, nearest_free_cell
 from companion.core.line_of_sight import segment_clear
 from companion.core.mission import Mission, parse_mission_dict
+from companion.core.observation import Observation, PeerObs, TargetObs, VehicleObs
 from companion.core.planning import PLANNERS, make_planner
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
-from companion.core.pursuer import (
-    Decision,
-    Observation,
-    PeerObs,
-    Pursuer,
-    TargetObs,
-    VehicleObs,
-    nearest_free_cell,
-)
+from companion.core.pursuer import Pursuer
 from companion.core.vtbt import VtAssignment
 
 # Map: open x 0..9, known x 10..19 with a wall at x=12 (y 2..9), unknown x 20..29 with a wall at
@@ -211,7 +205,8 @@ def test_straight_falls_back_to_the_known_planner_when_a_known_obstacle_is_in_th
     # Tracker east of the known wall, target in the open area west of it.
     decision = pursuer.tick(obs(0, (16.5, 6.5), (5.5, 6.5)))
     assert decision.planner == "iara"
-    assert decision.diagnostics["attempts"][0][:2] == ("straight", "no_path")
+    first = decision.trace.attempts[0]
+    assert (first.planner, first.plan.status) == ("straight", PlanStatus.NO_PATH)
     assert [len(recorders[n].calls) for n in ("straight", "iara", "mtdstar")] == [1, 1, 0]
     assert decision.plan_status is PlanStatus.OK
     assert not set(decision.path) & set(KNOWN_WALL)
@@ -246,7 +241,7 @@ def test_opp_ignores_known_obstacles_until_sensed(
     second = pursuer.tick(obs(1, (1.5, 6.5), (15.5, 6.5), sensed=KNOWN_WALL))
     assert not set(second.path) & set(KNOWN_WALL)
     assert recorders["mtdstar"].calls[1][2] == tuple(KNOWN_WALL)
-    assert second.diagnostics["sensed_new"] == len(KNOWN_WALL)
+    assert second.trace.sensed_new == len(KNOWN_WALL)
 
 
 @pytest.mark.parametrize(
@@ -268,7 +263,7 @@ def test_caught_ends_the_chase_without_planning(
     assert decision.expansions == 0
     assert all(not r.calls for r in recorders.values())
     assert decision.waypoints == (own,)
-    assert decision.diagnostics["caught_by"] == (peers[0].sysid if peers else 2)
+    assert decision.caught_by == (peers[0].sysid if peers else 2)
 
 
 def test_target_not_observed_holds_then_keeps_the_last_path(
@@ -278,11 +273,11 @@ def test_target_not_observed_holds_then_keeps_the_last_path(
     hold = pursuer.tick(obs(0, (1.5, 6.5), None))
     assert hold.path == ((1, 6),)
     assert hold.waypoints == ((1.5, 6.5),)
-    assert (hold.planner, hold.in_area, hold.diagnostics["path_from"]) == (None, False, "hold")
+    assert (hold.planner, hold.in_area, hold.path_from) == (None, False, PathFrom.HOLD)
 
     planned = pursuer.tick(obs(1, (1.5, 6.5), (7.5, 6.5)))
     lost = pursuer.tick(obs(2, (3.2, 6.4), None))
-    assert lost.diagnostics["path_from"] == "kept"
+    assert lost.path_from is PathFrom.KEPT
     assert lost.path == planned.path[2:]
     assert_flyable(lost, pursuer.belief, (3.2, 6.4))
     assert lost.planner is None
@@ -296,7 +291,7 @@ def test_target_off_the_map_is_not_in_the_area(
     decision = pursuer.tick(obs(0, (1.5, 6.5), (31.0, 6.5)))
     assert not decision.in_area
     assert decision.planner is None
-    assert "off the map" in decision.diagnostics["feedback"]["Target in area?"]
+    assert "off the map" in decision.trace.feedback["Target in area?"]
 
 
 @pytest.mark.parametrize(
@@ -318,10 +313,10 @@ def test_unfinished_or_failed_plan_keeps_the_previous_path(
     assert second.planner == "iara"
     assert second.plan_status is status
     assert second.expansions == 7
-    assert second.diagnostics["path_from"] == "kept"
+    assert second.path_from is PathFrom.KEPT
     assert second.path == first.path[1:]
     expected_tree = "RUNNING" if status is PlanStatus.BUDGET_EXHAUSTED else "FAILURE"
-    assert second.diagnostics["bt_status"] == expected_tree
+    assert second.trace.bt_status == expected_tree
 
 
 def test_kept_path_stops_before_a_newly_sensed_obstacle(
@@ -341,7 +336,7 @@ def test_off_path_with_no_plan_holds(
     pursuer.tick(obs(0, (1.5, 6.5), (8.5, 6.5)))
     recorders["straight"].forced = PlanStatus.BUDGET_EXHAUSTED
     decision = pursuer.tick(obs(1, (1.5, 9.5), (8.5, 6.5)))
-    assert decision.diagnostics["path_from"] == "hold"
+    assert decision.path_from is PathFrom.HOLD
     assert decision.waypoints == ((1.5, 9.5),)
 
 
@@ -351,10 +346,10 @@ def test_a_planner_error_is_a_failure_not_an_exception(
     pursuer, recorders = build()
     recorders["iara"].explode = True
     decision = pursuer.tick(obs(0, (1.5, 6.5), (15.5, 6.5)))
-    assert decision.diagnostics["bt_status"] == "FAILURE"
-    assert "planner blew up" in decision.diagnostics["feedback"]["I-ARA*"]
+    assert decision.trace.bt_status == "FAILURE"
+    assert "planner blew up" in decision.trace.feedback["I-ARA*"]
     assert recorders["iara"].resets == 1
-    assert decision.diagnostics["path_from"] == "hold"
+    assert decision.path_from is PathFrom.HOLD
 
 
 def test_sensed_cells_reach_every_planner_even_when_not_ticked(
@@ -477,21 +472,23 @@ def test_vtbt_roles_agree_across_trackers(
     assert decisions[2].goal == (7, 8)
     assert decisions[4].goal == (7, 4)
     assert decisions[2].vt_assignment is None
-    assert decisions[2].diagnostics["vt_source"] == "own"
+    assert decisions[2].goal_notes.vt_source is VtSource.OWN
+    assert decisions[3].goal_notes.vt_source is VtSource.NONE
 
 
 @pytest.mark.parametrize(
-    ("received_step", "expected_goal", "source"),
+    ("received_step", "expected_goal", "source", "received_from"),
     [
-        pytest.param(5, (9, 11), "received from 3", id="fresh"),
-        pytest.param(2, (7, 8), "own", id="stale"),
+        pytest.param(5, (9, 11), VtSource.RECEIVED, 3, id="fresh"),
+        pytest.param(2, (7, 8), VtSource.OWN, None, id="stale"),
     ],
 )
 def test_support_prefers_a_fresh_received_assignment(
     build: Callable[..., tuple[Pursuer, dict[str, Recorder]]],
     received_step: int,
     expected_goal: Cell,
-    source: str,
+    source: VtSource,
+    received_from: int | None,
 ) -> None:
     pursuer, _ = build(three_uav_mission(), 2)
     received = VtAssignment(
@@ -499,7 +496,9 @@ def test_support_prefers_a_fresh_received_assignment(
     )
     decision = pursuer.tick(obs_for(2, step=5, vt=received))
     assert decision.goal == expected_goal
-    assert decision.diagnostics["vt_source"] == source
+    notes = decision.goal_notes
+    assert (notes.vt_source, notes.vt_received_from) == (source, received_from)
+    assert notes.virtual_target == expected_goal
 
 
 def test_single_tracker_known_is_solo_even_with_vtbt(
@@ -518,7 +517,7 @@ def test_prediction_aims_ahead_of_the_target(
     decision = pursuer.tick(obs(0, (1.5, 6.5), (5.5, 6.5), velocity=(1.0, 0.0)))
     # Meet where 4 + k = 2k: four steps ahead.
     assert decision.goal == (9, 6)
-    assert decision.diagnostics["lead_steps"] == 4
+    assert decision.goal_notes.lead_steps == 4
 
 
 def test_main_hunter_change_bumps_the_term(
@@ -532,7 +531,7 @@ def test_main_hunter_change_bumps_the_term(
     assert first.vt_assignment is not None
     assert first.vt_assignment.term == 0
     assert second.role == "support"
-    assert second.diagnostics["term"] == 4
+    assert second.goal_notes.term == 4
 
 
 @pytest.mark.parametrize(
@@ -571,7 +570,7 @@ def test_real_planners_across_the_three_areas() -> None:
         pursuer.close()
     assert [d.planner for d in decisions] == ["straight"] * 2 + ["iara"] * 3 + ["mtdstar"] * 3
     for decision in decisions:
-        if decision.diagnostics["path_from"] == "new":
+        if decision.path_from is PathFrom.NEW:
             assert_legal(decision, pursuer.belief)
 
 

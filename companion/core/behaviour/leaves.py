@@ -1,78 +1,28 @@
 """Condition and action behaviours of the pursuit trees (paper Fig. 2).
 
 Leaves read the tick's observation from the blackboard and write what they decide back to it;
-they hold references to their collaborators (a planner slot, the goal selector) the way a
+they hold references to their collaborators (a ``PathSource``, a ``GoalSource``) the way a
 py_trees_ros action client holds its client. ``update()`` never raises: a failure is
-``Status.FAILURE`` with a ``feedback_message`` (house style §B.5). Planning runs inside
-``update()`` within the expansion/wall-clock budget the pursuer passes in, so a tick stays
-bounded; a search that has not finished reports ``RUNNING`` and continues on the next tick.
+``Status.FAILURE`` with a ``feedback_message``, so one broken collaborator ends a branch, never
+the tick. Planning runs inside ``update()`` within the expansion/wall-clock budget the pursuer
+passes in, so a tick stays bounded; a search that has not finished reports ``RUNNING`` and
+continues on the next tick.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal, Protocol
 
 import py_trees
 from py_trees.common import Access, Status
 
 from companion.core.behaviour import keys
+from companion.core.decision import GoalSource, PathSource, PlanAttempt
 from companion.core.grid import Cell
-from companion.core.planning.base import Budget, Plan, PlanStatus
-
-if TYPE_CHECKING:
-    from companion.core.mission import AreaKind
-    from companion.core.pursuer import Observation
-    from companion.core.vtbt import VtAssignment
-
-Role = Literal["main", "support", "solo"]
-
-
-class PathSource(Protocol):
-    """A planner as the tree sees it: a name and one bounded replan per call.
-
-    The pursuer's planner slots implement it; they also deliver the belief changes the planner
-    has not seen yet, so a leaf never needs to know about sensing.
-    """
-
-    @property
-    def name(self) -> str:
-        """Registry name of the planner (``straight``, ``iara``, ``mtdstar``, ``astar``)."""
-        ...
-
-    def replan(self, start: Cell, goal: Cell, budget: Budget) -> Plan:
-        """Plan from start to goal on the current belief within the budget."""
-        ...
-
-
-@dataclass(frozen=True, slots=True)
-class GoalChoice:
-    """What the get-target-position action decided this tick.
-
-    Attributes:
-        goal: the cell to plan to (free in the belief).
-        role: ``main`` (nearest tracker, chases the target), ``support`` (flies to a virtual
-            target) or ``solo`` (VTB-T off, or no peer known).
-        vt_assignment: the VTB-T assignment this tracker computed, set only for the main hunter
-            (it is the one that publishes it).
-        notes: diagnostics (goal source, main hunter, lead time, ...).
-    """
-
-    goal: Cell
-    role: Role
-    vt_assignment: VtAssignment | None = None
-    notes: dict[str, object] = field(default_factory=dict)
-
-
-@dataclass(frozen=True, slots=True)
-class PlanAttempt:
-    """One planner call made by a planner action during a tick."""
-
-    node: str
-    planner: str
-    plan: Plan
+from companion.core.mission import AreaKind
+from companion.core.observation import Observation
+from companion.core.planning.base import Budget, PlanStatus
 
 
 class _Leaf(py_trees.behaviour.Behaviour):
@@ -102,7 +52,7 @@ class _Leaf(py_trees.behaviour.Behaviour):
 class TargetCaught(_Leaf):
     """Condition "target caught?": SUCCESS when any tracker is within the capture radius.
 
-    Peers count too: the chase ends for everyone once one tracker has the target (DESIGN §4).
+    Peers count too: the chase ends for everyone once one tracker has the target.
     Live, a peer's position is a few ticks old, so ``count_peers=False`` leaves a peer's capture
     to that peer's own announcement (the MQTT ``events`` topic) instead of a stale guess.
     """
@@ -160,16 +110,16 @@ class TargetInArea(_Leaf):
 class GetTargetPosition(_Leaf):
     """Action "get target position": decide the goal (target or virtual target) and role."""
 
-    def __init__(self, namespace: str, select_goal: Callable[[Observation], GoalChoice]) -> None:
+    def __init__(self, namespace: str, goals: GoalSource) -> None:
         super().__init__("Get target position", namespace)
-        self.select_goal = select_goal
+        self.goals = goals
         self.blackboard.register_key(keys.OBSERVATION, access=Access.READ)
         self.blackboard.register_key(keys.GOAL, access=Access.WRITE)
         self.blackboard.register_key(keys.GOAL_CHOICE, access=Access.WRITE)
 
     def step(self) -> Status:
         """Write the goal cell and the whole choice to the blackboard."""
-        choice = self.select_goal(self._observation())
+        choice = self.goals.choose_goal(self._observation())
         self.blackboard.set(keys.GOAL, choice.goal)
         self.blackboard.set(keys.GOAL_CHOICE, choice)
         self.feedback_message = f"{choice.role} → {choice.goal}"

@@ -34,24 +34,19 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import py_trees
 
 from companion.core.behaviour.leaves import (
     GetTargetPosition,
-    GoalChoice,
-    PathSource,
     PlanPath,
     TargetCaught,
     TargetInArea,
     TargetInAreaKind,
 )
+from companion.core.decision import GoalSource, PathSource
+from companion.core.mission import AreaKind
 from companion.core.planning.base import Budget
-
-if TYPE_CHECKING:
-    from companion.core.mission import AreaKind
-    from companion.core.pursuer import Observation
 
 #: How planners are named in the tree (registry name → node name).
 PLANNER_NODE_NAMES: Mapping[str, str] = {
@@ -78,7 +73,7 @@ class TreeContext:
         capture_radius_cells: distance at which the target counts as caught.
         peer_captures: whether a peer within the radius (by our view of it) ends the chase too.
         area_at: area kind of a column (None off the map).
-        select_goal: the goal/role decision (target or VTB-T virtual target).
+        goals: the goal/role decision (target or VTB-T virtual target).
         budget: the planning budget of one planner call.
     """
 
@@ -87,7 +82,7 @@ class TreeContext:
     height: int
     capture_radius_cells: float
     area_at: Callable[[int], AreaKind | None]
-    select_goal: Callable[[Observation], GoalChoice]
+    goals: GoalSource
     budget: Budget
     peer_captures: bool = True
 
@@ -100,7 +95,7 @@ def _chase_root(
         memory=False,
         children=[
             TargetInArea(context.namespace, context.width, context.height),
-            GetTargetPosition(context.namespace, context.select_goal),
+            GetTargetPosition(context.namespace, context.goals),
             planning,
         ],
     )

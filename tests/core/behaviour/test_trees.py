@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import py_trees
 import pytest
 from py_trees.common import Access, Status
 
 from companion.core.behaviour import create_bt_opp_tree, create_opp_tree, keys, render_tree
-from companion.core.behaviour.leaves import GoalChoice, PlanAttempt
 from companion.core.behaviour.trees import TreeContext
+from companion.core.decision import GoalChoice, GoalSource, PlanAttempt
 from companion.core.grid import Cell
 from companion.core.mission import AreaKind
+from companion.core.observation import Observation, PeerObs, TargetObs, VehicleObs
 from companion.core.planning.base import Budget, Plan, PlanStatus
-from companion.core.pursuer import Observation, PeerObs, TargetObs, VehicleObs
 
 AREAS: tuple[AreaKind, ...] = ("open",) * 10 + ("known",) * 10 + ("unknown",) * 10
 
@@ -42,21 +41,31 @@ def area_at(x: int) -> AreaKind | None:
     return AREAS[x] if 0 <= x < len(AREAS) else None
 
 
-def select_goal(observation: Observation) -> GoalChoice:
-    assert observation.target is not None
-    return GoalChoice(
-        goal=(math.floor(observation.target.x), math.floor(observation.target.y)), role="solo"
-    )
+class TargetCellGoals:
+    """A GoalSource aiming at the target's cell, solo."""
+
+    def choose_goal(self, observation: Observation) -> GoalChoice:
+        assert observation.target is not None
+        return GoalChoice(
+            goal=(math.floor(observation.target.x), math.floor(observation.target.y)), role="solo"
+        )
 
 
-def context(goal_selector: Callable[[Observation], GoalChoice] = select_goal) -> TreeContext:
+class BrokenGoals:
+    """A GoalSource that always raises."""
+
+    def choose_goal(self, observation: Observation) -> GoalChoice:
+        raise RuntimeError("no goal today")
+
+
+def context(goals: GoalSource | None = None) -> TreeContext:
     return TreeContext(
         namespace="/test",
         width=30,
         height=10,
         capture_radius_cells=1.0,
         area_at=area_at,
-        select_goal=goal_selector,
+        goals=TargetCellGoals() if goals is None else goals,
         budget=Budget(max_expansions=100),
     )
 
@@ -172,10 +181,7 @@ def test_caught_and_out_of_area_do_not_plan(
 
 
 def test_a_raising_goal_selector_is_a_failure_with_feedback() -> None:
-    def broken(observation: Observation) -> GoalChoice:
-        raise RuntimeError("no goal today")
-
-    tree = bt_opp(planners(), context(broken))
+    tree = bt_opp(planners(), context(BrokenGoals()))
     blackboard_for((5.5, 5.5))
     tree.tick()
     assert tree.root.status is Status.FAILURE

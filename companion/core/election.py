@@ -1,0 +1,102 @@
+"""Who is the main hunter: the paper's election (Algorithm 2) with hysteresis and a term.
+
+Every tracker runs the election itself on its own view of the positions. Live, those views are
+slightly stale and differ a little between trackers, so the plain "nearest tracker" rule would
+let two near-equal trackers both elect themselves and swap the role back and forth. Two rules,
+beyond the paper, keep the claims steady and make them converge:
+
+* the incumbent keeps the role unless another tracker is nearer to the target by more than
+  ``MAIN_SWITCH_MARGIN_CELLS``;
+* when a fresh received assignment names another main hunter, the lower sysid of the two claims
+  is the incumbent on every tracker.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from companion.core.geometry import Point
+from companion.core.vtbt import VtAssignment, nearest_tracker
+
+__all__ = [
+    "MAIN_SWITCH_MARGIN_CELLS",
+    "VT_ASSIGNMENT_MAX_AGE_STEPS",
+    "MainHunterElection",
+    "assignment_is_fresh",
+]
+
+#: A received VTB-T assignment older than this (in steps) is ignored in favour of our own.
+VT_ASSIGNMENT_MAX_AGE_STEPS = 2
+#: The main hunter changes only when another tracker is nearer to the target by more than this.
+MAIN_SWITCH_MARGIN_CELLS = 1.0
+
+
+def assignment_is_fresh(assignment: VtAssignment, step: int) -> bool:
+    """Whether a received assignment is at most ``VT_ASSIGNMENT_MAX_AGE_STEPS`` old (and not
+    from the future)."""
+    return 0 <= step - assignment.step <= VT_ASSIGNMENT_MAX_AGE_STEPS
+
+
+class MainHunterElection:
+    """One tracker's running election: the main hunter it elected last and since when.
+
+    Attributes:
+        main: the main hunter elected last, None before the first election.
+        term: the step of the election that made ``main`` the main hunter: monotonic, and the
+            same on every tracker that saw the same positions.
+    """
+
+    def __init__(self) -> None:
+        self.main: int | None = None
+        self.term = 0
+
+    def elect(
+        self,
+        positions: Mapping[int, Point],
+        target: Point,
+        received: VtAssignment | None,
+        step: int,
+    ) -> int:
+        """Elect the main hunter for this step and remember it.
+
+        Args:
+            positions: every known tracker's position in cells, this one included.
+            target: the point the trackers are measured against.
+            received: the assignment last received from a main hunter, if any.
+            step: this step.
+
+        Returns:
+            The main hunter's sysid.
+        """
+        main = self._winner(positions, target, received, step)
+        if main != self.main:
+            self.main = main
+            self.term = step
+        return main
+
+    def _winner(
+        self,
+        positions: Mapping[int, Point],
+        target: Point,
+        received: VtAssignment | None,
+        step: int,
+    ) -> int:
+        nearest = nearest_tracker(positions, target)
+        claims = {m for m in (self.main,) if m is not None and m in positions}
+        fresh = received is not None and assignment_is_fresh(received, step)
+        if fresh and received is not None and received.main in positions:
+            claims.add(received.main)
+        if not claims:
+            return nearest
+        incumbent = min(claims)
+        if incumbent == nearest:
+            return nearest
+
+        def distance(sysid: int) -> float:
+            x, y = positions[sysid]
+            return math.hypot(x - target[0], y - target[1])
+
+        if distance(nearest) < distance(incumbent) - MAIN_SWITCH_MARGIN_CELLS:
+            return nearest
+        return incumbent

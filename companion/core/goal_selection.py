@@ -1,0 +1,123 @@
+"""Where this tick plans to: the target itself, an intercept point, or a VTB-T virtual target.
+
+``GoalSelector`` implements the tree's ``GoalSource``: the get-target-position action asks it
+once per tick. Alone (VTB-T off, or no peer known) a tracker aims at the target; with VTB-T the
+trackers elect a main hunter, which aims at the target, and the others fly to virtual targets
+placed around it (``companion.core.vtbt``), preferring the main hunter's published assignment
+while it is fresh. With ``prediction`` the aim leads the target to where it can be met.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from companion.core.decision import GoalChoice, GoalNotes, VtSource
+from companion.core.election import MainHunterElection, assignment_is_fresh
+from companion.core.geometry import Point
+from companion.core.grid import Cell, Grid, nearest_free_cell
+from companion.core.mission import Mission
+from companion.core.observation import Observation, TargetObs
+from companion.core.vtbt import VtAssignment, intercept_point, virtual_targets
+
+__all__ = ["GoalSelector"]
+
+
+class GoalSelector:
+    """The goal and role decision of one tracker.
+
+    Args:
+        mission: the validated mission (VTB-T, prediction and speed settings, map size).
+        sysid: this tracker's sysid.
+        belief: the pursuer's belief grid; goals are moved onto its free cells.
+    """
+
+    def __init__(self, mission: Mission, sysid: int, belief: Grid) -> None:
+        self._pursuers = mission.pursuers
+        self._sysid = sysid
+        self._belief = belief
+        self._width, self._height = mission.map.width, mission.map.height
+        self._speed_cells_per_step = (
+            mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
+        )
+        self.election = MainHunterElection()
+
+    def choose_goal(self, observation: Observation) -> GoalChoice:
+        """The goal, role and (for the main hunter) the VTB-T assignment of this tick.
+
+        Raises:
+            ValueError: the observation has no target.
+        """
+        target = observation.target
+        if target is None:  # the tree checks first; this keeps the contract total
+            raise ValueError("no target to select a goal for")
+        own = observation.own
+        positions: dict[int, Point] = {own.sysid: (own.x, own.y)}
+        for peer in observation.peers:
+            if peer.sysid != own.sysid:
+                positions[peer.sysid] = (peer.x, peer.y)
+
+        if not self._pursuers.vtbt or len(positions) == 1:
+            aim, lead_steps = self._aim(target, (own.x, own.y))
+            return GoalChoice(
+                goal=nearest_free_cell(self._belief, aim),
+                role="solo",
+                notes=GoalNotes(lead_steps=lead_steps),
+            )
+
+        election = self.election
+        main = election.elect(
+            positions, (target.x, target.y), observation.vt_assignment, observation.step
+        )
+        base, lead_steps = self._aim(target, positions[main])
+        assignment = virtual_targets(
+            positions,
+            base,
+            self._belief,
+            self._pursuers.vt_spacing_cells,
+            main=main,
+            assignment=self._pursuers.assignment,
+            term=election.term,
+        )
+        assignment = replace(assignment, step=observation.step)
+        notes = GoalNotes(main=main, term=election.term, lead_steps=lead_steps)
+        if main == own.sysid:
+            goal = nearest_free_cell(self._belief, base)
+            return GoalChoice(goal=goal, role="main", vt_assignment=assignment, notes=notes)
+        received = observation.vt_assignment
+        if received is not None and self._usable(received, observation.step):
+            target_cell = received.targets[own.sysid]
+            notes = replace(notes, vt_source=VtSource.RECEIVED, vt_received_from=received.main)
+        else:
+            target_cell = assignment.targets[own.sysid]
+            notes = replace(notes, vt_source=VtSource.OWN)
+        notes = replace(notes, virtual_target=target_cell)
+        goal = nearest_free_cell(self._belief, target_cell)
+        return GoalChoice(goal=goal, role="support", notes=notes)
+
+    def _usable(self, received: VtAssignment, step: int) -> bool:
+        """Whether a received assignment is another's, fresh, and has a slot for us."""
+        if received.main == self._sysid or not assignment_is_fresh(received, step):
+            return False
+        cell = received.targets.get(self._sysid)
+        return cell is not None and self._belief.in_bounds(cell)
+
+    def _aim(self, target: TargetObs, hunter: Point) -> tuple[Cell, int | None]:
+        """The target's cell, or with ``prediction`` the intercept cell for ``hunter``, and the
+        lead in steps (None without prediction)."""
+        point = (target.x, target.y)
+        lead_steps: int | None = None
+        if self._pursuers.prediction and target.vx is not None and target.vy is not None:
+            intercept = intercept_point(
+                point,
+                (target.vx, target.vy),
+                hunter,
+                self._speed_cells_per_step,
+                self._width,
+                self._height,
+            )
+            point = intercept.point
+            lead_steps = intercept.lead_steps
+        cell = (math.floor(point[0]), math.floor(point[1]))
+        cell = (min(max(cell[0], 0), self._width - 1), min(max(cell[1], 0), self._height - 1))
+        return cell, lead_steps
