@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from companion.core.grid import DIAGONAL_COST, STRAIGHT_COST, Grid, octile_cells
+from companion.core.grid import (
+    DIAGONAL_COST,
+    DIAGONAL_EXTRA,
+    STRAIGHT_COST,
+    Cell,
+    Grid,
+    nearest_free_cell,
+    octile_cells,
+)
 
 
 def test_index_round_trip_covers_every_cell() -> None:
@@ -100,3 +108,28 @@ def test_copy_is_independent() -> None:
     other = grid.copy()
     other.apply_sensed([(1, 1)])
     assert grid.is_free((1, 1))
+
+
+@pytest.mark.parametrize(
+    ("cell", "blocked", "expected"),
+    [
+        pytest.param((2, 2), [], (2, 2), id="free"),
+        pytest.param((2, 2), [(2, 2)], (2, 1), id="ring1-scan-order"),
+        pytest.param((-3, 2), [], (0, 2), id="clamped"),
+        pytest.param(
+            (2, 2), [(x, y) for x in range(1, 4) for y in range(0, 4)], (0, 2), id="ring2"
+        ),
+    ],
+)
+def test_nearest_free_cell(cell: Cell, blocked: list[Cell], expected: Cell) -> None:
+    assert nearest_free_cell(Grid(6, 6, blocked), cell) == expected
+
+
+def test_nearest_free_cell_on_a_full_grid_raises() -> None:
+    with pytest.raises(ValueError, match="no free cell"):
+        nearest_free_cell(Grid(2, 2, [(0, 0), (0, 1), (1, 0), (1, 1)]), (0, 0))
+
+
+def test_diagonal_extra_is_what_a_diagonal_adds_to_a_straight_move() -> None:
+    assert octile_cells((0, 0), (3, 1)) == 3 * STRAIGHT_COST + DIAGONAL_EXTRA
+    assert STRAIGHT_COST + DIAGONAL_EXTRA == DIAGONAL_COST

@@ -13,7 +13,7 @@ import py_trees
 import pytest
 
 from companion.core.decision import Decision, PathFrom, VtSource
-from companion.core.grid import Cell, Grid, nearest_free_cell
+from companion.core.grid import Cell, Grid
 from companion.core.line_of_sight import segment_clear
 from companion.core.mission import Mission, parse_mission_dict
 from companion.core.observation import Observation, PeerObs, TargetObs, VehicleObs
@@ -186,6 +186,10 @@ def test_bt_opp_picks_the_planner_of_the_targets_area(
     assert decision.in_area
     assert not decision.caught
     assert decision.role == "solo"
+    assert decision.path_from is PathFrom.NEW
+    area = {"straight": "open", "iara": "known", "mtdstar": "unknown"}[expected]
+    assert (decision.trace.target_cell, decision.trace.target_area) == (decision.goal, area)
+    assert (decision.trace.own_cell, decision.trace.start_cell) == ((1, 6), (1, 6))
     assert_legal(decision, pursuer.belief)
 
 
@@ -376,21 +380,6 @@ def test_blocked_goal_moves_to_the_nearest_free_cell(
     assert decision.goal is not None
     assert not pursuer.belief.is_blocked(decision.goal)
     assert decision.goal in {(11, 6), (13, 6)}
-
-
-@pytest.mark.parametrize(
-    ("cell", "blocked", "expected"),
-    [
-        pytest.param((2, 2), [], (2, 2), id="free"),
-        pytest.param((2, 2), [(2, 2)], (2, 1), id="ring1-scan-order"),
-        pytest.param((-3, 2), [], (0, 2), id="clamped"),
-        pytest.param(
-            (2, 2), [(x, y) for x in range(1, 4) for y in range(0, 4)], (0, 2), id="ring2"
-        ),
-    ],
-)
-def test_nearest_free_cell(cell: Cell, blocked: list[Cell], expected: Cell) -> None:
-    assert nearest_free_cell(Grid(6, 6, blocked), cell) == expected
 
 
 def test_wall_clock_budget_when_a_clock_is_injected(
