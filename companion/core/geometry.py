@@ -1,4 +1,4 @@
-"""Cell ↔ local NED ↔ global lat/lon conversions (DESIGN §4), in one place.
+"""Cell ↔ local NED ↔ global lat/lon conversions, and the grid's point type, in one place.
 
 Local NED: ``north_m = y * cell_m``, ``east_m = x * cell_m``, ``down_m = -altitude_m``; a cell's
 centre is at ``(x + 0.5, y + 0.5)`` cells. The global frame is a flat-earth tangent plane at the

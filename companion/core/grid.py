@@ -2,13 +2,13 @@
 
 The grid stores a one-cell blocked border around the map, so a neighbour id is always
 ``index + delta`` with no bounds check: planners' inner loops stay branch-light. Cells are
-``(x, y)`` with x growing East and y growing North (DESIGN §4); ``index(x, y)`` is the padded
-flat id ``(y + 1) * stride + (x + 1)``.
+``(x, y)`` with x growing East and y growing North; ``index(x, y)`` is the padded flat id
+``(y + 1) * stride + (x + 1)``.
 
-Cost model (DESIGN §4, planning brief §1.2): a straight move costs ``STRAIGHT_COST`` and a diagonal
-``DIAGONAL_COST``; the octile heuristic is computed from the same two integers, so it is the exact
-obstacle-free distance of the integer graph and therefore consistent. A diagonal move needs both
-side cells free (no corner cutting).
+Cost model: a straight move costs ``STRAIGHT_COST`` and a diagonal ``DIAGONAL_COST``; the octile
+heuristic is computed from the same two integers, so it is the exact obstacle-free distance of
+the integer graph and therefore consistent. A diagonal move needs both side cells free (no
+corner cutting).
 """
 
 from __future__ import annotations

@@ -403,6 +403,14 @@ class MissionMaps:
         return Grid.from_array(self.known)
 
 
+def area_kinds(mission: Mission) -> tuple[AreaKind, ...]:
+    """The area kind of each column, West to East."""
+    kinds: list[AreaKind] = []
+    for area in mission.map.areas:
+        kinds.extend([area.kind] * (area.x[1] - area.x[0]))
+    return tuple(kinds)
+
+
 def _protected_cells(m: Mission) -> set[Cell]:
     cells = {tuple(m.target.start)} | {tuple(s) for s in m.pursuers.starts}
     cells |= {tuple(w) for w in m.target.route.waypoints}
@@ -449,11 +457,9 @@ def build_maps(mission: Mission) -> MissionMaps:
     width, height = mission.map.width, mission.map.height
     truth = np.zeros((height, width), dtype=bool)
     known = np.zeros((height, width), dtype=bool)
-    kinds: list[AreaKind] = []
     protected = _protected_cells(mission)
     for i, area in enumerate(mission.map.areas):
         x0, x1 = area.x
-        kinds.extend([area.kind] * (x1 - x0))
         layer = np.zeros((height, width), dtype=bool)
         for cx, cy in area.cells:
             layer[cy, cx] = True
@@ -477,4 +483,4 @@ def build_maps(mission: Mission) -> MissionMaps:
     ]:
         if truth[cell[1], cell[0]]:
             raise _MapProblem(key, f"cell {list(cell)} is an obstacle")
-    return MissionMaps(truth=truth, known=known, area_kinds=tuple(kinds))
+    return MissionMaps(truth=truth, known=known, area_kinds=area_kinds(mission))

@@ -45,7 +45,7 @@ from companion.core.decision import (
 )
 from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Cell, Grid, nearest_free_cell
-from companion.core.mission import AreaKind, Mission, MissionMaps, build_maps
+from companion.core.mission import AreaKind, Mission, MissionMaps, area_kinds, build_maps
 from companion.core.observation import Observation
 from companion.core.path_following import PathFollower, hold_point
 from companion.core.planner_slot import PlannerSlot
@@ -56,13 +56,6 @@ __all__ = ["OPP_PLANNER", "Pursuer"]
 
 #: The OPP baseline's only planner (paper §5.1: D* Lite everywhere).
 OPP_PLANNER = "mtdstar"
-
-
-def _area_kinds(mission: Mission) -> tuple[AreaKind, ...]:
-    kinds: list[AreaKind] = []
-    for area in mission.map.areas:
-        kinds.extend([area.kind] * (area.x[1] - area.x[0]))
-    return tuple(kinds)
 
 
 class Pursuer:
@@ -120,7 +113,7 @@ class Pursuer:
             raise ValueError(
                 f"known mask has shape {known.shape}, expected (height, width) = {(height, width)}"
             )
-        self._area_kinds = _area_kinds(mission)
+        self._area_kinds = area_kinds(mission)
         # OPP flies with no prior map (paper §5.1); BT-OPP is told the known-area obstacles.
         self.belief = Grid.from_array(known) if self.method == "bt-opp" else Grid(width, height)
         self.goals = GoalSelector(mission, sysid, self.belief)

@@ -5,7 +5,7 @@ others fly to *virtual targets* placed in rows above and below the target, ``t``
 round it up. Every tracker can run this election itself: given the same positions the result is
 the same everywhere (ties go to the lowest sysid).
 
-Frames. Our grid has y growing North ("above" = larger y, DESIGN §4). The paper's pseudo-code
+Frames. Our grid has y growing North ("above" = larger y). The paper's pseudo-code
 uses image coordinates with y growing down: Algorithm 3 caps "above" at ``y_target`` rows, which
 is the count of rows with a *smaller* y. Everything below is written in our frame and mirrored
 where the paper's formulas assume theirs.

@@ -1,4 +1,4 @@
-"""Cell ↔ NED ↔ lat/lon conversions (DESIGN §4)."""
+"""Cell ↔ NED ↔ lat/lon conversions and cell centres."""
 
 from __future__ import annotations
 

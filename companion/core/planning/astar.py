@@ -66,7 +66,7 @@ def clock_deadline(budget: Budget) -> tuple[Callable[[], float] | None, float]:
 
 
 class AStar:
-    """A* with the octile heuristic (Hart, Nilsson & Raphael 1968; brief §1.4).
+    """A* with the octile heuristic (Hart, Nilsson & Raphael 1968).
 
     Open-list entries are ``(f, -g, id)``: equal f prefers the larger g (on an empty grid that
     expands the path only, not the plateau of equal f) and the cell id makes the order total,

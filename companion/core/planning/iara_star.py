@@ -36,7 +36,7 @@ class _Search(enum.Enum):
 
 class IARAStar:
     """Incremental ARA* (Sun, Yeoh, Uras & Koenig, ICAPS 2012) on ARA* (Likhachev, Gordon &
-    Thrun, NIPS 2003), in the v/g form of SBPL's ``araplanner``; implementation brief §4–§5.
+    Thrun, NIPS 2003), in the v/g form of SBPL's ``araplanner``.
 
     Per state: ``g`` (best cost-to-come found), ``v`` (g at its last expansion), ``bp``
     (back-pointer) and ``closed`` (the iteration that last expanded it, so CLOSED is cleared
@@ -50,7 +50,7 @@ class IARAStar:
     ``budget_exhausted`` means the first iteration of the episode has not finished yet (the
     next call continues it).
 
-    Tree reuse (brief §5.2): when the tracker moves to a cell it has expanded, that cell becomes
+    Tree reuse: when the tracker moves to a cell it has expanded, that cell becomes
     the root keeping its value (step 1), the old tree outside its subtree is deleted (step 2),
     the deleted states next to kept expanded states form the new fringe (step 3), and INCONS
     joins OPEN under the new goal's heuristic; ε stays where the schedule was if the kept tree
@@ -171,7 +171,7 @@ class IARAStar:
         self.published = []
 
     def _reroot(self, start: int) -> None:
-        """Steps 1–3 of brief §5.2: keep the subtree of ``start``, delete the rest, refill."""
+        """Tree reuse steps 1–3: keep the subtree of ``start``, delete the rest, refill."""
         g, v, bp = self.g, self.v, self.bp
         open_set, incons = self.open_set, self.incons
         blocked = self.grid.blocked
@@ -215,7 +215,7 @@ class IARAStar:
         self.last_deleted = len(deleted)
 
     def _begin_episode(self, goal: int) -> None:
-        """Step 4 of brief §5.2: new goal, INCONS into OPEN, choose ε, re-key OPEN.
+        """Tree reuse step 4: new goal, INCONS into OPEN, choose ε, re-key OPEN.
 
         The heap holds only entries keyed below ``g[goal]``: ImprovePath stops once the
         smallest key reaches ``g[goal]``, which only falls during an iteration, so the others
@@ -375,7 +375,7 @@ class IARAStar:
 
     def eps_prime(self) -> float:
         """The bound the current solution provably meets: ``(g[goal] - c0) / min (g - c0 + h)``
-        over OPEN ∪ INCONS, clamped to ``[1, ε]`` (brief §4.4)."""
+        over OPEN ∪ INCONS, clamped to ``[1, ε]``."""
         epsilon = self.epsilon
         if epsilon <= 1.0:
             return 1.0

@@ -39,7 +39,7 @@ class MTDStarLite:
 
     Names follow the paper: ``g``, ``rhs``, ``par`` per state, ``km``, OPEN (here a lazy heap),
     ``calculate_key``, ``update_state``, ``compute_cost_minimal_path``, ``optimized_deletion``.
-    Implementation brief §3.3. The search runs forward from the tracker (``start``, the root)
+    The search runs forward from the tracker (``start``, the root)
     to the target (``goal``):
 
     - the target moving only shifts the heuristic focus: ``km += h(old_goal, goal)`` on every
@@ -49,7 +49,7 @@ class MTDStarLite:
       queued again. The root keeps its old ``rhs`` (the offset ``c0``), so a path costs
       ``rhs[goal] - rhs[start]``. A tracker outside the old tree re-initialises the search;
     - a cell that flipped (either way) has every changed edge inside ``{x} ∪ N8(x)``, so the
-      ``rhs`` and ``par`` of those nine states are recomputed from scratch (brief §1.5).
+      ``rhs`` and ``par`` of those nine states are recomputed from scratch.
 
     One deliberate change from the paper: k1 ties are broken toward larger g, as in A*, with
     under-consistent states first (``calculate_key`` gives the reason it stays exact); the
@@ -284,7 +284,7 @@ class MTDStarLite:
         self.last_deleted = len(deleted)
 
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
-        """Recompute rhs/par of every state an edge change can touch (brief §1.5)."""
+        """Recompute rhs/par of every state an edge change can touch: the flipped cell and its eight neighbours."""
         grid = self.grid
         start = self._start
         rhs, par = self.rhs, self.par
@@ -512,7 +512,7 @@ class MTDStarLite:
         else:
             old_start, old_goal = self._start, self._goal
             if not self._skip_km_update:
-                # Every call, even for a zero move: keys stay lower bounds (brief §2.6 c).
+                # Every call, even for a zero move: keys stay lower bounds.
                 self.km += grid.heuristic(old_goal, t)
             if t != old_goal:
                 self._set_goal(t)
