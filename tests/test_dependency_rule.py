@@ -109,3 +109,15 @@ def test_the_checker_catches_a_violation(tmp_path: Path, source: str) -> None:
 def test_behaviour_trees_never_import_the_pursuer() -> None:
     """The pursuer builds the trees; the trees reach it only through the decision protocols."""
     assert _violations("companion.core.behaviour", {"companion.core.pursuer"}) == []
+
+
+def test_only_the_behaviour_package_imports_py_trees() -> None:
+    behaviour = ROOT / "companion/core/behaviour"
+    offenders = [
+        f"{path.relative_to(ROOT)}:{line}"
+        for path in sorted((ROOT / "companion/core").rglob("*.py"))
+        if behaviour not in path.parents
+        for line, name in _imports(path)
+        if name == "py_trees" or name.startswith("py_trees.")
+    ]
+    assert offenders == []

@@ -22,24 +22,16 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-import py_trees
 from numpy.typing import NDArray
-from py_trees.common import Access
 
 from companion.core.behaviour import keys
-from companion.core.behaviour.trees import (
-    TreeContext,
-    create_bt_opp_tree,
-    create_opp_tree,
-    render_tree,
-)
+from companion.core.behaviour.runner import PursuitTree
+from companion.core.behaviour.trees import TreeContext, create_bt_opp_tree, create_opp_tree
 from companion.core.decision import (
     Decision,
-    GoalChoice,
     GoalNotes,
     PathFrom,
     PathSource,
-    PlanAttempt,
     Role,
     TickTrace,
 )
@@ -157,25 +149,16 @@ class Pursuer:
         )
         sources: dict[str, PathSource] = dict(self._slots)
         if self.method == "bt-opp":
-            self.tree = create_bt_opp_tree(
+            tree = create_bt_opp_tree(
                 context,
                 open_planner=sources[planners.open],
                 known_planner=sources[planners.known],
                 unknown_planner=sources[planners.unknown],
             )
         else:
-            self.tree = create_opp_tree(context, planner=sources[OPP_PLANNER])
-        # Records which nodes this tick visited, so the trace never shows stale messages.
-        self._snapshot = py_trees.visitors.SnapshotVisitor()
-        self.tree.add_visitor(self._snapshot)
-        self._blackboard = py_trees.blackboard.Client(
-            name=f"Pursuer {sysid}", namespace=self.namespace
-        )
-        for key in keys.PER_TICK_KEYS:
-            self._blackboard.register_key(key, access=Access.WRITE)
-
+            tree = create_opp_tree(context, planner=sources[OPP_PLANNER])
+        self.tree = PursuitTree(tree, self.namespace)
         self._role: Role = "solo"
-        self._closed = False
 
     # -- introspection ------------------------------------------------------------------------
 
@@ -195,17 +178,11 @@ class Pursuer:
 
     def render_tree(self, *, show_status: bool = False) -> str:
         """This pursuer's tree as ASCII art."""
-        return render_tree(self.tree, show_status=show_status)
+        return self.tree.render(show_status=show_status)
 
     def close(self) -> None:
         """Release the blackboard keys and clients (the blackboard is process-wide)."""
-        if self._closed:
-            return
-        self._closed = True
-        self._blackboard.unregister(clear=True)
-        for node in self.tree.root.iterate():
-            for client in node.blackboards:
-                client.unregister(clear=True)
+        self.tree.close()
 
     # -- the tick -----------------------------------------------------------------------------
 
@@ -227,23 +204,13 @@ class Pursuer:
                 slot.notify(changed)
         start = nearest_free_cell(self.belief, own_cell)
 
-        bb = self._blackboard
-        bb.set(keys.OBSERVATION, observation)
-        bb.set(keys.START, start)
-        bb.set(keys.GOAL, None)
-        bb.set(keys.GOAL_CHOICE, None)
-        bb.set(keys.PLAN_ATTEMPTS, ())
-        bb.set(keys.CAUGHT_BY, None)
-        self.tree.tick()
-
-        caught_by: int | None = bb.get(keys.CAUGHT_BY)
-        choice: GoalChoice | None = bb.get(keys.GOAL_CHOICE)
-        attempts: tuple[PlanAttempt, ...] = bb.get(keys.PLAN_ATTEMPTS)
+        ticked = self.tree.tick(observation, start)
+        caught_by, choice, attempts = ticked.caught_by, ticked.choice, ticked.attempts
         if choice is not None:
             self._role = choice.role
-        in_area = observation.target is not None and self._on_map(
-            observation.target.x, observation.target.y
-        )
+        target = observation.target
+        in_area = target is not None and self._on_map(target.x, target.y)
+        target_cell = (math.floor(target.x), math.floor(target.y)) if target is not None else None
 
         path: tuple[Cell, ...]
         last = attempts[-1] if attempts else None
@@ -284,41 +251,19 @@ class Pursuer:
             vt_assignment=choice.vt_assignment if choice is not None else None,
             path_from=path_from,
             goal_notes=choice.notes if choice is not None else GoalNotes(),
-            trace=self._trace(observation, own_cell, start, len(changed), attempts),
+            trace=TickTrace(
+                own_cell=own_cell,
+                start_cell=start,
+                sensed_new=len(changed),
+                bt_status=ticked.status,
+                attempts=attempts,
+                feedback=ticked.feedback,
+                target_cell=target_cell,
+                target_area=self.area_at(target_cell[0]) if target_cell is not None else None,
+            ),
         )
 
     # -- helpers ------------------------------------------------------------------------------
 
     def _on_map(self, x: float, y: float) -> bool:
         return 0.0 <= x < self._width and 0.0 <= y < self._height
-
-    def _trace(
-        self,
-        observation: Observation,
-        own_cell: Cell,
-        start: Cell,
-        sensed_new: int,
-        attempts: tuple[PlanAttempt, ...],
-    ) -> TickTrace:
-        target_cell: Cell | None = None
-        if observation.target is not None:
-            target_cell = (math.floor(observation.target.x), math.floor(observation.target.y))
-        return TickTrace(
-            own_cell=own_cell,
-            start_cell=start,
-            sensed_new=sensed_new,
-            bt_status=self.tree.root.status.value,
-            attempts=attempts,
-            feedback=self._feedback(),
-            target_cell=target_cell,
-            target_area=self.area_at(target_cell[0]) if target_cell is not None else None,
-        )
-
-    def _feedback(self) -> dict[str, str]:
-        """Feedback messages of the nodes ticked this time (name → message)."""
-        visited = self._snapshot.visited
-        out: dict[str, str] = {}
-        for node in self.tree.root.iterate():
-            if node.id in visited and node.feedback_message:
-                out[node.name] = node.feedback_message
-        return out
