@@ -2,18 +2,19 @@
 
 The grid stores a one-cell blocked border around the map, so a neighbour id is always
 ``index + delta`` with no bounds check: planners' inner loops stay branch-light. Cells are
-``(x, y)`` with x growing East and y growing North (DESIGN §4); ``index(x, y)`` is the padded
-flat id ``(y + 1) * stride + (x + 1)``.
+``(x, y)`` with x growing East and y growing North; ``index(x, y)`` is the padded flat id
+``(y + 1) * stride + (x + 1)``.
 
-Cost model (DESIGN §4, planning brief §1.2): a straight move costs ``STRAIGHT_COST`` and a diagonal
-``DIAGONAL_COST``; the octile heuristic is computed from the same two integers, so it is the exact
-obstacle-free distance of the integer graph and therefore consistent. A diagonal move needs both
-side cells free (no corner cutting).
+Cost model: a straight move costs ``STRAIGHT_COST`` and a diagonal ``DIAGONAL_COST``; the octile
+heuristic is computed from the same two integers, so it is the exact obstacle-free distance of
+the integer graph and therefore consistent. A diagonal move needs both side cells free (no
+corner cutting).
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
@@ -29,7 +30,8 @@ DIAGONAL_COST = 14142
 #: Sentinel for "no path / not reached"; larger than any real path cost on any sane map.
 INFINITE_COST = 1 << 62
 
-_DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
+#: What a diagonal move costs beyond a straight one (the octile heuristic's second term).
+DIAGONAL_EXTRA = DIAGONAL_COST - STRAIGHT_COST
 
 #: The eight moves as (dx, dy), straight ones first.
 MOVE_OFFSETS: tuple[Cell, ...] = (
@@ -50,7 +52,7 @@ def octile_cells(a: Cell, b: Cell) -> int:
     dy = abs(a[1] - b[1])
     if dx < dy:
         dx, dy = dy, dx
-    return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
+    return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
 
 
 class Grid:
@@ -197,7 +199,7 @@ class Grid:
         dy = abs(ay - by)
         if dx < dy:
             dx, dy = dy, dx
-        return STRAIGHT_COST * dx + _DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
 
     def step_cost(self, a: Cell, b: Cell) -> int | None:
         """Cost of the single move a→b, or None when it is not a legal move on this grid."""
@@ -224,3 +226,35 @@ class Grid:
 
     def __repr__(self) -> str:
         return f"Grid({self.width}x{self.height}, blocked={self.blocked_count()})"
+
+
+def nearest_free_cell(grid: Grid, cell: Cell) -> Cell:
+    """The free cell nearest (Euclidean) to ``cell``, clamped onto the grid first.
+
+    Ties go to the smaller ``(dy, dx)`` offset in scan order, so the result is deterministic.
+
+    Raises:
+        ValueError: the grid has no free cell.
+    """
+    cx = min(max(cell[0], 0), grid.width - 1)
+    cy = min(max(cell[1], 0), grid.height - 1)
+    if grid.is_free((cx, cy)):
+        return (cx, cy)
+    best: Cell | None = None
+    best_d2 = math.inf
+    radius = 1
+    max_radius = max(grid.width, grid.height)
+    # Ring r holds distances >= r, so once r*r exceeds the best found, no ring can beat it.
+    while radius <= max_radius and radius * radius <= best_d2:
+        for dy in range(-radius, radius + 1):
+            for dx in range(-radius, radius + 1):
+                if max(abs(dx), abs(dy)) != radius:
+                    continue
+                candidate = (cx + dx, cy + dy)
+                d2 = dx * dx + dy * dy
+                if d2 < best_d2 and grid.is_free(candidate):
+                    best, best_d2 = candidate, d2
+        radius += 1
+    if best is None:
+        raise ValueError("the grid has no free cell")
+    return best

@@ -5,7 +5,7 @@ others fly to *virtual targets* placed in rows above and below the target, ``t``
 round it up. Every tracker can run this election itself: given the same positions the result is
 the same everywhere (ties go to the lowest sysid).
 
-Frames. Our grid has y growing North ("above" = larger y, DESIGN §4). The paper's pseudo-code
+Frames. Our grid has y growing North ("above" = larger y). The paper's pseudo-code
 uses image coordinates with y growing down: Algorithm 3 caps "above" at ``y_target`` rows, which
 is the count of rows with a *smaller* y. Everything below is written in our frame and mirrored
 where the paper's formulas assume theirs.
@@ -55,9 +55,9 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from companion.core.geometry import Point, cell_centre
 from companion.core.grid import Cell, Grid
 
-Point = tuple[float, float]
 Assignment = Literal["paper", "hungarian"]
 
 
@@ -191,10 +191,6 @@ def slot_cells(n: int, n_above: int, target_cell: Cell, grid: Grid, spacing_t: i
     return cells
 
 
-def _cell_centre(cell: Cell) -> Point:
-    return (cell[0] + 0.5, cell[1] + 0.5)
-
-
 def virtual_targets(
     positions: Mapping[int, Point],
     target_cell: Cell,
@@ -232,7 +228,7 @@ def virtual_targets(
             f"target cell {target_cell} is outside the {grid.width}x{grid.height} grid"
         )
     if main is None:
-        main = nearest_tracker(positions, _cell_centre(target_cell))
+        main = nearest_tracker(positions, cell_centre(target_cell))
     elif main not in positions:
         raise ValueError(f"main hunter {main} is not among the trackers {sorted(positions)}")
     n = len(positions)
@@ -246,7 +242,7 @@ def virtual_targets(
         if others:
             cost = np.array(
                 [
-                    [math.dist(positions[sysid], _cell_centre(slot)) for slot in slots]
+                    [math.dist(positions[sysid], cell_centre(slot)) for slot in slots]
                     for sysid in others
                 ]
             )
