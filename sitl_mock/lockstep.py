@@ -5,15 +5,14 @@ sensed (as they would over MQTT's ``map/obstacles``), each ``Pursuer.tick`` deci
 positions at the start of the step, then the world advances one tick. Planning compute is charged
 as a deterministic expansion budget per tick (``planners.expansions_per_tick``); a planner that
 has not finished keeps its vehicle on the previous path. Same mission and seed → the same
-``result.json`` apart from ``wall_time_s``.
+``result.json``, ``ticks.jsonl`` and ``world.npz``, byte for byte; the wall time goes to
+``timings.json`` (docs/run-folders.md).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Cell
 from companion.core.mission import Mission
 from companion.core.pursuer import (
@@ -33,7 +31,8 @@ from companion.core.pursuer import (
     VehicleObs,
     VtAssignment,
 )
-from companion.core.result import RunResult, UavResult, track_length_cells
+from companion.core.recorder import RunRecorder
+from companion.core.result import Outcome, RunResult, RunTimings
 from companion.core.sensing import cells_from_rays
 from sitl_mock.world import World
 
@@ -49,10 +48,8 @@ class LockstepRun:
     world: World
     sensed: set[Cell]
     ticks: list[dict[str, Any]] = field(default_factory=list)
-
-
-def _distance(a: tuple[float, float], b: tuple[float, float]) -> float:
-    return math.hypot(a[0] - b[0], a[1] - b[1])
+    #: wall seconds the run took (timings.json, never result.json)
+    wall_time_s: float = 0.0
 
 
 def target_route_preview(mission: Mission, max_steps: int) -> list[tuple[float, float]]:
@@ -93,19 +90,21 @@ def run_lockstep(
     tick_s = mission.mission.tick_s
     max_steps = mission.mission.max_steps
 
-    target_track: list[tuple[float, float]] = [(world.target.x, world.target.y)]
-    tracks: dict[int, list[tuple[float, float]]] = {
-        s: [(world.vehicles[s].x, world.vehicles[s].y)] for s in sysids
-    }
-    planner_ticks: dict[int, Counter[str]] = {s: Counter() for s in sysids}
-    roles: dict[int, Counter[str]] = {s: Counter() for s in sysids}
-    collisions: Counter[int] = Counter()
+    recorder = RunRecorder(mission, sysids, mode="lockstep")
+
+    def record_positions(step: int) -> None:
+        recorder.record_step(
+            step,
+            (world.target.x, world.target.y),
+            {s: (world.vehicles[s].x, world.vehicles[s].y) for s in sysids},
+        )
+
+    record_positions(0)
     sensed_all: set[Cell] = set()
     ticks: list[dict[str, Any]] = []
     assignment: VtAssignment | None = None
     previous_target = (world.target.x, world.target.y)
-    outcome = "timeout"
-    caught_step: int | None = None
+    outcome: Outcome = "timeout"
     caught_by: int | None = None
     step = 0
 
@@ -155,9 +154,7 @@ def run_lockstep(
                 next_assignment = decision.vt_assignment
             if decision.waypoints:
                 world.set_waypoints(s, list(decision.waypoints))
-            if decision.planner:
-                planner_ticks[s][decision.planner] += 1
-            roles[s][decision.role] += 1
+            recorder.record_decision(s, planner=decision.planner, role=decision.role)
         assignment = next_assignment
         if record_ticks:
             ticks.append(
@@ -180,16 +177,14 @@ def run_lockstep(
 
         events = world.advance(1.0)
         step += 1
-        target_track.append((world.target.x, world.target.y))
-        for s in sysids:
-            tracks[s].append((world.vehicles[s].x, world.vehicles[s].y))
+        record_positions(step)
         finished = False
         for event in events:
             if event.kind == "collision" and event.sysid is not None:
-                collisions[event.sysid] += 1
-            elif event.kind == "caught" and caught_step is None:
-                outcome, caught_step, caught_by, finished = "caught", step, event.sysid, True
-            elif event.kind == "escaped" and caught_step is None:
+                recorder.record_collision(event.sysid)
+            elif event.kind == "caught" and outcome != "caught":
+                outcome, caught_by, finished = "caught", event.sysid, True
+            elif event.kind == "escaped" and outcome != "caught":
                 outcome, finished = "escaped", True
         if progress is not None:
             progress(step, max_steps)
@@ -202,49 +197,10 @@ def run_lockstep(
     for pursuer in pursuers.values():
         pursuer.close()  # py_trees' blackboard is process-wide: free this run's keys
 
-    final_target = target_track[-1]
-    final_distance = (
-        0.0 if outcome == "caught" else min(_distance(tracks[s][-1], final_target) for s in sysids)
-    )
-    speeds = {s: world.vehicles[s].speed_cells_per_step for s in sysids}
-    starts = {s: (math.floor(tracks[s][0][0]), math.floor(tracks[s][0][1])) for s in sysids}
-    bound = clairvoyant_bound_steps(
-        world.grid,
-        starts,
-        speeds,
-        target_route_preview(mission, max_steps),
-        mission.mission.capture_radius_cells,
-    )
-    efficiency = (caught_step / bound) if (caught_step is not None and bound) else None
-    uavs = {
-        str(s): UavResult(
-            track=[(round(x, 4), round(y, 4)) for x, y in tracks[s]],
-            speed_cells_per_step=speeds[s],
-            path_length_cells=round(track_length_cells(tracks[s]), 4),
-            planner_ticks=dict(sorted(planner_ticks[s].items())),
-            collisions=collisions[s],
-            roles=dict(sorted(roles[s].items())),
-        )
-        for s in sysids
-    }
-    result = RunResult(
-        mission=mission.mission.name,
-        mode="lockstep",
-        method=mission.pursuers.method,
-        vtbt=mission.pursuers.vtbt,
-        seed=mission.mission.seed,
-        outcome=outcome,  # type: ignore[arg-type]
-        steps=step,
-        caught_step=caught_step,
-        caught_by=caught_by,
-        final_distance_cells=round(final_distance, 4),
-        tick_s=tick_s,
-        capture_radius_cells=mission.mission.capture_radius_cells,
-        target_speed_cells_per_step=mission.target.speed_cells_per_step,
-        target_track=[(round(x, 4), round(y, 4)) for x, y in target_track],
-        uavs=uavs,
-        clairvoyant_bound_steps=bound,
-        efficiency=round(efficiency, 4) if efficiency is not None else None,
+    recorder.finish(outcome, caught_by=caught_by)
+    result = recorder.build(
+        grid=world.grid,
+        route=target_route_preview(mission, max_steps),
         options={
             "speed_ratio": mission.pursuers.speed_ratio,
             "prediction": mission.pursuers.prediction,
@@ -252,15 +208,25 @@ def run_lockstep(
             "expansions_per_tick": mission.planners.expansions_per_tick,
             "trackers": len(sysids),
         },
-        wall_time_s=round(time.perf_counter() - wall_start, 3),
     )
-    return LockstepRun(mission=mission, result=result, world=world, sensed=sensed_all, ticks=ticks)
+    wall_time_s = round(time.perf_counter() - wall_start, 3)
+    return LockstepRun(
+        mission=mission,
+        result=result,
+        world=world,
+        sensed=sensed_all,
+        ticks=ticks,
+        wall_time_s=wall_time_s,
+    )
 
 
 def write_run(run: LockstepRun, out_dir: Path, plot: bool = True) -> Path:
-    """Write the run folder of DESIGN §8: result.json, world.npz, trajectories.png."""
+    """Write a lockstep run folder (docs/run-folders.md): result.json, timings.json, world.npz,
+    ticks.jsonl when ticks were recorded, and trajectories.png unless ``plot`` is False."""
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "result.json").write_text(run.result.to_json() + "\n", encoding="utf-8")
+    timings = RunTimings(wall_time_s=run.wall_time_s)
+    (out_dir / "timings.json").write_text(timings.to_json() + "\n", encoding="utf-8")
     maps = run.world.maps
     sensed = np.zeros_like(maps.truth)
     for x, y in run.sensed:
@@ -279,5 +245,5 @@ def write_run(run: LockstepRun, out_dir: Path, plot: bool = True) -> Path:
     if plot:
         from sitl_mock.plot import plot_run
 
-        plot_run(out_dir)
+        plot_run(out_dir, cell_m=run.mission.map.cell_m)
     return out_dir

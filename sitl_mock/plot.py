@@ -1,7 +1,10 @@
 """Trajectory plots of a run folder, in the style of the paper's Figs. 4 and 6.
 
-Areas are shaded, known obstacles drawn solid, hidden ones hatched (darker once a tracker sensed
-them), one line per UAV, the target's line dashed, and the capture point starred.
+Areas are shaded, known obstacles drawn solid, hidden ones faint (darker once a tracker sensed
+them), one line per UAV, the target's line dashed, and the capture point starred. The map is
+drawn as the method knew it: OPP flies with no prior map, so for an OPP run every obstacle is
+drawn as hidden. The legend lists only what is drawn; with the cell size, a second pair of axes
+gives metres.
 """
 
 from __future__ import annotations
@@ -29,10 +32,20 @@ def load_world(path: Path) -> dict[str, Any]:
         return {key: data[key] for key in data.files}
 
 
-def draw_world(ax: Axes, world: dict[str, Any]) -> None:
-    """Shade the areas and draw known, hidden and sensed obstacles."""
+KNOWN_RGBA = (0.25, 0.25, 0.3, 1.0)
+SENSED_RGBA = (0.55, 0.35, 0.15, 0.9)
+HIDDEN_RGBA = (0.55, 0.45, 0.35, 0.35)
+
+
+def draw_world(ax: Axes, world: dict[str, Any], *, prior_map: bool = True) -> list[Patch]:
+    """Shade the areas and draw known, hidden and sensed obstacles; return their legend entries.
+
+    Args:
+        prior_map: whether the method was told the known obstacles (False: OPP), else every
+            obstacle is drawn as hidden until sensed.
+    """
     truth = world["truth"].astype(bool)
-    known = world["known"].astype(bool)
+    known = world["known"].astype(bool) if prior_map else np.zeros_like(truth)
     sensed = world.get("sensed", np.zeros_like(truth)).astype(bool)
     kinds = [str(k) for k in world["area_kinds"]]
     height, width = truth.shape
@@ -50,12 +63,33 @@ def draw_world(ax: Axes, world: dict[str, Any]) -> None:
         image[mask] = rgba
         ax.imshow(image, origin="lower", extent=extent, interpolation="nearest", zorder=1)
 
-    layer(known, (0.25, 0.25, 0.3, 1.0))
-    layer(hidden & ~sensed, (0.55, 0.45, 0.35, 0.35))
-    layer(hidden & sensed, (0.55, 0.35, 0.15, 0.9))
+    layers = [
+        (known, KNOWN_RGBA, "known obstacle"),
+        (hidden & sensed, SENSED_RGBA, "sensed hidden obstacle"),
+        (hidden & ~sensed, HIDDEN_RGBA, "hidden obstacle (never sensed)"),
+    ]
+    entries: list[Patch] = []
+    for mask, rgba, label in layers:
+        if mask.any():
+            layer(mask, rgba)
+            entries.append(Patch(color=rgba, label=label))
     ax.set_xlim(0, width)
     ax.set_ylim(0, height + 2)
     ax.set_aspect("equal")
+    return entries
+
+
+def add_metre_axes(ax: Axes, cell_m: float) -> None:
+    """Secondary axes (top, right) in metres from the map's lower-left corner."""
+
+    def to_m(cells: Any) -> Any:
+        return np.asarray(cells) * cell_m
+
+    def to_cells(metres: Any) -> Any:
+        return np.asarray(metres) / cell_m
+
+    ax.secondary_xaxis("top", functions=(to_m, to_cells)).set_xlabel("x (m, East)")
+    ax.secondary_yaxis("right", functions=(to_m, to_cells)).set_ylabel("y (m, North)")
 
 
 def draw_tracks(ax: Axes, result: dict[str, Any]) -> None:
@@ -73,15 +107,23 @@ def draw_tracks(ax: Axes, result: dict[str, Any]) -> None:
         ax.plot(*target[step], "*", color="gold", mec="black", ms=14, zorder=5, label="caught")
 
 
-def plot_run(run_dir: Path, out: Path | None = None, title: str | None = None) -> Path:
-    """Render ``trajectories.png`` for a run folder holding ``result.json`` and ``world.npz``."""
+def plot_run(
+    run_dir: Path, out: Path | None = None, title: str | None = None, cell_m: float | None = None
+) -> Path:
+    """Render ``trajectories.png`` for a run folder holding ``result.json`` and ``world.npz``.
+
+    Args:
+        cell_m: the mission's cell size; when given, the plot also has axes in metres.
+    """
     result = json.loads((run_dir / "result.json").read_text(encoding="utf-8"))
     world = load_world(run_dir / "world.npz")
     height, width = world["truth"].shape
     fig, ax = plt.subplots(figsize=(min(16.0, 3 + width / 10), min(10.0, 1.5 + height / 10)))
     try:
-        draw_world(ax, world)
+        entries = draw_world(ax, world, prior_map=result["method"] != "opp")
         draw_tracks(ax, result)
+        if cell_m is not None:
+            add_metre_axes(ax, cell_m)
         outcome = result["outcome"]
         when = f" at step {result['caught_step']}" if outcome == "caught" else ""
         ax.set_title(
@@ -92,12 +134,10 @@ def plot_run(run_dir: Path, out: Path | None = None, title: str | None = None) -
         ax.set_xlabel("x (cells, East)")
         ax.set_ylabel("y (cells, North)")
         handles, _labels = ax.get_legend_handles_labels()
-        handles += [
-            Patch(color=(0.25, 0.25, 0.3), label="known obstacle"),
-            Patch(color=(0.55, 0.35, 0.15, 0.9), label="sensed hidden obstacle"),
-            Patch(color=(0.55, 0.45, 0.35, 0.35), label="hidden obstacle (never sensed)"),
-        ]
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+        handles += entries
+        # Right of the metre axis when there is one, so the two never overlap.
+        anchor = (1.08, 1.0) if cell_m is not None else (1.01, 1.0)
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=anchor, fontsize=8)
         fig.tight_layout()
         target = out or run_dir / "trajectories.png"
         fig.savefig(target, dpi=110, bbox_inches="tight")

@@ -4,8 +4,10 @@ The SITL harness of DESIGN §2: an MQTT broker (embedded amqtt, or ``--broker``)
 serve`` for the world and one mock autopilot per tracker, and one ``companion`` process per
 tracker — all children, all on loopback, all stopped by the pids this command started. The run
 folder gets the mock's truth, every companion's own folder (result, tlog, MQTT log), and a
-``result.json`` + ``trajectories.png`` built from the truth alone, so the run can be judged
-without trusting the trackers.
+``result.json`` + ``trajectories.png`` whose tracks, outcome and capture come from the truth
+alone, so the run can be judged without trusting the trackers; what only a companion knows (its
+planner ticks, roles and virtual targets followed) is taken from its own ``result.json``. The
+folder's files: docs/run-folders.md; ``sitl-mock check`` validates it.
 
 This module starts companions and the broker as commands (``python -m companion``); it does not
 import them: the mock and the companion share nothing but MAVLink, MQTT and the mission file.
@@ -16,21 +18,24 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
-from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Grid
 from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
-from companion.core.result import Outcome, RunResult, UavResult, track_length_cells
+from companion.core.recorder import RunRecorder
+from companion.core.result import Outcome, RunResult, RunTimings, UavResult
 from companion.core.signing import load_key_file
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
@@ -107,77 +112,73 @@ def _stop(proc: subprocess.Popen[bytes]) -> None:
             proc.wait()
 
 
-def result_from_truth(mission: Mission, mock_dir: Path) -> RunResult:
-    """The run's result.json, from the mock's truth log alone (mode ``live``)."""
+#: ``options.source`` of a harness's top-level result.json (how ``sitl-mock check`` tells it)
+TRUTH_SOURCE = "sitl-mock truth.jsonl"
+
+
+def result_from_truth(
+    mission: Mission, mock_dir: Path, companions: Mapping[int, RunResult] | None = None
+) -> RunResult:
+    """The run's result.json (mode ``live``): the truth's tracks, outcome and capture, merged
+    with what each companion alone knew (``companions``, by sysid: planner ticks, roles and
+    virtual targets followed, from its own result.json)."""
     lines = [json.loads(x) for x in (mock_dir / "truth.jsonl").read_text().splitlines() if x]
     snapshots = [x for x in lines if x.get("type") == "snapshot"]
     summary: dict[str, Any] = next((x for x in reversed(lines) if x.get("type") == "summary"), {})
     if not snapshots:
         raise RuntimeError(f"{mock_dir / 'truth.jsonl'} holds no world snapshot: nobody took off")
     sysids = sorted(int(s) for s in snapshots[0]["vehicles"])
-    target_track = [(s["target"]["x"], s["target"]["y"]) for s in snapshots]
-    tracks = {
-        s: [(v["vehicles"][str(s)]["x"], v["vehicles"][str(s)]["y"]) for v in snapshots]
-        for s in sysids
-    }
-    events = summary.get("events", [])
-    caught = next((e for e in events if e["kind"] == "caught"), None)
+    recorder = RunRecorder(mission, sysids, mode="live")
+    for snap in snapshots:
+        vehicles = snap["vehicles"]
+        recorder.record_step(
+            int(snap["step"]),
+            (snap["target"]["x"], snap["target"]["y"]),
+            {s: (vehicles[str(s)]["x"], vehicles[str(s)]["y"]) for s in sysids},
+        )
+    for s, truth in summary.get("vehicles", {}).items():
+        for _ in range(int(truth.get("collisions", 0))):
+            recorder.record_collision(int(s))
+    caught = next((e for e in summary.get("events", []) if e["kind"] == "caught"), None)
     outcomes: dict[str, Outcome] = {"caught": "caught", "escaped": "escaped", "timeout": "timeout"}
     outcome: Outcome = outcomes.get(str(summary.get("outcome")), "aborted")
-    speed = mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
-    final = (
-        0.0
-        if caught
-        else min(
-            float(
-                np.hypot(
-                    tracks[s][-1][0] - target_track[-1][0], tracks[s][-1][1] - target_track[-1][1]
-                )
-            )
-            for s in sysids
-        )
-    )
+    catcher = int(caught["sysid"]) if caught is not None and outcome == "caught" else None
+    if outcome == "caught" and catcher is None:
+        outcome = "aborted"  # a summary claiming a capture without its event is not believed
+    recorder.finish(outcome, caught_by=catcher)
     with np.load(mock_dir / "world.npz") as world:
         grid = Grid.from_array(world["truth"])
-    starts = {s: (int(tracks[s][0][0]), int(tracks[s][0][1])) for s in sysids}
-    bound = clairvoyant_bound_steps(
-        grid,
-        starts,
-        dict.fromkeys(sysids, speed),
-        target_track,
-        mission.mission.capture_radius_cells,
+    result = recorder.build(
+        grid=grid, route=recorder.target_track, options={"source": TRUTH_SOURCE}
     )
-    collisions = summary.get("vehicles", {})
-    uavs = {
-        str(s): UavResult(
-            track=tracks[s],
-            speed_cells_per_step=speed,
-            path_length_cells=round(track_length_cells(tracks[s]), 4),
-            collisions=int(collisions.get(str(s), {}).get("collisions", 0)),
-        )
-        for s in sysids
-    }
-    caught_step = int(caught["step"]) if caught else None
-    return RunResult(
-        mission=mission.mission.name,
-        mode="live",
-        method=mission.pursuers.method,
-        vtbt=mission.pursuers.vtbt,
-        seed=mission.mission.seed,
-        outcome=outcome,
-        steps=len(snapshots) - 1,
-        caught_step=caught_step,
-        caught_by=int(caught["sysid"]) if caught else None,
-        final_distance_cells=round(final, 4),
-        tick_s=mission.mission.tick_s,
-        capture_radius_cells=mission.mission.capture_radius_cells,
-        target_speed_cells_per_step=mission.target.speed_cells_per_step,
-        target_track=target_track,
-        uavs=uavs,
-        clairvoyant_bound_steps=bound,
-        efficiency=round(caught_step / bound, 4) if caught_step and bound else None,
-        options={"source": "sitl-mock truth.jsonl"},
+    for s, uav in result.uavs.items():
+        known = (companions or {}).get(int(s))
+        if known is not None and (own := known.uavs.get(s)) is not None:
+            result.uavs[s] = _merge(uav, own)
+    return result
+
+
+def _merge(truth: UavResult, companion: UavResult) -> UavResult:
+    """A tracker's truth (track, path, collisions) with what its companion knew."""
+    return truth.model_copy(
+        update={
+            "planner_ticks": companion.planner_ticks,
+            "roles": companion.roles,
+            "vt_followed_ticks": companion.vt_followed_ticks,
+        }
     )
+
+
+def load_companion_results(out: Path, sysids: Sequence[int]) -> dict[int, RunResult]:
+    """Every companion's own result.json that exists and follows the schema, by sysid."""
+    found: dict[int, RunResult] = {}
+    for s in sysids:
+        path = out / f"uav{s}" / "result.json"
+        try:
+            found[s] = RunResult.model_validate_json(path.read_text(encoding="utf-8"))
+        except (OSError, ValidationError) as exc:
+            print(f"companion {s}: no usable {path} ({type(exc).__name__})", file=sys.stderr)
+    return found
 
 
 def run(args: argparse.Namespace) -> int:
@@ -193,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out or Path("runs") / f"{mission.mission.name}-run-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
     py = sys.executable
+    wall_start = time.perf_counter()
     duration_s = mission.mission.max_steps * mission.mission.tick_s / args.speed + _SLACK_S
     with ExitStack() as stack:
         broker_url = args.broker
@@ -247,15 +249,15 @@ def run(args: argparse.Namespace) -> int:
                 codes[s] = proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 codes[s] = None
-    result = result_from_truth(mission, out / "mock")
+    result = result_from_truth(mission, out / "mock", load_companion_results(out, sysids))
     (out / "result.json").write_text(result.to_json() + "\n", encoding="utf-8")
+    timings = RunTimings(wall_time_s=round(time.perf_counter() - wall_start, 3))
+    (out / "timings.json").write_text(timings.to_json() + "\n", encoding="utf-8")
+    shutil.copy(out / "mock" / "world.npz", out / "world.npz")
     if not args.no_plot:
-        import shutil
-
         from sitl_mock.plot import plot_run
 
-        shutil.copy(out / "mock" / "world.npz", out / "world.npz")
-        plot_run(out)
+        plot_run(out, cell_m=mission.map.cell_m)
     when = f" at step {result.caught_step} by UAV {result.caught_by}" if result.caught_step else ""
     exits = ", ".join(f"{s}: {'timeout' if c is None else c}" for s, c in codes.items())
     print(f"{mission.mission.name}: {result.outcome}{when} (companion exits {exits})")

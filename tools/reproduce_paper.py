@@ -112,7 +112,7 @@ def run_one(config: Config, keep_dir: str | None = None) -> dict[str, Any]:
         "bound_steps": r.clairvoyant_bound_steps,
         "efficiency": r.efficiency,
         "collisions": sum(u.collisions for u in r.uavs.values()),
-        "wall_time_s": r.wall_time_s,
+        "wall_time_s": run.wall_time_s,
     }
 
 
@@ -299,13 +299,18 @@ def plot_all(rows: list[dict[str, Any]], out: Path) -> list[Path]:
             )
             for i in range(len(ratios)):
                 for j in range(len(dists)):
-                    ax.text(
-                        j, i, f"{grid[i, j]:.1f}", ha="center", va="center", color="w", fontsize=8
-                    )
+                    value = grid[i, j]
+                    label = "no runs" if np.isnan(value) else f"{value:.1f}"
+                    ax.text(j, i, label, ha="center", va="center", color="w", fontsize=8)
             ax.set_xticks(range(len(dists)), [str(d) for d in dists])
             ax.set_yticks(range(len(ratios)), [f"{a:g}" for a in ratios])
             ax.set_xlabel("initial distance d (cells)")
             ax.set_title(f"{method.upper()} ({route} route)")
+            if np.isnan(grid).all():
+                ax.set_title(f"{method.upper()} ({route} route): no runs")
+            elif np.nanmax(grid) == 0.0:
+                # An all-zero map looks broken; say that every run ended in a capture.
+                ax.set_title(f"{method.upper()} ({route} route): every run caught (all 0)")
         axes[0].set_ylabel("speed ratio a")
         if image is not None:
             fig.colorbar(image, ax=axes, label="mean final distance (cells); 0 = caught")
