@@ -20,7 +20,12 @@ from companion.core.mission import ConfigError
 #: Modules that register a subcommand, in the order ``--help`` lists them. A module that does
 #: not exist (yet) is skipped, so a subcommand can be listed before its module lands; an import
 #: error *inside* a module is not hidden.
-SUBCOMMAND_MODULES: tuple[str, ...] = ("sitl_mock.run", "sitl_mock.serve", "sitl_mock.sim")
+SUBCOMMAND_MODULES: tuple[str, ...] = (
+    "sitl_mock.run",
+    "sitl_mock.serve",
+    "sitl_mock.sim",
+    "sitl_mock.check",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
