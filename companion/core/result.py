@@ -113,7 +113,9 @@ class RunTimings(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    schema_: str = Field(default=TIMINGS_SCHEMA, alias="schema")
+    schema_: str = Field(
+        default=TIMINGS_SCHEMA, alias="schema", description="always uavtrack.timings/1"
+    )
     wall_time_s: float = Field(description="wall seconds the writer spent on the run")
 
     def to_json(self) -> str:

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from companion.core.mission import load_mission, parse_mission
-from companion.core.result import SCHEMA, RunResult
+from companion.core.result import SCHEMA
+from sitl_mock.check import check_run
 from sitl_mock.lockstep import run_lockstep, target_route_preview, write_run
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,12 +37,6 @@ starts = [[0, 3]]
 speed_ratio = 2.0
 vtbt = false
 """
-
-
-def _result_without_wall_time(result: RunResult) -> dict[str, object]:
-    data = json.loads(result.to_json())
-    data.pop("wall_time_s")
-    return data
 
 
 @pytest.mark.parametrize("method", ["bt-opp", "opp"])
@@ -81,9 +76,19 @@ def test_same_mission_and_seed_give_the_same_result() -> None:
     mission = load_mission(ROOT / "mission_configs" / "three_areas_3uav.toml")
     a = run_lockstep(mission, seed=3).result
     b = run_lockstep(mission, seed=3).result
-    assert _result_without_wall_time(a) == _result_without_wall_time(b)
+    assert a.to_json() == b.to_json()
     c = run_lockstep(mission, seed=4).result
-    assert _result_without_wall_time(a) != _result_without_wall_time(c)
+    assert a.to_json() != c.to_json()
+
+
+def test_same_mission_and_seed_write_byte_identical_deterministic_files(tmp_path: Path) -> None:
+    mission = load_mission(ROOT / "mission_configs" / "open_field.toml")
+    for name in ("a", "b"):
+        write_run(run_lockstep(mission, record_ticks=True), tmp_path / name, plot=False)
+    for file in ("result.json", "ticks.jsonl", "world.npz"):
+        assert (tmp_path / "a" / file).read_bytes() == (tmp_path / "b" / file).read_bytes(), file
+    assert "wall_time_s" not in (tmp_path / "a" / "result.json").read_text()
+    assert json.loads((tmp_path / "a" / "timings.json").read_text())["wall_time_s"] >= 0
 
 
 def test_equal_speed_tracker_cannot_catch_a_target_flying_straight_away() -> None:
@@ -135,6 +140,8 @@ def test_run_folder_holds_result_world_and_plot(tmp_path: Path) -> None:
     assert (tmp_path / "trajectories.png").stat().st_size > 10_000
     ticks = (tmp_path / "ticks.jsonl").read_text().splitlines()
     assert len(ticks) == data["steps"]
+    report = check_run(tmp_path)
+    assert report.passed, [c.line() for c in report.checks]
 
 
 @pytest.mark.integration
