@@ -266,6 +266,19 @@ def _round(value: float | None) -> float | None:
     return None if value is None else round(value, 3)
 
 
+def heatmap_title(method: str, route: str, grid: Any) -> str:
+    """A Fig. 5 panel's title, saying why it is empty or all zero (an all-zero map looks broken:
+    it means every run ended in a capture)."""
+    import numpy as np
+
+    title = f"{method.upper()} ({route} route)"
+    if np.isnan(grid).all():
+        return f"{title}: no runs"
+    if np.nanmax(grid) == 0.0:
+        return f"{title}: every run caught (all 0)"
+    return title
+
+
 def plot_all(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     """Fig. 5 heat maps (one pair per route) and Fig. 7 lines."""
     import matplotlib
@@ -305,12 +318,7 @@ def plot_all(rows: list[dict[str, Any]], out: Path) -> list[Path]:
             ax.set_xticks(range(len(dists)), [str(d) for d in dists])
             ax.set_yticks(range(len(ratios)), [f"{a:g}" for a in ratios])
             ax.set_xlabel("initial distance d (cells)")
-            ax.set_title(f"{method.upper()} ({route} route)")
-            if np.isnan(grid).all():
-                ax.set_title(f"{method.upper()} ({route} route): no runs")
-            elif np.nanmax(grid) == 0.0:
-                # An all-zero map looks broken; say that every run ended in a capture.
-                ax.set_title(f"{method.upper()} ({route} route): every run caught (all 0)")
+            ax.set_title(heatmap_title(method, route, grid))
         axes[0].set_ylabel("speed ratio a")
         if image is not None:
             fig.colorbar(image, ax=axes, label="mean final distance (cells); 0 = caught")

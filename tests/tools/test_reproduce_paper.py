@@ -11,6 +11,8 @@ from types import ModuleType
 
 import pytest
 
+from sitl_mock.check import check_run
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -43,6 +45,26 @@ def test_quick_sweep_writes_runs_plots_and_summary(tmp_path: Path) -> None:
     for name in ("fig5_final_distance_weave.png", "fig7_capture_step.png"):
         assert (tmp_path / name).stat().st_size > 5_000
     assert (tmp_path / "fig4_bt-opp" / "trajectories.png").exists()
+    for method in ("bt-opp", "opp"):
+        report = check_run(tmp_path / f"fig4_{method}")
+        assert report.passed, [c.line() for c in report.checks]
+
+
+@pytest.mark.parametrize(
+    ("values", "suffix"),
+    [
+        ([[0.0, 0.0], [0.0, float("nan")]], ": every run caught (all 0)"),
+        ([[float("nan")] * 2] * 2, ": no runs"),
+        ([[0.0, 2.5], [0.0, 0.0]], ""),
+    ],
+    ids=["all-caught", "no-runs", "some-distance"],
+)
+def test_fig5_panels_say_why_they_are_empty(values: list[list[float]], suffix: str) -> None:
+    import numpy as np
+
+    tool = _load_tool("reproduce_paper")
+    title = tool.heatmap_title("opp", "weave", np.array(values))
+    assert title == f"OPP (weave route){suffix}"
 
 
 def test_configurations_place_the_target_in_the_open_area() -> None:
