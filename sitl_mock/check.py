@@ -92,19 +92,22 @@ def folder_kind(raw: dict[str, Any]) -> Kind:
 def manifest(kind: Kind, result: RunResult, *, plot: bool = True) -> list[str]:
     """The files a folder of this kind promises (docs/run-folders.md), relative to it."""
     files = ["result.json", "world.npz"]
+    if kind == "companion":
+        # A companion on a drone does not plot: matplotlib is no drone dependency.
+        return files + [f for s in sorted(result.uavs, key=int) for f in _companion_logs(s)]
     if plot:
         files.append("trajectories.png")
     if kind == "lockstep":
         return [*files, "timings.json"]
-    if kind == "harness":
-        files += ["timings.json", "mock/truth.jsonl", "mock/world.npz", "mock/autopilot.jsonl"]
-        files.append("mock/serve_stats.json")
-        for s in sorted(result.uavs, key=int):
-            files += [f"uav{s}/result.json", f"companion-{s}.log"]
-        return files
+    files += ["timings.json", "mock/truth.jsonl", "mock/world.npz", "mock/autopilot.jsonl"]
+    files.append("mock/serve_stats.json")
     for s in sorted(result.uavs, key=int):
-        files += [f"uav{s}.tlog", f"mqtt-uav{s}.jsonl"]
+        files += [f"uav{s}/result.json", f"companion-{s}.log"]
     return files
+
+
+def _companion_logs(sysid: str) -> list[str]:
+    return [f"uav{sysid}.tlog", f"mqtt-uav{sysid}.jsonl"]
 
 
 def _timing_keys(value: object, prefix: str = "") -> Iterable[str]:

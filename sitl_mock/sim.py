@@ -18,7 +18,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="run a mission in the deterministic lockstep simulator",
         description=(
             "Fly a mission in one process (world + one pursuer per tracker), deterministically, "
-            "and write result.json, world.npz and trajectories.png to a run folder."
+            "and write result.json, timings.json, world.npz, ticks.jsonl and trajectories.png "
+            "to a run folder (docs/run-folders.md; check it with sitl-mock check)."
         ),
     )
     parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")

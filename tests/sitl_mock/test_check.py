@@ -287,8 +287,7 @@ def companion_folder(lockstep_source: Path, tmp_path: Path) -> Path:
     result = RunResult.model_validate_json((lockstep_source / "result.json").read_text())
     own = result.model_copy(update={"mode": "live", "options": {"sysid": 2}})
     (out / "result.json").write_text(own.to_json())
-    for name in ("world.npz", "trajectories.png"):
-        shutil.copy(lockstep_source / name, out / name)
+    shutil.copy(lockstep_source / "world.npz", out / "world.npz")
     (out / "uav2.tlog").write_bytes(b"")
     (out / "mqtt-uav2.jsonl").write_text("")
     return out
@@ -312,7 +311,6 @@ def _steps_points(data: dict[str, Any]) -> None:
 BROKEN_COMPANION: list[tuple[str, Edit, str]] = [
     ("tracks-of-steps-points", _edit_result(_steps_points), "tracks"),
     ("no-world", _delete("world.npz"), "files"),
-    ("no-plot", _delete("trajectories.png"), "files"),
     ("no-tlog", _delete("uav2.tlog"), "files"),
 ]
 

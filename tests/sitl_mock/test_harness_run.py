@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from sitl_mock.check import check_run
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -44,6 +46,10 @@ def test_run_flies_a_mission_and_writes_a_truth_result(tmp_path: Path) -> None:
     companion = json.loads((out / "uav2" / "result.json").read_text())
     assert companion["outcome"] == "caught"
     assert (out / "uav2" / "uav2.tlog").stat().st_size > 1000
+    # What only the companion knew reaches the top level.
+    assert result["uavs"]["2"]["planner_ticks"] == companion["uavs"]["2"]["planner_ticks"] != {}
+    report = check_run(out)
+    assert report.passed, [c.line() for c in report.checks]
 
 
 @pytest.mark.integration
