@@ -315,23 +315,21 @@ def _check_end(report: Report, result: RunResult, mission: Mission, kind: Kind) 
     route = target_route_preview(mission, max_steps)
     if kind == "lockstep":
         # The target's motion ignores the trackers; a capture stops it within its last step.
-        flown = result.target_track[: result.steps] if result.outcome == "caught" else None
-        flown = result.target_track if flown is None else flown
+        last = result.steps if result.outcome == "caught" else result.steps + 1
         off = next(
-            (k for k, p in enumerate(flown) if k >= len(route) or _distance(p, route[k]) > 1e-3),
+            (
+                k
+                for k, p in enumerate(result.target_track[:last])
+                if k >= len(route) or _distance(p, route[k]) > TRUTH_TOLERANCE_CELLS
+            ),
             None,
         )
         if off is not None:
-            problems.append(
-                f"the target leaves mission {mission.mission.name}'s route at step {off}"
-            )
-    if result.outcome == "escaped" and kind != "companion":
-        route_end = len(route) - 1
-        if route_end != result.steps:
-            problems.append(f"escaped at step {result.steps}, the route ends at step {route_end}")
-    if result.outcome in ("escaped", "timeout") and kind == "companion":
-        report.verdict("end", problems, f"{result.outcome}: steps within max_steps {max_steps}")
-        return
+            name = mission.mission.name
+            problems.append(f"the target leaves mission {name}'s route at step {off}")
+    # A companion hears of the escape after the fact; the route's end is the truth's business.
+    if result.outcome == "escaped" and kind != "companion" and len(route) - 1 != result.steps:
+        problems.append(f"escaped at step {result.steps}, the route ends at step {len(route) - 1}")
     report.verdict("end", problems, f"{result.outcome} at step {result.steps} fits the mission")
 
 
