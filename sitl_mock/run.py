@@ -1,6 +1,6 @@
 """``sitl-mock run MISSION.toml``: fly a whole multi-UAV mission as separate OS processes.
 
-The SITL harness of DESIGN §2: an MQTT broker (embedded amqtt, or ``--broker``), ``sitl-mock
+The SITL harness: an MQTT broker (embedded amqtt, or ``--broker``), ``sitl-mock
 serve`` for the world and one mock autopilot per tracker, and one ``companion`` process per
 tracker — all children, all on loopback, all stopped by the pids this command started. The run
 folder gets the mock's truth, every companion's own folder (result, tlog, MQTT log), and a
