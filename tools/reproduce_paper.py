@@ -112,7 +112,7 @@ def run_one(config: Config, keep_dir: str | None = None) -> dict[str, Any]:
         "bound_steps": r.clairvoyant_bound_steps,
         "efficiency": r.efficiency,
         "collisions": sum(u.collisions for u in r.uavs.values()),
-        "wall_time_s": r.wall_time_s,
+        "wall_time_s": run.wall_time_s,
     }
 
 
@@ -266,6 +266,19 @@ def _round(value: float | None) -> float | None:
     return None if value is None else round(value, 3)
 
 
+def heatmap_title(method: str, route: str, grid: Any) -> str:
+    """A Fig. 5 panel's title, saying why it is empty or all zero (an all-zero map looks broken:
+    it means every run ended in a capture)."""
+    import numpy as np
+
+    title = f"{method.upper()} ({route} route)"
+    if np.isnan(grid).all():
+        return f"{title}: no runs"
+    if np.nanmax(grid) == 0.0:
+        return f"{title}: every run caught (all 0)"
+    return title
+
+
 def plot_all(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     """Fig. 5 heat maps (one pair per route) and Fig. 7 lines."""
     import matplotlib
@@ -299,13 +312,13 @@ def plot_all(rows: list[dict[str, Any]], out: Path) -> list[Path]:
             )
             for i in range(len(ratios)):
                 for j in range(len(dists)):
-                    ax.text(
-                        j, i, f"{grid[i, j]:.1f}", ha="center", va="center", color="w", fontsize=8
-                    )
+                    value = grid[i, j]
+                    label = "no runs" if np.isnan(value) else f"{value:.1f}"
+                    ax.text(j, i, label, ha="center", va="center", color="w", fontsize=8)
             ax.set_xticks(range(len(dists)), [str(d) for d in dists])
             ax.set_yticks(range(len(ratios)), [f"{a:g}" for a in ratios])
             ax.set_xlabel("initial distance d (cells)")
-            ax.set_title(f"{method.upper()} ({route} route)")
+            ax.set_title(heatmap_title(method, route, grid))
         axes[0].set_ylabel("speed ratio a")
         if image is not None:
             fig.colorbar(image, ax=axes, label="mean final distance (cells); 0 = caught")
