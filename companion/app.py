@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
 
-from companion.adapters.mavlink_link import LinkStatusChanged, MavlinkLink, StatusText
+from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import InboundMessage, MqttBus
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.geometry import GridFrame, LocalNED
@@ -36,17 +36,14 @@ from companion.core.pursuer import Decision, Observation, Pursuer, VehicleObs
 from companion.core.result import RunResult, UavResult, track_length_cells
 from companion.core.vtbt import VtAssignment
 from companion.errors import CompanionError, LinkLost
-from companion.protocol.mavlink_codec import (
+from companion.mavlink_facts import (
     MAV_SEVERITY_CRITICAL,
     Flavour,
     FlightMode,
     LandedState,
-    ObstacleScan,
-    TargetSighting,
-    VehicleState,
-    VelocityNED,
     custom_mode_for,
 )
+from companion.protocol.mavlink_session import LinkStatusChanged, StatusText
 from companion.protocol.peer_wire import (
     EventKind,
     EventMsg,
@@ -56,8 +53,10 @@ from companion.protocol.peer_wire import (
     UavStatusMsg,
     VtAssignmentMsg,
 )
+from companion.protocol.sensing import ObstacleScan, TargetSighting
 from companion.protocol.setpoint import WaypointFollower
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VehicleState, VelocityNED
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""The companion's exception tree, translated at the adapter edge (house style B.5).
+"""The companion's exception tree, translated at the adapter edge.
 
 ::
 
@@ -32,6 +32,7 @@ __all__ = [
     "ConfigError",
     "LinkError",
     "LinkLost",
+    "LinkTaskFailed",
     "LinkTimeout",
     "ProtocolError",
 ]
@@ -69,6 +70,23 @@ class LinkLost(LinkError):
     def __init__(self, reason: str) -> None:
         self.reason = reason
         super().__init__(reason)
+
+
+class LinkTaskFailed(LinkError):
+    """A background task of the link (heartbeat, watchdog, setpoint stream) crashed.
+
+    The flight cannot go on without it: the link ends at once and everyone waiting on it gets
+    this error.
+
+    Attributes:
+        task_name: which task, e.g. ``"heartbeat"`` or ``"setpoint streamer"``.
+        cause: the exception it died of (also the ``__cause__``).
+    """
+
+    def __init__(self, task_name: str, cause: BaseException) -> None:
+        self.task_name = task_name
+        self.cause = cause
+        super().__init__(f"link task {task_name!r} failed: {type(cause).__name__}: {cause}")
 
 
 class CommandRejected(CompanionError):

@@ -32,6 +32,7 @@ class Channel(Generic[T]):
         self._maxsize = maxsize
         self._readable = asyncio.Event()
         self._closed = False
+        self._error: BaseException | None = None
         self.overflowed = 0
 
     def send(self, item: T) -> bool:
@@ -46,14 +47,21 @@ class Channel(Generic[T]):
         self._readable.set()
         return not dropped
 
-    def close(self) -> None:
-        """End the stream; consumers finish after draining what is queued."""
+    def close(self, error: BaseException | None = None) -> None:
+        """End the stream; consumers finish after draining what is queued.
+
+        Args:
+            error: the producer failed: consumers get this at once instead of the rest.
+        """
         self._closed = True
+        if error is not None:
+            self._error = error
         self._readable.set()
 
     def reopen(self) -> None:
         """Accept items again (a context manager entered a second time)."""
         self._closed = False
+        self._error = None
 
     @property
     def closed(self) -> bool:
@@ -79,7 +87,10 @@ class Channel(Generic[T]):
 
         Raises:
             EOFError: the channel is closed and drained.
+            BaseException: the error the channel was closed with.
         """
+        if self._error is not None:
+            raise self._error
         while not self._items:
             if self._closed:
                 raise EOFError("channel closed")

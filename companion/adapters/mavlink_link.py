@@ -1,163 +1,85 @@
-"""``MavlinkLink``: the companion's MAVLink 2 connection to its autopilot, on asyncio (DESIGN §6).
+"""``MavlinkLink``: the companion's MAVLink 2 connection to its autopilot, on asyncio.
 
-pymavlink is used only as a codec (``protocol.mavlink_codec``); the bytes move over an asyncio
-datagram transport (``udpin:HOST:PORT`` listens, ``udpout:HOST:PORT`` sends) or a stream
-(``tcp:HOST:PORT``). The link heartbeats at 1 Hz as an onboard controller, folds telemetry into
-a ``VehicleState`` (latest wins), resolves COMMAND_LONG futures on COMMAND_ACK with retries,
-turns OBSTACLE_DISTANCE/ADSB_VEHICLE into sensing events, watches the autopilot's heartbeat
-(link lost after ``link_timeout_s``) and records both directions to a ``.tlog``.
+Thin by design: a ``MavlinkSession`` (``protocol.mavlink_session``) knows what the bytes mean,
+a ``Transport`` (``adapters.transports``: UDP, TCP, serial, in memory) moves them, and the link
+adds the clock, the tlog, the vehicle verbs (``set_mode``, ``arm``, ``takeoff`` ...) and one
+TaskGroup for its background work (heartbeat, watchdog, and any task started with
+``start_task``, such as the setpoint streamer). A crashed background task ends the link at once:
+the task that entered the link is cancelled, every waiter gets ``LinkTaskFailed`` naming the
+task and the cause, and leaving the ``async with`` raises it.
 
 Typical use by a composition root::
 
     async with MavlinkLink("udpin:127.0.0.1:14541", sysid=2, frame=mission.frame(),
                            tlog_path=run_dir / "uav2.tlog") as link:
         state = await link.wait_heartbeat(timeout_s=10)
-        await link.set_message_interval(LOCAL_POSITION_NED_ID, 10)
+        await link.set_message_interval(MSG_ID_LOCAL_POSITION_NED, 10)
         async with SetpointStreamer(link, follower):
             ...
+
+or over any transport, e.g. in one process with a fake autopilot on the other end::
+
+    companion_end, autopilot_end = memory_pair()
+    async with MavlinkLink(companion_end, sysid=2) as link: ...
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import math
-import re
 import time
 from collections import Counter
-from collections.abc import AsyncIterator, Callable, Sequence
+from collections.abc import AsyncIterator, Callable, Coroutine, Sequence
 from contextlib import AsyncExitStack
-from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Literal, Self
+from typing import Any, Self
 
 from companion.adapters.channel import Channel
-from companion.adapters.serial_port import SerialPort, termios_speed
-from companion.adapters.tasks import cancel_and_wait
+from companion.adapters.connection_url import Endpoint, parse_connection_url
 from companion.adapters.tlog import Direction, TlogWriter
+from companion.adapters.transports import Receiver, Transport, transport_for
 from companion.core.geometry import GridFrame, LocalNED
-from companion.errors import CommandRejected, ConfigError, LinkError, LinkLost, LinkTimeout
-from companion.protocol.command_state import (
-    CommandDone,
-    CommandKey,
-    CommandPhase,
-    CommandTracker,
-    SendCommand,
+from companion.errors import (
+    CommandRejected,
+    ConfigError,
+    LinkError,
+    LinkLost,
+    LinkTaskFailed,
+    LinkTimeout,
 )
-from companion.protocol.mavlink_codec import (
-    AUTOPILOT_COMPID,
-    COMPANION_COMPID,
+from companion.mavlink_facts import Flavour, FlightMode, custom_mode_for
+from companion.protocol.command_state import CommandDone, CommandKey, CommandPhase
+from companion.protocol.commands import (
     CommandSpec,
-    Flavour,
-    FlightMode,
-    MavlinkDecoder,
-    MavlinkEncoder,
-    MAVLinkMessage,
-    ObstacleScan,
-    TargetSighting,
-    UnusableMessage,
-    VehicleState,
     arm_command,
-    check_link,
-    custom_mode_for,
-    fold,
     land_command,
     message_interval_command,
-    obstacle_scan,
     request_message_command,
     result_name,
     set_mode_command,
     takeoff_command,
-    target_sighting,
 )
+from companion.protocol.mavlink_codec import AUTOPILOT_COMPID
+from companion.protocol.mavlink_session import (
+    Heard,
+    LinkEvent,
+    MavlinkSession,
+    SessionOutput,
+    Transmit,
+)
+from companion.protocol.sensing import TargetSighting
+from companion.protocol.vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)
-
-_URL_RE = re.compile(r"^(?P<scheme>udpin|udpout|tcp|tcpout|serial):(?://)?(?P<rest>.+)$")
-
-
-@dataclass(frozen=True, slots=True)
-class Endpoint:
-    """A parsed connection URL."""
-
-    scheme: Literal["udpin", "udpout", "tcp", "serial"]
-    host: str
-    port: int
-    device: str = ""
-    baud: int = 0
-
-
-def parse_connection_url(url: str) -> Endpoint:
-    """Parse ``udpin:HOST:PORT``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT`` or ``serial:DEV:BAUD``.
-
-    The MAVSDK spellings with ``//`` (``udpin://127.0.0.1:14540``, ``serial:///dev/ttyACM0:57600``)
-    and ``tcpout``, and MAVProxy's ``/dev/ttyUSB0,57600`` are accepted.
-
-    Raises:
-        ConfigError: anything else (source ``connect``, key ``url``).
-    """
-    device, comma, baud = url.strip().rpartition(",")
-    if comma and device.startswith("/") and baud.isdigit():  # MAVProxy's DEVICE,BAUD
-        return parse_connection_url(f"serial:{device}:{baud}")
-    match = _URL_RE.match(url.strip())
-    if match is None:
-        raise ConfigError("connect", "url", f"{url!r}: expected udpin:|udpout:|tcp:|serial: URL")
-    scheme, rest = match["scheme"], match["rest"]
-    head, sep, tail = rest.rpartition(":")
-    if not sep or not tail.isdigit():
-        raise ConfigError("connect", "url", f"{url!r}: missing :PORT (or :BAUD)")
-    number = int(tail)
-    if scheme == "serial":
-        if not head or number <= 0:
-            raise ConfigError("connect", "url", f"{url!r}: expected serial:DEVICE:BAUD")
-        return Endpoint("serial", "", 0, device=head, baud=number)
-    if not 0 <= number <= 65535:
-        raise ConfigError("connect", "url", f"{url!r}: port {number} out of range")
-    host = head or "0.0.0.0"
-    if scheme in ("tcp", "tcpout"):
-        return Endpoint("tcp", host, number)
-    return Endpoint("udpin" if scheme == "udpin" else "udpout", host, number)
-
-
-@dataclass(frozen=True, slots=True)
-class LinkStatusChanged:
-    """Event: the autopilot's heartbeat came back (``alive``) or timed out."""
-
-    alive: bool
-    time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class StatusText:
-    """Event: a STATUSTEXT from the autopilot."""
-
-    severity: int
-    text: str
-    time_s: float
-
-
-LinkEvent = ObstacleScan | TargetSighting | LinkStatusChanged | StatusText
-
-
-class _UdpProtocol(asyncio.DatagramProtocol):
-    def __init__(self, link: MavlinkLink) -> None:
-        self._link = link
-
-    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
-        self._link._on_bytes(data, addr, datagram=True)
-
-    def error_received(self, exc: Exception) -> None:
-        # ICMP port-unreachable while the autopilot is not up yet: expected, keep going
-        self._link.drops["socket_error"] += 1
 
 
 class MavlinkLink:
     """Async context manager for one autopilot link.
 
     Args:
-        url: connection URL, see ``parse_connection_url``.
+        connection: a connection URL (see ``parse_connection_url``) or a ``Transport``.
         sysid: the vehicle's system id S; we send as S/191 and accept only S/1.
         frame: the mission frame, needed to turn OBSTACLE_DISTANCE and ADSB_VEHICLE into cells
             and to refuse off-map setpoints; without it those messages are only folded/counted.
@@ -177,7 +99,7 @@ class MavlinkLink:
 
     def __init__(
         self,
-        url: str,
+        connection: str | Transport,
         sysid: int,
         *,
         frame: GridFrame | None = None,
@@ -196,45 +118,41 @@ class MavlinkLink:
         ):
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError("connect", name, f"must be finite and > 0, got {value}")
-        self.endpoint = parse_connection_url(url)
-        if self.endpoint.scheme == "serial":
-            try:
-                termios_speed(self.endpoint.baud)
-            except (ImportError, ValueError) as exc:
-                raise ConfigError("connect", "url", f"{url!r}: {exc}") from None
-        self.url = url
+        self.endpoint: Endpoint | None = None
+        if isinstance(connection, str):
+            self.endpoint = parse_connection_url(connection)
+            self.transport = transport_for(self.endpoint)
+            self.url = connection
+        else:
+            self.transport = connection
+            self.url = connection.name
         self.sysid = sysid
         self.frame = frame
         self.heartbeat_period_s = heartbeat_period_s
         self.link_timeout_s = link_timeout_s
         self._clock = clock
         self._tlog_path = Path(tlog_path) if tlog_path is not None else None
-        # Signing timestamps are wall-clock by definition (10 µs since 2015-01-01).
         self.signing = signing_key is not None
-        self._decoder = MavlinkDecoder(
-            sysid, AUTOPILOT_COMPID, signing_key=signing_key, unix_s=time.time()
+        # Signing timestamps are wall-clock by definition (10 µs since 2015-01-01).
+        self._session = MavlinkSession(
+            sysid,
+            frame=frame,
+            link_timeout_s=link_timeout_s,
+            signing_key=signing_key,
+            unix_s=time.time(),
+            now_s=clock(),
         )
-        self._encoder = MavlinkEncoder(
-            sysid, COMPANION_COMPID, signing_key=signing_key, unix_s=time.time()
-        )
-        self._tracker = CommandTracker()
         self._futures: dict[CommandKey, asyncio.Future[CommandDone]] = {}
         self._command_locks: dict[CommandKey, asyncio.Lock] = {}
         self._events: Channel[LinkEvent] = Channel(event_queue_size)
-        self._state = VehicleState(sysid=sysid)
+        self._published = self._session.state
         self._state_changed = asyncio.Event()
-        self._latest_sighting: TargetSighting | None = None
-        self._udp: asyncio.DatagramTransport | None = None
-        self._tcp_reader: asyncio.StreamReader | None = None
-        self._tcp_writer: asyncio.StreamWriter | None = None
-        self._serial: SerialPort | None = None
-        self._peer: tuple[str | int, ...] | None = None
         self._stack: AsyncExitStack | None = None
-        self._tasks: list[asyncio.Task[None]] = []
+        self._group: asyncio.TaskGroup | None = None
+        self._tasks: set[asyncio.Task[None]] = set()
+        self._failure: LinkTaskFailed | None = None
         self._tlog: TlogWriter | None = None
-        self._start_s = clock()
-        self._closed_reason: str | None = None
-        self.drops: Counter[str] = self._decoder.drops
+        self.drops: Counter[str] = self._session.drops
         self.sent: Counter[str] = Counter()
         #: datagrams (UDP) or reads (TCP, serial) taken in, whatever became of them
         self.received_chunks = 0
@@ -245,27 +163,24 @@ class MavlinkLink:
         if self._stack is not None:
             raise RuntimeError("MavlinkLink is not re-entrant")
         # a closed link may be entered again: start from a clean transport and stream
-        self._closed_reason = None
         self._events.reopen()
-        self._peer = None
+        self._failure = None
         stack = AsyncExitStack()
         try:
             if self._tlog_path is not None:
                 self._tlog = await stack.enter_async_context(TlogWriter(self._tlog_path))
-            await self._open_transport(stack)
-            self._start_s = self._clock()
-            self._tasks = [
-                asyncio.create_task(self._heartbeat_loop(), name=f"mav{self.sysid} heartbeat"),
-                asyncio.create_task(self._watchdog_loop(), name=f"mav{self.sysid} watchdog"),
-            ]
-            if self._tcp_reader is not None:
-                self._tasks.append(
-                    asyncio.create_task(self._tcp_loop(self._tcp_reader), name="mav tcp reader")
-                )
+            receiver = Receiver(self._on_bytes, self._on_transport_lost, self._on_transport_error)
+            await self.transport.open(receiver)
+            stack.push_async_callback(self.transport.aclose)
+            self._session.open(self._clock())
+            group = asyncio.TaskGroup()
+            await group.__aenter__()
         except BaseException:
             await stack.aclose()
             raise
-        self._stack = stack
+        self._group, self._stack = group, stack
+        self.start_task("heartbeat", self._heartbeat_loop())
+        self.start_task("watchdog", self._watchdog_loop())
         return self
 
     async def __aexit__(
@@ -274,106 +189,114 @@ class MavlinkLink:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        tasks, self._tasks = self._tasks, []
-        for task in tasks:
-            await cancel_and_wait(task)
+        group, self._group = self._group, None
+        try:
+            if group is not None:
+                for task in list(self._tasks):
+                    task.cancel()
+                try:
+                    # the body's own exception goes on by itself; only task errors come here
+                    await group.__aexit__(None, None, None)
+                except BaseExceptionGroup:
+                    if self._failure is None:
+                        raise
+        finally:
+            for future in self._futures.values():
+                if not future.done():
+                    # the waiter is not being cancelled: tell it why its command cannot finish
+                    future.set_exception(LinkLost("link closed while waiting for COMMAND_ACK"))
+            self._events.close()
+            self._session.close("link closed")
+            stack, self._stack = self._stack, None
+            if stack is not None:
+                await stack.aclose()
+            self._tlog = None
+        if self._failure is not None:
+            raise self._failure
+
+    def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
+        """Run ``coro`` in the link's TaskGroup until the link closes (or it is cancelled).
+
+        If it raises, the link fails at once: see ``failed``.
+
+        Raises:
+            RuntimeError: the link is not open.
+        """
+        if self._group is None:
+            coro.close()
+            raise RuntimeError("MavlinkLink is not open")
+        task = self._group.create_task(self._guard(name, coro), name=f"mav{self.sysid} {name}")
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+        return task
+
+    async def _guard(self, name: str, coro: Coroutine[Any, Any, None]) -> None:
+        try:
+            await coro
+        except Exception as exc:
+            failure = LinkTaskFailed(name, exc)
+            self._fail(failure)
+            # the TaskGroup now cancels the task inside ``async with link`` and the others
+            raise failure from exc
+
+    def _fail(self, failure: LinkTaskFailed) -> None:
+        if self._failure is not None:
+            return
+        log.error("sysid %d: %s", self.sysid, failure)
+        self._failure = failure
         for future in self._futures.values():
             if not future.done():
-                # the waiter is not being cancelled: tell it why its command cannot finish
-                future.set_exception(LinkLost("link closed while waiting for COMMAND_ACK"))
-        self._events.close()
-        stack, self._stack = self._stack, None
-        self._closed_reason = "link closed"
-        if stack is not None:
-            await stack.aclose()
-        self._tlog = None
-        self._udp = self._tcp_reader = self._tcp_writer = self._serial = None
-        failures = [t.exception() for t in tasks if not t.cancelled() and t.exception()]
-        if failures and exc is None:
-            raise LinkError("link background task failed") from failures[0]
+                future.set_exception(failure)
+        self._events.close(error=failure)
+        self._wake()
 
-    async def _open_transport(self, stack: AsyncExitStack) -> None:
-        loop = asyncio.get_running_loop()
-        ep = self.endpoint
-        try:
-            if ep.scheme == "udpin":
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _UdpProtocol(self), local_addr=(ep.host, ep.port)
-                )
-            elif ep.scheme == "serial":
-                port = SerialPort(
-                    ep.device,
-                    ep.baud,
-                    lambda data: self._on_bytes(data, None, datagram=False),
-                    self._on_stream_lost,
-                )
-                await port.open()
-                self._serial = port
-                stack.callback(port.close)
-                return
-            elif ep.scheme == "udpout":
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _UdpProtocol(self), remote_addr=(ep.host, ep.port)
-                )
-                self._peer = (ep.host, ep.port)
-            else:
-                reader, writer = await asyncio.open_connection(ep.host, ep.port)
-                self._tcp_reader, self._tcp_writer = reader, writer
-                stack.push_async_callback(self._close_tcp, writer)
-                return
-        except OSError as exc:
-            raise LinkError(f"cannot open {self.url}: {exc}") from exc
-        self._udp = transport
-        stack.callback(transport.close)
-
-    @staticmethod
-    async def _close_tcp(writer: asyncio.StreamWriter) -> None:
-        writer.close()
-        # the peer may already have reset the connection; nothing is left to close then
-        with contextlib.suppress(OSError):
-            await writer.wait_closed()
+    @property
+    def failed(self) -> LinkTaskFailed | None:
+        """The background-task failure that ended the link, None while all is well."""
+        return self._failure
 
     @property
     def local_address(self) -> tuple[str, int]:
         """The bound local (host, port), e.g. to learn the port of ``udpin:127.0.0.1:0``."""
-        if self._udp is not None:
-            host, port = self._udp.get_extra_info("sockname")[:2]
-            return (str(host), int(port))
-        if self._tcp_writer is not None:
-            host, port = self._tcp_writer.get_extra_info("sockname")[:2]
-            return (str(host), int(port))
-        raise RuntimeError("link is not open")
+        address = self.transport.local_address
+        if address is None:
+            raise RuntimeError("link is not open")
+        return address
 
     # -- state and events --------------------------------------------------------------------
 
     @property
     def state(self) -> VehicleState:
         """The latest folded vehicle state."""
-        return self._state
+        return self._session.state
 
     @property
     def latest_sighting(self) -> TargetSighting | None:
         """The most recent ADSB target sighting (latest wins)."""
-        return self._latest_sighting
+        return self._session.latest_sighting
 
     @property
     def elapsed_ms(self) -> int:
         """Milliseconds since the link opened (our ``time_boot_ms``)."""
-        return int((self._clock() - self._start_s) * 1000)
+        return self._session.elapsed_ms(self._clock())
 
-    def _set_state(self, new: VehicleState) -> None:
-        if new is self._state:
-            return
-        self._state = new
+    def _wake(self) -> None:
         # wake every waiter, then arm a fresh event for the next change
         self._state_changed.set()
         self._state_changed = asyncio.Event()
 
     async def wait_for_state(self, predicate: Callable[[VehicleState], bool]) -> VehicleState:
-        """Wait until the state satisfies ``predicate`` (wrap in ``asyncio.timeout``)."""
-        while not predicate(self._state):
+        """Wait until the state satisfies ``predicate`` (wrap in ``asyncio.timeout``).
+
+        Raises:
+            LinkTaskFailed: a background task of the link crashed.
+        """
+        while True:
+            if self._failure is not None:
+                raise self._failure
+            if predicate(self._session.state):
+                return self._session.state
             await self._state_changed.wait()
-        return self._state
 
     async def wait_heartbeat(self, timeout_s: float = 10.0) -> VehicleState:
         """Wait for the autopilot's HEARTBEAT; the state then has its flavour.
@@ -393,7 +316,7 @@ class MavlinkLink:
         Raises:
             LinkTimeout: the mode did not appear in time.
         """
-        wanted = _custom_mode(self._state.flavour, mode)
+        wanted = custom_mode_for(self._flavour(), mode)
         try:
             async with asyncio.timeout(timeout_s):
                 return await self.wait_for_state(lambda s: s.custom_mode == wanted)
@@ -401,149 +324,78 @@ class MavlinkLink:
             raise LinkTimeout(f"mode {mode.value}", timeout_s) from None
 
     def events(self) -> AsyncIterator[LinkEvent]:
-        """Sensing and link events in arrival order (one consumer); ends when the link closes."""
+        """Sensing and link events in arrival order (one consumer); ends when the link closes.
+
+        Raises ``LinkTaskFailed`` (from the iteration) if a background task crashed.
+        """
         return self._events
 
-    def _emit(self, event: LinkEvent) -> None:
-        if not self._events.send(event):
-            self.drops["event_overflow"] += 1
+    def raise_if_lost(self) -> None:
+        """Raise if a background task crashed, the heartbeat timed out or the transport closed.
 
-    # -- receive path ------------------------------------------------------------------------
+        Raises:
+            LinkTaskFailed: a background task crashed.
+            LinkLost: no heartbeat for ``link_timeout_s``, or the transport is gone.
+        """
+        if self._failure is not None:
+            raise self._failure
+        lost = self._session.lost_error()
+        if lost is not None:
+            raise lost
 
-    def _on_bytes(self, data: bytes, addr: tuple[str | int, ...] | None, *, datagram: bool) -> None:
-        now = self._clock()
-        self.received_chunks += 1
-        for msg, reason in self._decoder.feed_all(data, datagram=datagram):
-            if self._tlog is not None and msg.get_type() != "BAD_DATA":
-                self._tlog.record(msg.get_msgbuf(), Direction.FROM_VEHICLE)
-            if reason is not None:
-                continue
-            if addr is not None and self.endpoint.scheme == "udpin":
-                # reply to wherever the vehicle talks from (as pymavlink's udpin does)
-                self._peer = addr
-            try:
-                self._dispatch(msg, now)
-            except Exception:  # a bug in one handler must not take the receive path down
-                log.exception("sysid %d: failed to handle %s", self.sysid, msg.get_type())
-                self.drops["handler_error"] += 1
+    # -- carrying out the session's outputs ----------------------------------------------------
 
-    def _dispatch(self, msg: MAVLinkMessage, now: float) -> None:
-        kind = msg.get_type()
-        if kind == "COMMAND_ACK":
-            self._on_ack(msg, now)
-            return
-        if kind == "OBSTACLE_DISTANCE":
-            if self.frame is not None:
-                try:
-                    self._emit(obstacle_scan(msg, self._state, self.frame, now))
-                except UnusableMessage as exc:
-                    self.drops[f"obstacle_{exc.reason}"] += 1
-            return
-        if kind == "ADSB_VEHICLE":
-            if self.frame is not None:
-                try:
-                    sighting = target_sighting(msg, self.frame, now)
-                except UnusableMessage as exc:
-                    self.drops[f"adsb_{exc.reason}"] += 1
-                else:
-                    self._latest_sighting = sighting
-                    self._emit(sighting)
-            return
-        was_alive = self._state.link_alive
-        new = fold(self._state, msg, now)
-        self._set_state(new)
-        if kind == "HEARTBEAT" and new.link_alive and not was_alive:
-            self._emit(LinkStatusChanged(True, now))
-        elif kind == "STATUSTEXT" and new.last_statustext is not None:
-            self._emit(StatusText(msg.severity, new.last_statustext, now))
+    def _apply(self, outputs: Sequence[SessionOutput]) -> None:
+        for output in outputs:
+            if isinstance(output, Transmit):
+                self._transmit(output)
+            elif isinstance(output, Heard):
+                if self._tlog is not None:
+                    self._tlog.record(output.packet, Direction.FROM_VEHICLE)
+            elif isinstance(output, CommandDone):
+                future = self._futures.get(output.key)
+                if future is not None and not future.done():
+                    future.set_result(output)
+            elif not self._events.send(output):
+                self.drops["event_overflow"] += 1
+        if self._session.state is not self._published:
+            self._published = self._session.state
+            self._wake()
 
-    def _on_ack(self, msg: MAVLinkMessage, now: float) -> None:
-        # target_* are MAVLink 2 extensions: 0 from senders that leave them out
-        if msg.target_system not in (0, self.sysid) or msg.target_component not in (
-            0,
-            COMPANION_COMPID,
-        ):
-            self.drops["ack_for_other"] += 1
-            return
-        done = self._tracker.on_ack(
-            msg.command, msg.result, msg.get_srcSystem(), msg.get_srcComponent(), now
-        )
-        if done is None:
-            key = (msg.command, msg.get_srcSystem(), msg.get_srcComponent())
-            if self._tracker.phase(key) is None:
-                self.drops["ack_unmatched"] += 1
-            return
-        self._resolve(done)
-
-    def _resolve(self, done: CommandDone) -> None:
-        future = self._futures.get(done.key)
-        if future is not None and not future.done():
-            future.set_result(done)
-
-    async def _tcp_loop(self, reader: asyncio.StreamReader) -> None:
-        while True:
-            try:
-                data = await reader.read(65536)
-            except OSError as exc:
-                data = b""
-                log.warning("sysid %d: tcp read failed: %s", self.sysid, exc)
-            if not data:
-                self._on_stream_lost("tcp connection closed")
-                return
-            self._on_bytes(data, None, datagram=False)
-
-    def _on_stream_lost(self, reason: str) -> None:
-        """A byte stream (TCP, serial) ended: the link is lost for good, no heartbeat wait."""
-        log.warning("sysid %d: %s", self.sysid, reason)
-        self._closed_reason = reason
-        self._set_state(check_link(self._state, math.inf, self.link_timeout_s))
-        self._emit(LinkStatusChanged(False, self._clock()))
-
-    # -- send path ---------------------------------------------------------------------------
-
-    def _write(self, packet: bytes, kind: str) -> bool:
-        if self._tcp_writer is not None:
-            if self._tcp_writer.is_closing():
-                self.drops["send_closed"] += 1
-                return False
-            self._tcp_writer.write(packet)
-        elif self._serial is not None:
-            if not self._serial.write(packet):
-                self.drops["send_serial_refused"] += 1
-                return False
-        elif self._udp is not None:
-            if self._peer is None:
-                self.drops["send_no_peer"] += 1  # udpin: the vehicle has not spoken yet
-                return False
-            if self.endpoint.scheme == "udpout":
-                self._udp.sendto(packet)
-            else:
-                self._udp.sendto(packet, self._peer)
-        else:
-            self.drops["send_closed"] += 1
+    def _transmit(self, transmit: Transmit) -> bool:
+        reason = self.transport.send(transmit.packet)
+        if reason is not None:
+            self.drops[reason] += 1
             return False
         if self._tlog is not None:
-            self._tlog.record(packet, Direction.TO_VEHICLE)
-        self.sent[kind] += 1
+            self._tlog.record(transmit.packet, Direction.TO_VEHICLE)
+        self.sent[transmit.kind] += 1
         return True
+
+    def _on_bytes(self, data: bytes) -> bool:
+        self.received_chunks += 1
+        accepted = self._session.accepted
+        self._apply(self._session.receive(data, self._clock(), datagram=self.transport.datagram))
+        return self._session.accepted > accepted
+
+    def _on_transport_lost(self, reason: str) -> None:
+        self._apply(self._session.transport_lost(reason, self._clock()))
+
+    def _on_transport_error(self, reason: str) -> None:
+        self.drops[reason] += 1
 
     async def _heartbeat_loop(self) -> None:
         while True:
-            self._write(self._encoder.heartbeat(), "HEARTBEAT")
+            self._transmit(self._session.heartbeat())
             await asyncio.sleep(self.heartbeat_period_s)
 
     async def _watchdog_loop(self) -> None:
         period_s = min(0.1, self.link_timeout_s / 10)
         while True:
             await asyncio.sleep(period_s)
-            now = self._clock()
-            before = self._state
-            self._set_state(check_link(before, now, self.link_timeout_s))
-            if before.link_alive and not self._state.link_alive:
-                log.warning("sysid %d: no heartbeat for %.1f s", self.sysid, self.link_timeout_s)
-                self._emit(LinkStatusChanged(False, now))
-            if len(self._tracker):
-                self._apply(self._tracker.poll(now))
+            self._apply(self._session.poll(self._clock()))
+
+    # -- send path ---------------------------------------------------------------------------
 
     def send_position_target(self, position: LocalNED) -> bool:
         """Send one position-only SET_POSITION_TARGET_LOCAL_NED to the vehicle.
@@ -554,32 +406,10 @@ class MavlinkLink:
         Returns:
             Whether the packet went out.
         """
-        if self.frame is not None and not self.frame.contains_ned(position):
-            self.drops["setpoint_refused"] += 1
-            return False
-        try:
-            packet = self._encoder.position_target_local_ned(
-                self.elapsed_ms, self.sysid, AUTOPILOT_COMPID, position
-            )
-        except ValueError:
-            self.drops["setpoint_refused"] += 1
-            return False
-        return self._write(packet, "SET_POSITION_TARGET_LOCAL_NED")
+        transmit = self._session.position_target(position, self._clock())
+        return transmit is not None and self._transmit(transmit)
 
     # -- commands ----------------------------------------------------------------------------
-
-    def _apply(self, actions: Sequence[SendCommand | CommandDone]) -> None:
-        for action in actions:
-            if isinstance(action, SendCommand):
-                self._send_command(action)
-            else:
-                self._resolve(action)
-
-    def _send_command(self, send: SendCommand) -> None:
-        packet = self._encoder.command_long(
-            send.target_system, send.target_component, send.command, send.confirmation, send.params
-        )
-        self._write(packet, "COMMAND_LONG")
 
     async def command_long(
         self,
@@ -605,30 +435,37 @@ class MavlinkLink:
         Raises:
             CommandRejected: the ack carried another MAV_RESULT.
             LinkTimeout: no final ack after all attempts.
+            LinkTaskFailed: a background task of the link crashed meanwhile.
             ValueError: bad timeout/retries/params.
         """
         if len(params) > 7:
             raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
-        full = tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
-        key = (command, self.sysid, target_component)
+        key = self._session.command_key(command, target_component)
         lock = self._command_locks.setdefault(key, asyncio.Lock())
         async with lock:  # the command protocol allows one of each command in flight
+            if self._failure is not None:
+                raise self._failure
             future: asyncio.Future[CommandDone] = asyncio.get_running_loop().create_future()
-            send = self._tracker.start(
-                command, full, self.sysid, target_component, self._clock(), timeout_s, retries
+            transmit = self._session.start_command(
+                command,
+                params,
+                self._clock(),
+                timeout_s=timeout_s,
+                retries=retries,
+                target_component=target_component,
             )
             self._futures[key] = future
             try:
-                self._send_command(send)
+                self._transmit(transmit)
                 while not future.done():
-                    deadline = self._tracker.deadline_s(key)
+                    deadline = self._session.command_deadline_s(key)
                     delay = 0.0 if deadline is None else max(0.0, deadline - self._clock())
                     await asyncio.wait({future}, timeout=delay)
                     if not future.done():
-                        self._apply(self._tracker.poll(self._clock()))
+                        self._apply(self._session.poll_commands(self._clock()))
                 done = future.result()
             finally:
-                self._tracker.cancel(key)
+                self._session.cancel_command(key)
                 self._futures.pop(key, None)
         if done.phase is CommandPhase.ACCEPTED:
             return done
@@ -637,7 +474,7 @@ class MavlinkLink:
         raise LinkTimeout(f"COMMAND_LONG {command} ({done.attempts} attempts)", done.waited_s)
 
     async def run_command(self, spec: CommandSpec, **options: float) -> CommandDone:
-        """``command_long`` for a ``CommandSpec`` from the codec's builders."""
+        """``command_long`` for a ``CommandSpec`` from ``protocol.commands``."""
         timeout_s = float(options.get("timeout_s", 0.5))
         retries = int(options.get("retries", 3))
         return await self.command_long(
@@ -653,14 +490,16 @@ class MavlinkLink:
         return await self.run_command(request_message_command(msgid))
 
     def _flavour(self) -> Flavour:
-        flavour = self._state.flavour
+        flavour = self._session.state.flavour
         if flavour is Flavour.UNKNOWN:
             raise LinkError("autopilot flavour unknown: wait_heartbeat() first")
         return flavour
 
     async def set_mode(self, mode: FlightMode) -> CommandDone:
         """DO_SET_MODE to OFFBOARD (PX4) / GUIDED (ArduPilot), HOLD, LAND or RTL."""
-        return await self.run_command(set_mode_command(self._flavour(), mode, self._state.armed))
+        return await self.run_command(
+            set_mode_command(self._flavour(), mode, self._session.state.armed)
+        )
 
     async def arm(self, arm: bool = True) -> CommandDone:
         """COMPONENT_ARM_DISARM."""
@@ -668,7 +507,7 @@ class MavlinkLink:
 
     async def takeoff(self, altitude_m: float) -> CommandDone:
         """NAV_TAKEOFF to ``altitude_m`` above home."""
-        home = self._state.home
+        home = self._session.state.home
         return await self.run_command(
             takeoff_command(self._flavour(), altitude_m, None if home is None else home.alt_m)
         )
@@ -676,16 +515,3 @@ class MavlinkLink:
     async def land(self) -> CommandDone:
         """NAV_LAND."""
         return await self.run_command(land_command(self._flavour()))
-
-    def raise_if_lost(self) -> None:
-        """Raise ``LinkLost`` if the heartbeat timed out or the transport closed."""
-        if self._closed_reason is not None:
-            raise LinkLost(self._closed_reason)
-        if self._state.heartbeats and not self._state.link_alive:
-            raise LinkLost(f"no heartbeat for {self.link_timeout_s} s")
-
-
-def _custom_mode(flavour: Flavour, mode: FlightMode) -> int:
-    if flavour is Flavour.UNKNOWN:
-        raise LinkError("autopilot flavour unknown: wait_heartbeat() first")
-    return custom_mode_for(flavour, mode)

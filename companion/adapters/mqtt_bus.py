@@ -42,7 +42,6 @@ from companion.adapters.tasks import cancel_and_wait
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.errors import BusError, ConfigError, ProtocolError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_wire import (
     MAX_OBSTACLE_CELLS,
     EventKind,
@@ -64,6 +63,7 @@ from companion.protocol.peer_wire import (
     payload_for_log,
 )
 from companion.protocol.topics import SPECS, TopicKind, Topics
+from companion.protocol.vehicle_state import VelocityNED
 
 log = logging.getLogger(__name__)
 

@@ -110,7 +110,7 @@ class SerialPort:
         self,
         device: str,
         baud: int,
-        on_bytes: Callable[[bytes], None],
+        on_bytes: Callable[[bytes], object],
         on_lost: Callable[[str], None],
     ) -> None:
         self.device = device

@@ -1,7 +1,9 @@
-"""``SetpointStreamer``: streams the current position setpoint at a fixed rate (DESIGN §6).
+"""``SetpointStreamer``: streams the current position setpoint at a fixed rate.
 
 The stream runs on its own task, independent of the behaviour-tree tick: PX4 leaves OFFBOARD
-after ``COM_OF_LOSS_T`` (1 s) without setpoints, whatever the planner is doing. The rate is in
+after ``COM_OF_LOSS_T`` (1 s) without setpoints, whatever the planner is doing. The task runs in
+the link's TaskGroup, so a streamer that crashes ends the flight at once instead of being
+noticed at shutdown. The rate is in
 simulated time, so ``speed=10`` streams ten times as fast on the wall clock. What to send comes
 from a ``WaypointFollower``, which never yields a non-finite or off-map point.
 """
@@ -10,15 +12,15 @@ from __future__ import annotations
 
 import asyncio
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Coroutine, Iterable, Sequence
 from types import TracebackType
-from typing import Protocol, Self
+from typing import Any, Protocol, Self
 
 from companion.adapters.tasks import cancel_and_wait
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
-from companion.protocol.mavlink_codec import VehicleState
 from companion.protocol.setpoint import Point, SetpointChoice, WaypointFollower
+from companion.protocol.vehicle_state import VehicleState
 
 
 class SetpointSink(Protocol):
@@ -31,6 +33,10 @@ class SetpointSink(Protocol):
 
     def send_position_target(self, position: LocalNED) -> bool:
         """Send one setpoint; False if refused or not sent."""
+        ...
+
+    def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
+        """Run ``coro`` under the link's supervision (a crash fails the link)."""
         ...
 
 
@@ -121,7 +127,7 @@ class SetpointStreamer:
     async def __aenter__(self) -> Self:
         if self._task is not None:
             raise RuntimeError("SetpointStreamer is not re-entrant")
-        self._task = asyncio.create_task(self.run(), name="setpoint streamer")
+        self._task = self.link.start_task("setpoint streamer", self.run())
         return self
 
     async def __aexit__(
@@ -134,5 +140,6 @@ class SetpointStreamer:
         if task is None:
             return
         await cancel_and_wait(task)
-        if not task.cancelled() and task.exception() is not None and exc is None:
-            raise RuntimeError("setpoint streamer failed") from task.exception()
+        failure = None if task.cancelled() else task.exception()
+        if failure is not None and exc is None:
+            raise failure

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
-from pymavlink.dialects.v20 import common as mavlink
+from companion.mavlink_facts import MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS
 
 CommandKey = tuple[int, int, int]  # (command, target_system, target_component)
 
@@ -145,16 +145,12 @@ class CommandTracker:
         pending = self._pending.get(key)
         if pending is None:
             return None
-        if result == mavlink.MAV_RESULT_IN_PROGRESS:
+        if result == MAV_RESULT_IN_PROGRESS:
             pending.phase = CommandPhase.IN_PROGRESS
             pending.deadline_s = now_s + pending.progress_timeout_s
             return None
         del self._pending[key]
-        phase = (
-            CommandPhase.ACCEPTED
-            if result == mavlink.MAV_RESULT_ACCEPTED
-            else CommandPhase.REJECTED
-        )
+        phase = CommandPhase.ACCEPTED if result == MAV_RESULT_ACCEPTED else CommandPhase.REJECTED
         return CommandDone(command, key, phase, result, pending.attempts, now_s - pending.started_s)
 
     def poll(self, now_s: float) -> list[SendCommand | CommandDone]:

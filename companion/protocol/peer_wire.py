@@ -26,8 +26,8 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.errors import ProtocolError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.topics import TopicKind, TopicRef
+from companion.protocol.vehicle_state import VelocityNED
 
 SCHEMA_VERSION = 1
 #: Largest obstacle list one message may carry; bigger discoveries are split by the sender.

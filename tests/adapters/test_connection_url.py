@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from companion.adapters.mavlink_link import Endpoint, parse_connection_url
+from companion.adapters.connection_url import Endpoint, parse_connection_url
 from companion.adapters.mqtt_bus import BrokerAddress, parse_broker_url
 from companion.core import mission
 from companion.errors import (

@@ -12,11 +12,13 @@ import pytest_asyncio
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.adapters.mavlink_link import LinkStatusChanged, MavlinkLink
+from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.errors import CommandRejected, LinkTimeout
-from companion.protocol.mavlink_codec import Flavour, ObstacleScan, TargetSighting
+from companion.mavlink_facts import Flavour
+from companion.protocol.mavlink_session import LinkStatusChanged
+from companion.protocol.sensing import ObstacleScan, TargetSighting
 from companion.protocol.setpoint import WaypointFollower
 from tests.adapters.fake_autopilot import CommandPolicy, FakeAutopilot
 

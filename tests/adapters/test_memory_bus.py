@@ -6,8 +6,8 @@ import pytest
 
 from companion.adapters.mqtt_bus import MemoryBus, MemoryHub
 from companion.core.geometry import LocalNED
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VelocityNED
 
 
 class FakeClock:

@@ -20,7 +20,6 @@ from companion.adapters.broker import EmbeddedBroker
 from companion.adapters.mqtt_bus import InboundMessage, MqttBus
 from companion.core.geometry import LocalNED
 from companion.errors import BusError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_wire import (
     EventMsg,
     ObstaclesMsg,
@@ -31,6 +30,7 @@ from companion.protocol.peer_wire import (
     encode,
 )
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VelocityNED
 from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
 from tools.bench_fuzz import malformed_payloads
 

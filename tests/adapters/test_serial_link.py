@@ -14,9 +14,10 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.adapters.mavlink_link import LinkStatusChanged, MavlinkLink
+from companion.adapters.mavlink_link import MavlinkLink
 from companion.errors import ConfigError, LinkError, LinkLost
-from companion.protocol.mavlink_codec import Flavour
+from companion.mavlink_facts import Flavour
+from companion.protocol.mavlink_session import LinkStatusChanged
 
 pytestmark = [
     pytest.mark.integration,

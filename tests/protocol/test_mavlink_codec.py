@@ -1,4 +1,5 @@
-"""The sans-I/O MAVLink codec: round trips, malformed input, the state fold and sensing."""
+"""The sans-I/O MAVLink layer: codec round trips, malformed input, commands, the state fold and
+sensing."""
 
 from __future__ import annotations
 
@@ -12,26 +13,16 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.core.grid import Grid
 from companion.core.sensing import cast_rays, cells_from_rays
-from companion.protocol.mavlink_codec import (
-    Flavour,
-    FlightMode,
-    LandedState,
-    MavlinkDecoder,
-    MavlinkEncoder,
-    UnusableMessage,
-    VehicleState,
-    VelocityNED,
+from companion.mavlink_facts import Flavour, FlightMode, LandedState, custom_mode_for, mode_name
+from companion.protocol.commands import (
     arm_command,
-    check_link,
-    custom_mode_for,
-    fold,
     message_interval_command,
-    mode_name,
-    obstacle_scan,
     set_mode_command,
     takeoff_command,
-    target_sighting,
 )
+from companion.protocol.mavlink_codec import MavlinkDecoder, MavlinkEncoder
+from companion.protocol.sensing import UnusableMessage, obstacle_scan, target_sighting
+from companion.protocol.vehicle_state import VehicleState, VelocityNED, check_link, fold
 
 S = 2
 FRAME = GridFrame(

@@ -1,0 +1,317 @@
+"""``MavlinkSession``: the companion's side of one autopilot link, sans I/O.
+
+Bytes go in with their receive time; what they mean comes out: the folded ``VehicleState``,
+link and sensing events, finished commands, and the packets to put on the wire. Nothing here
+owns a socket, a task or a clock, so the whole MAVLink conversation (heartbeats, COMMAND_LONG
+retries, link loss and recovery, signing) is testable by calling methods with made-up times.
+The adapter (``adapters.mavlink_link``) moves the bytes and carries out the outputs in order.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from companion.core.geometry import GridFrame, LocalNED
+from companion.errors import LinkLost
+from companion.protocol.command_state import CommandDone, CommandKey, CommandTracker, SendCommand
+from companion.protocol.mavlink_codec import (
+    AUTOPILOT_COMPID,
+    COMPANION_COMPID,
+    MavlinkDecoder,
+    MavlinkEncoder,
+    MAVLinkMessage,
+)
+from companion.protocol.sensing import (
+    ObstacleScan,
+    TargetSighting,
+    UnusableMessage,
+    obstacle_scan,
+    target_sighting,
+)
+from companion.protocol.vehicle_state import VehicleState, check_link, fold
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class LinkStatusChanged:
+    """Event: the autopilot's heartbeat came back (``alive``) or timed out."""
+
+    alive: bool
+    time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class StatusText:
+    """Event: a STATUSTEXT from the autopilot."""
+
+    severity: int
+    text: str
+    time_s: float
+
+
+LinkEvent = ObstacleScan | TargetSighting | LinkStatusChanged | StatusText
+
+
+@dataclass(frozen=True, slots=True)
+class Transmit:
+    """Action: put this packet on the wire (and in the tlog, direction "to vehicle")."""
+
+    packet: bytes
+    kind: str
+
+
+@dataclass(frozen=True, slots=True)
+class Heard:
+    """A well-formed packet from the wire, accepted or not: the tlog records every one."""
+
+    packet: bytes
+
+
+SessionOutput = Transmit | Heard | CommandDone | LinkEvent
+
+
+class MavlinkSession:
+    """The MAVLink conversation with one autopilot (sysid S, compid 1) as S/191.
+
+    Args:
+        sysid: the vehicle's system id S.
+        frame: the mission frame; without it OBSTACLE_DISTANCE and ADSB_VEHICLE are only
+            counted, and setpoints are not checked against the map.
+        link_timeout_s: autopilot heartbeat silence after which the link counts as lost.
+        signing_key: a 32-byte MAVLink 2 key: outgoing packets are signed and only packets
+            signed with it are accepted.
+        unix_s: the wall clock (UNIX seconds) the signing timestamps start from.
+        now_s: the caller's monotonic time at creation (our ``time_boot_ms`` counts from it).
+
+    Attributes:
+        state: the latest folded vehicle state.
+        latest_sighting: the most recent ADS-B target sighting.
+        closed_reason: why the transport is gone, None while it is up.
+    """
+
+    def __init__(
+        self,
+        sysid: int,
+        *,
+        frame: GridFrame | None = None,
+        link_timeout_s: float = 3.0,
+        signing_key: bytes | None = None,
+        unix_s: float = 0.0,
+        now_s: float = 0.0,
+    ) -> None:
+        if not 1 <= sysid <= 254:
+            raise ValueError(f"sysid must be 1..254, got {sysid}")
+        self.sysid = sysid
+        self.frame = frame
+        self.link_timeout_s = link_timeout_s
+        self.signing = signing_key is not None
+        self._decoder = MavlinkDecoder(
+            sysid, AUTOPILOT_COMPID, signing_key=signing_key, unix_s=unix_s
+        )
+        self._encoder = MavlinkEncoder(
+            sysid, COMPANION_COMPID, signing_key=signing_key, unix_s=unix_s
+        )
+        self._tracker = CommandTracker()
+        self.state = VehicleState(sysid=sysid)
+        self.latest_sighting: TargetSighting | None = None
+        self.closed_reason: str | None = None
+        self._start_s = now_s
+
+    @property
+    def drops(self) -> Counter[str]:
+        """Everything dropped, by reason (the adapter adds its send failures here too)."""
+        return self._decoder.drops
+
+    @property
+    def accepted(self) -> int:
+        """Messages from the vehicle that passed validation so far."""
+        return self._decoder.accepted
+
+    def open(self, now_s: float) -> None:
+        """The transport is (re)opened: our boot clock restarts and nothing is closed."""
+        self.closed_reason = None
+        self._start_s = now_s
+
+    def close(self, reason: str = "link closed") -> None:
+        """The adapter closed the link: ``lost_error`` reports ``reason`` from now on."""
+        self.closed_reason = reason
+
+    def elapsed_ms(self, now_s: float) -> int:
+        """Milliseconds since ``open`` (our ``time_boot_ms``)."""
+        return int((now_s - self._start_s) * 1000)
+
+    # -- receive ---------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now_s: float, *, datagram: bool) -> list[SessionOutput]:
+        """Bytes from the transport, received at ``now_s``.
+
+        Args:
+            data: a datagram or a chunk of a byte stream.
+            now_s: receive time on the caller's monotonic clock.
+            datagram: whether a packet never spans two reads (UDP, the in-memory pair).
+        """
+        out: list[SessionOutput] = []
+        for msg, reason in self._decoder.feed_all(data, datagram=datagram):
+            if msg.get_type() != "BAD_DATA":
+                out.append(Heard(msg.get_msgbuf()))
+            if reason is not None:
+                continue
+            try:
+                out.extend(self._dispatch(msg, now_s))
+            except Exception:  # a bug in one handler must not take the receive path down
+                log.exception("sysid %d: failed to handle %s", self.sysid, msg.get_type())
+                self.drops["handler_error"] += 1
+        return out
+
+    def _dispatch(self, msg: MAVLinkMessage, now_s: float) -> list[SessionOutput]:
+        kind = msg.get_type()
+        if kind == "COMMAND_ACK":
+            return self._on_ack(msg, now_s)
+        if kind == "OBSTACLE_DISTANCE":
+            if self.frame is None:
+                return []
+            try:
+                return [obstacle_scan(msg, self.state, self.frame, now_s)]
+            except UnusableMessage as exc:
+                self.drops[f"obstacle_{exc.reason}"] += 1
+                return []
+        if kind == "ADSB_VEHICLE":
+            if self.frame is None:
+                return []
+            try:
+                sighting = target_sighting(msg, self.frame, now_s)
+            except UnusableMessage as exc:
+                self.drops[f"adsb_{exc.reason}"] += 1
+                return []
+            self.latest_sighting = sighting
+            return [sighting]
+        was_alive = self.state.link_alive
+        self.state = new = fold(self.state, msg, now_s)
+        if kind == "HEARTBEAT" and new.link_alive and not was_alive:
+            return [LinkStatusChanged(True, now_s)]
+        if kind == "STATUSTEXT" and new.last_statustext is not None:
+            return [StatusText(msg.severity, new.last_statustext, now_s)]
+        return []
+
+    def _on_ack(self, msg: MAVLinkMessage, now_s: float) -> list[SessionOutput]:
+        # target_* are MAVLink 2 extensions: 0 from senders that leave them out
+        if msg.target_system not in (0, self.sysid) or msg.target_component not in (
+            0,
+            COMPANION_COMPID,
+        ):
+            self.drops["ack_for_other"] += 1
+            return []
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        done = self._tracker.on_ack(msg.command, msg.result, *source, now_s)
+        if done is None:
+            if self._tracker.phase((msg.command, *source)) is None:
+                self.drops["ack_unmatched"] += 1
+            return []
+        return [done]
+
+    # -- time and transport ------------------------------------------------------------------
+
+    def poll(self, now_s: float) -> list[SessionOutput]:
+        """The link check and the command resends/timeouts due at ``now_s``."""
+        out: list[SessionOutput] = []
+        before = self.state
+        self.state = check_link(before, now_s, self.link_timeout_s)
+        if before.link_alive and not self.state.link_alive:
+            log.warning("sysid %d: no heartbeat for %.1f s", self.sysid, self.link_timeout_s)
+            out.append(LinkStatusChanged(False, now_s))
+        if len(self._tracker):
+            out.extend(self.poll_commands(now_s))
+        return out
+
+    def poll_commands(self, now_s: float) -> list[SessionOutput]:
+        """Command resends and timeouts due at ``now_s`` only."""
+        return [
+            self._command_transmit(action) if isinstance(action, SendCommand) else action
+            for action in self._tracker.poll(now_s)
+        ]
+
+    def transport_lost(self, reason: str, now_s: float) -> list[SessionOutput]:
+        """A byte stream (TCP, serial, the in-memory pair) ended: lost for good, no wait."""
+        log.warning("sysid %d: %s", self.sysid, reason)
+        self.closed_reason = reason
+        self.state = check_link(self.state, math.inf, self.link_timeout_s)
+        return [LinkStatusChanged(False, now_s)]
+
+    def lost_error(self) -> LinkLost | None:
+        """Why the link counts as lost (transport closed, heartbeat timed out), None if up."""
+        if self.closed_reason is not None:
+            return LinkLost(self.closed_reason)
+        if self.state.heartbeats and not self.state.link_alive:
+            return LinkLost(f"no heartbeat for {self.link_timeout_s} s")
+        return None
+
+    # -- send --------------------------------------------------------------------------------
+
+    def heartbeat(self) -> Transmit:
+        """Our HEARTBEAT: an onboard controller, not an autopilot."""
+        return Transmit(self._encoder.heartbeat(), "HEARTBEAT")
+
+    def position_target(self, position: LocalNED, now_s: float) -> Transmit | None:
+        """A position-only SET_POSITION_TARGET_LOCAL_NED, or None if refused (and counted).
+
+        The last line of defence: a non-finite position, or one off the map when the session
+        has a frame, never reaches the wire (``drops["setpoint_refused"]``).
+        """
+        if self.frame is not None and not self.frame.contains_ned(position):
+            self.drops["setpoint_refused"] += 1
+            return None
+        try:
+            packet = self._encoder.position_target_local_ned(
+                self.elapsed_ms(now_s), self.sysid, AUTOPILOT_COMPID, position
+            )
+        except ValueError:
+            self.drops["setpoint_refused"] += 1
+            return None
+        return Transmit(packet, "SET_POSITION_TARGET_LOCAL_NED")
+
+    def start_command(
+        self,
+        command: int,
+        params: Sequence[float],
+        now_s: float,
+        *,
+        timeout_s: float,
+        retries: int,
+        target_component: int = AUTOPILOT_COMPID,
+    ) -> Transmit:
+        """Start a COMMAND_LONG (missing params are 0); its outcome comes as a ``CommandDone``.
+
+        Raises:
+            ValueError: more than seven params, bad timeout/retries, or the same command is
+                already in flight.
+        """
+        if len(params) > 7:
+            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
+        full = tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
+        send = self._tracker.start(
+            command, full, self.sysid, target_component, now_s, timeout_s, retries
+        )
+        return self._command_transmit(send)
+
+    def command_key(self, command: int, target_component: int = AUTOPILOT_COMPID) -> CommandKey:
+        """The in-flight key of a command to our vehicle."""
+        return (command, self.sysid, target_component)
+
+    def command_deadline_s(self, key: CommandKey) -> float | None:
+        """When ``poll_commands`` next has something to do for this command."""
+        return self._tracker.deadline_s(key)
+
+    def cancel_command(self, key: CommandKey) -> None:
+        """Forget a command (its caller gave up); late acks then count as unmatched."""
+        self._tracker.cancel(key)
+
+    def _command_transmit(self, send: SendCommand) -> Transmit:
+        packet = self._encoder.command_long(
+            send.target_system, send.target_component, send.command, send.confirmation, send.params
+        )
+        return Transmit(packet, "COMMAND_LONG")
