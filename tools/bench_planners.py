@@ -225,7 +225,7 @@ def run_pursuit(
 
 
 def _caught(tracker: Cell, target: Cell) -> bool:
-    # DESIGN §4: Euclidean distance within the default capture radius of one cell.
+    # the capture rule: Euclidean distance within the default capture radius of one cell
     return (tracker[0] - target[0]) ** 2 + (tracker[1] - target[1]) ** 2 <= 1
 
 

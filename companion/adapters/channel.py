@@ -89,12 +89,12 @@ class Channel(Generic[T]):
             EOFError: the channel is closed and drained.
             BaseException: the error the channel was closed with.
         """
-        if self._error is not None:
-            raise self._error
-        while not self._items:
+        while self._error is None and not self._items:
             if self._closed:
                 raise EOFError("channel closed")
             await self._readable.wait()
+        if self._error is not None:
+            raise self._error
         return self.get_nowait()
 
     def __aiter__(self) -> Self:

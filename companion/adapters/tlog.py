@@ -1,7 +1,7 @@
 """The two-direction MAVLink telemetry log (``.tlog``), as QGroundControl and pymavlink read it.
 
 A tlog has no header: each record is an 8-byte big-endian UNIX timestamp in microseconds followed
-by one raw MAVLink packet (ref §5.1). pymavlink's own logger records neither UDP traffic nor
+by one raw MAVLink packet. pymavlink's own logger records neither UDP traffic nor
 anything sent, so the link records both directions itself. The two low bits of the timestamp are
 the "link" number pymavlink exposes as ``msg._link`` (and ``mavlogdump --link`` filters on); we use
 them for the direction, so a replay can pick the vehicle's side only.

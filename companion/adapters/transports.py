@@ -320,6 +320,7 @@ class MemoryTransport:
         self._loop: asyncio.AbstractEventLoop | None = None
         self.dropping = False
         self.sent = 0
+        self._opens = 0  # a hang-up meant for an earlier open must not end a later one
 
     @property
     def name(self) -> str:
@@ -328,6 +329,7 @@ class MemoryTransport:
     async def open(self, receiver: Receiver) -> None:
         self._loop = asyncio.get_running_loop()
         self._receiver = receiver
+        self._opens += 1
 
     def send(self, packet: bytes) -> str | None:
         peer, loop = self._peer, self._loop
@@ -342,10 +344,12 @@ class MemoryTransport:
         if self._receiver is not None:
             self._receiver.on_bytes(packet)
 
-    def _hung_up(self, reason: str) -> None:
-        receiver, self._receiver = self._receiver, None
-        if receiver is not None:
-            receiver.on_lost(reason)
+    def _hung_up(self, reason: str, opens: int) -> None:
+        receiver = self._receiver
+        if receiver is None or opens != self._opens:
+            return
+        self._receiver = None
+        receiver.on_lost(reason)
 
     async def aclose(self) -> None:
         if self._receiver is None:
@@ -353,7 +357,7 @@ class MemoryTransport:
         self._receiver = None
         peer, loop = self._peer, self._loop
         if peer is not None and loop is not None and peer._receiver is not None:
-            loop.call_soon(peer._hung_up, f"{self._name} closed")
+            loop.call_soon(peer._hung_up, f"{self._name} closed", peer._opens)
 
 
 def memory_pair(

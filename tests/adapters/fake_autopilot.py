@@ -1,7 +1,8 @@
-"""A tiny pymavlink-encoded autopilot over asyncio UDP, playing the vehicle side in link tests.
+"""A tiny pymavlink-encoded autopilot playing the vehicle side in link tests.
 
-It speaks as sysid S / compid 1, sends to the companion's ``udpin`` port, answers commands per a
-policy table and records everything the companion sends (with the arrival time).
+It speaks as sysid S / compid 1 over any ``Transport``: UDP to the companion's ``udpin`` port
+(``companion_port``), or the far end of ``memory_pair()`` (``transport``). It answers commands
+per a policy table and records everything the companion sends (with the arrival time).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from companion.adapters.transports import Receiver, Transport, UdpTransport
 
 
 @dataclass
@@ -39,9 +42,10 @@ class Received:
 
 
 @dataclass
-class FakeAutopilot(asyncio.DatagramProtocol):
+class FakeAutopilot:
     sysid: int
-    companion_port: int
+    companion_port: int | None = None
+    transport: Transport | None = None
     autopilot: int = mavlink.MAV_AUTOPILOT_PX4
     heartbeat_period_s: float = 0.2
     custom_mode: int = 0
@@ -49,36 +53,37 @@ class FakeAutopilot(asyncio.DatagramProtocol):
     received: list[Received] = field(default_factory=list)
     heartbeats_enabled: bool = True
     on_command: Callable[[Any], None] | None = None
+    lost: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        if self.transport is None:
+            if self.companion_port is None:
+                raise ValueError("give companion_port (UDP) or transport")
+            self.transport = UdpTransport("127.0.0.1", self.companion_port, listen=False)
         self.mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True
-        self.transport: asyncio.DatagramTransport | None = None
         self._task: asyncio.Task[None] | None = None
         self.attempts: dict[int, int] = {}
 
-    # asyncio protocol ------------------------------------------------------------------------
-    def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        self.transport = transport  # type: ignore[assignment]
-
-    def datagram_received(self, data: bytes, addr: Any) -> None:
+    # receiving ---------------------------------------------------------------------------
+    def _on_bytes(self, data: bytes) -> bool:
         for msg in self.parser.parse_buffer(data) or []:
             if msg.get_type() == "BAD_DATA":
                 continue
             self.received.append(Received(msg, time.monotonic()))
             if msg.get_type() == "COMMAND_LONG":
                 self._answer(msg)
+        return True
 
     # sending -----------------------------------------------------------------------------
     def send(self, msg: Any) -> None:
-        assert self.transport is not None
-        self.transport.sendto(msg.pack(self.mav))
+        self.send_raw(msg.pack(self.mav))
         self.mav.seq = (self.mav.seq + 1) % 256
 
     def send_raw(self, data: bytes) -> None:
         assert self.transport is not None
-        self.transport.sendto(data)
+        self.transport.send(data)
 
     def heartbeat(self) -> Any:
         return self.mav.heartbeat_encode(
@@ -112,11 +117,9 @@ class FakeAutopilot(asyncio.DatagramProtocol):
             await asyncio.sleep(self.heartbeat_period_s)
 
     async def __aenter__(self) -> FakeAutopilot:
-        loop = asyncio.get_running_loop()
-        await loop.create_datagram_endpoint(
-            lambda: self, remote_addr=("127.0.0.1", self.companion_port)
-        )
-        self._task = asyncio.create_task(self._heartbeats())
+        assert self.transport is not None
+        await self.transport.open(Receiver(self._on_bytes, self.lost.append, lambda _r: None))
+        self._task = asyncio.create_task(self._heartbeats(), name="fake autopilot heartbeat")
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -124,7 +127,7 @@ class FakeAutopilot(asyncio.DatagramProtocol):
             self._task.cancel()
             await asyncio.wait({self._task})
         if self.transport is not None:
-            self.transport.close()
+            await self.transport.aclose()
 
     # queries -----------------------------------------------------------------------------
     def of_type(self, kind: str) -> list[Received]:

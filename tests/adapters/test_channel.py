@@ -50,3 +50,22 @@ async def test_closing_the_link_fails_pending_commands_and_ends_events() -> None
     with pytest.raises(LinkLost, match="link closed"):
         await command
     assert [e async for e in link.events()] == []
+
+
+@pytest.mark.asyncio
+async def test_close_with_an_error_raises_it_at_once_even_to_a_waiting_consumer() -> None:
+    ch: Channel[int] = Channel(4)
+    waiter = asyncio.create_task(ch.receive())
+    await asyncio.sleep(0)
+    boom = RuntimeError("producer died")
+    ch.close(error=boom)
+    with pytest.raises(RuntimeError, match="producer died"):
+        await waiter
+    ch2: Channel[int] = Channel(4)
+    ch2.send(1)
+    ch2.close(error=boom)
+    with pytest.raises(RuntimeError):
+        [i async for i in ch2]  # the failure wins over what is still queued
+    ch2.reopen()
+    ch2.send(2)
+    assert await ch2.receive() == 1

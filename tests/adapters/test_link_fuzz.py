@@ -1,5 +1,6 @@
-"""Reliability matrix T10 at the companion's own MAVLink port: 100 000 hostile datagrams while
-it streams setpoints. It survives, counts what it drops, and never sends a bad setpoint."""
+"""Reliability matrix T10 (docs/architecture.md) at the companion's own MAVLink port: 100 000
+hostile datagrams while it streams setpoints. It survives, counts what it drops, and never sends
+a bad setpoint."""
 
 from __future__ import annotations
 
