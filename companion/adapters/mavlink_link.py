@@ -435,7 +435,9 @@ class MavlinkLink:
         Raises:
             CommandRejected: the ack carried another MAV_RESULT.
             LinkTimeout: no final ack after all attempts.
-            LinkTaskFailed: a background task of the link crashed meanwhile.
+            LinkTaskFailed: a background task of the link crashed while this command was in
+                flight. A command sent after the failure still goes out, so the shutdown can
+                ask for HOLD or LAND.
             ValueError: bad timeout/retries/params.
         """
         if len(params) > 7:
@@ -443,8 +445,6 @@ class MavlinkLink:
         key = self._session.command_key(command, target_component)
         lock = self._command_locks.setdefault(key, asyncio.Lock())
         async with lock:  # the command protocol allows one of each command in flight
-            if self._failure is not None:
-                raise self._failure
             future: asyncio.Future[CommandDone] = asyncio.get_running_loop().create_future()
             transmit = self._session.start_command(
                 command,

@@ -187,6 +187,29 @@ async def test_a_crashed_streamer_cancels_the_flight_even_when_it_does_not_wait_
 
 
 @pytest.mark.asyncio
+async def test_the_shutdown_after_a_crash_may_still_command_hold(
+    pair: tuple[MemoryTransport, FakeAutopilot],
+) -> None:
+    transport, fake = pair
+    link = _link(transport)
+
+    async def fly() -> None:
+        async with asyncio.timeout(HANG_GUARD_S), link:
+            await link.wait_heartbeat(HANG_GUARD_S)
+            async with SetpointStreamer(link, BrokenFollower(fail_at=2)):
+                try:
+                    await asyncio.sleep(10 * HANG_GUARD_S)
+                except asyncio.CancelledError:
+                    await link.set_mode(FlightMode.HOLD)
+                    raise
+
+    with pytest.raises(LinkTaskFailed, match="setpoint streamer"):
+        await fly()
+    (command,) = fake.of_type("COMMAND_LONG")
+    assert command.msg.command == mavlink.MAV_CMD_DO_SET_MODE
+
+
+@pytest.mark.asyncio
 async def test_every_waiter_on_the_link_gets_the_failure(
     pair: tuple[MemoryTransport, FakeAutopilot],
 ) -> None:
