@@ -1,9 +1,9 @@
 """``MavlinkLink``: the companion's MAVLink 2 connection to its autopilot, on asyncio.
 
 Thin by design: a ``MavlinkSession`` (``protocol.mavlink_session``) knows what the bytes mean,
-a ``Transport`` (``adapters.transports``: UDP, TCP, serial, in memory) moves them, and the link
-adds the clock, the tlog, the vehicle verbs (``set_mode``, ``arm``, ``takeoff`` ...) and one
-TaskGroup for its background work (heartbeat, watchdog, and any task started with
+a ``Transport`` (``adapters.transports``: UDP, TCP, serial, in memory) moves them, the vehicle
+verbs (``set_mode``, ``arm``, ``takeoff`` ..., from ``adapters.vehicle_verbs``) say what to ask,
+and the link adds the clock, the tlog, ``command_long`` and one TaskGroup for its background work (heartbeat, watchdog, and any task started with
 ``start_task``, such as the setpoint streamer). A crashed background task ends the link at once:
 the task that entered the link is cancelled, every waiter gets ``LinkTaskFailed`` naming the
 task and the cause, and leaving the ``async with`` raises it.
@@ -26,7 +26,6 @@ or over any transport, e.g. in one process with a fake autopilot on the other en
 from __future__ import annotations
 
 import asyncio
-import logging
 import math
 import time
 from collections import Counter
@@ -38,28 +37,21 @@ from typing import Any, Self
 
 from companion.adapters.channel import Channel
 from companion.adapters.connection_url import Endpoint, parse_connection_url
+from companion.adapters.supervisor import TaskSupervisor
 from companion.adapters.tlog import Direction, TlogWriter
 from companion.adapters.transports import Receiver, Transport, transport_for
+from companion.adapters.vehicle_verbs import VehicleVerbs
 from companion.core.geometry import GridFrame, LocalNED
 from companion.errors import (
     CommandRejected,
     ConfigError,
-    LinkError,
     LinkLost,
     LinkTaskFailed,
     LinkTimeout,
 )
-from companion.mavlink_facts import Flavour, FlightMode, custom_mode_for
 from companion.protocol.command_state import CommandDone, CommandKey, CommandPhase
 from companion.protocol.commands import (
-    CommandSpec,
-    arm_command,
-    land_command,
-    message_interval_command,
-    request_message_command,
     result_name,
-    set_mode_command,
-    takeoff_command,
 )
 from companion.protocol.mavlink_codec import AUTOPILOT_COMPID
 from companion.protocol.mavlink_session import (
@@ -72,10 +64,8 @@ from companion.protocol.mavlink_session import (
 from companion.protocol.sensing import TargetSighting
 from companion.protocol.vehicle_state import VehicleState
 
-log = logging.getLogger(__name__)
 
-
-class MavlinkLink:
+class MavlinkLink(VehicleVerbs):
     """Async context manager for one autopilot link.
 
     Args:
@@ -148,9 +138,7 @@ class MavlinkLink:
         self._published = self._session.state
         self._state_changed = asyncio.Event()
         self._stack: AsyncExitStack | None = None
-        self._group: asyncio.TaskGroup | None = None
-        self._tasks: set[asyncio.Task[None]] = set()
-        self._failure: LinkTaskFailed | None = None
+        self._tasks = TaskSupervisor(f"mav{sysid}", LinkTaskFailed, self._on_task_failed)
         self._tlog: TlogWriter | None = None
         self.drops: Counter[str] = self._session.drops
         self.sent: Counter[str] = Counter()
@@ -164,7 +152,6 @@ class MavlinkLink:
             raise RuntimeError("MavlinkLink is not re-entrant")
         # a closed link may be entered again: start from a clean transport and stream
         self._events.reopen()
-        self._failure = None
         stack = AsyncExitStack()
         try:
             if self._tlog_path is not None:
@@ -173,12 +160,11 @@ class MavlinkLink:
             await self.transport.open(receiver)
             stack.push_async_callback(self.transport.aclose)
             self._session.open(self._clock())
-            group = asyncio.TaskGroup()
-            await group.__aenter__()
+            await self._tasks.open()
         except BaseException:
             await stack.aclose()
             raise
-        self._group, self._stack = group, stack
+        self._stack = stack
         self.start_task("heartbeat", self._heartbeat_loop())
         self.start_task("watchdog", self._watchdog_loop())
         return self
@@ -189,17 +175,8 @@ class MavlinkLink:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        group, self._group = self._group, None
         try:
-            if group is not None:
-                for task in list(self._tasks):
-                    task.cancel()
-                try:
-                    # the body's own exception goes on by itself; only task errors come here
-                    await group.__aexit__(None, None, None)
-                except BaseExceptionGroup:
-                    if self._failure is None:
-                        raise
+            await self._tasks.aclose()  # raises a crashed task's LinkTaskFailed
         finally:
             for future in self._futures.values():
                 if not future.done():
@@ -211,8 +188,6 @@ class MavlinkLink:
             if stack is not None:
                 await stack.aclose()
             self._tlog = None
-        if self._failure is not None:
-            raise self._failure
 
     def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
         """Run ``coro`` in the link's TaskGroup until the link closes (or it is cancelled).
@@ -222,28 +197,9 @@ class MavlinkLink:
         Raises:
             RuntimeError: the link is not open.
         """
-        if self._group is None:
-            coro.close()
-            raise RuntimeError("MavlinkLink is not open")
-        task = self._group.create_task(self._guard(name, coro), name=f"mav{self.sysid} {name}")
-        self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
-        return task
+        return self._tasks.start(name, coro)
 
-    async def _guard(self, name: str, coro: Coroutine[Any, Any, None]) -> None:
-        try:
-            await coro
-        except Exception as exc:
-            failure = LinkTaskFailed(name, exc)
-            self._fail(failure)
-            # the TaskGroup now cancels the task inside ``async with link`` and the others
-            raise failure from exc
-
-    def _fail(self, failure: LinkTaskFailed) -> None:
-        if self._failure is not None:
-            return
-        log.error("sysid %d: %s", self.sysid, failure)
-        self._failure = failure
+    def _on_task_failed(self, failure: LinkTaskFailed) -> None:
         for future in self._futures.values():
             if not future.done():
                 future.set_exception(failure)
@@ -253,7 +209,7 @@ class MavlinkLink:
     @property
     def failed(self) -> LinkTaskFailed | None:
         """The background-task failure that ended the link, None while all is well."""
-        return self._failure
+        return self._tasks.failure
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -292,8 +248,8 @@ class MavlinkLink:
             LinkTaskFailed: a background task of the link crashed.
         """
         while True:
-            if self._failure is not None:
-                raise self._failure
+            if self._tasks.failure is not None:
+                raise self._tasks.failure
             if predicate(self._session.state):
                 return self._session.state
             await self._state_changed.wait()
@@ -310,19 +266,6 @@ class MavlinkLink:
         except TimeoutError:
             raise LinkTimeout("HEARTBEAT", timeout_s) from None
 
-    async def wait_for_mode(self, mode: FlightMode, timeout_s: float = 3.0) -> VehicleState:
-        """Wait until HEARTBEAT shows ``mode`` for the vehicle's flavour.
-
-        Raises:
-            LinkTimeout: the mode did not appear in time.
-        """
-        wanted = custom_mode_for(self._flavour(), mode)
-        try:
-            async with asyncio.timeout(timeout_s):
-                return await self.wait_for_state(lambda s: s.custom_mode == wanted)
-        except TimeoutError:
-            raise LinkTimeout(f"mode {mode.value}", timeout_s) from None
-
     def events(self) -> AsyncIterator[LinkEvent]:
         """Sensing and link events in arrival order (one consumer); ends when the link closes.
 
@@ -337,8 +280,8 @@ class MavlinkLink:
             LinkTaskFailed: a background task crashed.
             LinkLost: no heartbeat for ``link_timeout_s``, or the transport is gone.
         """
-        if self._failure is not None:
-            raise self._failure
+        if self._tasks.failure is not None:
+            raise self._tasks.failure
         lost = self._session.lost_error()
         if lost is not None:
             raise lost
@@ -472,46 +415,3 @@ class MavlinkLink:
         if done.phase is CommandPhase.REJECTED and done.result is not None:
             raise CommandRejected(command, done.result, result_name(done.result))
         raise LinkTimeout(f"COMMAND_LONG {command} ({done.attempts} attempts)", done.waited_s)
-
-    async def run_command(self, spec: CommandSpec, **options: float) -> CommandDone:
-        """``command_long`` for a ``CommandSpec`` from ``protocol.commands``."""
-        timeout_s = float(options.get("timeout_s", 0.5))
-        retries = int(options.get("retries", 3))
-        return await self.command_long(
-            spec.command, spec.params, timeout_s=timeout_s, retries=retries
-        )
-
-    async def set_message_interval(self, msgid: int, rate_hz: float) -> CommandDone:
-        """MAV_CMD_SET_MESSAGE_INTERVAL (``rate_hz <= 0`` disables the message)."""
-        return await self.run_command(message_interval_command(msgid, rate_hz))
-
-    async def request_message(self, msgid: int) -> CommandDone:
-        """MAV_CMD_REQUEST_MESSAGE (the message itself arrives as telemetry)."""
-        return await self.run_command(request_message_command(msgid))
-
-    def _flavour(self) -> Flavour:
-        flavour = self._session.state.flavour
-        if flavour is Flavour.UNKNOWN:
-            raise LinkError("autopilot flavour unknown: wait_heartbeat() first")
-        return flavour
-
-    async def set_mode(self, mode: FlightMode) -> CommandDone:
-        """DO_SET_MODE to OFFBOARD (PX4) / GUIDED (ArduPilot), HOLD, LAND or RTL."""
-        return await self.run_command(
-            set_mode_command(self._flavour(), mode, self._session.state.armed)
-        )
-
-    async def arm(self, arm: bool = True) -> CommandDone:
-        """COMPONENT_ARM_DISARM."""
-        return await self.run_command(arm_command(self._flavour(), arm))
-
-    async def takeoff(self, altitude_m: float) -> CommandDone:
-        """NAV_TAKEOFF to ``altitude_m`` above home."""
-        home = self._session.state.home
-        return await self.run_command(
-            takeoff_command(self._flavour(), altitude_m, None if home is None else home.alt_m)
-        )
-
-    async def land(self) -> CommandDone:
-        """NAV_LAND."""
-        return await self.run_command(land_command(self._flavour()))
