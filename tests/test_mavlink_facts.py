@@ -6,6 +6,9 @@ protocol layer; these tests make any retyping mistake (or one changed entry) fai
 
 from __future__ import annotations
 
+import ast
+from pathlib import Path
+
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
@@ -155,3 +158,15 @@ def test_unknown_flavour_has_no_modes() -> None:
         custom_mode_for(Flavour.UNKNOWN, FlightMode.OFFBOARD)
     with pytest.raises(KeyError):
         custom_mode_named(Flavour.ARDUPILOT, "OFFBOARD")
+
+
+def test_the_module_stays_pure() -> None:
+    # sitl_mock imports it: it must not drag pymavlink, I/O or the companion's layers along
+    tree = ast.parse(Path(facts.__file__).read_text(encoding="utf-8"))
+    imported = {
+        alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for alias in node.names
+    } | {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+    assert imported <= {"__future__", "enum"}
