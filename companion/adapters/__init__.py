@@ -1,1 +1,2 @@
-"""I/O at the edge: the MAVLink link, the setpoint streamer, the MQTT bus, the broker, tlogs."""
+"""I/O at the edge: the MAVLink link and its transports, the setpoint streamer, the MQTT bus, the
+broker, tlogs."""
