@@ -26,7 +26,6 @@ from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError, ProtocolError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_wire import (
     MAX_OBSTACLE_CELLS,
     EventKind,
@@ -47,6 +46,7 @@ from companion.protocol.peer_wire import (
     kind_of,
 )
 from companion.protocol.topics import SPECS, TopicKind, Topics
+from companion.protocol.vehicle_state import VelocityNED
 
 
 @dataclass(frozen=True, slots=True)

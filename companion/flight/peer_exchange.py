@@ -17,13 +17,13 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 
 from companion.adapters.peer_bus import InboundMessage, PeerBus
+from companion.core.decision import Decision
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.grid import Cell
 from companion.core.mission import Mission
+from companion.core.observation import PeerObs, TargetObs
 from companion.core.peers import Freshness, PeerTable, Sighting
-from companion.core.pursuer import Decision, PeerObs, TargetObs
 from companion.core.vtbt import VtAssignment
-from companion.protocol.mavlink_codec import TargetSighting, VelocityNED
 from companion.protocol.peer_wire import (
     EventMsg,
     ObstaclesMsg,
@@ -32,6 +32,8 @@ from companion.protocol.peer_wire import (
     UavStatusMsg,
     VtAssignmentMsg,
 )
+from companion.protocol.sensing import TargetSighting
+from companion.protocol.vehicle_state import VelocityNED
 
 #: A transit age beyond this (wall seconds) is taken as this: one odd delivery (a clock step the
 #: lag window has not forgotten yet) must not age data without bound.
