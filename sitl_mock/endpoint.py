@@ -51,7 +51,7 @@ from sitl_mock.setpoints import (
 )
 from sitl_mock.streams import HEARTBEAT_ID, StreamSchedule
 from sitl_mock.telemetry import Telemetry
-from sitl_mock.udp_link import LOCALHOST, UdpLink
+from sitl_mock.udp_link import LOCALHOST, DatagramLinkFactory, UdpLink
 from sitl_mock.world import Point, World, WorldEvent
 
 log = logging.getLogger(__name__)
@@ -101,6 +101,7 @@ class VehicleEndpoint:
         autopilot_params: dict[str, float] | None = None,
         on_effect: Callable[[int, Effect], None] | None = None,
         signing_key: bytes | None = None,
+        link_factory: DatagramLinkFactory = UdpLink,
     ) -> None:
         if sysid not in world.vehicles:
             raise KeyError(
@@ -122,7 +123,7 @@ class VehicleEndpoint:
             configured.append((LOCALHOST, target_port))
         if gcs_port is not None:
             configured.append((LOCALHOST, gcs_port))
-        self.link = UdpLink(
+        self.link = link_factory(
             configured=configured,
             bind_port=bind_port,
             on_datagram=self.handle_datagram,

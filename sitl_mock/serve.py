@@ -41,6 +41,7 @@ from sitl_mock.endpoint import VehicleEndpoint
 from sitl_mock.mav_numbers import Flavour
 from sitl_mock.params import initial_params
 from sitl_mock.run_folder import RunLog, default_out_dir, write_world_npz
+from sitl_mock.udp_link import DatagramLinkFactory, UdpLink
 from sitl_mock.world import World, WorldEvent
 
 #: If the loop falls this far behind its schedule it stops trying to catch up.
@@ -126,8 +127,15 @@ class Server:
     In-process users (tests) get at ``world``, ``endpoints`` and ``clock`` while it runs.
     """
 
-    def __init__(self, config: ServeConfig, *, install_signal_handlers: bool = True) -> None:
+    def __init__(
+        self,
+        config: ServeConfig,
+        *,
+        install_signal_handlers: bool = True,
+        link_factory: DatagramLinkFactory = UdpLink,
+    ) -> None:
         self.config = config
+        self._link_factory = link_factory
         mission = load_mission(config.mission_path)
         _check_params(config)
         self.mission = mission
@@ -158,6 +166,9 @@ class Server:
         await self._stack.aclose()
 
     async def _open(self) -> None:
+        # The vehicles' wall time is the event loop's (time.monotonic on the default loop), so a
+        # fast-forwarded test loop runs the whole world in virtual time.
+        self.clock = Clock(asyncio.get_running_loop().time)
         config, world, clock = self.config, self.world, self.clock
         log = RunLog(self.out_dir)
         self._log = log
@@ -173,6 +184,7 @@ class Server:
                 gcs_port=config.gcs_base_port + sysid - 1 if config.gcs else None,
                 autopilot_params=dict(config.autopilot_params),
                 on_effect=lambda s, e: log.effect(clock.sim_s, s, e),
+                link_factory=self._link_factory,
                 signing_key=config.signing_key,
             )
             self.endpoints.append(await self._stack.enter_async_context(ep))

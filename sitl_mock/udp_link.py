@@ -9,13 +9,43 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 from sitl_mock.framing import Address, EndpointStats
 
 LOCALHOST = "127.0.0.1"
 #: Peers learned from incoming datagrams (beyond the configured ones); the oldest is dropped.
 MAX_LEARNED_PEERS = 8
+
+
+class DatagramLink(Protocol):
+    """What a vehicle endpoint needs from its link (``UdpLink``; tests put an in-memory one)."""
+
+    local_port: int
+
+    async def start(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    @property
+    def peers(self) -> list[Address]: ...
+
+    def learn(self, addr: Address) -> None: ...
+
+    def sendto_peers(self, buf: bytes) -> None: ...
+
+
+class DatagramLinkFactory(Protocol):
+    """Builds a vehicle's link; ``UdpLink`` itself is the default factory."""
+
+    def __call__(
+        self,
+        *,
+        configured: list[Address],
+        bind_port: int,
+        on_datagram: Callable[[bytes, Address], None],
+        stats: EndpointStats,
+    ) -> DatagramLink: ...
 
 
 class _Protocol(asyncio.DatagramProtocol):

@@ -1,0 +1,263 @@
+"""The tracking loop: one pursuit decision per step, guarded by the failsafe rules.
+
+Each step of ``tick_s`` on the autopilot's clock (``companion/flight/steps.py``): ask the
+``FailsafeMonitor`` what this tick is for (track, wait for the link, take OFFBOARD back, or end),
+then run the same ``Pursuer.tick`` as the lockstep simulator on what the link and the peers
+reported, hand its waypoints to the setpoint stream, record the step, publish to the peers and
+check for the end of the chase. A step that passed while the link was down or the process was
+stalled is not replayed: the next decision is labelled with the step the autopilot's clock is in.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from companion.adapters.peer_bus import PeerBus
+from companion.core.decision import Decision
+from companion.core.geometry import Point
+from companion.core.grid import Cell
+from companion.core.mission import Mission
+from companion.core.observation import Observation, VehicleObs
+from companion.core.outcome import Outcome
+from companion.core.pursuer import Pursuer
+from companion.errors import LinkLost
+from companion.flight.end_watch import EscapeWatch
+from companion.flight.failsafe import Action, FailsafeMonitor, VehicleView
+from companion.flight.flight_log import FlightLog
+from companion.flight.peer_exchange import PeerExchange
+from companion.flight.ports import Clock, EventLink, Streamer
+from companion.flight.sequence import Sequencer
+from companion.flight.steps import StepClock
+from companion.mavlink_facts import MAV_SEVERITY_CRITICAL, Flavour, FlightMode, custom_mode_for
+from companion.protocol.mavlink_session import LinkStatusChanged, StatusText
+from companion.protocol.sensing import ObstacleScan, TargetSighting
+from companion.protocol.vehicle_state import VehicleState
+
+log = logging.getLogger(__name__)
+
+#: How long (ticks of wall time) a step waits for the autopilot's clock to reach it before the
+#: failsafe rules run anyway: telemetry that stops is the link rules' business, not a hang.
+STEP_WAIT_TICKS = 1.5
+
+
+def vehicle_view(state: VehicleState) -> VehicleView:
+    """The failsafe machine's view of a vehicle state."""
+    known = state.flavour is not Flavour.UNKNOWN
+    hold = custom_mode_for(state.flavour, FlightMode.HOLD) if known else None
+    return VehicleView(
+        link_alive=state.link_alive,
+        armed=state.armed,
+        custom_mode=state.custom_mode,
+        mode_name=state.mode_name,
+        in_failsafe_hold=hold is not None and state.custom_mode == hold,
+        last_outage_end_s=state.last_outage_end_s,
+        last_outage_s=state.last_outage_s,
+    )
+
+
+@dataclass
+class LinkEventPump:
+    """The link's sensing and status events, into the peer exchange and the flight log."""
+
+    exchange: PeerExchange
+    log: FlightLog
+    sysid: int
+    say: Callable[[str], None]
+    own_sensed: set[Cell] = field(default_factory=set)
+
+    async def run(self, link: EventLink) -> None:
+        async for event in link.events():
+            if isinstance(event, ObstacleScan):
+                self.own_sensed |= event.cells
+                self.exchange.sensed(event.cells)
+            elif isinstance(event, TargetSighting):
+                self.exchange.own_sighting(event)
+            elif isinstance(event, LinkStatusChanged):
+                self.say(f"autopilot link {'up' if event.alive else 'lost'}")
+            elif isinstance(event, StatusText):
+                log.info("uav %d autopilot: %s", self.sysid, event.text)
+                if event.severity <= MAV_SEVERITY_CRITICAL:
+                    self.log.critical_text = event.text
+                    self.say(f"autopilot: {event.text}")
+
+    def take_sensed(self) -> set[Cell]:
+        """Our own sensed cells since the last call."""
+        cells, self.own_sensed = self.own_sensed, set()
+        return cells
+
+
+@dataclass
+class TrackingLoop:
+    """Runs the chase until it ends; the outcome lands in ``log``.
+
+    Args:
+        mission: the mission being flown.
+        sysid: this tracker.
+        link, streamer, clock: the vehicle, its setpoint stream, the flight's clock.
+        sequencer: for taking OFFBOARD back.
+        pursuer: the pursuit core.
+        exchange: the peer exchange; ``bus`` the bus under it (for the end announcement).
+        events: the link's events, already pumped into ``exchange`` and ``log``.
+        monitor: the failsafe rules for this flight.
+        log: what the flight records (tracks, counters, outcome).
+        tick_wall_s: one tick in wall seconds (``tick_s / speed``).
+        say: where progress lines go.
+        stop: set by a signal handler; honoured at the next tick even if a cancel was lost.
+    """
+
+    mission: Mission
+    sysid: int
+    link: EventLink
+    streamer: Streamer
+    clock: Clock
+    sequencer: Sequencer
+    pursuer: Pursuer
+    exchange: PeerExchange
+    bus: PeerBus
+    events: LinkEventPump
+    monitor: FailsafeMonitor
+    log: FlightLog
+    tick_wall_s: float
+    say: Callable[[str], None]
+    stop: asyncio.Event | None = None
+
+    async def run(self) -> None:
+        """Track until caught, escaped, timed out or aborted."""
+        max_steps = self.mission.mission.max_steps
+        escape = EscapeWatch(self.mission.map.width)
+        self.say(f"tracking with {self.mission.pursuers.method}, tick {self.tick_wall_s:.3g} s")
+        state = self.link.state
+        self.monitor.begin(vehicle_view(state), self.streamer.last_stall)
+        steps = StepClock(self.mission.mission.tick_s, state.position_time_ms or 0)
+        step = 0
+        while True:
+            if self.stop is not None and self.stop.is_set():
+                raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
+            state = self.link.state
+            if state.position_time_ms is not None:
+                step = min(max_steps, steps.step_at(state.position_time_ms))
+            verdict = self.monitor.assess(
+                self.clock.now(),
+                vehicle_view(state),
+                self.streamer.last_stall,
+                self.log.critical_text,
+            )
+            for notice in verdict.notices:
+                self.say(notice)
+            if verdict.action is Action.WAIT_FOR_LINK:
+                # Hold on: a radio link comes back more often than not. Meanwhile nothing is
+                # published, so peers soon count this tracker out and re-plan without it.
+                self.streamer.hold()
+                await self.clock.sleep(self.tick_wall_s)
+                continue
+            if verdict.action is Action.REENGAGE:
+                if await self.sequencer.reengage(self.monitor.engaged_mode):
+                    self.monitor.reengaged()
+                    self.log.reengagements = self.monitor.reengagements
+                    continue
+                verdict = self.monitor.after_failed_reengage(
+                    vehicle_view(self.link.state), self.log.critical_text
+                )
+            self.log.link_outages = self.monitor.link_outages
+            if verdict.action is Action.ABORT:
+                # Someone else has the vehicle, or it is down or unreachable: stop commanding.
+                self.streamer.hold()
+                self.log.collisions = int(verdict.collision)
+                self.log.end(Outcome.ABORTED, step, verdict.reason, self._own(state))
+                return
+            announced = self.exchange.ended
+            if announced is not None:
+                outcome, by = announced
+                self.log.caught_by = by
+                self.log.end(Outcome(outcome), step, f"announced by UAV {by}", self._own(state))
+                return
+            if step >= max_steps:
+                self.log.end(Outcome.TIMEOUT, step, "max_steps reached", self._own(state))
+                return
+            if state.position_ned is None:
+                raise LinkLost("no position from the autopilot")
+            decision, ended = self._decide(step, state, escape)
+            await self._publish(state, decision)
+            if ended is not None:
+                await self._announce()
+                return
+            await self._wait_for_step(steps, step + 1)
+
+    def _decide(
+        self, step: int, state: VehicleState, escape: EscapeWatch
+    ) -> tuple[Decision, Outcome | None]:
+        """One pursuit decision for ``step``, and the outcome if the chase ended on it."""
+        assert state.position_ned is not None
+        own: Point = self.mission.frame().ned_to_point(state.position_ned)
+        sensed = self.events.take_sensed() | set(self.exchange.take_obstacles())
+        observation = Observation(
+            step=step,
+            time_s=step * self.mission.mission.tick_s,
+            own=VehicleObs(sysid=self.sysid, x=own[0], y=own[1]),
+            target=self.exchange.target(),
+            peers=self.exchange.peers(),
+            sensed_cells=tuple(sorted(sensed)),
+            vt_assignment=self.exchange.assignment(step),
+        )
+        decision = self.pursuer.tick(observation)
+        if decision.waypoints:
+            self.streamer.set_waypoints(decision.waypoints)
+        target = observation.target
+        self.log.record(step, own, decision, None if target is None else (target.x, target.y))
+        if decision.caught:
+            self.log.caught_by = (
+                decision.caught_by if decision.caught_by is not None else self.sysid
+            )
+            self.log.end(Outcome.CAUGHT, step, "")
+            return decision, Outcome.CAUGHT
+        last = self.exchange.table.sighting
+        if escape.escaped(
+            None if last is None else last.x, self.exchange.fresh_sighting() is not None
+        ):
+            self.log.end(Outcome.ESCAPED, step, "")
+            return decision, Outcome.ESCAPED
+        if step % 10 == 0:
+            tx, ty = self.log.last_target
+            self.say(
+                f"step {step}: {decision.role} via {decision.planner or '-'}, target "
+                f"{tx:.1f},{ty:.1f}"
+            )
+        return decision, None
+
+    def _own(self, state: VehicleState) -> Point | None:
+        if state.position_ned is None:
+            return None
+        return self.mission.frame().ned_to_point(state.position_ned)
+
+    async def _publish(self, state: VehicleState, decision: Decision) -> None:
+        assert state.position_ned is not None
+        await self.exchange.publish(
+            position_ned=state.position_ned,
+            position_cells=self.mission.frame().ned_to_point(state.position_ned),
+            velocity_ned=state.velocity_ned,
+            decision=decision,
+        )
+
+    async def _announce(self) -> None:
+        """Tell the peers the chase is over."""
+        details: dict[str, int] = {"sysid": self.sysid, "step": self.log.steps}
+        if self.log.caught_by is not None:
+            details["by"] = self.log.caught_by
+        await self.bus.publish_event(self.log.outcome.value, details)  # type: ignore[arg-type]
+
+    async def _wait_for_step(self, steps: StepClock, step: int) -> None:
+        """Until the autopilot's clock reaches ``step`` (or a tick and a half of wall time)."""
+        boundary_ms = steps.boundary_ms(step)
+        try:
+            async with asyncio.timeout(STEP_WAIT_TICKS * self.tick_wall_s):
+                await self.link.wait_for_state(
+                    lambda st: (
+                        not st.link_alive
+                        or (st.position_time_ms is not None and st.position_time_ms >= boundary_ms)
+                    )
+                )
+        except TimeoutError:
+            return

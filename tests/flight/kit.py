@@ -1,0 +1,199 @@
+"""Whole flights in one process: companions, the mock's world and vehicles, and their links.
+
+Each tracker's companion (``companion.app.Companion``, as the command builds it) talks real
+MAVLink 2 to the mock's ``VehicleEndpoint`` over an in-memory pair, and to its peers over a
+``MemoryBus``; the event loop is fast-forwarded (``looptime``), so a minute of flight at 1x takes
+a fraction of a second and no timing depends on the machine's load. Faults are injected as the
+outside world would cause them: a radio that drops everything, a ground station's MAVLink
+command, a vehicle whose motors stop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator, Callable, Coroutine
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import looptime
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.adapters.mavlink_link import MavlinkLink
+from companion.adapters.memory_bus import MemoryBus, MemoryHub
+from companion.adapters.peer_bus import PeerBusBase
+from companion.adapters.transports import MemoryTransport, Receiver, memory_pair
+from companion.app import Companion, CompanionSettings
+from companion.core.mission import Mission, load_mission
+from companion.flight.flight_log import FlightLog
+from sitl_mock.framing import Address, EndpointStats
+from sitl_mock.serve import COMPANION_BASE_PORT, Server, ServeConfig
+
+GCS: Address = ("gcs", 14550)
+
+
+class MemoryVehicleLink:
+    """The mock vehicle's side of an in-memory pair, in the shape of its UDP link."""
+
+    local_port = 0
+
+    def __init__(self, end: MemoryTransport, on_datagram: Callable[[bytes, Address], None]) -> None:
+        self.end = end
+        self.on_datagram = on_datagram
+
+    async def start(self) -> None:
+        def on_bytes(data: bytes) -> bool:
+            self.on_datagram(data, ("companion", 0))
+            return True
+
+        await self.end.open(Receiver(on_bytes, lambda _r: None, lambda _r: None))
+
+    def close(self) -> None:
+        self.end.dropping = True
+
+    @property
+    def peers(self) -> list[Address]:
+        return [("companion", 0)]
+
+    def learn(self, addr: Address) -> None:
+        """The companion is the only peer of an in-memory link."""
+
+    def sendto_peers(self, buf: bytes) -> None:
+        self.end.send(buf)
+
+
+@dataclass
+class Radio:
+    """One tracker's in-memory MAVLink pair; ``cut()`` silences both directions."""
+
+    companion_end: MemoryTransport
+    vehicle_end: MemoryTransport
+
+    def cut(self, on: bool = True) -> None:
+        self.companion_end.dropping = on
+        self.vehicle_end.dropping = on
+
+
+@dataclass
+class InProcessFleet:
+    """Builds and flies a mission: the mock world, and one companion per tracker."""
+
+    mission_path: Path
+    out: Path
+    speed: float = 1.0
+    link_loss_timeout_s: float = 10.0
+    sysids: tuple[int, ...] | None = None
+    hub: MemoryHub = field(default_factory=MemoryHub)
+    radios: dict[int, Radio] = field(default_factory=dict)
+    buses: dict[int, MemoryBus] = field(default_factory=dict)
+    lines: dict[int, list[str]] = field(default_factory=dict)
+    flights: dict[int, FlightLog] = field(default_factory=dict)
+    errors: dict[int, BaseException] = field(default_factory=dict)
+    server: Server | None = None
+
+    def __post_init__(self) -> None:
+        self.mission: Mission = load_mission(self.mission_path)
+        if self.sysids is None:
+            self.sysids = tuple(self.mission.pursuers.sysid_list())
+        for sysid in self.mission.pursuers.sysid_list():
+            a, b = memory_pair()
+            self.radios[sysid] = Radio(a, b)
+
+    def _vehicle_link(
+        self,
+        *,
+        configured: list[Address],
+        bind_port: int,
+        on_datagram: Callable[[bytes, Address], None],
+        stats: EndpointStats,
+    ) -> MemoryVehicleLink:
+        sysid = configured[0][1] - COMPANION_BASE_PORT + 1
+        return MemoryVehicleLink(self.radios[sysid].vehicle_end, on_datagram)
+
+    def companion(self, sysid: int) -> Companion:
+        lines = self.lines.setdefault(sysid, [])
+        settings = CompanionSettings(
+            mission=self.mission,
+            sysid=sysid,
+            connect="memory",
+            broker_url="memory",
+            out_dir=self.out / f"uav{sysid}",
+            speed=self.speed,
+            link_loss_timeout_s=self.link_loss_timeout_s,
+            progress=lines.append,
+        )
+        radio = self.radios[sysid]
+
+        @contextlib.asynccontextmanager
+        async def link_factory(
+            s: CompanionSettings, tlog: Path, clock: Callable[[], float]
+        ) -> AsyncIterator[MavlinkLink]:
+            async with MavlinkLink(
+                radio.companion_end, s.sysid, frame=s.mission.frame(), tlog_path=tlog, clock=clock
+            ) as link:
+                yield link
+
+        @contextlib.asynccontextmanager
+        async def bus_factory(s: CompanionSettings, log_path: Path) -> AsyncIterator[PeerBusBase]:
+            bus = MemoryBus(self.hub, s.mission.mission.name, s.sysid, log_path=log_path)
+            self.buses[s.sysid] = bus
+            async with bus:
+                yield bus
+
+        return Companion(settings, link_factory=link_factory, bus_factory=bus_factory)
+
+    def endpoint_of(self, sysid: int) -> Any:
+        assert self.server is not None
+        return self.server.endpoint(sysid)
+
+    def gcs_send(self, sysid: int, msg: Any) -> None:
+        """A ground station's MAVLink message to vehicle ``sysid``."""
+        mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.endpoint_of(sysid).handle_datagram(msg.pack(mav), GCS)
+
+    async def fly(
+        self,
+        script: Callable[[InProcessFleet], Coroutine[Any, Any, None]] | None = None,
+        *,
+        timeout_s: float = 600.0,
+    ) -> None:
+        """Fly every companion to its end (and the world until then), with ``script`` beside."""
+        config = ServeConfig(
+            self.mission_path, speed=self.speed, out_dir=self.out / "mock", grace_s=0.5
+        )
+        server = Server(config, install_signal_handlers=False, link_factory=self._vehicle_link)
+        self.server = server
+        async with server, asyncio.timeout(timeout_s):
+            world = asyncio.ensure_future(server.run())
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    for sysid in self.sysids or ():
+                        tg.create_task(self._fly_one(sysid), name=f"uav{sysid}")
+                    if script is not None:
+                        tg.create_task(script(self), name="script")
+            finally:
+                server.stop.set()
+                await world
+
+    async def _fly_one(self, sysid: int) -> None:
+        companion = self.companion(sysid)
+        try:
+            self.flights[sysid] = await companion.run()
+        except Exception as exc:  # the command turns these into exit codes; tests look at them
+            self.errors[sysid] = exc
+            self.flights[sysid] = companion.flight
+
+    async def wait_line(self, sysid: int, text: str) -> None:
+        """Until tracker ``sysid`` has said a line containing ``text``."""
+        while not any(text in line for line in self.lines.get(sysid, [])):
+            await asyncio.sleep(0.05)
+
+
+def run(coro: Coroutine[Any, Any, None]) -> None:
+    """Run a flight on a fast-forwarded loop (virtual time: no wall-clock dependence)."""
+    loop = looptime.new_event_loop(start=0.0, noop_cycles=1)
+    try:
+        loop.run_until_complete(coro)
+    finally:
+        loop.close()
