@@ -5,9 +5,10 @@
 
     companion --sysid 2 --mock      # the demo: starts a broker and the mock autopilot itself
 
-Exit codes: 0 caught, 1 escaped or timeout, 2 usage or configuration error, 3 autopilot
-unreachable or link failure, 4 broker unreachable, 5 aborted (mode taken away, link lost),
-130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr, never a traceback.
+Exit codes (``companion.exit_codes.ExitCode``): 0 caught, 1 escaped or timeout, 2 usage or
+configuration error, 3 autopilot unreachable or link failure, 4 broker unreachable, 5 aborted
+(mode taken away, link lost), 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
+never a traceback.
 """
 
 from __future__ import annotations
@@ -16,24 +17,38 @@ import argparse
 import asyncio
 import contextlib
 import datetime as dt
+import importlib.util
 import logging
 import os
 import signal
-import socket
 import sys
 from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
 
+from companion import exit_codes
+from companion.adapters.broker import SIM_EXTRA_HINT, amqtt_installed
 from companion.core.mission import (
     ConfigError,
+    Mission,
     load_mission,
     resolve_mission_path,
     shipped_missions_dir,
 )
 from companion.core.signing import load_key_file
+from companion.exit_codes import ExitCode
+from companion.processes import (
+    SERVE_READY_PREFIX,
+    ChildFailed,
+    free_udp_port,
+    kill_pids,
+    read_ready_line_async,
+    stop_async,
+)
 
 DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
 MOCK_START_TIMEOUT_S = 20.0
+#: The mock flushes its logs on SIGTERM; past this it is killed.
+MOCK_STOP_GRACE_S = 1.5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,10 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="companion",
         description="Fly one tracking UAV of a uavtrack mission over MAVLink, with peers on MQTT.",
-        epilog=(
-            "exit codes: 0 caught, 1 escaped/timeout, 2 config error, 3 autopilot unreachable, "
-            "4 broker unreachable, 5 aborted, 130 interrupted"
-        ),
+        epilog=exit_codes.help_text(),
     )
     parser.add_argument("--sysid", type=int, required=True, help="the vehicle's MAVLink sysid")
     parser.add_argument(
@@ -93,18 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 @contextlib.asynccontextmanager
 async def _mock_autopilot(
     mission: Path, sysid: int, speed: float, flavour: str, out: Path, signing_key_file: Path | None
 ) -> AsyncIterator[tuple[str, int]]:
     """Run ``sitl-mock serve`` as a child process; yields (the companion's URL, its pid)."""
-    port = _free_udp_port()
+    port = free_udp_port()
     base_port = port - (sysid - 1)
     if base_port < 1:
         raise ConfigError("--sysid", "sysid", f"{sysid} is too large for a free port")
@@ -131,30 +137,29 @@ async def _mock_autopilot(
     )
     _CHILD_PIDS.add(proc.pid)
     try:
-        assert proc.stdout is not None
         try:
-            async with asyncio.timeout(MOCK_START_TIMEOUT_S):
-                line = await proc.stdout.readline()
-        except TimeoutError:
-            line = b""
-        if not line.startswith(b"sitl-mock serve"):
-            err = b""
-            if proc.stderr is not None:
-                with contextlib.suppress(TimeoutError):
-                    async with asyncio.timeout(2.0):
-                        err = await proc.stderr.read()
-            detail = (err or line).decode(errors="replace").strip().splitlines()
-            raise RuntimeError(f"sitl-mock serve did not start: {detail[-1] if detail else '?'}")
+            await read_ready_line_async(
+                proc, SERVE_READY_PREFIX, MOCK_START_TIMEOUT_S, name="sitl-mock serve"
+            )
+        except ChildFailed as exc:
+            raise RuntimeError(str(exc)) from None
         yield f"udpin:127.0.0.1:{port}", proc.pid
     finally:
-        if proc.returncode is None:
-            proc.terminate()
-            try:
-                async with asyncio.timeout(1.5):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
+        await stop_async(proc, MOCK_STOP_GRACE_S)
+
+
+def _check_optional_dependencies(args: argparse.Namespace, mission: Mission) -> None:
+    """Fail before any child starts when this run needs what the ``sim`` extra installs."""
+    if args.mock and args.broker is None and not amqtt_installed():
+        raise ConfigError(
+            "companion", "--mock", f"the embedded MQTT broker needs amqtt: {SIM_EXTRA_HINT}"
+        )
+    if mission.pursuers.assignment == "hungarian" and importlib.util.find_spec("scipy") is None:
+        raise ConfigError(
+            str(args.mission or DEFAULT_MOCK_MISSION),
+            "pursuers.assignment",
+            f"'hungarian' needs scipy: {SIM_EXTRA_HINT}",
+        )
 
 
 async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> int:
@@ -177,6 +182,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
         )
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
+    _check_optional_dependencies(args, mission)
     signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
     out: Path = args.out or (
         Path("runs")
@@ -261,15 +267,13 @@ async def _main_async(args: argparse.Namespace) -> int:
         return await _run(args, stop)
     except asyncio.CancelledError:
         print("interrupted", file=sys.stderr)
-        return 130
+        return ExitCode.INTERRUPTED
 
 
 def _give_up() -> None:
-    for pid in _CHILD_PIDS:
-        with contextlib.suppress(OSError):
-            os.kill(pid, signal.SIGKILL)
+    kill_pids(_CHILD_PIDS)
     print("interrupted (shutdown deadline passed)", file=sys.stderr, flush=True)
-    os._exit(130)
+    os._exit(ExitCode.INTERRUPTED)
 
 
 def _leaf(exc: BaseException) -> BaseException:
@@ -279,24 +283,24 @@ def _leaf(exc: BaseException) -> BaseException:
     return exc
 
 
-def explain(exc: BaseException) -> tuple[int, str]:
+def explain(exc: BaseException) -> tuple[ExitCode, str]:
     """The exit code and the one-line message for an error that ended the run."""
     from companion.errors import BusError, CommandRejected, LinkError, LinkTimeout
 
     exc = _leaf(exc)
     if isinstance(exc, ConfigError):
-        return 2, f"error: {exc}"
+        return ExitCode.CONFIG, f"error: {exc}"
     if isinstance(exc, LinkTimeout):
-        return 3, f"error: autopilot unreachable: {exc}"
+        return ExitCode.NO_AUTOPILOT, f"error: autopilot unreachable: {exc}"
     if isinstance(exc, LinkError):
-        return 3, f"error: autopilot link: {exc}"
+        return ExitCode.NO_AUTOPILOT, f"error: autopilot link: {exc}"
     if isinstance(exc, BusError):
-        return 4, f"error: broker unreachable: {exc}"
+        return ExitCode.NO_BROKER, f"error: broker unreachable: {exc}"
     if isinstance(exc, CommandRejected):
-        return 5, f"error: the autopilot refused a command: {exc}"
+        return ExitCode.ABORTED, f"error: the autopilot refused a command: {exc}"
     if isinstance(exc, TimeoutError):
-        return 5, "error: the vehicle did not do what was asked in time (timeout)"
-    return 5, f"error: {type(exc).__name__}: {exc}"
+        return ExitCode.ABORTED, "error: the vehicle did not do what was asked in time (timeout)"
+    return ExitCode.ABORTED, f"error: {type(exc).__name__}: {exc}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import signal
-import socket
 import subprocess
 import sys
 import time
@@ -27,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from companion import processes
 from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Grid
 from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
@@ -35,6 +34,10 @@ from companion.core.signing import load_key_file
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
 _SLACK_S = 60.0
+#: How long each child has after SIGTERM before SIGKILL.
+_STOP_GRACE_S = 3.0
+#: How long ``sitl-mock serve`` may take to print its start line.
+_START_TIMEOUT_S = 30.0
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -55,56 +58,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     parser.set_defaults(handler=run)
     return parser
-
-
-def _free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-def _free_udp_base(sysids: tuple[int, ...]) -> int:
-    """A base port B with B+S-1 free for every tracker sysid S."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            base = int(probe.getsockname()[1]) - min(sysids) + 1
-        if base < 1024 or base + max(sysids) - 1 > 65535:
-            continue
-        held: list[socket.socket] = []
-        try:
-            for s in sysids:
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                held.append(sock)
-                sock.bind(("127.0.0.1", base + s - 1))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in held:
-                sock.close()
-    raise RuntimeError("no free range of UDP ports for the trackers")
-
-
-def _wait_accepting(port: int, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                return
-        except OSError:
-            time.sleep(0.05)
-    raise RuntimeError(f"the broker did not accept connections on port {port}")
-
-
-def _stop(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(3.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def result_from_truth(mission: Mission, mock_dir: Path) -> RunResult:
@@ -197,17 +150,11 @@ def run(args: argparse.Namespace) -> int:
     with ExitStack() as stack:
         broker_url = args.broker
         if broker_url is None:
-            port = _free_tcp_port()
-            broker = subprocess.Popen(
-                [py, "-m", "companion.adapters.broker", "--port", str(port)],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-            )
-            stack.callback(_stop, broker)
-            _wait_accepting(port, 15.0)
-            broker_url = f"mqtt://127.0.0.1:{port}"
+            broker = stack.enter_context(processes.BrokerChild(stop_grace_s=_STOP_GRACE_S))
+            broker_url = broker.url
             print(f"broker: embedded amqtt {broker_url} (pid {broker.pid})", file=sys.stderr)
-        base = _free_udp_base(sysids)
+        # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
+        base = processes.free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
         key_file = args.signing_key_file
         signing = ["--signing-key-file", str(key_file)] if key_file else []
         mock = subprocess.Popen(
@@ -222,11 +169,12 @@ def run(args: argparse.Namespace) -> int:
         # Exit stacks unwind last-in first-out: stop the mock before closing its pipe, or its
         # final report line would hit a closed pipe.
         stack.callback(mock.stdout.close)
-        stack.callback(_stop, mock)
-        line = mock.stdout.readline().decode(errors="replace")
-        if not line.startswith("sitl-mock serve"):
-            raise RuntimeError("sitl-mock serve did not start (see its error above)")
-        print(line.strip(), file=sys.stderr)
+        stack.callback(processes.stop, mock, _STOP_GRACE_S)
+        try:
+            line = processes.read_ready_line(mock, processes.SERVE_READY_PREFIX, _START_TIMEOUT_S)
+        except processes.ChildFailed as exc:
+            raise RuntimeError(f"{exc} (see its error above)") from None
+        print(line, file=sys.stderr)
         companions: dict[int, subprocess.Popen[bytes]] = {}
         for s in sysids:
             cmd = [py, "-m", "companion", "--sysid", str(s), "--mission", str(args.mission)]
@@ -235,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
             cmd += signing
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
             companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-            stack.callback(_stop, companions[s])
+            stack.callback(processes.stop, companions[s], _STOP_GRACE_S)
         print(
             f"companions: {', '.join(f'{s} (pid {p.pid})' for s, p in companions.items())}",
             file=sys.stderr,

@@ -16,22 +16,32 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import importlib.util
 import logging
 import signal
-import socket
 import sys
-import tempfile
 from collections.abc import Sequence
 from types import TracebackType
-from typing import IO, Any, Self
+from typing import Any, Self
 
 from companion.errors import BusError
+from companion.processes import BROKER_READY_PREFIX, LOCALHOST, BrokerChild, ChildFailed
+from companion.processes import free_tcp_port as free_port
+
+__all__ = [
+    "SIM_EXTRA_HINT",
+    "EmbeddedBroker",
+    "amqtt_installed",
+    "broker_config",
+    "free_port",
+    "main",
+    "serve",
+]
+
+#: What to install when the broker (an optional dependency) is missing.
+SIM_EXTRA_HINT = "pip install 'uavtrack[sim]'"
 
 log = logging.getLogger(__name__)
-
-LOCALHOST = "127.0.0.1"
-#: What the child prints on stdout once it listens.
-READY_LINE = b"amqtt listening"
 
 
 def broker_config(host: str, port: int) -> dict[str, Any]:
@@ -46,49 +56,21 @@ def broker_config(host: str, port: int) -> dict[str, Any]:
     }
 
 
-def _tail(file: IO[bytes]) -> str:
-    file.seek(0)
-    lines = file.read().decode("utf-8", "replace").strip().splitlines()
-    return lines[-1] if lines else "no output"
-
-
-def free_port(host: str = LOCALHOST) -> int:
-    """A TCP port that was free a moment ago (the caller retries if it got taken meanwhile)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((host, 0))
-        return int(sock.getsockname()[1])
-
-
-async def wait_until_accepting(host: str, port: int, timeout_s: float) -> None:
-    """Poll until a TCP connect to ``host:port`` succeeds.
-
-    Raises:
-        TimeoutError: not accepting within ``timeout_s``.
-    """
-    async with asyncio.timeout(timeout_s):
-        while True:
-            try:
-                _, writer = await asyncio.open_connection(host, port)
-            except OSError:
-                await asyncio.sleep(0.05)
-                continue
-            writer.close()
-            with contextlib.suppress(OSError):
-                await writer.wait_closed()
-            return
+def amqtt_installed() -> bool:
+    """Whether the embedded broker can run here (amqtt comes with the ``sim`` extra)."""
+    return importlib.util.find_spec("amqtt") is not None
 
 
 class EmbeddedBroker:
-    """Async context manager running amqtt in a child process bound to 127.0.0.1.
+    """Async context manager over :class:`companion.processes.BrokerChild` (the one launcher).
+
+    The child's start and stop block for at most their timeouts, so they run in a worker
+    thread; a cancelled ``start`` stops the child it was starting before it re-raises.
 
     Args:
         port: the port; None = a free one.
-        startup_timeout_s: how long the child may take to accept connections.
+        startup_timeout_s: how long the child may take to print its start line.
         stop_timeout_s: how long after SIGTERM before SIGKILL.
-
-    Attributes:
-        host: always ``127.0.0.1``.
-        port: the listening port (fixed across ``restart``).
     """
 
     def __init__(
@@ -98,98 +80,55 @@ class EmbeddedBroker:
         startup_timeout_s: float = 15.0,
         stop_timeout_s: float = 5.0,
     ) -> None:
-        self.host = LOCALHOST
-        self._fixed_port = port
-        self.port = port or 0
-        self.startup_timeout_s = startup_timeout_s
-        self.stop_timeout_s = stop_timeout_s
-        self._process: asyncio.subprocess.Process | None = None
+        self._child = BrokerChild(
+            port, startup_timeout_s=startup_timeout_s, stop_grace_s=stop_timeout_s
+        )
+
+    @property
+    def host(self) -> str:
+        """The bind address, ``127.0.0.1``."""
+        return self._child.host
+
+    @property
+    def port(self) -> int:
+        """The listening port (fixed across ``restart``)."""
+        return self._child.port
 
     @property
     def url(self) -> str:
         """``mqtt://127.0.0.1:PORT``."""
-        return f"mqtt://{self.host}:{self.port}"
+        return self._child.url
 
     @property
     def pid(self) -> int | None:
         """The child's pid while running."""
-        return None if self._process is None else self._process.pid
+        return self._child.pid
 
     async def start(self) -> None:
-        """Start the child and wait until it accepts connections.
+        """Start the child and wait until it listens.
 
         Raises:
-            BusError: the child exited or never accepted connections.
+            BusError: the child exited or never got ready.
         """
-        if self._process is not None:
-            raise RuntimeError("broker already running")
-        attempts = 1 if self._fixed_port is not None or self.port else 3
-        last = ""
-        for _ in range(attempts):
-            if not self.port:
-                self.port = free_port(self.host)
-            try:
-                await self._spawn()
-                return
-            except BusError as exc:
-                last = str(exc)
-                if self._fixed_port is None:
-                    self.port = 0  # maybe someone took the port: pick another
-        raise BusError(last)
-
-    async def _spawn(self) -> None:
-        # stderr goes to a file: a pipe nobody drains would fill up and stall the broker
-        stderr_file = await asyncio.to_thread(tempfile.TemporaryFile)
+        starting = asyncio.ensure_future(asyncio.to_thread(self._child.start))
         try:
-            process = await asyncio.create_subprocess_exec(
-                sys.executable,
-                "-m",
-                "companion.adapters.broker",
-                "--host",
-                self.host,
-                "--port",
-                str(self.port),
-                stdin=asyncio.subprocess.DEVNULL,
-                stdout=asyncio.subprocess.PIPE,
-                stderr=stderr_file,
-            )
-            self._process = process
-            assert process.stdout is not None
-            try:
-                # the child prints one line once amqtt is bound; a port squatter that merely
-                # accepts TCP connections cannot fake that
-                async with asyncio.timeout(self.startup_timeout_s):
-                    line = await process.stdout.readline()
-            except TimeoutError:
-                line = b""
-            if line.startswith(READY_LINE):
-                return
-            await self.stop()
-            detail = await asyncio.to_thread(_tail, stderr_file)
-        finally:
-            await asyncio.to_thread(stderr_file.close)
-        raise BusError(f"embedded broker on port {self.port} did not start: {detail}")
+            await asyncio.shield(starting)
+        except asyncio.CancelledError:
+            self._child.abort()  # the start line never comes now: the thread returns at once
+            with contextlib.suppress(Exception):
+                await starting
+            await asyncio.to_thread(self._child.stop)
+            raise
+        except ChildFailed as exc:
+            raise BusError(str(exc)) from None
 
     async def stop(self) -> None:
         """SIGTERM the child, SIGKILL it after ``stop_timeout_s``; idempotent."""
-        process, self._process = self._process, None
-        if process is None or process.returncode is not None:
-            return
-        process.terminate()
-        try:
-            async with asyncio.timeout(self.stop_timeout_s):
-                await process.wait()
-        except TimeoutError:
-            log.warning("broker pid %d ignored SIGTERM; killing it", process.pid)
-            process.kill()
-            await process.wait()
+        await asyncio.to_thread(self._child.stop)
 
     async def kill(self) -> None:
         """SIGKILL the child at once (a broker crash, for tests)."""
-        process, self._process = self._process, None
-        if process is not None and process.returncode is None:
-            process.kill()
-            await process.wait()
+        await asyncio.to_thread(self._child.kill)
 
     async def restart(self) -> None:
         """Stop and start again on the same port."""
@@ -211,11 +150,12 @@ class EmbeddedBroker:
 
 async def serve(host: str, port: int) -> None:
     """Run an amqtt broker in this process until SIGTERM or SIGINT."""
-    from amqtt.broker import Broker  # imported here: only the child needs amqtt loaded
+    # imported here: only the child needs amqtt, which the drone side need not install
+    from amqtt.broker import Broker
 
     broker = Broker(broker_config(host, port))
     await broker.start()
-    print(f"{READY_LINE.decode()} {host}:{port}", flush=True)
+    print(f"{BROKER_READY_PREFIX} {host}:{port}", flush=True)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -234,6 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # amqtt logs every client that vanishes; only errors are worth a line in the stderr file
     logging.basicConfig(level=logging.ERROR)
+    if not amqtt_installed():
+        print(f"broker: amqtt is not installed ({SIM_EXTRA_HINT})", file=sys.stderr)
+        return 2
     try:
         asyncio.run(serve(args.host, args.port))
     except Exception as exc:  # amqtt wraps bind errors in BrokerError; report any start failure

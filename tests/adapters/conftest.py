@@ -13,7 +13,8 @@ from typing import Protocol, Self
 import pytest
 import pytest_asyncio
 
-from companion.adapters.broker import LOCALHOST, EmbeddedBroker, free_port, wait_until_accepting
+from companion.adapters.broker import EmbeddedBroker
+from companion.processes import LOCALHOST, free_tcp_port, stop_async, wait_accepting_async
 
 
 class LocalBroker(Protocol):
@@ -40,7 +41,7 @@ class MosquittoBroker:
         config_text: str | None = None,
     ) -> None:
         self.host = LOCALHOST
-        self.port = port or free_port()
+        self.port = port or free_tcp_port()
         self.config = workdir / "mosquitto.conf"
         self._process: asyncio.subprocess.Process | None = None
         if config_text is None:
@@ -67,19 +68,12 @@ class MosquittoBroker:
             stdout=asyncio.subprocess.DEVNULL,
             stderr=asyncio.subprocess.DEVNULL,
         )
-        await wait_until_accepting(self.host, self.port, 10.0)
+        await wait_accepting_async(self.port, 10.0, self.host)
 
     async def stop(self) -> None:
         process, self._process = self._process, None
-        if process is None or process.returncode is not None:
-            return
-        process.terminate()
-        try:
-            async with asyncio.timeout(5):
-                await process.wait()
-        except TimeoutError:
-            process.kill()
-            await process.wait()
+        if process is not None:
+            await stop_async(process)
 
     async def restart(self) -> None:
         await self.stop()

@@ -7,7 +7,6 @@ import json
 import os
 import re
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -19,75 +18,42 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from companion.processes import (
+    SERVE_READY_PREFIX,
+    BrokerChild,
+    free_udp_range,
+    read_ready_line,
+    stop,
+    wait_accepting,
+)
+from companion.processes import free_tcp_port as free_tcp_port
+
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "mission_configs"
 
 
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 def free_udp_base(count: int) -> int:
-    """A base port B such that B+1 .. B+count are free UDP ports (checked just now)."""
-    for _ in range(50):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            base = int(probe.getsockname()[1]) - 1
-        if base + count >= 65535:
-            continue
-        socks = []
-        try:
-            for port in range(base + 1, base + count + 1):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port range")
-
-
-def wait_accepting(port: int, timeout_s: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                return
-        except OSError:
-            time.sleep(0.05)
-    raise TimeoutError(f"nothing accepts on 127.0.0.1:{port}")
-
-
-def stop(proc: subprocess.Popen[Any], timeout_s: float = 5.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    """A base port B such that B+1 .. B+count are free UDP ports (sysids 2 .. count+1)."""
+    return free_udp_range(count) - 1
 
 
 @contextmanager
 def broker(kind: str, workdir: Path) -> Iterator[str]:
     """An MQTT broker child process: ``amqtt`` (embedded) or ``mosquitto``; yields its URL."""
-    port = free_tcp_port()
     if kind == "amqtt":
-        cmd = [sys.executable, "-m", "companion.adapters.broker", "--port", str(port)]
-    else:
-        exe = shutil.which("mosquitto")
-        assert exe is not None
-        conf = workdir / "mosquitto.conf"
-        conf.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
-        cmd = [exe, "-c", str(conf)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        with BrokerChild() as amqtt:
+            yield amqtt.url
+        return
+    exe = shutil.which("mosquitto")
+    assert exe is not None
+    port = free_tcp_port()
+    conf = workdir / "mosquitto.conf"
+    conf.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
+    proc = subprocess.Popen(
+        [exe, "-c", str(conf)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
-        wait_accepting(port)
+        wait_accepting(port, 15.0)
         yield f"mqtt://127.0.0.1:{port}"
     finally:
         stop(proc)
@@ -108,9 +74,7 @@ class Served:
 
 
 @contextmanager
-def serve(
-    mission: Path, base_port: int, out: Path, speed: float, *extra: str
-) -> Iterator[subprocess.Popen[str]]:
+def serve(mission: Path, base_port: int, out: Path, speed: float, *extra: str) -> Iterator[Served]:
     """``sitl-mock serve`` as a child process, returned once it printed its start line."""
     proc = subprocess.Popen(
         [
@@ -134,11 +98,7 @@ def serve(
         text=True,
     )
     try:
-        assert proc.stdout is not None
-        line = proc.stdout.readline()
-        assert line.startswith("sitl-mock serve"), line + (
-            proc.stderr.read() if proc.stderr else ""
-        )
+        line = read_ready_line(proc, SERVE_READY_PREFIX, 30.0)
         yield Served(proc, line)
     finally:
         stop(proc)

@@ -1,4 +1,4 @@
-"""Shared helpers for the sitl_mock tests: free ports, small missions, an in-process server.
+"""Shared helpers for the sitl_mock tests: small missions, an in-process server, a MAVLink client.
 
 (A uniquely named module rather than conftest.py, so test files can import it by name.)
 """
@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import socket
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 
+from companion.processes import free_udp_port as free_udp_port
 from sitl_mock.serve import ServeConfig, Server
 
 REPO = Path(__file__).resolve().parents[2]
@@ -76,13 +76,6 @@ def write_small_mission(
     path = tmp_path / name
     path.write_text(text, encoding="utf-8")
     return path
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 @contextlib.asynccontextmanager
