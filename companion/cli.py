@@ -26,7 +26,7 @@ from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
 
 from companion import exit_codes
-from companion.adapters.broker import SIM_EXTRA_HINT, amqtt_installed
+from companion.adapters.broker import SIM_EXTRA_HINT
 from companion.core.mission import (
     ConfigError,
     Mission,
@@ -148,15 +148,24 @@ async def _mock_autopilot(
         await stop_async(proc, MOCK_STOP_GRACE_S)
 
 
-def _check_optional_dependencies(args: argparse.Namespace, mission: Mission) -> None:
+def _installed(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ImportError:  # a finder may refuse the name outright
+        return False
+
+
+def _check_optional_dependencies(
+    args: argparse.Namespace, mission_path: Path, mission: Mission
+) -> None:
     """Fail before any child starts when this run needs what the ``sim`` extra installs."""
-    if args.mock and args.broker is None and not amqtt_installed():
+    if args.mock and args.broker is None and not _installed("amqtt"):
         raise ConfigError(
             "companion", "--mock", f"the embedded MQTT broker needs amqtt: {SIM_EXTRA_HINT}"
         )
-    if mission.pursuers.assignment == "hungarian" and importlib.util.find_spec("scipy") is None:
+    if mission.pursuers.assignment == "hungarian" and not _installed("scipy"):
         raise ConfigError(
-            str(args.mission or DEFAULT_MOCK_MISSION),
+            str(mission_path),
             "pursuers.assignment",
             f"'hungarian' needs scipy: {SIM_EXTRA_HINT}",
         )
@@ -182,7 +191,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
         )
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
-    _check_optional_dependencies(args, mission)
+    _check_optional_dependencies(args, mission_path, mission)
     signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
     out: Path = args.out or (
         Path("runs")

@@ -58,7 +58,6 @@ import json
 import math
 import os
 import signal
-import socket
 import statistics
 import struct
 import subprocess
@@ -73,6 +72,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion import processes
 from companion.core.geometry import GridFrame
 from companion.core.grid import Cell
 from companion.core.mission import Mission, parse_mission
@@ -422,36 +422,6 @@ class Fleet:
         return {name: proc.returncode for _, name, proc in self.procs}
 
 
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-def free_udp_base(count: int) -> int:
-    """A base port B such that B+1 .. B+count are free UDP ports on 127.0.0.1 right now."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            base = int(probe.getsockname()[1]) - 1
-        if base + count >= 65535:
-            continue
-        socks: list[socket.socket] = []
-        try:
-            for port in range(base + 1, base + count + 1):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-        except OSError:
-            continue
-        else:
-            return base
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError(f"no {count} consecutive free UDP ports")
-
-
 def wait_until(
     check: Callable[[], bool], timeout_s: float, what: str, alive: Callable[[], str | None]
 ) -> None:
@@ -464,14 +434,6 @@ def wait_until(
         if time.monotonic() > deadline:
             raise BenchError(f"{what}: not within {timeout_s:g} s")
         time.sleep(0.1)
-
-
-def tcp_accepts(port: int) -> bool:
-    try:
-        with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-            return True
-    except OSError:
-        return False
 
 
 class BenchError(RuntimeError):
@@ -531,11 +493,10 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
     fleet = Fleet(workdir)
     t_start = time.monotonic()
     try:
-        port = free_tcp_port()
-        broker = fleet.start(
-            2, "broker", [sys.executable, "-m", "companion.adapters.broker", "--port", str(port)]
-        )
-        base = free_udp_base(count)  # sysid S listens on B+S-1: B+1 .. B+N
+        port = processes.free_tcp_port()
+        broker = fleet.start(2, "broker", processes.broker_command(port))
+        # sysid S listens on B+S-1: B+1 .. B+N
+        base = processes.free_udp_range(count) - FIRST_SYSID + 1
         mock_dir = workdir / "mock"
         serve = fleet.start(
             1,
@@ -554,10 +515,10 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
                     return f"{name} exited {proc.returncode}" + (f": {tail}" if tail else "")
             return None
 
-        wait_until(lambda: tcp_accepts(port), 15.0, "broker", dead)
+        wait_until(lambda: processes.tcp_accepts(port), 15.0, "broker", dead)
         serve_out = workdir / "serve.out"
         wait_until(
-            lambda: serve_out.read_text(errors="replace").startswith("sitl-mock serve"),
+            lambda: serve_out.read_text(errors="replace").startswith(processes.SERVE_READY_PREFIX),
             15.0,
             "sitl-mock serve start line",
             dead,

@@ -20,9 +20,6 @@ import asyncio
 import json
 import math
 import os
-import random
-import signal
-import socket
 import statistics
 import sys
 import tempfile
@@ -33,6 +30,8 @@ from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from companion import processes
 
 REPO = Path(__file__).resolve().parents[1]
 FIRST_SYSID = 2
@@ -92,25 +91,6 @@ starts = {starts}
 speed_ratio = 10.0
 sensor_range_cells = 6.0
 """
-
-
-def reserve_ports(count: int) -> tuple[int, list[socket.socket]]:
-    """Bind ``count`` consecutive UDP ports on 127.0.0.1; returns the first and the sockets."""
-    rng = random.Random()
-    for _ in range(200):
-        first = rng.randrange(20000, 60000 - count)
-        socks: list[socket.socket] = []
-        try:
-            for port in range(first, first + count):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-        except OSError:
-            for s in socks:
-                s.close()
-            continue
-        return first, socks
-    raise RuntimeError(f"no {count} consecutive free UDP ports found")
 
 
 class Listener(asyncio.DatagramProtocol):
@@ -207,7 +187,8 @@ async def fly(
 
 async def bench(args: argparse.Namespace) -> int:
     count = args.vehicles
-    first_port, socks = reserve_ports(count)
+    socks = processes.bind_udp_range(count)
+    first_port = int(socks[0].getsockname()[1])
     base_port = first_port - FIRST_SYSID + 1
     loop = asyncio.get_running_loop()
     listeners = [Listener(FIRST_SYSID + i) for i in range(count)]
@@ -252,13 +233,7 @@ async def bench(args: argparse.Namespace) -> int:
                 stop.set()
         finally:
             stop.set()
-            if proc.returncode is None:
-                proc.send_signal(signal.SIGTERM)
-                try:
-                    await asyncio.wait_for(proc.wait(), timeout=5)
-                except TimeoutError:
-                    proc.kill()
-                    await proc.wait()
+            await processes.stop_async(proc)
             for t in transports:
                 t.close()
         final = read_stats(out / "serve_stats.json")

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import importlib.util
 import logging
 import signal
 import sys
@@ -31,14 +30,13 @@ from companion.processes import free_tcp_port as free_port
 __all__ = [
     "SIM_EXTRA_HINT",
     "EmbeddedBroker",
-    "amqtt_installed",
     "broker_config",
     "free_port",
     "main",
     "serve",
 ]
 
-#: What to install when the broker (an optional dependency) is missing.
+#: What to install when amqtt (an optional dependency: the drone side needs no broker) is missing.
 SIM_EXTRA_HINT = "pip install 'uavtrack[sim]'"
 
 log = logging.getLogger(__name__)
@@ -54,11 +52,6 @@ def broker_config(host: str, port: int) -> dict[str, Any]:
         "listeners": {"default": {"type": "tcp", "bind": f"{host}:{port}"}},
         "plugins": {"amqtt.plugins.authentication.AnonymousAuthPlugin": {"allow_anonymous": True}},
     }
-
-
-def amqtt_installed() -> bool:
-    """Whether the embedded broker can run here (amqtt comes with the ``sim`` extra)."""
-    return importlib.util.find_spec("amqtt") is not None
 
 
 class EmbeddedBroker:
@@ -174,11 +167,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # amqtt logs every client that vanishes; only errors are worth a line in the stderr file
     logging.basicConfig(level=logging.ERROR)
-    if not amqtt_installed():
-        print(f"broker: amqtt is not installed ({SIM_EXTRA_HINT})", file=sys.stderr)
-        return 2
     try:
         asyncio.run(serve(args.host, args.port))
+    except ModuleNotFoundError as exc:
+        print(f"broker: {exc} ({SIM_EXTRA_HINT})", file=sys.stderr)
+        return 2
     except Exception as exc:  # amqtt wraps bind errors in BrokerError; report any start failure
         print(f"broker: cannot serve on {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 1

@@ -53,7 +53,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from companion.core.grid import Cell, Grid
 
@@ -244,6 +243,9 @@ def virtual_targets(
         targets.update(zip(others, slots, strict=True))
     elif assignment == "hungarian":
         if others:
+            # scipy comes with the optional ``sim`` extra: only this assignment needs it
+            from scipy.optimize import linear_sum_assignment
+
             cost = np.array(
                 [
                     [math.dist(positions[sysid], _cell_centre(slot)) for slot in slots]
