@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+PROCESSES = ROOT / "companion" / "processes.py"
 CORE_FORBIDDEN = {
     "asyncio",
     "socket",
@@ -104,3 +105,52 @@ def test_the_checker_catches_a_violation(tmp_path: Path, source: str) -> None:
     bad.write_text(source)
     names = [name for _, name in _imports(bad)]
     assert any(n == f or n.startswith(f + ".") for n in names for f in CORE_FORBIDDEN)
+
+
+def _imports_under(folder: str, *, skip: str | None = None) -> list[tuple[str, int, str]]:
+    """(file, line, module) of every absolute import in the ``.py`` files under ``folder``."""
+    found = []
+    for path in sorted((ROOT / folder).rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if skip is None or not rel.is_relative_to(skip):
+            found += [(str(rel), line, name) for line, name in _imports(path)]
+    return found
+
+
+def _offenders(imports: list[tuple[str, int, str]], forbidden: str) -> list[str]:
+    return [
+        f"{f}:{line} imports {name}"
+        for f, line, name in imports
+        if name == forbidden or name.startswith(forbidden + ".")
+    ]
+
+
+def test_the_process_helpers_import_nothing_else_of_companion() -> None:
+    # sitl_mock's harness and every launcher use them: they must not drag the app along
+    imports = [("companion/processes.py", line, name) for line, name in _imports(PROCESSES)]
+    assert _offenders(imports, "companion") == []
+
+
+def test_tools_never_import_the_tests() -> None:
+    assert _offenders(_imports_under("tools"), "tests") == []
+
+
+def test_tests_import_tools_only_to_test_them() -> None:
+    # tests/tools/ holds the tools' own tests; every other test needs only the packages
+    assert _offenders(_imports_under("tests", skip="tests/tools"), "tools") == []
+
+
+@pytest.mark.parametrize(
+    ("source", "forbidden"),
+    [
+        pytest.param("from tests.companion.live import serve\n", "tests", id="tool-imports-tests"),
+        pytest.param("import tools.bench_fuzz\n", "tools", id="test-imports-tools"),
+        pytest.param("from companion.core import grid\n", "companion", id="helpers-import-core"),
+    ],
+)
+def test_the_new_rules_catch_a_violation(tmp_path: Path, source: str, forbidden: str) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text(source)
+    imports = [("bad.py", line, name) for line, name in _imports(bad)]
+    assert _offenders(imports, forbidden)[0] == f"bad.py:1 imports {imports[0][2]}"
+    assert _offenders(imports, forbidden + "x") == []

@@ -9,7 +9,8 @@
 
 For each it prints what came in and what was dropped, handler errors, the event loop's lag
 (a 10 ms sleeper's oversleep, p50/p99/max) and the growth of the process's resident memory. The
-generators are shared with ``tests/adapters/test_link_fuzz.py`` and ``test_mqtt_bus.py``.
+generators (``sitl_mock.hostile``) are shared with ``tests/adapters/test_link_fuzz.py`` and
+``test_mqtt_bus.py``.
 """
 
 from __future__ import annotations
@@ -17,13 +18,10 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import json
 import random
 import resource
 import statistics
-import struct
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +29,6 @@ from typing import Any
 
 import aiomqtt
 from pymavlink.dialects.v20 import common as mavlink
-from pymavlink.generator.mavcrc import x25crc
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:  # run as a script from a checkout
@@ -43,92 +40,18 @@ from companion.adapters.mqtt_bus import MqttBus  # noqa: E402
 from companion.adapters.setpoint_streamer import SetpointStreamer  # noqa: E402
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED  # noqa: E402
 from companion.protocol.setpoint import WaypointFollower  # noqa: E402
+from sitl_mock.hostile import (  # noqa: E402
+    malformed_payloads,
+    mutated,
+    random_bytes,
+    state_payload,
+    valid_crc_frame,
+)
 
 SYSID = 2
 FRAME = GridFrame(cell_m=5.0, width=20, height=10, origin=GlobalPosition(47.0, 8.0, 488.0))
-MESSAGE_IDS = sorted(mavlink.mavlink_map)
 #: Datagrams sent before waiting for the link to take them in (no socket-buffer overflow).
 BURST = 50
-
-# -- generators ---------------------------------------------------------------------------------
-
-
-def random_bytes(rng: random.Random) -> bytes:
-    """Noise, 1..299 bytes."""
-    return rng.randbytes(rng.randrange(1, 300))
-
-
-def valid_crc_frame(rng: random.Random, seq: int, sysid: int = SYSID) -> bytes:
-    """A MAVLink 2 frame from ``sysid``/1 with a correct CRC and a random payload: perfect
-    framing, any content (the reliability matrix's E3 recipe)."""
-    msg_id = rng.choice(MESSAGE_IDS)
-    spec = mavlink.mavlink_map[msg_id]
-    payload = rng.randbytes(rng.randrange(1, spec.unpacker.size + 1))
-    header = struct.pack(
-        "<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq % 256, sysid, 1, msg_id & 0xFFFF, msg_id >> 16
-    )
-    crc = x25crc(header[1:] + payload)
-    crc.accumulate(bytes([spec.crc_extra]))
-    return header + payload + struct.pack("<H", crc.crc)
-
-
-def mutated(rng: random.Random, good: bytes) -> bytes:
-    """A good frame with flipped bits, cut short, a wrong length byte, or another spliced on."""
-    data = bytearray(good)
-    kind = rng.randrange(4)
-    if kind == 0:
-        for _ in range(rng.randrange(1, 4)):
-            i = rng.randrange(len(data))
-            data[i] ^= 1 << rng.randrange(8)
-    elif kind == 1:
-        del data[rng.randrange(1, len(data)) :]
-    elif kind == 2:
-        data[1] = rng.randrange(256)
-    else:
-        data += good[: rng.randrange(1, len(good))]
-    return bytes(data)
-
-
-def state_payload(sysid: int, seq: int, epoch: int = 100) -> bytes:
-    """A valid ``uav/<sysid>/state`` payload."""
-    return json.dumps(
-        {
-            "v": 1,
-            "type": "state",
-            "sysid": sysid,
-            "epoch": epoch,
-            "seq": seq,
-            "t": time.time(),
-            "position_ned": {"north_m": 0, "east_m": 0, "down_m": -20},
-            "position_cells": [0.5, 0.5],
-            "cell": [0, 0],
-            "velocity_ned": {"north_m_s": 0, "east_m_s": 0, "down_m_s": 0},
-            "role": "helper",
-            "planner": "straight",
-            "status": "tracking",
-        }
-    ).encode()
-
-
-def malformed_payloads(rng: random.Random, count: int) -> list[bytes]:
-    """Bad JSON, wrong types, NaN, out-of-range numbers, 1 MB, deep nesting, in turn."""
-    good = json.loads(state_payload(7, 1))
-    kinds: list[Callable[[], bytes]] = [
-        lambda: rng.randbytes(rng.randrange(1, 200)),
-        lambda: b"{" + rng.randbytes(20),
-        lambda: json.dumps({**good, "seq": "seven"}).encode(),
-        lambda: json.dumps({**good, "sysid": -3}).encode(),
-        lambda: json.dumps({**good, "t": None}).encode(),
-        lambda: json.dumps({**good, "position_cells": [1e400, 0]}).encode(),
-        lambda: json.dumps(good).replace('"east_m": 0', '"east_m": NaN').encode(),
-        lambda: json.dumps({**good, "type": "nope"}).encode(),
-        lambda: json.dumps([good]).encode(),
-        lambda: b"[" * rng.choice([100, 990, 100_000]),
-        lambda: b'{"a":' * 5000 + b"1" + b"}" * 5000,
-        lambda: b'"' + b"x" * (1 << 20) + b'"',
-    ]
-    return [kinds[i % len(kinds)]() for i in range(count)]
-
 
 # -- measuring ----------------------------------------------------------------------------------
 

@@ -15,8 +15,8 @@ from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.protocol.setpoint import WaypointFollower
+from sitl_mock.hostile import mutated, random_bytes, valid_crc_frame
 from tests.adapters.fake_autopilot import FakeAutopilot
-from tools.bench_fuzz import mutated, random_bytes, valid_crc_frame
 
 pytestmark = pytest.mark.integration
 

@@ -31,8 +31,8 @@ from companion.protocol.peer_wire import (
     encode,
 )
 from companion.protocol.topics import TopicKind
+from sitl_mock.hostile import malformed_payloads
 from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
-from tools.bench_fuzz import malformed_payloads
 
 pytestmark = pytest.mark.integration
 
