@@ -185,13 +185,13 @@ def read_ready_line(
     if line.endswith(b"\n") and text.startswith(prefix):
         return text
     stop(proc)
-    detail = text or "no start line"
+    errors: str | bytes = ""
     if stderr_file is not None:
         stderr_file.seek(0)
-        detail = last_line(stderr_file.read())
+        errors = stderr_file.read()
     elif proc.stderr is not None:
-        detail = last_line(proc.stderr.read())
-    raise ChildFailed(f"{_name(proc.args)} did not start: {detail}")
+        errors = proc.stderr.read()
+    raise ChildFailed(f"{_name(proc.args)} did not start: {_why(errors, text)}")
 
 
 async def read_ready_line_async(
@@ -209,12 +209,19 @@ async def read_ready_line_async(
     if line.endswith(b"\n") and text.startswith(prefix):
         return text
     await stop_async(proc)
-    detail = text or "no start line"
+    errors = b""
     if proc.stderr is not None:
         with contextlib.suppress(TimeoutError):
             async with asyncio.timeout(2.0):
-                detail = last_line(await proc.stderr.read())
-    raise ChildFailed(f"{name} did not start: {detail}")
+                errors = await proc.stderr.read()
+    raise ChildFailed(f"{name} did not start: {_why(errors, text)}")
+
+
+def _why(errors: str | bytes, first_line: str) -> str:
+    """The last line of the child's stderr, else what it printed instead of its start line."""
+    if errors.strip():
+        return last_line(errors)
+    return first_line or "no start line"
 
 
 def _name(args: Any) -> str:
