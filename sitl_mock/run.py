@@ -25,12 +25,19 @@ from typing import Any
 
 import numpy as np
 
-from companion import processes
 from companion.core.distance import clairvoyant_bound_steps
 from companion.core.grid import Grid
 from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
 from companion.core.result import Outcome, RunResult, UavResult, track_length_cells
 from companion.core.signing import load_key_file
+from companion.processes import (
+    SERVE_READY_PREFIX,
+    BrokerChild,
+    ChildFailed,
+    free_udp_range,
+    read_ready_line,
+    stop,
+)
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
 _SLACK_S = 60.0
@@ -150,11 +157,11 @@ def run(args: argparse.Namespace) -> int:
     with ExitStack() as stack:
         broker_url = args.broker
         if broker_url is None:
-            broker = stack.enter_context(processes.BrokerChild(stop_grace_s=_STOP_GRACE_S))
+            broker = stack.enter_context(BrokerChild(stop_grace_s=_STOP_GRACE_S))
             broker_url = broker.url
             print(f"broker: embedded amqtt {broker_url} (pid {broker.pid})", file=sys.stderr)
         # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
-        base = processes.free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
+        base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
         key_file = args.signing_key_file
         signing = ["--signing-key-file", str(key_file)] if key_file else []
         mock = subprocess.Popen(
@@ -169,10 +176,10 @@ def run(args: argparse.Namespace) -> int:
         # Exit stacks unwind last-in first-out: stop the mock before closing its pipe, or its
         # final report line would hit a closed pipe.
         stack.callback(mock.stdout.close)
-        stack.callback(processes.stop, mock, _STOP_GRACE_S)
+        stack.callback(stop, mock, _STOP_GRACE_S)
         try:
-            line = processes.read_ready_line(mock, processes.SERVE_READY_PREFIX, _START_TIMEOUT_S)
-        except processes.ChildFailed as exc:
+            line = read_ready_line(mock, SERVE_READY_PREFIX, _START_TIMEOUT_S)
+        except ChildFailed as exc:
             raise RuntimeError(f"{exc} (see its error above)") from None
         print(line, file=sys.stderr)
         companions: dict[int, subprocess.Popen[bytes]] = {}
@@ -183,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
             cmd += signing
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
             companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-            stack.callback(processes.stop, companions[s], _STOP_GRACE_S)
+            stack.callback(stop, companions[s], _STOP_GRACE_S)
         print(
             f"companions: {', '.join(f'{s} (pid {p.pid})' for s, p in companions.items())}",
             file=sys.stderr,
