@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import site
 import subprocess
 import sys
@@ -90,11 +91,48 @@ def _venv_seeing_our_dependencies(env_dir: Path) -> Path:
     return bin_dir
 
 
+#: What a clone does not have (.gitignore), and what must not reach a build.
+NOT_IN_A_CLONE = (
+    ".git",
+    "build",
+    "dist",
+    "runs",
+    "*.egg-info",
+    "__pycache__",
+    ".*_cache",
+    ".hypothesis",
+)
+
+
+def _clean_copy(tmp_path: Path) -> str:
+    """The tree as a clone has it: setuptools builds in ``build/`` inside the source folder, and
+    a stale copy there of a since-deleted module would end up in the wheel."""
+    ignore = shutil.ignore_patterns(*NOT_IN_A_CLONE)
+
+    def skip(folder: str, names: list[str]) -> set[str]:
+        venvs = {n for n in names if (Path(folder) / n / "pyvenv.cfg").is_file()}
+        return set(ignore(folder, names)) | venvs
+
+    source = tmp_path / "source"
+    shutil.copytree(ROOT, source, ignore=skip)
+    return str(source)
+
+
 @pytest.mark.integration
 def test_a_wheel_install_flies_the_bundled_missions(tmp_path: Path) -> None:
     dist = tmp_path / "dist"
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(dist), str(ROOT)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "-q",
+            "--no-deps",
+            "-w",
+            str(dist),
+            _clean_copy(tmp_path),
+        ],
         check=True,
         capture_output=True,
         timeout=300,
