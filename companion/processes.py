@@ -152,13 +152,14 @@ def read_ready_line(
     prefix: str,
     timeout_s: float,
     *,
+    name: str,
     stderr_file: IO[bytes] | None = None,
 ) -> str:
     """Wait for the child's first stdout line and check it starts with ``prefix``.
 
     The line is read byte by byte from the pipe, so nothing after it is consumed. On failure the
-    child is stopped and the message quotes the last line of its stderr (a pipe, or
-    ``stderr_file``).
+    child is stopped and the message (``name`` did not start: …) quotes the last line of its
+    stderr (a pipe, or ``stderr_file``).
 
     Returns:
         The start line, without its newline.
@@ -191,7 +192,7 @@ def read_ready_line(
         errors = stderr_file.read()
     elif proc.stderr is not None:
         errors = proc.stderr.read()
-    raise ChildFailed(f"{_name(proc.args)} did not start: {_why(errors, text)}")
+    raise ChildFailed(f"{name} did not start: {_why(errors, text)}")
 
 
 async def read_ready_line_async(
@@ -222,13 +223,6 @@ def _why(errors: str | bytes, first_line: str) -> str:
     if errors.strip():
         return last_line(errors)
     return first_line or "no start line"
-
-
-def _name(args: Any) -> str:
-    parts = [str(a) for a in args] if isinstance(args, list | tuple) else [str(args)]
-    if len(parts) >= 3 and parts[1] == "-m":
-        return " ".join(parts[2:4]) if parts[2] == "sitl_mock" else parts[2]
-    return os.path.basename(parts[0])
 
 
 # -- stopping -------------------------------------------------------------------------------------
@@ -355,7 +349,11 @@ class BrokerChild:
             self._proc = proc
             try:
                 read_ready_line(
-                    proc, BROKER_READY_PREFIX, self.startup_timeout_s, stderr_file=stderr_file
+                    proc,
+                    BROKER_READY_PREFIX,
+                    self.startup_timeout_s,
+                    name=BROKER_MODULE,
+                    stderr_file=stderr_file,
                 )
             except ChildFailed as exc:
                 self._proc = None

@@ -178,7 +178,9 @@ def run(args: argparse.Namespace) -> int:
         stack.callback(mock.stdout.close)
         stack.callback(stop, mock, _STOP_GRACE_S)
         try:
-            line = read_ready_line(mock, SERVE_READY_PREFIX, _START_TIMEOUT_S)
+            line = read_ready_line(
+                mock, SERVE_READY_PREFIX, _START_TIMEOUT_S, name="sitl-mock serve"
+            )
         except ChildFailed as exc:
             raise RuntimeError(f"{exc} (see its error above)") from None
         print(line, file=sys.stderr)

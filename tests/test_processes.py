@@ -133,7 +133,7 @@ async def test_accepting_async_is_seen_and_its_absence_times_out() -> None:
 def test_the_start_line_is_returned_and_nothing_after_it_is_consumed(
     child: subprocess.Popen[bytes],
 ) -> None:
-    assert processes.read_ready_line(child, "ready at", 10.0) == "ready at 1234"
+    assert processes.read_ready_line(child, "ready at", 10.0, name="kid") == "ready at 1234"
     assert child.stdout is not None
     assert child.stdout.readline() == b"more\n"
 
@@ -150,8 +150,8 @@ def test_the_start_line_is_returned_and_nothing_after_it_is_consumed(
 def test_a_child_that_does_not_start_is_stopped_and_explained(
     child: subprocess.Popen[bytes], timeout_s: float, detail: str
 ) -> None:
-    with pytest.raises(ChildFailed, match=f"did not start: {detail}"):
-        processes.read_ready_line(child, "ready", timeout_s)
+    with pytest.raises(ChildFailed, match=f"kid did not start: {detail}"):
+        processes.read_ready_line(child, "ready", timeout_s, name="kid")
     assert child.poll() is not None, "the failed child is stopped"
 
 
@@ -192,7 +192,7 @@ async def test_the_async_start_line(script: str, timeout_s: float, detail: str |
     indirect=["child"],
 )
 def test_stop_terminates_then_kills(child: subprocess.Popen[bytes], code: int) -> None:
-    processes.read_ready_line(child, "ready", 10.0)
+    processes.read_ready_line(child, "ready", 10.0, name="kid")
     t0 = time.monotonic()
     assert processes.stop(child, grace_s=0.5) == code
     assert time.monotonic() - t0 < 3.0
@@ -218,7 +218,7 @@ async def test_stop_async_terminates_then_kills(script: str, code: int) -> None:
 
 @pytest.mark.parametrize("child", [STUBBORN], indirect=True, ids=["stubborn"])
 def test_kill_pids_kills_and_skips_the_gone(child: subprocess.Popen[bytes]) -> None:
-    processes.read_ready_line(child, "ready", 10.0)
+    processes.read_ready_line(child, "ready", 10.0, name="kid")
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()
     processes.kill_pids([gone.pid, child.pid])

@@ -98,7 +98,7 @@ def serve(mission: Path, base_port: int, out: Path, speed: float, *extra: str) -
         text=True,
     )
     try:
-        line = read_ready_line(proc, SERVE_READY_PREFIX, 30.0)
+        line = read_ready_line(proc, SERVE_READY_PREFIX, 30.0, name="sitl-mock serve")
         yield Served(proc, line)
     finally:
         stop(proc)
