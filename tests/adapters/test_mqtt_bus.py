@@ -33,8 +33,8 @@ from companion.protocol.peer_wire import (
 )
 from companion.protocol.topics import TopicKind
 from companion.protocol.vehicle_state import VelocityNED
+from sitl_mock.hostile import malformed_payloads
 from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
-from tools.bench_fuzz import malformed_payloads
 
 pytestmark = pytest.mark.integration
 
