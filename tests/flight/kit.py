@@ -3,7 +3,7 @@
 Each tracker's companion (``companion.app.Companion``, as the command builds it) talks real
 MAVLink 2 to the mock's ``VehicleEndpoint`` over an in-memory pair, and to its peers over a
 ``MemoryBus``; the event loop is fast-forwarded (``looptime``), so a minute of flight at 1x takes
-a fraction of a second and no timing depends on the machine's load. Faults are injected as the
+a fraction of a second and no timing depends on the machine's load  (``in_virtual_time``). Faults are injected as the
 outside world would cause them: a radio that drops everything, a ground station's MAVLink
 command, a vehicle whose motors stop.
 """
@@ -28,7 +28,7 @@ from companion.app import Companion, CompanionSettings
 from companion.core.mission import Mission, load_mission
 from companion.flight.flight_log import FlightLog
 from sitl_mock.framing import Address, EndpointStats
-from sitl_mock.serve import COMPANION_BASE_PORT, Server, ServeConfig
+from sitl_mock.serve import COMPANION_BASE_PORT, ServeConfig, Server
 
 GCS: Address = ("gcs", 14550)
 
@@ -91,6 +91,7 @@ class InProcessFleet:
     flights: dict[int, FlightLog] = field(default_factory=dict)
     errors: dict[int, BaseException] = field(default_factory=dict)
     server: Server | None = None
+    _said: asyncio.Event = field(default_factory=asyncio.Event)
 
     def __post_init__(self) -> None:
         self.mission: Mission = load_mission(self.mission_path)
@@ -112,7 +113,6 @@ class InProcessFleet:
         return MemoryVehicleLink(self.radios[sysid].vehicle_end, on_datagram)
 
     def companion(self, sysid: int) -> Companion:
-        lines = self.lines.setdefault(sysid, [])
         settings = CompanionSettings(
             mission=self.mission,
             sysid=sysid,
@@ -121,7 +121,7 @@ class InProcessFleet:
             out_dir=self.out / f"uav{sysid}",
             speed=self.speed,
             link_loss_timeout_s=self.link_loss_timeout_s,
-            progress=lines.append,
+            progress=self._progress(sysid),
         )
         radio = self.radios[sysid]
 
@@ -159,8 +159,10 @@ class InProcessFleet:
         timeout_s: float = 600.0,
     ) -> None:
         """Fly every companion to its end (and the world until then), with ``script`` beside."""
+        # The world keeps its vehicles flying after the chase ends until every companion has
+        # landed (then ``stop``): a companion needs a few ticks to see that the target is gone.
         config = ServeConfig(
-            self.mission_path, speed=self.speed, out_dir=self.out / "mock", grace_s=0.5
+            self.mission_path, speed=self.speed, out_dir=self.out / "mock", grace_s=60.0
         )
         server = Server(config, install_signal_handlers=False, link_factory=self._vehicle_link)
         self.server = server
@@ -187,11 +189,22 @@ class InProcessFleet:
     async def wait_line(self, sysid: int, text: str) -> None:
         """Until tracker ``sysid`` has said a line containing ``text``."""
         while not any(text in line for line in self.lines.get(sysid, [])):
-            await asyncio.sleep(0.05)
+            self._said.clear()
+            await self._said.wait()
+
+    def _progress(self, sysid: int) -> Callable[[str], None]:
+        lines = self.lines.setdefault(sysid, [])
+
+        def say(text: str) -> None:
+            lines.append(text)
+            self._said.set()
+
+        return say
 
 
-def run(coro: Coroutine[Any, Any, None]) -> None:
-    """Run a flight on a fast-forwarded loop (virtual time: no wall-clock dependence)."""
+def in_virtual_time(coro: Coroutine[Any, Any, None]) -> None:
+    """Run ``coro`` on a fast-forwarded loop: time jumps to the next timer whenever every task
+    waits, so nothing depends on the wall clock or the machine's load."""
     loop = looptime.new_event_loop(start=0.0, noop_cycles=1)
     try:
         loop.run_until_complete(coro)
