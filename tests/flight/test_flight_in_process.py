@@ -215,7 +215,8 @@ def _slow_tracker(tmp_path: Path, max_steps: int) -> Path:
     text = (MISSIONS / "open_field.toml").read_text()
     text = text.replace("speed_ratio = 2.0", "speed_ratio = 0.5")
     text = text.replace("max_steps = 120", f"max_steps = {max_steps}")
-    assert "speed_ratio = 0.5" in text and f"max_steps = {max_steps}" in text
+    assert "speed_ratio = 0.5" in text
+    assert f"max_steps = {max_steps}" in text
     path = tmp_path / "slow.toml"
     path.write_text(text)
     return path
