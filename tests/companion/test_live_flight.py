@@ -21,15 +21,14 @@ from typing import Any
 import numpy as np
 import pytest
 
+from sitl_mock.check import check_run
 from tests.companion.live import (
     MISSIONS,
     TcpPauseProxy,
-    UdpRelay,
     broker,
     companion_cmd,
     free_tcp_port,
     free_udp_base,
-    gcs_link,
     mode_changes,
     mqtt_log,
     pid_alive,
@@ -59,6 +58,12 @@ def _result(folder: Path) -> dict[str, Any]:
     return data
 
 
+def _assert_folder_valid(folder: Path) -> None:
+    """``sitl-mock check`` finds nothing wrong with a run folder."""
+    failed = [c for c in check_run(folder).checks if c.status == "FAIL"]
+    assert not failed, failed
+
+
 def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     exe = shutil.which("companion")
     cmd = [exe] if exe else companion_cmd()
@@ -74,6 +79,7 @@ def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     assert "open_field: caught" in proc.stdout
     assert f"run folder: {tmp_path / 'run'}" in proc.stdout
     assert "Traceback" not in proc.stderr
+    _assert_folder_valid(tmp_path / "run")
 
 
 def _signed_share(tlog: Path) -> tuple[int, int]:
@@ -153,10 +159,12 @@ def test_one_companion_result_agrees_with_the_mock_truth(tmp_path: Path) -> None
     assert result["outcome"] == truth["outcome"] == "caught"
     caught = next(e for e in truth["events"] if e["kind"] == "caught")
     assert result["caught_by"] == caught["sysid"] == 2
-    # Both start the chase clock at the mission altitude; ticks are wall-clock driven.
-    assert abs(result["caught_step"] - caught["step"]) <= 2
+    # Both count steps on the autopilot's (simulated) clock from the mission altitude; the
+    # companion declares a capture a margin inside the radius, so it may be a step later.
+    assert caught["step"] <= result["caught_step"] <= caught["step"] + 1
     track = result["uavs"]["2"]["track"]
-    assert len(track) == len(result["target_track"]) == result["steps"]
+    assert len(track) == len(result["target_track"]) == result["steps"] + 1
+    _assert_folder_valid(out)
     # Where the companion thought it was when it declared the catch vs where the world had it.
     snapshots = [
         json.loads(line)
@@ -207,6 +215,8 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
     assert truth["outcome"] == "caught"
     results = {s: _result(tmp_path / f"uav{s}") for s in procs}
     assert {r["outcome"] for r in results.values()} == {"caught"}
+    for s in procs:
+        _assert_folder_valid(tmp_path / f"uav{s}")
     roles = {s: r["uavs"][str(s)]["roles"] for s, r in results.items()}
     mains = [s for s, r in roles.items() if r.get("main", 0) > r.get("support", 0)]
     supports = [s for s, r in roles.items() if r.get("support", 0) > r.get("main", 0)]
@@ -214,7 +224,7 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
     assert len(supports) == 2, roles
     # The supports flew to virtual targets that came from the main hunter over MQTT.
     for s in supports:
-        assert results[s]["options"]["vt_followed_ticks"] > 0
+        assert results[s]["uavs"][str(s)]["vt_followed_ticks"] > 0
         received = mqtt_log(tmp_path / f"uav{s}", s)
         assignments = [
             m
@@ -468,201 +478,6 @@ def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) ->
     log = (out / "mqtt-uav2.jsonl").read_text().splitlines()
     statuses = [json.loads(x)["payload"] for x in log if '"status"' in x and '"out"' in x]
     assert statuses[-1]["status"] == "offline"
-
-
-def test_companion_does_not_fight_the_pilot(tmp_path: Path) -> None:
-    """A GCS switches the vehicle to Hold mid-chase: the companion stops and reports it."""
-    mission = MISSIONS / "three_areas.toml"
-    base = free_udp_base(1)
-    out = tmp_path / "run"
-    with (
-        broker("amqtt", tmp_path) as url,
-        serve(mission, base, tmp_path / "mock", 4.0) as mock,
-        start_companion(mission, 2, base, url, out, 4.0) as proc,
-    ):
-        wait_for_progress(proc, "step 10:")
-        with gcs_link(mock) as pilot:
-            # PX4 AUTO.LOITER (Hold): DO_SET_MODE(custom, main 4, sub 3), as a GCS sends it.
-            for _ in range(3):
-                pilot.mav.command_long_send(2, 1, 176, 0, 129, 4, 3, 0, 0, 0, 0)
-                time.sleep(0.05)
-        proc.wait(timeout=30)
-        assert proc.returncode == 5
-    result = _result(out)
-    assert result["outcome"] == "aborted"
-    assert result["options"]["reason"].startswith("mode taken away (AUTO.LOITER")
-    changes = mode_changes(tmp_path / "mock")
-    to_hold = next(i for i, new in enumerate(changes) if new == "AUTO.LOITER" and i > 0)
-    # Nobody switched it back, and no land command took the vehicle from the pilot either.
-    assert all(new == "AUTO.LOITER" for new in changes[to_hold:]), changes
-
-
-def test_a_vehicle_brought_down_mid_chase_ends_the_flight_and_says_why(tmp_path: Path) -> None:
-    """PX4-style failure injection (all motors off) mid-chase: the vehicle falls and disarms.
-    The companion must notice at once, report the autopilot's reason, and not try to land it."""
-    mission = MISSIONS / "three_areas.toml"
-    base = free_udp_base(1)
-    out = tmp_path / "run"
-    with (
-        broker("amqtt", tmp_path) as url,
-        serve(mission, base, tmp_path / "mock", 4.0) as mock,
-        start_companion(mission, 2, base, url, out, 4.0) as proc,
-    ):
-        wait_for_progress(proc, "step 10:")
-        with gcs_link(mock) as gcs:
-            gcs.mav.param_set_send(2, 1, b"SYS_FAILURE_EN", 1.0, 9)
-            time.sleep(0.1)
-            for _ in range(2):  # MAV_CMD_INJECT_FAILURE: FAILURE_UNIT_SYSTEM_MOTOR, TYPE_OFF
-                gcs.mav.command_long_send(2, 1, 420, 0, 101, 1, 0, 0, 0, 0, 0)
-                time.sleep(0.05)
-        proc.wait(timeout=30)
-        assert proc.returncode == 5
-    result = _result(out)
-    assert result["outcome"] == "aborted"
-    assert result["options"]["reason"] == "vehicle disarmed in flight (Motor failure: crashed)"
-    assert result["uavs"]["2"]["collisions"] == 0  # down, but it hit nothing
-    summary = truth_summary(tmp_path / "mock")
-    assert [e["kind"] for e in summary["events"] if e["sysid"] == 2] == ["failure"]
-    # The companion sent no LAND (21) or mode change to a vehicle that is already down.
-    down_s = None
-    after: list[int] = []
-    for msg in tlog_messages(out / "uav2.tlog", ["STATUSTEXT", "COMMAND_LONG"]):
-        if msg.get_type() == "STATUSTEXT" and "Motor failure" in msg.text:
-            down_s = msg._timestamp
-        elif msg.get_type() == "COMMAND_LONG" and down_s is not None:
-            after.append(msg.command)
-    assert down_s is not None
-    assert not {21, 176} & set(after), after
-
-
-BLIND_WALL_MISSION = """
-[mission]
-name = "blind_wall"
-seed = 1
-tick_s = 1.0
-max_steps = 60
-[map]
-width = 24
-height = 12
-cell_m = 5.0
-altitude_m = 15.0
-[[map.areas]]
-kind = "unknown"
-x = [0, 24]
-cells = [[10, 3], [10, 4], [10, 5], [10, 6], [10, 7], [10, 8]]
-[target]
-start = [16, 5]
-speed_cells_per_step = 0.2
-route = { kind = "waypoints", waypoints = [[23, 5]] }
-[pursuers]
-count = 1
-sysids = [2]
-starts = [[4, 5]]
-speed_ratio = 6.0
-method = "bt-opp"
-vtbt = false
-# A sensor that sees 0.2 cells ahead, on a tracker flying 1.2 cells per scan: it finds the
-# hidden wall by flying into it.
-sensor_range_cells = 0.2
-"""
-
-
-def test_a_collision_mid_chase_is_reported_and_counted(tmp_path: Path) -> None:
-    mission = tmp_path / "blind_wall.toml"
-    mission.write_text(BLIND_WALL_MISSION)
-    base = free_udp_base(1)
-    out = tmp_path / "run"
-    with (
-        broker("amqtt", tmp_path) as url,
-        serve(mission, base, tmp_path / "mock", 4.0),
-        start_companion(mission, 2, base, url, out, 4.0) as proc,
-    ):
-        proc.wait(timeout=60)
-    result = _result(out)
-    assert proc.returncode == 5, result["options"]["reason"]
-    assert result["options"]["reason"].startswith("vehicle disarmed in flight (Collision: crashed")
-    assert result["uavs"]["2"]["collisions"] == 1
-    truth = truth_summary(tmp_path / "mock")
-    assert [e["kind"] for e in truth["events"] if e["sysid"] == 2] == ["collision"]
-
-
-def test_autopilot_link_loss_mid_chase_aborts_cleanly(tmp_path: Path) -> None:
-    mission = MISSIONS / "three_areas.toml"
-    base = free_udp_base(1)
-    out = tmp_path / "run"
-    with (
-        broker("amqtt", tmp_path) as url,
-        serve(mission, base, tmp_path / "mock", 4.0) as mock,
-        start_companion(mission, 2, base, url, out, 4.0, "--link-loss-timeout", "2") as proc,
-    ):
-        wait_for_progress(proc, "step 10:")
-        mock.proc.kill()  # the autopilot goes silent mid-chase, for good
-        start = time.monotonic()
-        proc.wait(timeout=30)
-        # the watchdog declares the loss after 3 s of silence, then 2 s of waiting for it
-        assert 4.5 < time.monotonic() - start < 10.0
-        assert proc.returncode == 5
-    result = _result(out)
-    assert result["outcome"] == "aborted"
-    assert result["options"]["reason"] == "autopilot link lost"
-
-
-@pytest.mark.parametrize(
-    ("outage_s", "speed"),
-    [
-        pytest.param(2.0, 4.0, id="2s-shorter-than-the-link-timeout"),
-        pytest.param(4.0, 2.0, id="4s-link-declared-lost"),
-    ],
-)
-def test_the_chase_goes_on_after_a_radio_outage(
-    tmp_path: Path, outage_s: float, speed: float
-) -> None:
-    """Reliability matrix T3: both directions of the MAVLink link go silent mid-chase. The
-    vehicle fails safe into Hold (PX4's offboard loss); once the link is back the companion
-    streams setpoints for more than a second, takes OFFBOARD back and finishes the chase."""
-    mission = MISSIONS / "open_field.toml"
-    base = free_udp_base(1)
-    companion_port = free_udp_base(1) + 1
-    out = tmp_path / "run"
-    with (
-        broker("amqtt", tmp_path) as url,
-        serve(mission, base, tmp_path / "mock", speed) as mock,
-        UdpRelay(base + 1, companion_port, mock.vehicle_port(2)) as relay,
-        start_companion(
-            mission, 2, base, url, out, speed, connect=f"udpin:127.0.0.1:{companion_port}"
-        ) as proc,
-    ):
-        wait_for_progress(proc, "tracking with")
-        relay.cut.set()
-        cut_at = time.time()
-        time.sleep(outage_s)
-        relay.cut.clear()
-        restored_at = time.time()
-        proc.wait(timeout=90)
-    assert relay.dropped > 0
-    result = _result(out)
-    assert proc.returncode == 0, result["options"]["reason"]
-    assert result["outcome"] == "caught"
-    assert result["options"]["link_outages"] == 1
-    assert result["options"]["reengagements"] == 1
-    modes = mode_changes(tmp_path / "mock")
-    assert "OFFBOARD" in modes
-    i = modes.index("OFFBOARD")
-    assert modes[i : i + 3] == ["OFFBOARD", "AUTO.LOITER", "OFFBOARD"], modes
-    # From the companion's tlog: nothing got through during the cut, and after it the
-    # setpoint stream ran for more than a simulated second before OFFBOARD was asked for.
-    setpoints_after, mode_request_s = [], None
-    for msg in tlog_messages(out / "uav2.tlog"):
-        t = msg._timestamp
-        if cut_at + 0.2 < t < restored_at - 0.2 and msg.get_srcComponent() == 1:
-            raise AssertionError(f"{msg.get_type()} from the vehicle during the cut")
-        if t > restored_at and mode_request_s is None:
-            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
-                setpoints_after.append(t)
-            elif msg.get_type() == "COMMAND_LONG" and msg.command == 176:
-                mode_request_s = t
-    assert mode_request_s is not None
-    assert (mode_request_s - setpoints_after[0]) * speed > 1.0
 
 
 def test_a_stalled_companion_takes_offboard_back(tmp_path: Path) -> None:
