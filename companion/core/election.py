@@ -14,6 +14,7 @@ beyond the paper, keep the claims steady and make them converge:
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 
 from companion.core.geometry import Point
@@ -50,6 +51,16 @@ class MainHunterElection:
     def __init__(self) -> None:
         self.main: int | None = None
         self.term = 0
+        # (step, main) of the last elections, as long as a received assignment stays fresh.
+        self._history: deque[tuple[int, int]] = deque(maxlen=VT_ASSIGNMENT_MAX_AGE_STEPS + 1)
+
+    def elected_since(self, main: int, step: int) -> bool:
+        """Whether this tracker elected ``main`` at an election held at ``step`` or later.
+
+        An assignment made at ``step`` is the elected main hunter's when this tracker elected
+        its author then or since: one that was computed just before a handover still is.
+        """
+        return any(s >= step and m == main for s, m in self._history)
 
     def elect(
         self,
@@ -73,6 +84,7 @@ class MainHunterElection:
         if main != self.main:
             self.main = main
             self.term = step
+        self._history.append((step, main))
         return main
 
     def _winner(

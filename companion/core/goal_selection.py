@@ -4,12 +4,16 @@
 once per tick. Alone (VTB-T off, or no peer known) a tracker aims at the target; with VTB-T the
 trackers elect a main hunter, which aims at the target, and the others fly to virtual targets
 placed around it (``companion.core.vtbt``), preferring the main hunter's published assignment
-while it is fresh. With ``prediction`` the aim leads the target to where it can be met.
+while it is fresh. A received assignment is obeyed only when its author is the main hunter this
+tracker elected itself and it keeps the trackers apart
+(``companion.core.plausibility.assignments``); anything else is counted and our own is flown.
+With ``prediction`` the aim leads the target to where it can be met.
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import replace
 
 from companion.core.decision import GoalChoice, GoalNotes, VtSource
@@ -18,6 +22,12 @@ from companion.core.geometry import Point
 from companion.core.grid import Cell, Grid, nearest_free_cell
 from companion.core.mission import Mission
 from companion.core.observation import Observation, TargetObs
+from companion.core.plausibility.assignments import (
+    NOT_ELECTED_MAIN,
+    SLOTS_TOO_CLOSE,
+    crowded_slots,
+    min_slot_separation_cells,
+)
 from companion.core.vtbt import VtAssignment, intercept_point, virtual_targets
 
 __all__ = ["GoalSelector"]
@@ -30,6 +40,11 @@ class GoalSelector:
         mission: the validated mission (VTB-T, prediction and speed settings, map size).
         sysid: this tracker's sysid.
         belief: the pursuer's belief grid; goals are moved onto its free cells.
+
+    Attributes:
+        election: this tracker's main-hunter election.
+        assignment_drops: received assignments a support tracker did not obey, by reason
+            (``stale``, ``no_slot``, ``not_elected_main``, ``slots_too_close``).
     """
 
     def __init__(self, mission: Mission, sysid: int, belief: Grid) -> None:
@@ -40,7 +55,9 @@ class GoalSelector:
         self._speed_cells_per_step = (
             mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
         )
+        self._min_separation_cells = min_slot_separation_cells(mission)
         self.election = MainHunterElection()
+        self.assignment_drops: Counter[str] = Counter()
 
     def choose_goal(self, observation: Observation) -> GoalChoice:
         """The goal, role and (for the main hunter) the VTB-T assignment of this tick.
@@ -96,11 +113,24 @@ class GoalSelector:
         return GoalChoice(goal=goal, role="support", notes=notes)
 
     def _usable(self, received: VtAssignment, step: int) -> bool:
-        """Whether a received assignment is another's, fresh, and has a slot for us."""
-        if received.main == self._sysid or not assignment_is_fresh(received, step):
+        """Whether a received assignment is another's, fresh, from the main hunter we elected,
+        has a slot for us on the map, and keeps every pair of trackers apart."""
+        if received.main == self._sysid:
             return False
+        reason: str | None = None
         cell = received.targets.get(self._sysid)
-        return cell is not None and self._belief.in_bounds(cell)
+        if not assignment_is_fresh(received, step):
+            reason = "stale"
+        elif not self.election.elected_since(received.main, received.step):
+            reason = NOT_ELECTED_MAIN
+        elif cell is None or not self._belief.in_bounds(cell):
+            reason = "no_slot"
+        elif crowded_slots(received.targets, self._min_separation_cells) is not None:
+            reason = SLOTS_TOO_CLOSE
+        if reason is not None:
+            self.assignment_drops[reason] += 1
+            return False
+        return True
 
     def _aim(self, target: TargetObs, hunter: Point) -> tuple[Cell, int | None]:
         """The target's cell, or with ``prediction`` the intercept cell for ``hunter``, and the

@@ -101,3 +101,51 @@ def test_a_support_tracker_uses_only_a_usable_received_assignment(
     assert choice.role == "support"
     assert (choice.notes.vt_source, choice.goal) == (source, goal)
     assert choice.notes.main == 3
+
+
+@pytest.mark.parametrize(
+    ("received", "reason"),
+    [
+        pytest.param(
+            VtAssignment(term=0, main=4, targets={2: (8, 10), 4: (8, 6)}, step=5),
+            "not_elected_main",
+            id="from-a-tracker-we-did-not-elect",
+        ),
+        pytest.param(
+            VtAssignment(term=0, main=3, targets={2: (8, 6), 3: (8, 6)}, step=5),
+            "slots_too_close",
+            id="our-slot-on-the-main-hunter",
+        ),
+        pytest.param(
+            VtAssignment(term=0, main=3, targets={2: (8, 10), 3: (8, 6)}, step=2),
+            "stale",
+            id="too-old",
+        ),
+        pytest.param(
+            VtAssignment(term=0, main=3, targets={3: (8, 6)}, step=5),
+            "no_slot",
+            id="no-slot-for-us",
+        ),
+    ],
+)
+def test_an_assignment_not_obeyed_is_counted_by_reason(received: VtAssignment, reason: str) -> None:
+    goals = selector()
+    choice = goals.choose_goal(observation(vt=received))
+    assert (choice.notes.vt_source, choice.goal) == (VtSource.OWN, (8, 8))
+    assert goals.assignment_drops == {reason: 1}
+
+
+def test_an_assignment_made_before_a_handover_is_still_the_elected_main_hunters() -> None:
+    goals = selector()
+    goals.choose_goal(observation())  # step 5: 3 is elected
+    later = Observation(
+        step=6,
+        time_s=6.0,
+        own=VehicleObs(2, 8.5, 6.0),  # now we are the nearest by far: we take over
+        target=TARGET,
+        peers=(PeerObs(3, 1.5, 1.5),),
+        vt_assignment=VtAssignment(term=0, main=3, targets={2: (8, 10), 3: (8, 6)}, step=5),
+    )
+    assert goals.election.elected_since(3, 5)
+    assert not goals.election.elected_since(3, 6)
+    assert goals.choose_goal(later).role == "main"
