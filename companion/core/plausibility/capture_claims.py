@@ -112,9 +112,8 @@ class CaptureClaims:
             return common
         if claimer is None or now_s - claimer.as_of_s > limits.live_s:
             return Verdict.reject("claimer_not_live")
-        no_target = self._target_check(target, now_s)
-        if no_target is not None or target is None:
-            return no_target or Verdict.reject("no_target_estimate")
+        if target is None or now_s - target.as_of_s > limits.live_s:
+            return Verdict.reject("no_target_estimate")
         allowance = (
             limits.capture_radius_cells
             + limits.slack_cells
