@@ -19,7 +19,7 @@ from dataclasses import replace
 from companion.core.decision import GoalChoice, GoalNotes, VtSource
 from companion.core.election import MainHunterElection, assignment_is_fresh
 from companion.core.geometry import Point
-from companion.core.grid import Cell, Grid, nearest_free_cell
+from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
 from companion.core.mission import Mission
 from companion.core.observation import Observation, TargetObs
 from companion.core.plausibility.assignments import (
@@ -77,7 +77,7 @@ class GoalSelector:
         if not self._pursuers.vtbt or len(positions) == 1:
             aim, lead_steps = self._aim(target, (own.x, own.y))
             return GoalChoice(
-                goal=nearest_free_cell(self._belief, aim),
+                goal=self._free_goal(aim),
                 role="solo",
                 notes=GoalNotes(lead_steps=lead_steps),
             )
@@ -99,7 +99,7 @@ class GoalSelector:
         assignment = replace(assignment, step=observation.step)
         notes = GoalNotes(main=main, term=election.term, lead_steps=lead_steps)
         if main == own.sysid:
-            goal = nearest_free_cell(self._belief, base)
+            goal = self._free_goal(base)
             return GoalChoice(goal=goal, role="main", vt_assignment=assignment, notes=notes)
         received = observation.vt_assignment
         if received is not None and self._usable(received, observation.step):
@@ -109,8 +109,14 @@ class GoalSelector:
             target_cell = assignment.targets[own.sysid]
             notes = replace(notes, vt_source=VtSource.OWN)
         notes = replace(notes, virtual_target=target_cell)
-        goal = nearest_free_cell(self._belief, target_cell)
+        goal = self._free_goal(target_cell)
         return GoalChoice(goal=goal, role="support", notes=notes)
+
+    def _free_goal(self, cell: Cell) -> Cell:
+        """The free cell nearest to ``cell``; ``cell`` on the map when none is free (the planners
+        then answer no_path)."""
+        found = find_free_cell(self._belief, cell)
+        return found if found is not None else clamp_cell(self._belief, cell)
 
     def _usable(self, received: VtAssignment, step: int) -> bool:
         """Whether a received assignment is another's, fresh, from the main hunter we elected,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
@@ -236,8 +237,20 @@ def nearest_free_cell(grid: Grid, cell: Cell) -> Cell:
     Raises:
         ValueError: the grid has no free cell.
     """
-    cx = min(max(cell[0], 0), grid.width - 1)
-    cy = min(max(cell[1], 0), grid.height - 1)
+    found = find_free_cell(grid, cell)
+    if found is None:
+        raise ValueError("the grid has no free cell")
+    return found
+
+
+def clamp_cell(grid: Grid, cell: Cell) -> Cell:
+    """``cell`` moved onto the grid (each coordinate clamped)."""
+    return (min(max(cell[0], 0), grid.width - 1), min(max(cell[1], 0), grid.height - 1))
+
+
+def find_free_cell(grid: Grid, cell: Cell) -> Cell | None:
+    """``nearest_free_cell``, or None when the grid has no free cell."""
+    cx, cy = clamp_cell(grid, cell)
     if grid.is_free((cx, cy)):
         return (cx, cy)
     best: Cell | None = None
@@ -255,6 +268,23 @@ def nearest_free_cell(grid: Grid, cell: Cell) -> Cell:
                 if d2 < best_d2 and grid.is_free(candidate):
                     best, best_d2 = candidate, d2
         radius += 1
-    if best is None:
-        raise ValueError("the grid has no free cell")
     return best
+
+
+def connected(grid: Grid, a: Cell, b: Cell) -> bool:
+    """Whether a path of legal moves (the planners' graph) joins two cells; False if either is
+    blocked or off the map. Breadth-first over at most every free cell once."""
+    if grid.is_blocked(a) or grid.is_blocked(b):
+        return False
+    start, goal = grid.index(*a), grid.index(*b)
+    seen = {start}
+    queue = deque((start,))
+    while queue:
+        index = queue.popleft()
+        if index == goal:
+            return True
+        for neighbour, _ in grid.neighbours(index):
+            if neighbour not in seen:
+                seen.add(neighbour)
+                queue.append(neighbour)
+    return False

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from companion.core.grid import Cell
 from companion.core.vtbt import VtAssignment
 
-__all__ = ["Observation", "PeerObs", "TargetObs", "VehicleObs"]
+__all__ = ["Observation", "PeerObs", "ReportedCells", "TargetObs", "VehicleObs"]
 
 
 def _require_finite(label: str, *values: float) -> None:
@@ -88,6 +88,20 @@ class PeerObs:
 
 
 @dataclass(frozen=True, slots=True)
+class ReportedCells:
+    """Obstacle cells one peer reported (hearsay: see ``companion.core.hearsay``).
+
+    Attributes:
+        reporter: the peer's sysid.
+        cells: the cells, already judged plausible for that reporter
+            (``companion.core.plausibility.obstacle_reports``).
+    """
+
+    reporter: int
+    cells: tuple[Cell, ...]
+
+
+@dataclass(frozen=True, slots=True)
 class Observation:
     """Everything one tick knows.
 
@@ -97,10 +111,16 @@ class Observation:
         own: this tracker's state.
         target: the target estimate, None when there is none.
         peers: the other trackers.
-        sensed_cells: obstacle cells sensed since the last tick, by this tracker or shared by
-            peers; cells off the map are ignored.
+        sensed_cells: obstacle cells sensed since the last tick and taken as fact: this
+            tracker's own (live), or every tracker's (lockstep, where sharing is exact); cells
+            off the map are ignored.
         vt_assignment: the VTB-T assignment received from the main hunter (when this tracker
             is not the main hunter), None if none.
+        reported_cells: obstacle cells peers reported since the last tick, per reporter: hearsay,
+            which this tracker's own sensing overrules and which can never cut it off from
+            the target.
+        free_cells: cells this tracker's own sensor saw free since the last tick
+            (``companion.core.sensing.free_cells_from_rays``).
     """
 
     step: int
@@ -110,3 +130,5 @@ class Observation:
     peers: tuple[PeerObs, ...] = ()
     sensed_cells: tuple[Cell, ...] = ()
     vt_assignment: VtAssignment | None = None
+    reported_cells: tuple[ReportedCells, ...] = ()
+    free_cells: tuple[Cell, ...] = ()

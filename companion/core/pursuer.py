@@ -3,13 +3,16 @@
 ``Pursuer.tick(observation) -> Decision`` is the whole interface; the lockstep simulator and the
 live companion call exactly this, once per step. A tick:
 
-1. adds the sensed obstacle cells to the belief grid and queues the cells that changed for
-   *every* planner slot (a planner that is not ticked now still learns of them later);
+1. adds the sensed obstacle cells to the belief grid, clears the peers' reported cells its own
+   sensor saw free, adds the reported cells that pass ``companion.core.hearsay``'s rules, and
+   queues the cells that changed for *every* planner slot (a planner that is not ticked now
+   still learns of them later);
 2. writes the observation and the start cell to the blackboard and ticks the behaviour tree
    (BT-OPP, paper Fig. 2, or the OPP baseline) once; its get-target-position action asks the
    pursuer's ``GoalSelector`` for the goal: the target itself, or a VTB-T virtual target;
 3. turns the tree's outcome into a decision: the new path when a planner finished, else the
-   rest of the previous path (planner unfinished or failed, target lost), else hold.
+   rest of the previous path (planner unfinished or failed, target lost), else hold. A belief
+   with no free cell at all is no error: the planners answer no_path and the tracker holds.
 
 The belief of BT-OPP starts from the known-area obstacles the mission gives a real drone; the
 OPP baseline (paper §5.1) starts with no map at all, every cell free until sensed.
@@ -36,7 +39,8 @@ from companion.core.decision import (
     TickTrace,
 )
 from companion.core.goal_selection import GoalSelector
-from companion.core.grid import Cell, Grid, nearest_free_cell
+from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
+from companion.core.hearsay import HearsayLedger
 from companion.core.mission import AreaKind, Mission, MissionMaps, area_kinds, build_maps
 from companion.core.observation import Observation
 from companion.core.path_following import PathFollower, hold_point
@@ -108,6 +112,7 @@ class Pursuer:
         self._area_kinds = area_kinds(mission)
         # OPP flies with no prior map (paper §5.1); BT-OPP is told the known-area obstacles.
         self.belief = Grid.from_array(known) if self.method == "bt-opp" else Grid(width, height)
+        self.hearsay = HearsayLedger(self.belief)
         self.goals = GoalSelector(mission, sysid, self.belief)
         self._follower = PathFollower(
             self.belief, mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
@@ -197,18 +202,13 @@ class Pursuer:
             raise ValueError(f"observation for sysid {own.sysid} given to pursuer {self.sysid}")
         own_cell = (math.floor(own.x), math.floor(own.y))
 
-        sensed = [c for c in observation.sensed_cells if self.belief.in_bounds(c)]
-        changed = self.belief.apply_sensed(sensed)
-        if changed:
-            for slot in self._slots.values():
-                slot.notify(changed)
-        start = nearest_free_cell(self.belief, own_cell)
+        target = observation.target
+        changed, start = self._update_belief(observation, own_cell)
 
         ticked = self.tree.tick(observation, start)
         caught_by, choice, attempts = ticked.caught_by, ticked.choice, ticked.attempts
         if choice is not None:
             self._role = choice.role
-        target = observation.target
         in_area = target is not None and self._on_map(target.x, target.y)
         target_cell = (math.floor(target.x), math.floor(target.y)) if target is not None else None
 
@@ -264,6 +264,33 @@ class Pursuer:
         )
 
     # -- helpers ------------------------------------------------------------------------------
+
+    def _update_belief(self, observation: Observation, own_cell: Cell) -> tuple[list[Cell], Cell]:
+        """Apply own sensing, own free space and the peers' reports; the changed cells and the
+        start cell (the own cell moved onto a free cell; the own cell clamped onto the map when
+        no cell is free, so the planners answer no_path)."""
+        belief, hearsay = self.belief, self.hearsay
+        sensed = [c for c in observation.sensed_cells if belief.in_bounds(c)]
+        changed = belief.apply_sensed(sensed)
+        hearsay.own_blocked(sensed)
+        if observation.free_cells:
+            changed += hearsay.own_free(observation.free_cells)
+        start = find_free_cell(belief, own_cell)
+        if observation.reported_cells and start is not None:
+            target = observation.target
+            target_cell = (
+                find_free_cell(belief, (math.floor(target.x), math.floor(target.y)))
+                if target is not None
+                else None
+            )
+            changed += hearsay.apply_reports(
+                observation.reported_cells, own_cell, start, target_cell
+            )
+            start = find_free_cell(belief, own_cell)
+        if changed:
+            for slot in self._slots.values():
+                slot.notify(changed)
+        return changed, start if start is not None else clamp_cell(belief, own_cell)
 
     def _on_map(self, x: float, y: float) -> bool:
         return 0.0 <= x < self._width and 0.0 <= y < self._height

@@ -121,3 +121,65 @@ def cells_from_rays(
             continue
         cells.add(cell)
     return cells
+
+
+def free_cells_from_rays(
+    x: float,
+    y: float,
+    distances: Sequence[float | None],
+    max_range_cells: float,
+    increment_deg: float = INCREMENT_DEG,
+    angle_offset_deg: float = 0.0,
+    width: int | None = None,
+    height: int | None = None,
+    grid_line_tolerance_cells: float = GRID_LINE_TOLERANCE_CELLS,
+) -> set[Cell]:
+    """Cells the rays crossed before their hit (or, with no hit, within range): seen free.
+
+    The inverse of ``cells_from_rays`` for free space, with the same traversal as
+    ``cast_ray``. A cell counts only when the ray enters it more than
+    ``grid_line_tolerance_cells`` before the hit, so the hit cell itself never does; a ray
+    stops marking at the first crossing within that tolerance of a cell corner, where it
+    cannot tell which of the cells meeting there it went through. The own cell counts
+    (the vehicle is in it). Cells off the map (when the map size is given) are dropped;
+    negative or non-finite distances mark nothing but the own cell.
+    """
+    tol = grid_line_tolerance_cells
+    cells: set[Cell] = {(math.floor(x), math.floor(y))}
+    for i, distance in enumerate(distances):
+        if distance is None:
+            reach = max_range_cells
+        elif math.isfinite(distance) and distance >= 0:
+            reach = min(distance, max_range_cells) - tol
+        else:
+            continue
+        theta = math.radians(angle_offset_deg + i * increment_deg)
+        dx, dy = math.sin(theta), math.cos(theta)
+        cx, cy = math.floor(x), math.floor(y)
+        step_x = 1 if dx > 0 else -1
+        step_y = 1 if dy > 0 else -1
+        inf = math.inf
+        t_max_x = ((cx + (step_x > 0)) - x) / dx if abs(dx) > 1e-12 else inf
+        t_max_y = ((cy + (step_y > 0)) - y) / dy if abs(dy) > 1e-12 else inf
+        t_delta_x = abs(1.0 / dx) if abs(dx) > 1e-12 else inf
+        t_delta_y = abs(1.0 / dy) if abs(dy) > 1e-12 else inf
+        while True:
+            if abs(t_max_x - t_max_y) <= tol:
+                break  # through a corner: either neighbour may be the cell crossed
+            if t_max_x < t_max_y:
+                t = t_max_x
+                cx += step_x
+                t_max_x += t_delta_x
+            else:
+                t = t_max_y
+                cy += step_y
+                t_max_y += t_delta_y
+            if t >= reach:
+                break
+            bounded = width is not None and height is not None
+            if bounded and not (0 <= cx < (width or 0) and 0 <= cy < (height or 0)):
+                break  # a ray that left the map never comes back onto it
+            cells.add((cx, cy))
+    if width is not None and height is not None:
+        cells = {c for c in cells if 0 <= c[0] < width and 0 <= c[1] < height}
+    return cells

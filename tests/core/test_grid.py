@@ -11,6 +11,8 @@ from companion.core.grid import (
     STRAIGHT_COST,
     Cell,
     Grid,
+    connected,
+    find_free_cell,
     nearest_free_cell,
     octile_cells,
 )
@@ -133,3 +135,27 @@ def test_nearest_free_cell_on_a_full_grid_raises() -> None:
 def test_diagonal_extra_is_what_a_diagonal_adds_to_a_straight_move() -> None:
     assert octile_cells((0, 0), (3, 1)) == 3 * STRAIGHT_COST + DIAGONAL_EXTRA
     assert STRAIGHT_COST + DIAGONAL_EXTRA == DIAGONAL_COST
+
+
+def test_find_free_cell_is_none_on_a_full_grid_where_nearest_free_cell_raises() -> None:
+    full = Grid(3, 2, [(x, y) for x in range(3) for y in range(2)])
+    assert find_free_cell(full, (1, 1)) is None
+    with pytest.raises(ValueError, match="no free cell"):
+        nearest_free_cell(full, (1, 1))
+    assert find_free_cell(Grid(3, 2, [(0, 0)]), (-5, -5)) == (1, 0)
+
+
+@pytest.mark.parametrize(
+    ("blocked", "a", "b", "joined"),
+    [
+        pytest.param([], (0, 0), (3, 3), True, id="open"),
+        pytest.param([(2, y) for y in range(4)], (0, 0), (3, 3), False, id="full-wall"),
+        pytest.param([(2, y) for y in range(3)], (0, 0), (3, 3), True, id="wall-with-a-gap"),
+        pytest.param([(0, 1), (1, 0)], (0, 0), (1, 1), False, id="no-corner-cutting"),
+        pytest.param([(3, 3)], (0, 0), (3, 3), False, id="blocked-end"),
+    ],
+)
+def test_connected_follows_the_planners_moves(
+    blocked: list[Cell], a: Cell, b: Cell, joined: bool
+) -> None:
+    assert connected(Grid(4, 4, blocked), a, b) is joined

@@ -10,7 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.core.grid import Grid
-from companion.core.sensing import SECTORS, cast_ray, cast_rays, cells_from_rays
+from companion.core.sensing import (
+    SECTORS,
+    cast_ray,
+    cast_rays,
+    cells_from_rays,
+    free_cells_from_rays,
+)
 
 
 @pytest.mark.parametrize(
@@ -98,3 +104,33 @@ def test_a_hit_beside_a_corner_never_marks_the_free_neighbour() -> None:
     y_face = 5.05 - t * math.cos(theta)
     distance = cast_ray(grid, x, y_face, bearing_deg, 6.0)
     assert cells_from_rays(x, y_face, [distance], angle_offset_deg=bearing_deg) == {(5, 5)}
+
+
+def test_free_cells_are_the_cells_a_ray_crossed_before_its_hit() -> None:
+    grid = Grid(20, 20, [(5, 8)])
+    north = [cast_ray(grid, 5.5, 5.5, 0.0, 5.0)]
+    free = free_cells_from_rays(5.5, 5.5, north, 5.0, increment_deg=360.0)
+    assert free == {(5, 5), (5, 6), (5, 7)}
+
+
+def test_a_ray_with_no_hit_frees_its_cells_up_to_range_and_on_the_map() -> None:
+    free = free_cells_from_rays(1.5, 1.5, [None], 3.0, increment_deg=360.0, width=3, height=3)
+    assert free == {(1, 1), (1, 2)}
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    obstacles=st.sets(st.tuples(st.integers(0, 11), st.integers(0, 11)), max_size=40),
+    fx=st.floats(0.05, 0.95),
+    fy=st.floats(0.05, 0.95),
+)
+def test_no_scan_frees_a_blocked_cell(
+    obstacles: set[tuple[int, int]], fx: float, fy: float
+) -> None:
+    obstacles.discard((6, 6))
+    grid = Grid(12, 12, obstacles)
+    x, y = 6 + fx, 6 + fy
+    rays = [round(d, 2) if d is not None else None for d in cast_rays(grid, x, y, 6.0)]
+    free = free_cells_from_rays(x, y, rays, 6.0, width=12, height=12)
+    assert not any(grid.is_blocked(c) for c in free)
+    assert not free & cells_from_rays(x, y, rays, width=12, height=12)
