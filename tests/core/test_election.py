@@ -76,3 +76,13 @@ def test_a_claim_by_an_unknown_tracker_is_ignored() -> None:
     election = MainHunterElection()
     positions = {3: (5.0, 5.0), 4: (9.5, 5.0)}
     assert election.elect(positions, TARGET, claim(2, step=0), step=0) == 4
+
+
+def test_the_election_remembers_whom_it_elected_for_as_long_as_an_assignment_is_fresh() -> None:
+    election = MainHunterElection()
+    election.elect({2: (9.0, 5.0), 3: (0.0, 5.0)}, TARGET, None, step=0)
+    for step in range(1, VT_ASSIGNMENT_MAX_AGE_STEPS + 2):
+        election.elect({2: (0.0, 5.0), 3: (9.0, 5.0)}, TARGET, None, step=step)
+    assert election.elected_since(3, 1)
+    assert not election.elected_since(2, 0)  # elected at step 0, forgotten since
+    assert not election.elected_since(3, VT_ASSIGNMENT_MAX_AGE_STEPS + 2)
