@@ -79,7 +79,7 @@ class HearsayLedger:
         """
         belief = self._belief
         changed: list[Cell] = []
-        reachable = target is not None and connected(belief, start, target)
+        reachable: bool | None = None  # before any report of this call; found when needed
         for report in sorted(reports, key=lambda r: r.reporter):
             batch: list[Cell] = []
             for cell in report.cells:
@@ -91,9 +91,11 @@ class HearsayLedger:
                     self.drops["seen_free"] += 1
                 else:
                     batch.append(cell)
-            newly = belief.set_blocked(batch)
-            if not newly:
+            if not batch:
                 continue
+            if reachable is None:
+                reachable = target is not None and connected(belief, start, target)
+            newly = belief.set_blocked(batch)
             if reachable and target is not None and not connected(belief, start, target):
                 belief.set_blocked(newly, blocked=False)
                 self.drops["disconnects"] += len(newly)

@@ -59,12 +59,24 @@ def _obs(
     )
 
 
-def test_a_reported_wall_between_us_and_the_target_is_refused(pursuers: list[Pursuer]) -> None:
+EVERY_CELL = tuple((x, y) for x in range(WIDTH) for y in range(HEIGHT))
+
+
+@pytest.mark.parametrize(
+    ("cells", "refused"),
+    [
+        pytest.param(WALL, HEIGHT, id="a-wall-across"),
+        pytest.param(EVERY_CELL, WIDTH * HEIGHT - 1, id="every-cell"),  # bar our own
+    ],
+)
+def test_reports_that_cut_us_off_from_the_target_are_refused(
+    pursuers: list[Pursuer], cells: tuple[Cell, ...], refused: int
+) -> None:
     pursuer = _pursuer(pursuers)
-    decision = pursuer.tick(_obs(0, reported=(ReportedCells(3, WALL),)))
+    decision = pursuer.tick(_obs(0, reported=(ReportedCells(3, cells),)))
     assert decision.plan_status is PlanStatus.OK
     assert pursuer.belief.blocked_count() == 0
-    assert pursuer.hearsay.drops == {"disconnects": HEIGHT}
+    assert pursuer.hearsay.drops["disconnects"] == refused
 
 
 def test_a_reported_cell_our_sensor_sees_free_is_cleared_for_every_planner(
