@@ -138,7 +138,7 @@ def free_cells_from_rays(
 
     The inverse of ``cells_from_rays`` for free space, with the same traversal as
     ``cast_ray``. A cell counts only when the ray enters it more than
-    ``grid_line_tolerance_cells`` before the hit, so the hit cell itself never does; a ray
+    ``grid_line_tolerance_cells`` before the hit, and the cell holding the hit never does; a ray
     stops marking at the first crossing within that tolerance of a cell corner, where it
     cannot tell which of the cells meeting there it went through. The own cell counts
     (the vehicle is in it). Cells off the map (when the map size is given) are dropped;
@@ -163,6 +163,13 @@ def free_cells_from_rays(
         t_max_y = ((cy + (step_y > 0)) - y) / dy if abs(dy) > 1e-12 else inf
         t_delta_x = abs(1.0 / dx) if abs(dx) > 1e-12 else inf
         t_delta_y = abs(1.0 / dy) if abs(dy) > 1e-12 else inf
+        # the cell holding a hit is never free, wherever in it the hit lies (a real sensor's
+        # hits are not on cell faces)
+        hit_cell = (
+            (math.floor(x + dx * distance), math.floor(y + dy * distance))
+            if distance is not None
+            else None
+        )
         while True:
             if abs(t_max_x - t_max_y) <= tol:
                 break  # through a corner: either neighbour may be the cell crossed
@@ -179,6 +186,8 @@ def free_cells_from_rays(
             bounded = width is not None and height is not None
             if bounded and not (0 <= cx < (width or 0) and 0 <= cy < (height or 0)):
                 break  # a ray that left the map never comes back onto it
+            if (cx, cy) == hit_cell:
+                break
             cells.add((cx, cy))
     if width is not None and height is not None:
         cells = {c for c in cells if 0 <= c[0] < width and 0 <= c[1] < height}

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.core.grid import Cell
-from companion.core.sensing import cells_from_rays
+from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.errors import ProtocolError
 from companion.mavlink_facts import (
     ADSB_FLAGS_VALID_ALTITUDE,
@@ -46,6 +46,8 @@ class ObstacleScan:
         free_rays: rays that reported "no obstacle" (max_distance + 1).
         unknown_rays: rays that reported nothing usable (UINT16_MAX or below min_distance).
         time_s: receive time on the adapter's monotonic clock.
+        free_cells: cells the rays crossed before their hit, or within range with none: seen
+            free (they clear obstacles that only peers reported).
     """
 
     cells: frozenset[Cell]
@@ -53,6 +55,7 @@ class ObstacleScan:
     free_rays: int
     unknown_rays: int
     time_s: float
+    free_cells: frozenset[Cell] = frozenset()
 
 
 #: A scan stamped further than this from the last position sample is not corrected.
@@ -111,16 +114,21 @@ def obstacle_scan(
         raise UnusableMessage("unsupported_frame")
     cm_per_cell = frame.cell_m * 100.0
     distances: list[float | None] = []
+    # what each ray saw free: up to its hit, to the range with no hit, nothing when unknown
+    seen_free: list[float | None] = []
     free = unknown = 0
     for d_cm in msg.distances:
         if d_cm == UINT16_MAX or d_cm < msg.min_distance:
             distances.append(None)
+            seen_free.append(0.0)
             unknown += 1
         elif d_cm > msg.max_distance:
             distances.append(None)  # max_distance + 1 is the wire's "nothing there"
+            seen_free.append(None)
             free += 1
         else:
             distances.append(d_cm / cm_per_cell)
+            seen_free.append(d_cm / cm_per_cell)
     x, y = frame.ned_to_point(scan_position(state, msg.time_usec))
     cells = cells_from_rays(
         x,
@@ -131,7 +139,17 @@ def obstacle_scan(
         width=frame.width,
         height=frame.height,
     )
-    return ObstacleScan(frozenset(cells), (x, y), free, unknown, now_s)
+    free_cells = free_cells_from_rays(
+        x,
+        y,
+        seen_free,
+        msg.max_distance / cm_per_cell,
+        increment_deg=increment_deg,
+        angle_offset_deg=offset_deg,
+        width=frame.width,
+        height=frame.height,
+    )
+    return ObstacleScan(frozenset(cells), (x, y), free, unknown, now_s, frozenset(free_cells))
 
 
 @dataclass(frozen=True, slots=True)

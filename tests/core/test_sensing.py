@@ -134,3 +134,12 @@ def test_no_scan_frees_a_blocked_cell(
     free = free_cells_from_rays(x, y, rays, 6.0, width=12, height=12)
     assert not any(grid.is_blocked(c) for c in free)
     assert not free & cells_from_rays(x, y, rays, width=12, height=12)
+
+
+def test_a_hit_inside_a_cell_never_makes_that_cell_free() -> None:
+    # a real sensor's hit lands anywhere in the obstacle's cell, not only on its face
+    distances: list[float | None] = [0.0] * 72
+    distances[18] = 2.0  # due East from (5.5, 5.5): the hit at x = 7.5, inside cell (7, 5)
+    free = free_cells_from_rays(5.5, 5.5, distances, 6.0)
+    assert (7, 5) not in free
+    assert {(5, 5), (6, 5)} <= free

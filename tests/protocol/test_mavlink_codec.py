@@ -312,6 +312,19 @@ def test_body_frame_rotates_by_heading_and_increment_f_wins() -> None:
     scan = obstacle_scan(_decode_one(_pack(msg)), _state_at(5.5, 5.5, heading_deg=90.0), FRAME, 0.0)
     assert scan.cells == {(7, 5)}  # ahead = East when heading 90°
     assert scan.unknown_rays == 71
+    # the one ray that saw something saw the cell before its hit free; unknown rays see nothing
+    assert scan.free_cells == {(5, 5), (6, 5)}
+
+
+def test_a_scan_sees_free_what_its_rays_crossed_and_never_a_blocked_cell() -> None:
+    blocked = {(8, y0) for y0 in range(20)}
+    rays = cast_rays(Grid(30, 20, blocked), 5.5, 5.5, max_range_cells=6.0)
+    msg = VEHICLE.obstacle_distance_encode(
+        0, 0, _wire(rays, 6.0), 5, 0, round(6.0 * 500), 0.0, 0.0, mavlink.MAV_FRAME_LOCAL_NED
+    )
+    scan = obstacle_scan(_decode_one(_pack(msg)), _state_at(5.5, 5.5), FRAME, now_s=3.0)
+    assert {(6, 5), (7, 5), (5, 9)} <= scan.free_cells
+    assert not scan.free_cells & blocked
 
 
 @pytest.mark.parametrize(
