@@ -1,8 +1,11 @@
-"""The dependency rule of DESIGN §3, checked on the source with an AST walk.
+"""The dependency rule of docs/architecture.md §3, checked on the source with an AST walk.
 
-- ``companion.core`` imports nothing that does I/O.
-- ``companion`` never imports ``sitl_mock``.
-- ``sitl_mock`` imports ``companion.core`` only, never ``companion.protocol``/``adapters``.
+- ``companion.core`` imports nothing that does I/O and reads no clock.
+- ``companion.protocol`` imports no asyncio, sockets or MQTT client; ``companion.adapters`` never
+  imports the flight; ``companion.mavlink_facts`` imports nothing of the project.
+- ``companion`` never imports ``sitl_mock``; ``sitl_mock`` imports only ``companion.core``,
+  ``companion.mavlink_facts`` and ``companion.processes``.
+- ``tools`` and ``tests`` never import each other (the tools' own tests aside).
 """
 
 from __future__ import annotations
@@ -87,9 +90,54 @@ def test_companion_never_imports_sitl_mock() -> None:
     assert _violations("companion", {"sitl_mock"}) == []
 
 
-def test_sitl_mock_uses_only_the_pure_core_of_companion() -> None:
-    forbidden = {"companion.protocol", "companion.adapters", "companion.app", "companion.cli"}
-    assert _violations("sitl_mock", forbidden) == []
+#: What sitl_mock may use of companion: the brain under test and the mission schema, the pure
+#: MAVLink facts (mode tables, numbers) and the process helpers its harness launches with.
+SITL_MOCK_MAY_IMPORT = ("companion.core", "companion.mavlink_facts", "companion.processes")
+
+
+def _companion_imports_outside(package: str, allowed: tuple[str, ...]) -> list[str]:
+    out = []
+    for path in sorted((ROOT / package.replace(".", "/")).rglob("*.py")):
+        for line, name in _imports(path):
+            if name == "companion" or name.startswith("companion."):
+                if not any(name == a or name.startswith(a + ".") for a in allowed):
+                    out.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
+    return out
+
+
+def test_sitl_mock_uses_only_the_core_the_mavlink_facts_and_the_process_helpers() -> None:
+    # the mock speaks MAVLink with its own code, so the wire between them is really tested
+    assert _companion_imports_outside("sitl_mock", SITL_MOCK_MAY_IMPORT) == []
+
+
+def test_the_protocol_layer_does_no_io() -> None:
+    forbidden = {"asyncio", "socket", "aiomqtt", "amqtt", "threading", "subprocess"}
+    forbidden |= {"companion.adapters", "companion.flight", "companion.app", "companion.cli"}
+    assert _violations("companion.protocol", forbidden) == []
+
+
+def test_adapters_never_import_the_flight() -> None:
+    forbidden = {"companion.flight", "companion.app", "companion.cli"}
+    assert _violations("companion.adapters", forbidden) == []
+
+
+def test_the_mavlink_facts_import_nothing_of_the_project() -> None:
+    names = [name for _, name in _imports(ROOT / "companion/mavlink_facts.py")]
+    assert [n for n in names if n.startswith(("companion", "pymavlink", "sitl_mock"))] == []
+
+
+def test_the_allow_list_catches_a_violation(tmp_path: Path) -> None:
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "bad.py").write_text("from companion.protocol.topics import Topics\n")
+    (pkg / "good.py").write_text("from companion.core.grid import Grid\n")
+    found = {
+        path.name
+        for path in pkg.glob("*.py")
+        for _, name in _imports(path)
+        if not any(name.startswith(a) for a in SITL_MOCK_MAY_IMPORT)
+    }
+    assert found == {"bad.py"}
 
 
 @pytest.mark.parametrize(
