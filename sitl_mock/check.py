@@ -22,12 +22,8 @@ import numpy as np
 from pydantic import ValidationError
 
 from companion.core.geometry import Point
-from companion.core.mission import (
-    ConfigError,
-    Mission,
-    load_mission,
-    shipped_missions_dir,
-)
+from companion.core.mission import ConfigError, Mission
+from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_cells
 from sitl_mock.run import TRUTH_SOURCE
 

@@ -33,7 +33,8 @@ import numpy as np
 from pydantic import ValidationError
 
 from companion.core.grid import Grid
-from companion.core.mission import ConfigError, Mission, load_mission, resolve_mission_path
+from companion.core.mission import ConfigError, Mission
+from companion.core.mission_loader import load_mission, resolve_mission_path
 from companion.core.outcome import Outcome
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings, UavResult

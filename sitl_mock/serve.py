@@ -35,7 +35,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from companion.core.mission import ConfigError, load_mission
+from companion.core.mission import ConfigError
+from companion.core.mission_loader import load_mission
 from sitl_mock.clock import Clock
 from sitl_mock.endpoint import VehicleEndpoint
 from sitl_mock.mav_numbers import Flavour

@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from companion.core.mission import ConfigError, Mission, load_mission
+from companion.core.mission import ConfigError, Mission
+from companion.core.mission_loader import load_mission
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

@@ -25,7 +25,8 @@ from typing import Any, Literal
 
 from companion.core.geometry import Point as Point
 from companion.core.grid import Cell, Grid
-from companion.core.mission import Mission, MissionMaps, build_maps
+from companion.core.mission import Mission
+from companion.core.mission_maps import MissionMaps, build_maps
 from companion.core.outcome import Outcome
 from companion.core.sensing import cast_rays
 from sitl_mock.kinematics import fly, track_target, track_vehicle

@@ -75,7 +75,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import GridFrame
 from companion.core.grid import Cell
-from companion.core.mission import Mission, parse_mission
+from companion.core.mission import Mission
+from companion.core.mission_loader import parse_mission
 from companion.protocol.mavlink_codec import target_sighting
 
 REPO = Path(__file__).resolve().parents[1]

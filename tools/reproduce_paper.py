@@ -61,7 +61,7 @@ def tracker_starts(n: int, target_y: int, x: int, height: int) -> list[list[int]
 
 def build_mission(config: Config) -> Any:
     """The mission of one configuration: the paper map with the starts and options set."""
-    from companion.core.mission import load_mission
+    from companion.core.mission_loader import load_mission
 
     base = load_mission(BASE_MISSION)
     target_y = base.target.start[1]
@@ -355,7 +355,7 @@ def plot_all(rows: list[dict[str, Any]], out: Path) -> list[Path]:
 
 def figure4(out: Path) -> dict[str, Any]:
     """Fig. 4: the same mission flown by BT-OPP and by OPP, one tracker, equal speed."""
-    from companion.core.mission import load_mission
+    from companion.core.mission_loader import load_mission
     from sitl_mock.lockstep import run_lockstep, write_run
 
     results = {}

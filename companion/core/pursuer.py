@@ -37,7 +37,8 @@ from companion.core.decision import (
 )
 from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Cell, Grid, nearest_free_cell
-from companion.core.mission import AreaKind, Mission, MissionMaps, area_kinds, build_maps
+from companion.core.mission import AreaKind, Mission
+from companion.core.mission_maps import MissionMaps, area_kinds, build_maps
 from companion.core.observation import Observation
 from companion.core.path_following import PathFollower, hold_point
 from companion.core.planner_slot import PlannerSlot

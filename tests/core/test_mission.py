@@ -7,16 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.core.mission import (
-    ConfigError,
-    Mission,
-    build_maps,
+from companion.core.mission import ConfigError, Mission
+from companion.core.mission_loader import (
     load_mission,
     parse_mission,
     resolve_mission_path,
     shipped_mission_names,
     shipped_missions_dir,
 )
+from companion.core.mission_maps import build_maps
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))

@@ -7,7 +7,8 @@ import json
 import pytest
 
 from companion.core.grid import Grid
-from companion.core.mission import Mission, parse_mission
+from companion.core.mission import Mission
+from companion.core.mission_loader import parse_mission
 from companion.core.recorder import RunRecorder
 
 MISSION = """

@@ -11,7 +11,8 @@ import pytest
 
 from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.core.geometry import LocalNED
-from companion.core.mission import Mission, load_mission, shipped_missions_dir
+from companion.core.mission import Mission
+from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.pursuer import Decision
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from companion.core.mission import load_mission
+from companion.core.mission_loader import load_mission
 from companion.core.result import RunResult, RunTimings
 from sitl_mock.check import Report, check_run
 from sitl_mock.cli import main

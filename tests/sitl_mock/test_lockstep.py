@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.core.mission import load_mission, parse_mission
+from companion.core.mission_loader import load_mission, parse_mission
 from companion.core.result import SCHEMA
 from sitl_mock.check import check_run
 from sitl_mock.lockstep import run_lockstep, target_route_preview, write_run

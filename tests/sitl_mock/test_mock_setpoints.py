@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl_mock_testkit import write_small_mission
 
 from companion.core.geometry import GridFrame, LocalNED
-from companion.core.mission import load_mission
+from companion.core.mission_loader import load_mission
 from sitl_mock.setpoints import (
     SetpointRejected,
     check_type_mask,

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from sitl_mock_testkit import MISSIONS
 
 from companion.core.grid import Grid
-from companion.core.mission import ConfigError, Mission, load_mission, parse_mission_dict
+from companion.core.mission import ConfigError, Mission, parse_mission_dict
+from companion.core.mission_loader import load_mission
 from companion.core.sensing import cast_rays
 from sitl_mock.world import World
 

@@ -1,0 +1,165 @@
+"""Cross-key rules of a mission that single-field bounds cannot state, and the bounds they use.
+
+``mission_problems`` yields ``(dotted key, reason)`` for each broken rule of an already
+field-validated mission, cheapest and most fundamental first: the map's size against the memory
+budget, the areas tiling the map, every start and waypoint on the map, the trackers' sysids and
+start cells, and no start on an explicit obstacle. Generated obstacles never cover a start (the
+generator keeps clear of them), so no rule here needs the built map, nor numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from companion.core.mission import AreaSpec, Mission
+
+#: MAVLink system id of the target; no tracker may use it.
+TARGET_SYSID = 1
+MAX_SEED = 2**32 - 1
+#: Memory one companion may spend on the structures that grow with the map, MiB.
+MAP_MEMORY_BUDGET_MIB = 256
+#: Worst case per cell, measured with tracemalloc on planners that expanded every free cell of a
+#: map (the goal walled off): I-ARA* 171 B, MT-D* Lite 92 B, A* 92 B; BT-OPP holds I-ARA* and
+#: MT-D* Lite (Straight keeps no per-cell state), plus the belief grid and the truth and known
+#: masks at 1 B each; rounded up.
+MAP_BYTES_PER_CELL = 300
+#: Largest ``map.width * map.height`` (894 784 cells): the budget over the per-cell cost.
+MAX_MAP_CELLS = MAP_MEMORY_BUDGET_MIB * 2**20 // MAP_BYTES_PER_CELL
+
+Problem = tuple[str, str]
+
+
+def mission_problems(m: Mission) -> Iterator[Problem]:
+    """The broken cross-key rules of ``m``, in a fixed order; callers report the first."""
+    width, height = m.map.width, m.map.height
+    if width * height > MAX_MAP_CELLS:
+        yield (
+            "map",
+            f"width x height = {width} x {height} = {width * height} cells; at most "
+            f"{MAX_MAP_CELLS} ({MAP_MEMORY_BUDGET_MIB} MiB at {MAP_BYTES_PER_CELL} B per cell)",
+        )
+    yield from _area_problems(m)
+    yield from _route_problems(m)
+    yield from _pursuer_problems(m)
+    yield from _obstacle_problems(m)
+
+
+def _in_map(cell: tuple[int, int], width: int, height: int) -> bool:
+    return 0 <= cell[0] < width and 0 <= cell[1] < height
+
+
+def _rows_origin(area: AreaSpec) -> tuple[int, int]:
+    return area.rows_origin if area.rows_origin is not None else (area.x[0], 0)
+
+
+def _area_problems(m: Mission) -> Iterator[Problem]:
+    width, height = m.map.width, m.map.height
+    expected_x0 = 0
+    for i, area in enumerate(m.map.areas):
+        key = f"map.areas[{i}]"
+        x0, x1 = area.x
+        if x1 > width:
+            yield f"{key}.x", f"end {x1} > map.width {width}"
+        if x0 >= x1:
+            yield f"{key}.x", f"start {x0} must be < end {x1}"
+        if x0 != expected_x0:
+            yield f"{key}.x", f"start {x0} leaves a gap or overlap: expected {expected_x0}"
+        expected_x0 = x1
+        has_obstacles = bool(area.cells or area.rows or area.generator)
+        if area.kind == "open" and has_obstacles:
+            yield key, "an open area cannot have obstacles"
+        for j, cell in enumerate(area.cells):
+            if not (x0 <= cell[0] < x1 and 0 <= cell[1] < height):
+                yield (
+                    f"{key}.cells[{j}]",
+                    f"cell {list(cell)} is outside the area's columns {x0}..{x1 - 1}",
+                )
+        if area.rows:
+            ox, oy = _rows_origin(area)
+            top_y = oy + len(area.rows) - 1
+            if top_y >= height or oy < 0:
+                yield f"{key}.rows", f"{len(area.rows)} rows from y={oy} exceed map.height {height}"
+            for j, row in enumerate(area.rows):
+                if set(row) - {".", "#"}:
+                    yield f"{key}.rows[{j}]", "rows may only contain '.' (free) and '#' (blocked)"
+                if ox < x0 or ox + len(row) > x1:
+                    yield (
+                        f"{key}.rows[{j}]",
+                        f"row spans x={ox}..{ox + len(row) - 1}, outside the area's columns {x0}..{x1 - 1}",
+                    )
+        if area.generator is not None and area.generator.min_size > area.generator.max_size:
+            yield f"{key}.generator.min_size", "min_size must be <= max_size"
+    if expected_x0 != width and all(a.x[1] <= width for a in m.map.areas):
+        yield "map.areas", f"areas end at x={expected_x0} but map.width is {width}"
+
+
+def _route_problems(m: Mission) -> Iterator[Problem]:
+    width, height = m.map.width, m.map.height
+    if not _in_map(m.target.start, width, height):
+        yield "target.start", f"cell {list(m.target.start)} is outside the {width}x{height} map"
+    route = m.target.route
+    for j, wp in enumerate(route.waypoints):
+        if not _in_map(wp, width, height):
+            yield f"target.route.waypoints[{j}]", f"cell {list(wp)} is outside the map"
+    if route.kind == "waypoints" and not route.waypoints:
+        yield "target.route.waypoints", "a waypoints route needs at least one waypoint"
+    if route.exit_y is not None and not 0 <= route.exit_y < height:
+        yield "target.route.exit_y", f"{route.exit_y} is outside 0..{height - 1}"
+
+
+def _pursuer_problems(m: Mission) -> Iterator[Problem]:
+    width, height = m.map.width, m.map.height
+    p = m.pursuers
+    if p.sysids is not None:
+        if len(p.sysids) != p.count:
+            yield "pursuers.sysids", f"{len(p.sysids)} sysids for count = {p.count}"
+        first_use: dict[int, int] = {}
+        for j, sysid in enumerate(p.sysids):
+            if sysid == TARGET_SYSID:
+                yield (
+                    f"pursuers.sysids[{j}]",
+                    f"sysid {sysid} is reserved for the target; trackers use 2..255",
+                )
+            if sysid in first_use:
+                yield (
+                    f"pursuers.sysids[{j}]",
+                    f"sysid {sysid} is also pursuers.sysids[{first_use[sysid]}]: sysids must be unique",
+                )
+            first_use.setdefault(sysid, j)
+    if len(p.starts) != p.count:
+        yield "pursuers.starts", f"{len(p.starts)} starts for count = {p.count}"
+    first_start: dict[tuple[int, int], int] = {}
+    for j, start in enumerate(p.starts):
+        if not _in_map(start, width, height):
+            yield f"pursuers.starts[{j}]", f"cell {list(start)} is outside the {width}x{height} map"
+        if start in first_start:
+            yield (
+                f"pursuers.starts[{j}]",
+                f"cell {list(start)} is also pursuers.starts[{first_start[start]}]: "
+                "each tracker needs its own start cell",
+            )
+        first_start.setdefault(start, j)
+
+
+def _explicit_obstacles(m: Mission) -> set[tuple[int, int]]:
+    """The obstacle cells written in the file (``cells`` and ``rows``), not the generated ones."""
+    blocked: set[tuple[int, int]] = set()
+    for area in m.map.areas:
+        blocked.update(area.cells)
+        if area.rows:
+            ox, oy = _rows_origin(area)
+            # Rows are written as seen on a map: the first string is the northernmost row.
+            for j, row in enumerate(reversed(area.rows)):
+                blocked.update((ox + k, oy + j) for k, ch in enumerate(row) if ch == "#")
+    return blocked
+
+
+def _obstacle_problems(m: Mission) -> Iterator[Problem]:
+    blocked = _explicit_obstacles(m)
+    starts = [("target.start", m.target.start)]
+    starts += [(f"pursuers.starts[{j}]", s) for j, s in enumerate(m.pursuers.starts)]
+    for key, cell in starts:
+        if cell in blocked:
+            yield key, f"cell {list(cell)} is an obstacle"
