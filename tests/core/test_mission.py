@@ -1,10 +1,9 @@
-"""Mission files: every shipped mission loads; bad input names the file and the dotted key."""
+"""The mission schema: every shipped mission loads; bad input names the file and the dotted key."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from companion.core.mission import ConfigError, Mission
@@ -15,7 +14,6 @@ from companion.core.mission_loader import (
     shipped_mission_names,
     shipped_missions_dir,
 )
-from companion.core.mission_maps import build_maps
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))
@@ -44,22 +42,6 @@ start = [3, 5]
 count = 1
 starts = [[0, 5]]
 """
-
-
-@pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
-def test_every_shipped_mission_loads_and_builds(path: Path) -> None:
-    mission = load_mission(path)
-    maps = build_maps(mission)
-    assert maps.truth.shape == (mission.map.height, mission.map.width)
-    assert len(maps.area_kinds) == mission.map.width
-    # Trackers are only told about obstacles in known areas.
-    for x, kind in enumerate(maps.area_kinds):
-        if kind != "known":
-            assert not maps.known[:, x].any()
-        if kind == "open":
-            assert not maps.truth[:, x].any()
-    for start in mission.pursuers.starts:
-        assert not maps.truth[start[1], start[0]]
 
 
 def test_at_least_the_documented_missions_ship() -> None:
@@ -91,40 +73,6 @@ def test_readme_documents_every_key() -> None:
     )
     missing = [k for k in expected if f"`{k}`" not in readme]
     assert missing == []
-
-
-def test_layers_from_cells_rows_and_generator() -> None:
-    mission = parse_mission(MINIMAL, source="t.toml")
-    maps = build_maps(mission)
-    assert maps.truth[2, 9]
-    assert maps.truth[2, 10]
-    # rows are written north first: the first string is y = 1, its '#' at x = 8 + 2.
-    assert maps.truth[1, 10]
-    assert maps.known[2, 9]
-    assert maps.known[1, 10]
-    hidden = maps.hidden
-    assert hidden[:, 14:].sum() > 0
-    assert not hidden[:, :14].any()
-    assert maps.area_at(0) == "open"
-    assert maps.area_at(8) == "known"
-    assert maps.area_at(19) == "unknown"
-    assert maps.area_at(20) is None
-
-
-def test_generator_is_deterministic_and_seeded() -> None:
-    a = build_maps(parse_mission(MINIMAL)).truth
-    b = build_maps(parse_mission(MINIMAL)).truth
-    assert np.array_equal(a, b)
-    other = build_maps(parse_mission(MINIMAL.replace("seed = 5", "seed = 6"))).truth
-    assert not np.array_equal(a, other)
-
-
-def test_generator_density_is_close_to_requested() -> None:
-    mission = load_mission(ROOT / "mission_configs" / "three_areas.toml")
-    maps = build_maps(mission)
-    known_cols = [x for x, k in enumerate(maps.area_kinds) if k == "known"]
-    density = maps.truth[:, known_cols].mean()
-    assert 0.18 <= density <= 0.26
 
 
 @pytest.mark.parametrize(
