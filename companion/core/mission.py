@@ -6,10 +6,11 @@ are raised as ``ConfigError`` naming the source and the dotted key, for example
 ``three_areas.toml: map.areas[1].x: end 130 > map.width 120``.
 
 Numbers are strict (``altitude_m = "12"`` is an error, not 12.0) and bounded, so that a file that
-validates can be flown (``companion.core.mission_checks.MAX_MAP_CELLS`` is the map budget). This module and
-``companion.core.mission_checks`` import only the standard library and pydantic, so a command can
-reject a bad file before it pays for numpy and the rest (``companion.core.mission_loader`` reads
-files; ``companion.core.mission_maps`` builds the map layers).
+validates can be flown (``companion.core.mission_checks.MAX_MAP_CELLS`` is the map budget).
+This module and ``companion.core.mission_checks`` import only the standard library and pydantic,
+so a command can reject a bad file before it pays for numpy and the rest
+(``companion.core.mission_loader`` reads files; ``companion.core.mission_maps`` builds the map
+layers).
 """
 
 from __future__ import annotations
@@ -32,18 +33,28 @@ Method = Literal["bt-opp", "opp"]
 class ConfigError(ValueError):
     """A mission (or other config) file is invalid.
 
+    The message is always one line: a key or reason taken from the file (a quoted TOML key may
+    hold a newline) is shown with escapes, and a key longer than ``KEY_LIMIT`` is cut.
+
     Attributes:
         source: the file (or a label for in-memory text).
         key: dotted path of the offending key, e.g. ``map.areas[1].x``; empty for file-level errors.
         reason: what is wrong, in words.
     """
 
+    KEY_LIMIT = 100
+
     def __init__(self, source: str, key: str, reason: str) -> None:
         self.source = source
-        self.key = key
-        self.reason = reason
-        where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {reason}")
+        key = _escaped(key)
+        self.key = key if len(key) <= self.KEY_LIMIT else key[: self.KEY_LIMIT - 3] + "..."
+        self.reason = _escaped(reason)
+        where = f"{source}: {self.key}" if self.key else source
+        super().__init__(f"{where}: {self.reason}")
+
+
+def _escaped(text: str) -> str:
+    return text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
 
 
 class _Frozen(BaseModel):

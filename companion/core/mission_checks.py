@@ -2,8 +2,8 @@
 
 ``mission_problems`` yields ``(dotted key, reason)`` for each broken rule of an already
 field-validated mission, cheapest and most fundamental first: the map's size against the memory
-budget, the areas tiling the map, every start and waypoint on the map, the trackers' sysids and
-start cells, and no start on an explicit obstacle. Generated obstacles never cover a start (the
+budget, the areas tiling the map, the generators' work, every start and waypoint on the map, the
+trackers' sysids and start cells, and no start on an explicit obstacle. Generated obstacles never cover a start (the
 generator keeps clear of them), so no rule here needs the built map, nor numpy.
 """
 
@@ -28,6 +28,11 @@ MAP_BYTES_PER_CELL = 300
 #: Largest ``map.width * map.height`` (894 784 cells): the budget over the per-cell cost.
 MAX_MAP_CELLS = MAP_MEMORY_BUDGET_MIB * 2**20 // MAP_BYTES_PER_CELL
 
+#: Most rectangles the generators may place in all, estimated from density and mean side:
+#: ``build_maps`` draws them one by one (about 60 µs each), and a companion builds its maps
+#: before it connects. 1x1 rectangles at density 0.6 over 890 000 cells took 21 s.
+MAX_GENERATED_RECTANGLES = 50_000
+
 Problem = tuple[str, str]
 
 
@@ -41,6 +46,7 @@ def mission_problems(m: Mission) -> Iterator[Problem]:
             f"{MAX_MAP_CELLS} ({MAP_MEMORY_BUDGET_MIB} MiB at {MAP_BYTES_PER_CELL} B per cell)",
         )
     yield from _area_problems(m)
+    yield from _generator_problems(m)
     yield from _route_problems(m)
     yield from _pursuer_problems(m)
     yield from _obstacle_problems(m)
@@ -89,10 +95,31 @@ def _area_problems(m: Mission) -> Iterator[Problem]:
                         f"{key}.rows[{j}]",
                         f"row spans x={ox}..{ox + len(row) - 1}, outside the area's columns {x0}..{x1 - 1}",
                     )
-        if area.generator is not None and area.generator.min_size > area.generator.max_size:
-            yield f"{key}.generator.min_size", "min_size must be <= max_size"
+        gen = area.generator
+        if gen is not None and gen.min_size > gen.max_size:
+            yield f"{key}.generator.min_size", f"{gen.min_size} must be <= max_size {gen.max_size}"
     if expected_x0 != width and all(a.x[1] <= width for a in m.map.areas):
         yield "map.areas", f"areas end at x={expected_x0} but map.width is {width}"
+
+
+def _generator_problems(m: Mission) -> Iterator[Problem]:
+    total = 0.0
+    for i, area in enumerate(m.map.areas):
+        gen = area.generator
+        if gen is None:
+            continue
+        cells = (area.x[1] - area.x[0]) * m.map.height
+        mean_side = (gen.min_size + gen.max_size) / 2
+        rectangles = gen.density * cells / mean_side**2
+        total += rectangles
+        if total > MAX_GENERATED_RECTANGLES:
+            so_far = f", {total:.0f} with the areas before" if total > rectangles else ""
+            yield (
+                f"map.areas[{i}].generator",
+                f"density {gen.density} of {cells} cells in sides {gen.min_size}..{gen.max_size} "
+                f"is about {rectangles:.0f} rectangles{so_far}; at most "
+                f"{MAX_GENERATED_RECTANGLES} in all (use larger rectangles or a lower density)",
+            )
 
 
 def _route_problems(m: Mission) -> Iterator[Problem]:

@@ -186,6 +186,35 @@ CASES = {
         "pursuers.starts[2]",
         ("cell [41, 5] is an obstacle",),
     ),
+    "generator-too-many-rectangles": Bad(
+        (
+            ("width = 120\nheight = 60", "width = 1000\nheight = 600"),
+            (
+                'x = [80, 120]\ngenerator = { kind = "rectangles", density = 0.22, min_size = 2,',
+                'x = [80, 1000]\ngenerator = { kind = "rectangles", density = 0.6, min_size = 1,',
+            ),
+            ("max_size = 6 }\n\n[target]", "max_size = 1 }\n\n[target]"),
+        ),
+        "map.areas[2].generator",
+        ("552000 cells in sides 1..1 is about 331200 rectangles", "at most 50000 in all"),
+    ),
+    "generators-too-many-rectangles-together": Bad(
+        (
+            ("width = 120\nheight = 60", "width = 120\nheight = 1500"),
+            ("density = 0.22, min_size = 2,", "density = 0.6, min_size = 1,"),
+            ("max_size = 6 }", "max_size = 1 }"),
+            ("density = 0.22, min_size = 2,", "density = 0.6, min_size = 1,"),
+            ("max_size = 6 }", "max_size = 1 }"),
+        ),
+        "map.areas[2].generator",
+        ("about 36000 rectangles, 72000 with the areas before",),
+    ),
+    "generator-min-over-max": bad(
+        "min_size = 2, max_size = 6",
+        "min_size = 7, max_size = 6",
+        "map.areas[1].generator.min_size",
+        "7 must be <= max_size 6",
+    ),
     "target-start-off-map": bad(
         "start = [14, 30]", "start = [140, 30]", "target.start", "[140, 30]", "outside the 120x60"
     ),
@@ -199,6 +228,15 @@ CASES = {
     ),
     "unknown-key": bad(
         "[pursuers]", "[pursuers]\ncolour = 'red'", "pursuers.colour", "unknown key"
+    ),
+    "key-with-a-newline-stays-one-line": bad(
+        "[pursuers]", '[pursuers]\n"a\\nb" = 1', "pursuers.a\\nb", "unknown key"
+    ),
+    "long-key-is-cut": bad(
+        "[pursuers]",
+        "[pursuers]\n" + "k" * 500 + " = 1",
+        "pursuers." + "k" * 88 + "...",
+        "unknown key",
     ),
 }
 
