@@ -6,7 +6,7 @@ import pytest
 
 from companion.adapters.broker_url import BrokerAddress, parse_broker_url
 from companion.adapters.mavlink_link import Endpoint, parse_connection_url
-from companion.core import mission
+from companion.core import mission, mission_loader
 from companion.errors import (
     COMPANION_ERRORS,
     BusError,
@@ -71,4 +71,4 @@ def test_error_tree() -> None:
     assert (err.command, err.result, err.reason) == (176, 2, "MAV_RESULT_DENIED")
     assert LinkTimeout("HEARTBEAT", 3.0).timeout_s == 3.0
     with pytest.raises(COMPANION_ERRORS):
-        mission.parse_mission("not toml [", source="x.toml")
+        mission_loader.parse_mission("not toml [", source="x.toml")
