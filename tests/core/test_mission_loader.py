@@ -28,11 +28,13 @@ HEAVY = ("numpy", "scipy", "py_trees", "pymavlink", "aiomqtt", "amqtt", "matplot
 
 @dataclass(frozen=True)
 class Bad:
-    """A bad file: ``BASE`` with each ``old`` replaced by its ``new``, and what the error says."""
+    """A bad file: ``BASE`` with each ``old`` replaced by its ``new``, written in ``encoding``,
+    and what the error says."""
 
     edits: tuple[tuple[str, str], ...]
     key: str
     says: tuple[str, ...]
+    encoding: str = "utf-8"
 
     def text(self) -> str:
         text = BASE
@@ -40,6 +42,10 @@ class Bad:
             assert old in text
             text = text.replace(old, new, 1)
         return text
+
+    def write(self, path: Path) -> Path:
+        path.write_bytes(self.text().encode(self.encoding))
+        return path
 
 
 def bad(old: str, new: str, key: str, *says: str) -> Bad:
@@ -71,6 +77,12 @@ CASES = {
     ),
     "toml-header-depth": bad(
         "[target]", "[target" + ".a" * 20 + "]", "target.a.a.a.a.a.a.a...", "more than 8 parts"
+    ),
+    "non-utf8-byte": Bad(
+        (('name = "three_areas_3uav"', 'name = "caf\xe9"'),),
+        "mission.name",
+        ("not UTF-8: byte 0xe9 at line 4, column 12",),
+        encoding="latin-1",
     ),
     "toml-syntax": bad("seed = 7", "seed = = 7", "mission.seed", "not valid TOML", "line 5"),
     "map-4096x4096": bad(
@@ -243,8 +255,7 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES.values()), ids=list(CASES))
 def test_a_bad_file_names_file_key_value_and_bound(case: Bad, tmp_path: Path) -> None:
-    path = tmp_path / "bad.toml"
-    path.write_text(case.text(), encoding="utf-8")
+    path = case.write(tmp_path / "bad.toml")
     with pytest.raises(ConfigError) as info:
         load_mission(path)
     error = info.value
@@ -253,15 +264,6 @@ def test_a_bad_file_names_file_key_value_and_bound(case: Bad, tmp_path: Path) ->
     for fragment in case.says:
         assert fragment in error.reason
     assert "\n" not in str(error)
-
-
-def test_a_byte_that_is_not_utf8_names_its_key_line_and_column(tmp_path: Path) -> None:
-    path = tmp_path / "latin1.toml"
-    path.write_bytes(BASE.replace("three_areas_3uav", "caf\xe9", 1).encode("latin-1"))
-    with pytest.raises(ConfigError) as info:
-        load_mission(path)
-    assert (info.value.source, info.value.key) == (str(path), "mission.name")
-    assert info.value.reason == "not UTF-8: byte 0xe9 at line 4, column 12"
 
 
 def test_a_file_over_the_size_limit_is_not_read_through(tmp_path: Path) -> None:
@@ -306,10 +308,11 @@ print(json.dumps({"error": error, "heavy": heavy, "wall_s": wall_s}))
 """
 
 
-@pytest.mark.parametrize("case", ["toml-nesting-5000", "map-4096x4096", "altitude-string"])
+@pytest.mark.parametrize(
+    "case", ["toml-nesting-5000", "non-utf8-byte", "map-4096x4096", "altitude-string"]
+)
 def test_validation_imports_nothing_heavy_and_fails_fast(case: str, tmp_path: Path) -> None:
-    path = tmp_path / "bad.toml"
-    path.write_text(CASES[case].text(), encoding="utf-8")
+    path = CASES[case].write(tmp_path / "bad.toml")
     proc = subprocess.run(
         [sys.executable, "-c", PROBE, str(path), json.dumps(HEAVY)],
         capture_output=True,
