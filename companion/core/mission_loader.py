@@ -20,9 +20,11 @@ from pathlib import Path
 from companion.core.mission import ConfigError, Mission, parse_mission_dict
 from companion.core.mission_toml import key_at, structure_problem
 
-#: Largest mission file read. The shipped ones are under 2 KiB; this leaves room for ASCII maps
-#: (``rows``) of the largest map the memory budget allows, and bounds the parse to well under 1 s.
-MAX_FILE_BYTES = 2**20
+#: Largest mission file read. The shipped ones are under 2 KiB; this leaves room for an ASCII map
+#: (``rows``) of about 130 000 cells or 10 000 explicit obstacle cells (larger maps use
+#: generators), and keeps a bad file's rejection under a second: 128 KiB of dense arrays takes
+#: about 0.3 s to scan and parse, 1 MiB took 3 to 4 s.
+MAX_FILE_BYTES = 128 * 1024
 
 _POSITION = re.compile(r"at line (\d+), column (\d+)")
 

@@ -9,7 +9,8 @@ names the key being written at the end of a text prefix, so a byte that is not U
 syntax error can be reported against its key.
 
 The tokenizer is not a TOML parser: on text that is not TOML it still returns, and ``tomllib``
-gives the error.
+gives the error. Comma-separated integers are one token, so the cell arrays that make up most of
+a large mission cost a few tokens per cell.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ _TOKEN = re.compile(
       (?P<ws>[ \t\r]+)
     | (?P<nl>\n)
     | (?P<comment>\#[^\n]*)
+    | (?P<integers>[0-9]+(?:[ \t\r]*,[ \t\r]*[0-9]+)+)
     | (?P<name>
           \"\"\"(?:\\[\s\S]|[^\\])*?\"\"\"(?:\"\"?)?
         | '''[\s\S]*?'''(?:''?)?
@@ -85,7 +87,7 @@ def _scan(text: str) -> tuple[_Scan, tuple[str, str] | None]:
         kind, token = match.lastgroup, match.group()
         if kind in ("ws", "comment"):
             continue
-        if kind == "name":
+        if kind in ("name", "integers"):
             s.run = s.run + 1 if s.last == "." else 1
             if s.mode == "line":
                 s.mode, s.key = "key", [_bare(token)]
@@ -97,6 +99,8 @@ def _scan(text: str) -> tuple[_Scan, tuple[str, str] | None]:
                 if s.mode == "header":
                     s.table, s.key = "", s.header
                 return s, (s.dotted(), f"dotted key has more than {MAX_KEY_PARTS} parts")
+            if kind == "integers":
+                s.run = 1  # after a comma, the last integer can only start a run
         elif token == "\n":
             if s.mode != "value" or s.depth == 0:
                 s.mode, s.depth, s.key = "line", 0, []

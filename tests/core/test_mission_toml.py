@@ -33,6 +33,7 @@ def nested(levels: int) -> str:
         pytest.param(f"a = 1 # {nested(40)}", id="brackets-in-a-comment"),
         pytest.param("a = [\n  [1, 2],  # [[[[[[[[[[\n  [3, 4],\n]", id="multiline-array"),
         pytest.param("a = [1.5, 2.5e3, 1979-05-27T07:32:00.999]", id="floats-and-dates"),
+        pytest.param("a = [1, 2, 3.5, 4, 5.5, 6, 7.5, 8, 9.5, 10, 11.5]", id="integers-and-floats"),
         pytest.param(f'"{".".join(["k"] * 40)}" = 1', id="dots-in-a-quoted-key"),
     ],
 )
@@ -58,6 +59,12 @@ def test_valid_toml_within_the_limits_passes(text: str) -> None:
         ),
         pytest.param(
             "a = {" + ".".join(["k"] * 20) + " = 1}", "a", "more than 8 parts", id="inline-key"
+        ),
+        pytest.param(
+            ".".join(["k"] * MAX_KEY_PARTS) + ".1,2 = 1",
+            "k.k.k.k.k.k.k.k...",
+            "more than 8 parts",
+            id="dotted-key-running-into-integers",
         ),
     ],
 )
