@@ -8,8 +8,8 @@ from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.adapters.peer_bus import InboundMessage
 from companion.core.geometry import LocalNED
 from companion.core.vtbt import VtAssignment
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VelocityNED
 
 
 class FakeClock:

@@ -22,7 +22,6 @@ from companion.adapters.peer_bus import InboundMessage
 from companion.core.geometry import LocalNED
 from companion.core.vtbt import VtAssignment
 from companion.errors import BusError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_wire import (
     EventMsg,
     ObstaclesMsg,
@@ -33,8 +32,9 @@ from companion.protocol.peer_wire import (
     encode,
 )
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VelocityNED
+from sitl_mock.hostile import malformed_payloads
 from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
-from tools.bench_fuzz import malformed_payloads
 
 pytestmark = pytest.mark.integration
 
