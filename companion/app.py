@@ -25,7 +25,8 @@ from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
 from companion.adapters.setpoint_streamer import SetpointStreamer
-from companion.core.mission import Mission, build_maps
+from companion.core.mission import Mission
+from companion.core.mission_maps import build_maps
 from companion.core.outcome import Outcome
 from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError

@@ -25,7 +25,8 @@ from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.adapters.peer_bus import PeerBusBase
 from companion.adapters.transports import MemoryTransport, Receiver, memory_pair
 from companion.app import Companion, CompanionSettings
-from companion.core.mission import Mission, load_mission
+from companion.core.mission import Mission
+from companion.core.mission_loader import load_mission
 from companion.flight.flight_log import FlightLog
 from sitl_mock.framing import Address, EndpointStats
 from sitl_mock.serve import COMPANION_BASE_PORT, ServeConfig, Server

@@ -17,7 +17,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.adapters.setpoint_streamer import SetpointStreamer
-from companion.core.mission import load_mission, shipped_missions_dir
+from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.outcome import Outcome
 from companion.errors import LinkTaskFailed
 from sitl_mock.check import check_run
