@@ -99,9 +99,9 @@ def _companion_imports_outside(package: str, allowed: tuple[str, ...]) -> list[s
     out = []
     for path in sorted((ROOT / package.replace(".", "/")).rglob("*.py")):
         for line, name in _imports(path):
-            if name == "companion" or name.startswith("companion."):
-                if not any(name == a or name.startswith(a + ".") for a in allowed):
-                    out.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
+            ours = name == "companion" or name.startswith("companion.")
+            if ours and not any(name == a or name.startswith(a + ".") for a in allowed):
+                out.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
     return out
 
 
