@@ -13,8 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -25,55 +24,14 @@ from companion.core.geometry import Point
 from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_cells
+from sitl_mock.check_report import TRUTH_TOLERANCE_CELLS, Report
 from sitl_mock.run import TRUTH_SOURCE
 
 Kind = Literal["lockstep", "harness", "companion"]
-Status = Literal["PASS", "FAIL", "SKIP"]
-
-#: Positions in result.json keep 4 decimals: comparisons with the truth allow this much.
-TRUTH_TOLERANCE_CELLS = 1e-3
-#: How far a companion's capture step may lie from the truth's: it ticks on its own clock and
-#: judges a capture on telemetry up to a tick old, so its step can trail the world's.
-LIVE_STEP_TOLERANCE = 2
 #: Whether tracker ``sysid`` was flying (active, not crashed) at a step, so it could catch.
 Flying = Callable[[str, int], bool]
 #: Keys that would make result.json differ between two runs of the same mission and seed.
 TIMING_WORDS = ("wall", "elapsed", "timestamp")
-
-
-@dataclass(frozen=True)
-class Check:
-    """One line of the report."""
-
-    name: str
-    status: Status
-    reason: str
-
-    def line(self) -> str:
-        return f"{self.status} {self.name}: {self.reason}"
-
-
-@dataclass
-class Report:
-    """The checks of one folder, in the order they ran."""
-
-    checks: list[Check] = field(default_factory=list)
-
-    @property
-    def passed(self) -> bool:
-        return all(c.status != "FAIL" for c in self.checks)
-
-    def verdict(self, name: str, problems: Sequence[str], ok: str) -> bool:
-        """PASS with ``ok`` when there are no problems, else FAIL with the first few."""
-        if not problems:
-            self.checks.append(Check(name, "PASS", ok))
-            return True
-        more = f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""
-        self.checks.append(Check(name, "FAIL", "; ".join(problems[:3]) + more))
-        return False
-
-    def skip(self, name: str, reason: str) -> None:
-        self.checks.append(Check(name, "SKIP", reason))
 
 
 def folder_kind(raw: dict[str, Any]) -> Kind:

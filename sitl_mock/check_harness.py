@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from companion.core.result import RunResult
-from sitl_mock.check import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
+from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
 
 #: The fields every companion shares with the top level: the same mission, flown once.
 _SHARED = ("mission", "method", "vtbt", "seed", "tick_s", "capture_radius_cells")

@@ -12,7 +12,8 @@ import pytest
 
 from companion.core.mission_loader import load_mission
 from companion.core.result import RunResult, RunTimings
-from sitl_mock.check import Report, check_run
+from sitl_mock.check import check_run
+from sitl_mock.check_report import Report
 from sitl_mock.cli import main
 from sitl_mock.lockstep import LockstepRun, run_lockstep, write_run
 from sitl_mock.run import result_from_truth
