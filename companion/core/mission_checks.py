@@ -10,16 +10,24 @@ generator keeps clear of them), so no rule here needs the built map, nor numpy.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-if TYPE_CHECKING:
-    from companion.core.mission import AreaSpec, Mission
+from companion.core.mission_sections import AreaSpec, MapSection, PursuersSection, TargetSection
 
-#: MAVLink system id of the target; no tracker may use it.
-#: Trackers without explicit sysids are 2, 3, ...: sysid 1 stays free for a GCS-side vehicle
-#: or a cooperative target (``target.sysid``), as in the shipped missions.
-FIRST_DEFAULT_SYSID = 2
-MAX_SEED = 2**32 - 1
+
+class Mission(Protocol):
+    """The sections the rules read (``companion.core.mission.Mission`` has them)."""
+
+    @property
+    def map(self) -> MapSection: ...
+
+    @property
+    def target(self) -> TargetSection: ...
+
+    @property
+    def pursuers(self) -> PursuersSection: ...
+
+
 #: Memory one companion may spend on the structures that grow with the map, MiB.
 MAP_MEMORY_BUDGET_MIB = 256
 #: Worst case per cell, measured with tracemalloc on planners that expanded every free cell of a

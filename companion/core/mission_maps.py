@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from companion.core.grid import Cell, Grid
-from companion.core.mission import AreaKind, Mission, RectangleGenerator
+from companion.core.mission import Mission
+from companion.core.mission_sections import AreaKind, RectangleGenerator
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray

@@ -58,7 +58,7 @@ def test_readme_documents_every_key() -> None:
             out.append(f"{prefix}{name}")
         return out
 
-    from companion.core import mission as m
+    from companion.core import mission_sections as m
 
     expected = (
         keys(m.MissionSection, "mission.")

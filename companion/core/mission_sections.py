@@ -1,0 +1,152 @@
+"""The sections of a mission file as pydantic models: ``[mission]``, ``[map]`` and its areas,
+``[target]``, ``[pursuers]``, ``[planners]``.
+
+Standard library and pydantic only (validation stays fast and light); every number and boolean
+is strict, so ``altitude_m = "12"`` is an error, not a coercion. The cross-field checks are in
+``companion.core.mission_checks``, the whole-file model in ``companion.core.mission``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+#: Seeds are 32-bit: every RNG the simulator seeds takes them as they are.
+MAX_SEED = 2**32 - 1
+#: Trackers without explicit sysids are 2, 3, ...: sysid 1 stays free for a single vehicle (the
+#: PX4 SITL convention) or a cooperative target (``target.sysid``).
+FIRST_DEFAULT_SYSID = 2
+
+AreaKind = Literal["open", "known", "unknown"]
+PlannerName = Literal["astar", "mtdstar", "iara", "straight"]
+Method = Literal["bt-opp", "opp"]
+
+
+class FrozenModel(BaseModel):
+    # Containers stay lax (TOML arrays become tuples); every number and bool is strict.
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=False)
+
+
+def _float(lo: float | None = None, hi: float | None = None, *, gt: float | None = None) -> Any:
+    return Field(strict=True, ge=lo, le=hi, gt=gt, allow_inf_nan=False)
+
+
+def _int(lo: int | None = None, hi: int | None = None) -> Any:
+    return Field(strict=True, ge=lo, le=hi)
+
+
+StrictBool = Annotated[bool, Field(strict=True)]
+Coordinate = Annotated[int, _int(-(2**31), 2**31 - 1)]
+CellSpec = tuple[Coordinate, Coordinate]
+Seed = Annotated[int, _int(0, MAX_SEED)]
+
+
+class MissionSection(FrozenModel):
+    """``[mission]``: identity, clock and end conditions."""
+
+    name: Annotated[str, Field(strict=True, pattern=r"^[A-Za-z0-9_-]{1,64}$")]
+    seed: Seed = 0
+    tick_s: Annotated[float, _float(0.01, 60.0)] = 1.0
+    max_steps: Annotated[int, _int(1, 100_000)] = 500
+    capture_radius_cells: Annotated[float, _float(hi=32.0, gt=0.0)] = 1.0
+
+
+class Origin(FrozenModel):
+    """``[map.origin]``: WGS-84 position of the NED origin (cell (0, 0)'s south-west corner)."""
+
+    # PX4 SITL's default home (Zurich), so QGroundControl shows something familiar.
+    lat_deg: Annotated[float, _float(-89.0, 89.0)] = 47.397742
+    lon_deg: Annotated[float, _float(-180.0, 180.0)] = 8.545594
+    alt_m: Annotated[float, _float(-500.0, 9000.0)] = 488.0
+
+
+class RectangleGenerator(FrozenModel):
+    """Seeded random axis-aligned rectangles filling ``density`` of an area's cells."""
+
+    kind: Literal["rectangles"] = "rectangles"
+    density: Annotated[float, _float(0.0, 0.6)]
+    min_size: Annotated[int, _int(1, 64)] = 2
+    max_size: Annotated[int, _int(1, 64)] = 6
+    seed: Seed | None = None
+
+
+class AreaSpec(FrozenModel):
+    """``[[map.areas]]``: a column range ``[x0, x1)`` of one kind with its obstacles."""
+
+    kind: AreaKind
+    x: CellSpec
+    cells: tuple[CellSpec, ...] = ()
+    rows: tuple[Annotated[str, Field(strict=True)], ...] = ()
+    rows_origin: CellSpec | None = None
+    generator: RectangleGenerator | None = None
+
+
+class MapSection(FrozenModel):
+    """``[map]``: size, scale, geodetic origin, flight altitude and the areas left to right."""
+
+    width: Annotated[int, _int(2, 4096)]
+    height: Annotated[int, _int(1, 4096)]
+    cell_m: Annotated[float, _float(0.5, 100.0)] = 5.0
+    altitude_m: Annotated[float, _float(1.0, 500.0)] = 20.0
+    origin: Origin = Origin()
+    areas: Annotated[tuple[AreaSpec, ...], Field(min_length=1, max_length=4096)]
+
+
+class RouteSpec(FrozenModel):
+    """``[target.route]``: ``planned`` (shortest path on the true map to the right edge) or
+    ``waypoints`` (straight legs through the listed cells)."""
+
+    kind: Literal["planned", "waypoints"] = "planned"
+    waypoints: Annotated[tuple[CellSpec, ...], Field(max_length=256)] = ()
+    exit_y: Coordinate | None = None
+
+
+class TargetSection(FrozenModel):
+    """``[target]``: the target UAV's start, speed and route."""
+
+    start: CellSpec
+    speed_cells_per_step: Annotated[float, _float(hi=10.0, gt=0.0)] = 1.0
+    route: RouteSpec = RouteSpec()
+    #: Range within which trackers get ADS-B sightings of the target; None = unlimited.
+    detection_range_cells: Annotated[float, _float(hi=10_000.0, gt=0.0)] | None = None
+    #: The target's own MAVLink system id when it is on the fleet's network (a cooperative
+    #: target drone); no tracker may use it. None: the target is only seen, never heard.
+    sysid: Annotated[int, _int(1, 255)] | None = None
+
+
+class PursuersSection(FrozenModel):
+    """``[pursuers]``: the tracking UAVs."""
+
+    count: Annotated[int, _int(1, 64)] = 1
+    sysids: tuple[Annotated[int, _int(1, 255)], ...] | None = None
+    starts: Annotated[tuple[CellSpec, ...], Field(max_length=64)]
+    speed_ratio: Annotated[float, _float(hi=10.0, gt=0.0)] = 1.0
+    method: Method = "bt-opp"
+    vtbt: StrictBool = True
+    vt_spacing_cells: Annotated[int, _int(1, 64)] = 3
+    sensor_range_cells: Annotated[float, _float(hi=64.0, gt=0.0)] = 6.0
+    prediction: StrictBool = False
+    assignment: Literal["paper", "hungarian"] = "paper"
+
+    def sysid_list(self) -> tuple[int, ...]:
+        """The trackers' MAVLink system ids (default 2, 3, ...)."""
+        if self.sysids is not None:
+            return self.sysids
+        return tuple(range(FIRST_DEFAULT_SYSID, FIRST_DEFAULT_SYSID + self.count))
+
+
+class PlannersSection(FrozenModel):
+    """``[planners]``: which planner BT-OPP runs per area, and the planning budgets."""
+
+    open: PlannerName = "straight"
+    known: PlannerName = "iara"
+    unknown: PlannerName = "mtdstar"
+    expansions_per_tick: Annotated[int, _int(1, 10_000_000)] = 50_000
+    wall_budget_s: Annotated[float, _float(hi=10.0, gt=0.0)] = 0.2
+    iara_epsilon_start: Annotated[float, _float(1.0, 10.0)] = 2.0
+    iara_epsilon_step: Annotated[float, _float(hi=10.0, gt=0.0)] = 0.5
+    #: Beyond the paper: fly every planner's path with line-of-sight shortcuts. Off, a grid path
+    #: is flown cell centre to cell centre, as the paper's planners do; Straight's line always
+    #: is flown straight.
+    shortcut_paths: StrictBool = False
