@@ -14,34 +14,10 @@ from companion.core.mission_loader import (
     shipped_mission_names,
     shipped_missions_dir,
 )
+from tests.core.mission_texts import MINIMAL
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))
-
-MINIMAL = """
-[mission]
-name = "t"
-[map]
-width = 20
-height = 10
-[[map.areas]]
-kind = "open"
-x = [0, 8]
-[[map.areas]]
-kind = "known"
-x = [8, 14]
-cells = [[9, 2], [10, 2]]
-rows = ["..#...", "......"]
-[[map.areas]]
-kind = "unknown"
-x = [14, 20]
-generator = { density = 0.3, seed = 5 }
-[target]
-start = [3, 5]
-[pursuers]
-count = 1
-starts = [[0, 5]]
-"""
 
 
 def test_at_least_the_documented_missions_ship() -> None:

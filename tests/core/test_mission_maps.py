@@ -9,34 +9,10 @@ import pytest
 
 from companion.core.mission_loader import load_mission, parse_mission
 from companion.core.mission_maps import build_maps
+from tests.core.mission_texts import MINIMAL
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))
-
-MINIMAL = """
-[mission]
-name = "t"
-[map]
-width = 20
-height = 10
-[[map.areas]]
-kind = "open"
-x = [0, 8]
-[[map.areas]]
-kind = "known"
-x = [8, 14]
-cells = [[9, 2], [10, 2]]
-rows = ["..#...", "......"]
-[[map.areas]]
-kind = "unknown"
-x = [14, 20]
-generator = { density = 0.3, seed = 5 }
-[target]
-start = [3, 5]
-[pursuers]
-count = 1
-starts = [[0, 5]]
-"""
 
 
 @pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
