@@ -1,8 +1,9 @@
 """An in-process peer bus: a ``MemoryHub`` stands in for the broker, ``MemoryBus`` for a client.
 
-Same schemas, filters and traffic log as ``MqttBus``, no network and no background task: a
-publish is delivered to every attached bus before it returns. Used by the unit tests of the
-layers above and by the in-process flight tests.
+Same schemas, signatures, filters, per-kind queues and traffic log as ``MqttBus``, no network and
+no background task: a publish is delivered to every attached bus before it returns. Used by the
+unit tests of the layers above and by the in-process flight tests. ``MemoryHub.deliver`` is also
+how a test injects forged or flooding traffic, as any client of a broker could.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from types import TracebackType
 from typing import Any, Self
 
 from companion.adapters.peer_bus import PeerBusBase
-from companion.protocol.peer_wire import UavStatusMsg, encode
+from companion.protocol.peer_wire import UavStatusMsg
 
 
 class MemoryHub:
@@ -51,7 +52,7 @@ class MemoryBus(PeerBusBase):
         hub: the shared hub.
         mission: mission name.
         sysid: our sysid.
-        **kwargs: see ``PeerBusBase``.
+        **kwargs: see ``PeerBusBase`` (``private_key``/``roster`` or ``insecure=True``).
     """
 
     def __init__(self, hub: MemoryHub, mission: str, sysid: int, **kwargs: Any) -> None:
@@ -68,7 +69,7 @@ class MemoryBus(PeerBusBase):
         self.hub.attach(self)
         await self.publish_status("online")
         will = UavStatusMsg(**self._stamp(), status="offline", reason="lost")
-        self._will = encode(will)
+        self._will = self._wire(self.topics.status(self.sysid), will)
         return self
 
     async def __aexit__(

@@ -5,11 +5,13 @@ the session loop, which connects with capped exponential back-off, re-subscribes
 connect, publishes a retained ``online`` status (with an ``offline`` will), sends the QoS 1
 messages queued while disconnected, and feeds every delivery to ``PeerBusBase.receive``. If that
 task crashes, the bus's user is cancelled at once and leaving the bus raises ``BusError``
-naming the cause.
+naming the cause. The ``online`` status and the will are signed like every other message.
 
 Typical use::
 
-    async with MqttBus(broker.url, mission.mission.name, sysid=2, log_path=run / "mqtt2.jsonl") as bus:
+    key = load_private_key(run / "uav2.key")  # companion.adapters.fleet_keys
+    roster = load_roster(run / "roster.toml")
+    async with MqttBus(broker.url, "three_areas", 2, private_key=key, roster=roster) as bus:
         await bus.wait_connected(timeout_s=5)
         await bus.publish_obstacles(cells)
         async for inbound in bus.messages():
@@ -30,13 +32,15 @@ from companion.adapters.background import BackgroundTasks
 from companion.adapters.broker_url import parse_broker_url
 from companion.adapters.peer_bus import PeerBusBase
 from companion.errors import BusError, ConfigError
-from companion.protocol.peer_wire import UavStatusMsg, encode
+from companion.protocol.peer_wire import UavStatusMsg
 
 log = logging.getLogger(__name__)
 
 #: CONNACK refusals no retry can fix: MQTT 3.1.1's "bad user name or password" (4) and "not
 #: authorised" (5), and the MQTT 5 reason codes paho maps them to (0x86, 0x87).
 _REFUSED_FOR_GOOD = frozenset({4, 5, 0x86, 0x87})
+#: Deliveries aiomqtt may hold before our receive path has judged them.
+MAX_QUEUED_INCOMING = 4096
 #: How long the goodbye (the ``offline`` status) may take when the bus closes.
 GOODBYE_TIMEOUT_S = 2.0
 
@@ -170,8 +174,8 @@ class MqttBus(PeerBusBase):
         orderly = exc is None or isinstance(exc, asyncio.CancelledError)
         reason = "shutdown" if orderly else f"error: {type(exc).__name__}"
         msg = UavStatusMsg(**self._stamp(), status="offline", reason=reason[:64])
-        payload = encode(msg)
         topic = self.topics.status(self.sysid)
+        payload = self._wire(topic, msg)
         self._log_line("out", topic, payload, 1, True, None)
         try:
             async with asyncio.timeout(GOODBYE_TIMEOUT_S):
@@ -184,7 +188,8 @@ class MqttBus(PeerBusBase):
         # "online", so receivers see it as the newer status of the two
         online = UavStatusMsg(**self._stamp(), status="online")
         will = UavStatusMsg(**self._stamp(), status="offline", reason="lost")
-        self._online_payload = encode(online)
+        status_topic = self.topics.status(self.sysid)
+        self._online_payload = self._wire(status_topic, online)
         return aiomqtt.Client(
             self.address.host,
             self.address.port,
@@ -192,10 +197,13 @@ class MqttBus(PeerBusBase):
             password=self._password,
             identifier=f"uavtrack-{self.topics.mission}-{self.sysid}-{self.epoch}",
             protocol=aiomqtt.ProtocolVersion.V311,
-            will=aiomqtt.Will(self.topics.status(self.sysid), encode(will), qos=1, retain=True),
+            will=aiomqtt.Will(status_topic, self._wire(status_topic, will), qos=1, retain=True),
             clean_session=True,
             keepalive=self.keepalive_s,
             timeout=self.publish_timeout_s,
+            # aiomqtt's own queue, ahead of our per-kind ones: bounded too, so a flood faster
+            # than the reader costs memory up to here and is then discarded by aiomqtt
+            max_queued_incoming_messages=MAX_QUEUED_INCOMING,
         )
 
     async def _sessions(self) -> None:

@@ -1,12 +1,30 @@
-"""What every peer bus does, whatever carries its bytes: stamp, publish, receive and judge.
+"""What every peer bus does, whatever carries its bytes: stamp, sign, publish, receive, judge.
 
 ``PeerBusBase`` builds the versioned payloads of ``companion.protocol.peer_wire`` (stamping the
-envelope: sysid, boot epoch, sequence number, wall time), hands them to the transport of a
-subclass (``MqttBus`` over aiomqtt, ``MemoryBus`` in-process), and runs every delivery through one
-receive path: foreign topics, invalid payloads, our own echoes and duplicates are dropped and
-counted; what is kept reaches ``messages()`` with its transit age measured without trusting the
-sender's clock. Whether that age makes the data too old to use is not the bus's call: the core's
-``PeerTable`` applies the one staleness rule (``companion/core/peers.py``).
+envelope: sysid, boot epoch, sequence number, wall time), signs them with this tracker's Ed25519
+key (``companion.protocol.peer_auth``), publishes each in our own ``uav/<sysid>/`` subtree through
+the transport of a subclass (``MqttBus`` over aiomqtt, ``MemoryBus`` in-process), and runs every
+delivery through one receive path, cheapest check first:
+
+1. the topic: not this mission's peer topics (``foreign_topic``), our own echo (``own``), an
+   author outside the fleet roster (``unknown_sender``, never tracked);
+2. the signature, against the author's roster key (``missing_signature``, ``bad_signature``),
+   at most ``max_verify_rate_hz`` checks per member per second (``verify_rate_limited``);
+3. the schema (``invalid``);
+4. ``PeerFilter``: authorship (``topic_mismatch``, ``topic_sysid_mismatch``,
+   ``author_mismatch``), replays (``old_epoch``, ``duplicate``) and stamps or epochs no clock
+   skew explains (``implausible_stamp``, ``implausible_epoch``);
+5. a bounded queue per kind (``queue_overflow_<kind>``, oldest of that kind dropped), so a flood
+   of one kind costs the others nothing (``companion/adapters/kind_queues.py``).
+
+Every drop is counted in ``drops`` by reason. What is kept reaches ``messages()`` with its transit
+age measured without trusting the sender's clock. Whether that age makes the data too old to use
+is not the bus's call: the core's ``PeerTable`` applies the one staleness rule
+(``companion/core/peers.py``).
+
+A bus is authenticated or, explicitly, not: given ``private_key`` it signs everything it
+publishes, given ``roster`` it verifies everything it receives; ``insecure=True`` turns both off
+and is the only way to have neither.
 """
 
 from __future__ import annotations
@@ -20,13 +38,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Protocol
 
-from companion.adapters.channel import Channel
-from companion.adapters.traffic_log import TrafficLog
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+from companion.adapters.fleet_keys import check_bus_auth
+from companion.adapters.kind_queues import KindQueues, SenderRate
+from companion.adapters.traffic_log import DEFAULT_MAX_BYTES, TrafficLog
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError, ProtocolError
 from companion.protocol.mavlink_codec import VelocityNED
+from companion.protocol.peer_auth import Roster, sign, verify
 from companion.protocol.peer_wire import (
     MAX_OBSTACLE_CELLS,
     EventKind,
@@ -47,6 +69,19 @@ from companion.protocol.peer_wire import (
     kind_of,
 )
 from companion.protocol.topics import SPECS, TopicKind, Topics
+
+#: Signature checks per second per fleet member: a tracker sends ~10-20 messages a second.
+DEFAULT_VERIFY_RATE_HZ = 200.0
+#: Inbound queue bound per kind: states and statuses come from every peer every tick; the rest
+#: are rare, so a flood of them is cut short.
+DEFAULT_QUEUE_SIZES: dict[TopicKind, int] = {
+    TopicKind.STATE: 256,
+    TopicKind.STATUS: 256,
+    TopicKind.TARGET: 64,
+    TopicKind.VT_ASSIGNMENT: 64,
+    TopicKind.OBSTACLES: 64,
+    TopicKind.EVENT: 64,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,13 +105,13 @@ class InboundMessage:
 
     @property
     def assignment(self) -> VtAssignment | None:
-        """The core assignment a ``vt/assignment`` message carries, None for other kinds."""
+        """The core assignment a ``uav/<sysid>/vt`` message carries, None for other kinds."""
         m = self.message
         return m.to_core() if isinstance(m, VtAssignmentMsg) else None
 
     @property
     def obstacles(self) -> list[Cell] | None:
-        """The cells a ``map/obstacles`` message carries, None for other kinds."""
+        """The cells a ``uav/<sysid>/obstacles`` message carries, None for other kinds."""
         m = self.message
         return m.to_core() if isinstance(m, ObstaclesMsg) else None
 
@@ -145,15 +180,24 @@ class PeerBusBase(abc.ABC):
         mission: the mission name (topic prefix ``uavtrack/<mission>/``).
         sysid: our sysid (1..254).
         epoch: our boot id (default: boot time in ms from ``clock``).
+        private_key: this tracker's signing key; everything published is signed with it.
+        roster: the fleet's public keys; everything received must be signed by its author's.
+        insecure: neither sign nor verify (explicit: without it, a key or a roster is needed).
         clock: wall-clock source for ``t`` and for transit ages (inject for tests).
         log_path: JSONL traffic log; None = no log.
-        queue_size: bound of the inbound queue (oldest dropped when full, counted).
+        log_max_bytes: the traffic log's byte budget for this run (see ``TrafficLog``).
+        queue_sizes: inbound queue bounds per kind, over ``DEFAULT_QUEUE_SIZES``.
+        max_verify_rate_hz: signature checks per second per fleet member; deliveries beyond
+            are dropped unchecked (``verify_rate_limited``), so forgeries cannot eat the CPU.
 
     Attributes:
-        drops: inbound drops by reason (``foreign_topic``, ``invalid``, ``own``, ``duplicate``,
-            ``old_epoch``, ``topic_mismatch``, ``queue_overflow``, ``handler_error``).
+        drops: inbound drops by reason (see the module docstring; also ``handler_error``).
         send_drops: outbound messages not delivered to the broker, by reason.
         sent: messages handed to the transport, by kind.
+
+    Raises:
+        ConfigError: a bad sysid; neither key nor roster without ``insecure``, or either with
+            it; a key that is not this sysid's in the roster.
     """
 
     def __init__(
@@ -161,29 +205,65 @@ class PeerBusBase(abc.ABC):
         mission: str,
         sysid: int,
         *,
+        private_key: Ed25519PrivateKey | None = None,
+        roster: Roster | None = None,
+        insecure: bool = False,
         epoch: int | None = None,
         clock: Callable[[], float] = time.time,
         log_path: str | Path | None = None,
-        queue_size: int = 4096,
+        log_max_bytes: int = DEFAULT_MAX_BYTES,
+        queue_sizes: Mapping[TopicKind, int] | None = None,
+        max_verify_rate_hz: float = DEFAULT_VERIFY_RATE_HZ,
     ) -> None:
         if not 1 <= sysid <= 254:
             raise ConfigError("bus", "sysid", f"must be 1..254, got {sysid}")
+        check_bus_auth(sysid, private_key, roster, insecure)
         self.topics = Topics(mission)
         self._sysid = sysid
         self._clock = clock
+        self._private_key = private_key
+        self._roster = roster
         self.epoch = _default_epoch(clock) if epoch is None else epoch
         self._stamper = Stamper(sysid, self.epoch)
-        self._filter = PeerFilter(sysid)
+        fleet = frozenset(roster) if roster is not None else None
+        self._filter = PeerFilter(sysid, fleet=fleet, authenticated=roster is not None)
         self.drops: Counter[str] = self._filter.drops
         self.send_drops: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
-        self._inbound: Channel[InboundMessage] = Channel(queue_size)
-        self._log = TrafficLog(log_path) if log_path is not None else None
+        self._inbound: KindQueues[TopicKind, InboundMessage] = KindQueues(
+            {**DEFAULT_QUEUE_SIZES, **(queue_sizes or {})}
+        )
+        self._log = TrafficLog(log_path, max_bytes=log_max_bytes) if log_path else None
+        self._verify_budget = SenderRate(max_verify_rate_hz)
 
     @property
     def sysid(self) -> int:
         """Our sysid."""
         return self._sysid
+
+    @property
+    def signing(self) -> bool:
+        """Whether what we publish is signed."""
+        return self._private_key is not None
+
+    @property
+    def verifying(self) -> bool:
+        """Whether what we receive must be signed by a fleet member."""
+        return self._roster is not None
+
+    @property
+    def log_dropped_lines(self) -> int:
+        """Traffic log lines not written because its byte budget was spent."""
+        return self._log.dropped_lines if self._log is not None else 0
+
+    def queued_by_kind(self) -> dict[TopicKind, int]:
+        """Inbound messages waiting for ``messages()``, by kind (each at most its bound)."""
+        return self._inbound.sizes()
+
+    @property
+    def tracked_senders(self) -> int:
+        """Senders the replay filter keeps state for (at most the fleet's size)."""
+        return len(self._filter.senders)
 
     # -- building and publishing -------------------------------------------------------------
 
@@ -238,7 +318,7 @@ class PeerBusBase(abc.ABC):
         source_sysid: int,
         age_s: float,
     ) -> TargetMsg:
-        """Publish ``target`` (QoS 0): a sighting, ``age_s`` old when sent."""
+        """Publish ``uav/<us>/target`` (QoS 0): a sighting, ``age_s`` old when sent."""
         msg = TargetMsg(
             **self._stamp(),
             cell=cell,
@@ -251,13 +331,13 @@ class PeerBusBase(abc.ABC):
         return msg
 
     async def publish_assignment(self, assignment: VtAssignment) -> VtAssignmentMsg:
-        """Publish ``vt/assignment`` (QoS 1): the virtual target of each tracker for a term."""
+        """Publish ``uav/<us>/vt`` (QoS 1): the virtual target of each tracker for a term."""
         msg = VtAssignmentMsg.of(assignment, self._stamp())
         await self.publish(msg)
         return msg
 
     async def publish_obstacles(self, cells: Iterable[Cell]) -> list[ObstaclesMsg]:
-        """Publish ``map/obstacles`` (QoS 1), split into messages of at most 4096 cells."""
+        """Publish ``uav/<us>/obstacles`` (QoS 1), split into messages of at most 4096 cells."""
         ordered = sorted(set(cells))
         out: list[ObstaclesMsg] = []
         for start in range(0, len(ordered), MAX_OBSTACLE_CELLS):
@@ -269,7 +349,7 @@ class PeerBusBase(abc.ABC):
     async def publish_event(
         self, event: EventKind, details: Mapping[str, JsonScalar] | None = None
     ) -> EventMsg:
-        """Publish ``events`` (QoS 1): caught / escaped / collision / failsafe / aborted."""
+        """Publish ``uav/<us>/events`` (QoS 1): caught / escaped / collision / failsafe / aborted."""
         msg = EventMsg(**self._stamp(), event=event, details=dict(details or {}))
         await self.publish(msg)
         return msg
@@ -284,10 +364,17 @@ class PeerBusBase(abc.ABC):
         kind = kind_of(message)
         topic = self.topics.for_kind(kind, message.sysid)
         spec = SPECS[kind]
-        payload = encode(message)
+        payload = self._wire(topic, message)
         self._log_line("out", topic, payload, spec.qos, spec.retain, None)
         self.sent[kind.value] += 1
         return await self._transmit(topic, payload, spec.qos, spec.retain)
+
+    def _wire(self, topic: str, message: PeerMessage) -> bytes:
+        """The bytes of ``message`` on ``topic``: encoded, and signed when we have a key."""
+        payload = encode(message)
+        if self._private_key is not None:
+            payload = sign(self._private_key, topic, payload)
+        return payload
 
     @abc.abstractmethod
     async def _transmit(self, topic: str, payload: bytes, qos: int, retain: bool) -> bool:
@@ -305,25 +392,34 @@ class PeerBusBase(abc.ABC):
         ref = self.topics.parse(topic)
         if ref is None:
             # amqtt hands new clients retained messages of topics they never subscribed to
-            self._filter.count("foreign_topic")
-            self._log_line("in", topic, payload, None, retain, "foreign_topic")
-            return None
+            return self._drop("foreign_topic", topic, payload, retain)
+        if ref.sysid == self._sysid:
+            return self._drop("own", topic, payload, retain)
+        body = payload
+        if self._roster is not None:
+            budget = self._verify_budget
+            verdict = verify(self._roster, topic, payload, lambda s: budget.allow(s, now))
+            if verdict.failure is not None:
+                return self._drop(verdict.failure, topic, payload, retain)
+            body = verdict.body
         try:
-            message = decode(payload)
+            message = decode(body)
         except ProtocolError:
-            self._filter.count("invalid")
-            self._log_line("in", topic, payload, None, retain, "invalid")
-            return None
-        reason = self._filter.check(ref, message, now)
+            return self._drop("invalid", topic, payload, retain)
+        reason = self._filter.check(ref, message, now, retained=retain)
         if reason is not None:
-            self._filter.count(reason)
-            self._log_line("in", topic, payload, None, retain, reason)
-            return None
+            return self._drop(reason, topic, payload, retain)
         self._log_line("in", topic, payload, None, retain, None)
         inbound = InboundMessage(ref.kind, topic, message, now, self._filter.last_age_s)
-        if not self._inbound.send(inbound):
-            self._filter.count("queue_overflow")
+        if not self._inbound.send(ref.kind, inbound):
+            self._filter.count(f"queue_overflow_{ref.kind.value}")
         return inbound
+
+    def _drop(self, reason: str, topic: str, payload: bytes, retain: bool) -> InboundMessage | None:
+        """Count and log a dropped delivery; None, for ``receive`` to return."""
+        self._filter.count(reason)
+        self._log_line("in", topic, payload, None, retain, reason)
+        return None
 
     def count_drop(self, reason: str) -> None:
         """Count an inbound drop the transport decided (a delivery its handler failed on)."""

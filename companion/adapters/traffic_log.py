@@ -3,6 +3,11 @@
 Each line holds ``wall_t`` (wall-clock seconds), ``dir`` (``in``/``out``), ``topic``, ``qos``,
 ``retain``, ``drop`` (why an inbound message was dropped, None if it was kept) and ``payload``
 (the parsed JSON, or its text when it is not JSON; see ``peer_wire.payload_for_log``).
+
+The log has a byte budget per run (``max_bytes``, 64 MiB by default): a flood must not fill the
+disk or keep a writer thread busy. Once the next line would exceed it, one last line
+``{"dir": "log", "budget_exceeded": max_bytes, ...}`` is written and every later line is only
+counted in ``dropped_lines``.
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ from companion.adapters.log_file import AppendOnlyFile
 from companion.protocol.peer_wire import payload_for_log
 
 Direction = Literal["in", "out"]
+#: Default byte budget of one run's traffic log.
+DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 
 
 class TrafficLog:
@@ -26,11 +33,26 @@ class TrafficLog:
     Args:
         path: the log file (appended to; parent directories are created).
         clock: wall-clock source of ``wall_t``.
+        max_bytes: the byte budget of this run's lines (> 0).
+
+    Attributes:
+        bytes_logged: bytes of the lines written so far (the budget marker excluded).
+        dropped_lines: lines not written because the budget was spent.
     """
 
-    def __init__(self, path: str | Path, clock: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        clock: Callable[[], float] = time.time,
+        max_bytes: int = DEFAULT_MAX_BYTES,
+    ) -> None:
+        if max_bytes <= 0:
+            raise ValueError(f"max_bytes must be > 0, got {max_bytes}")
         self.path = Path(path)
         self._clock = clock
+        self.max_bytes = max_bytes
+        self.bytes_logged = 0
+        self.dropped_lines = 0
         self._file = AppendOnlyFile(self.path)
         self._open = False
 
@@ -46,6 +68,9 @@ class TrafficLog:
         """Append one line (a no-op while the log is closed)."""
         if not self._open:
             return
+        if self.dropped_lines:
+            self.dropped_lines += 1
+            return
         entry = {
             "wall_t": self._clock(),
             "dir": direction,
@@ -60,7 +85,14 @@ class TrafficLog:
         except RecursionError:  # nested just deep enough to pass alone, not inside the entry
             entry["payload"] = payload.decode("utf-8", "replace")
             line = json.dumps(entry, separators=(",", ":"))
-        self._file.write((line + "\n").encode("utf-8"))
+        data = (line + "\n").encode("utf-8")
+        if self.bytes_logged + len(data) > self.max_bytes:
+            self.dropped_lines = 1
+            marker = {"wall_t": self._clock(), "dir": "log", "budget_exceeded": self.max_bytes}
+            self._file.write((json.dumps(marker, separators=(",", ":")) + "\n").encode("utf-8"))
+            return
+        self.bytes_logged += len(data)
+        self._file.write(data)
 
     async def __aenter__(self) -> Self:
         await self._file.__aenter__()

@@ -10,7 +10,10 @@ import pytest
 from companion.core.vtbt import VtAssignment
 from companion.errors import ProtocolError
 from companion.protocol.peer_wire import (
+    EPOCH_SLACK_S,
     LAG_WINDOW,
+    MAX_CLOCK_AHEAD_S,
+    STAMP_AHEAD_S,
     EventMsg,
     NedModel,
     ObstaclesMsg,
@@ -96,7 +99,7 @@ def _state(seq: int, t: float) -> UavStateMsg:
     return SAMPLES[0].model_copy(update={"seq": seq, "t": t})  # type: ignore[return-value]
 
 
-EVENTS = TopicRef(TopicKind.EVENT)
+EVENTS = TopicRef(TopicKind.EVENT, 3)
 
 
 def test_filter_duplicates_and_epochs() -> None:
@@ -107,8 +110,8 @@ def test_filter_duplicates_and_epochs() -> None:
     assert f.check(EVENTS, _event(seq=8), 50.0) is None
     assert f.check(EVENTS, _event(epoch=999, seq=100), 50.0) == "old_epoch"
     assert f.check(EVENTS, _event(epoch=2000, seq=0), 50.0) is None  # a reboot starts over
-    assert f.check(EVENTS, _event(sysid=4, seq=0), 50.0) is None  # per sender
-    assert f.check(EVENTS, _event(sysid=2, seq=50), 50.0) == "own"
+    assert f.check(TopicRef(TopicKind.EVENT, 4), _event(sysid=4, seq=0), 50.0) is None
+    assert f.check(TopicRef(TopicKind.EVENT, 2), _event(sysid=2, seq=50), 50.0) == "own"
 
 
 def test_the_filter_measures_ages_but_drops_nothing_for_age() -> None:
@@ -160,23 +163,122 @@ def test_a_clock_stepped_back_is_forgotten_after_a_window() -> None:
 
 def test_filter_rejects_topic_payload_mismatch() -> None:
     f = PeerFilter(own_sysid=2)
-    assert f.check(TopicRef(TopicKind.STATE, 4), _state(1, 50.0), 50.0) == "topic_mismatch"
-    assert f.check(TopicRef(TopicKind.TARGET), _event(), 50.0) == "topic_mismatch"
+    assert f.check(TopicRef(TopicKind.STATE, 4), _state(1, 50.0), 50.0) == "topic_sysid_mismatch"
+    assert f.check(TopicRef(TopicKind.TARGET, 3), _event(), 50.0) == "topic_mismatch"
+    assert f.drops == {}  # counting is the caller's (it also counts what never got here)
+
+
+@pytest.mark.parametrize(
+    "msg",
+    [
+        pytest.param(SAMPLES[2].model_copy(update={"source_sysid": 4}), id="sighting-for-another"),
+        pytest.param(SAMPLES[3].model_copy(update={"main_sysid": 4}), id="assignment-for-another"),
+    ],
+)
+def test_a_tracker_speaks_only_for_itself(msg: PeerMessage) -> None:
+    f = PeerFilter(own_sysid=2)
+    assert f.check(TopicRef(kind_of(msg), 3), msg, 50.0) == "author_mismatch"
+
+
+def test_senders_outside_the_fleet_are_not_tracked() -> None:
+    f = PeerFilter(own_sysid=2, fleet=frozenset({3}))
+    for sysid in range(4, 255):
+        ref = TopicRef(TopicKind.EVENT, sysid)
+        assert f.check(ref, _event(sysid=sysid), 50.0) == "unknown_sender"
+    assert f.check(EVENTS, _event(), 50.0) is None
+    assert list(f.senders) == [3]
+
+
+def test_one_far_future_stamp_does_not_age_the_genuine_ones() -> None:
+    # issue 8: a single message stamped far ahead became the lag baseline, so every genuine
+    # message after it looked old and the peer vanished for good
+    f = PeerFilter(own_sysid=2)
+    ref = TopicRef(TopicKind.STATE, 3)
+    assert f.check(ref, _state(1, 100.0), now_s=100.01) is None
+    assert f.check(ref, _state(2, 100.0 + 3600.0), now_s=100.02) == "implausible_stamp"
+    assert f.check(ref, _state(3, 100.02 + STAMP_AHEAD_S / 2), now_s=100.03) is None  # jitter
+    assert f.check(ref, _state(4, 100.1), now_s=100.11) is None
+    assert f.last_age_s < STAMP_AHEAD_S
+
+
+@pytest.mark.parametrize(
+    "epoch",
+    [pytest.param(2**62, id="2^62"), pytest.param(int((100.0 + 2 * EPOCH_SLACK_S) * 1000), id="2-min-ahead")],
+)  # fmt: skip
+def test_an_epoch_no_reboot_explains_is_dropped_not_adopted(epoch: int) -> None:
+    f = PeerFilter(own_sysid=2)
+    assert f.check(EVENTS, _event(epoch=90_000, seq=1, t=100.0), 100.0) is None
+    assert f.check(EVENTS, _event(epoch=epoch, seq=0, t=100.0), 100.0) == "implausible_epoch"
+    assert f.check(EVENTS, _event(epoch=90_000, seq=2, t=100.1), 100.1) is None
+    # a genuine reboot: booted "now" on the sender's clock, which runs an hour behind ours
+    g = PeerFilter(own_sysid=2)
+    assert g.check(EVENTS, _event(epoch=1_000, seq=1, t=100.0), 3700.0) is None
+    assert g.check(EVENTS, _event(epoch=110_000, seq=0, t=111.0), 3711.0) is None
+    assert g.senders[3].epoch == 110_000
+
+
+def test_a_first_message_from_a_day_ahead_is_dropped() -> None:
+    f = PeerFilter(own_sysid=2)
+    far_ms = int((100.0 + 2 * MAX_CLOCK_AHEAD_S) * 1000)
+    assert f.check(EVENTS, _event(epoch=far_ms, seq=1, t=100.0), 100.0) == "implausible_epoch"
+    assert f.check(EVENTS, _event(seq=1, t=100.0 + 2 * MAX_CLOCK_AHEAD_S), 100.0) == (
+        "implausible_stamp"
+    )
+    assert f.senders == {}
+
+
+@pytest.mark.parametrize("authenticated", [True, False], ids=["signed", "unsigned"])
+def test_a_clock_stepped_forward_is_adopted_only_when_signed(authenticated: bool) -> None:
+    f = PeerFilter(own_sysid=2, authenticated=authenticated)
+    ref = TopicRef(TopicKind.STATE, 3)
+    assert f.check(ref, _state(0, 100.0), now_s=100.0) is None
+    verdicts = [
+        f.check(ref, _state(k, 200.0 + k), now_s=100.0 + k) for k in range(1, LAG_WINDOW + 2)
+    ]
+    assert verdicts[: LAG_WINDOW - 1] == ["implausible_stamp"] * (LAG_WINDOW - 1)
+    if authenticated:  # only the sender itself signs: its clock really jumped
+        assert verdicts[LAG_WINDOW - 1 :] == [None, None]
+        assert f.last_age_s == 0.0
+    else:  # a forger could do the same: never adopted
+        assert set(verdicts) == {"implausible_stamp"}
+
+
+def test_retained_messages_are_judged_but_never_adopted() -> None:
+    f = PeerFilter(own_sysid=2)
+    ref = TopicRef(TopicKind.STATUS, 3)
+    old = UavStatusMsg(sysid=3, epoch=5_000, seq=9, t=10.0, status="offline")
+    assert f.check(ref, old, now_s=4000.0, retained=True) is None
+    assert f.senders == {}  # an hour-old retained status sets no baseline ...
+    fresh = UavStatusMsg(sysid=3, epoch=3_990_000, seq=0, t=3999.9, status="online")
+    assert f.check(ref, fresh, now_s=4000.0) is None  # ... so the new boot is not refused
+    assert f.check(ref, old, now_s=4000.1, retained=True) == "old_epoch"
+
+
+def test_the_filter_state_stays_flat_under_a_flood() -> None:
+    f = PeerFilter(own_sysid=2)
+    for k in range(10_000):
+        sysid = 3 + k % 250
+        ref = TopicRef(TopicKind.STATE, sysid)
+        msg = _state(k, 100.0 + k * 0.001).model_copy(update={"sysid": sysid, "epoch": k})
+        f.check(ref, msg, now_s=100.0 + k * 0.001)
+    assert len(f.senders) == 250
+    assert all(len(s.lags) <= LAG_WINDOW and len(s.last_seq) <= 1 for s in f.senders.values())
 
 
 def test_topics_build_and_parse() -> None:
     t = Topics("three_areas")
     assert t.state(2) == "uavtrack/three_areas/uav/2/state"
     assert t.status(12) == "uavtrack/three_areas/uav/12/status"
-    assert t.vt_assignment == "uavtrack/three_areas/vt/assignment"
-    assert t.obstacles == "uavtrack/three_areas/map/obstacles"
+    assert t.for_kind(TopicKind.VT_ASSIGNMENT, 4) == "uavtrack/three_areas/uav/4/vt"
+    assert t.for_kind(TopicKind.OBSTACLES, 4) == "uavtrack/three_areas/uav/4/obstacles"
+    assert t.for_kind(TopicKind.EVENT, 4) == "uavtrack/three_areas/uav/4/events"
+    assert t.for_kind(TopicKind.TARGET, 4) == "uavtrack/three_areas/uav/4/target"
     for kind in TopicKind:
         topic = t.for_kind(kind, 5)
-        ref = t.parse(topic)
-        assert ref is not None
-        assert ref.kind is kind
-        assert ref.sysid == (5 if kind in (TopicKind.STATE, TopicKind.STATUS) else None)
-    assert len(t.subscriptions()) == 6
+        assert topic.startswith(t.subtree(5))  # every kind in its author's subtree
+        assert t.parse(topic) == TopicRef(kind, 5)
+    assert all(f.startswith("uavtrack/three_areas/uav/+/") for f in t.subscriptions())
+    assert len(t.subscriptions()) == len(TopicKind)
 
 
 @pytest.mark.parametrize(
@@ -188,7 +290,12 @@ def test_topics_build_and_parse() -> None:
         pytest.param("uavtrack/three_areas/uav/02/state", id="leading-zero"),
         pytest.param("uavtrack/three_areas/uav/x/state", id="not-a-number"),
         pytest.param("uavtrack/three_areas/uav/2/battery", id="unknown-leaf"),
-        pytest.param("uavtrack/three_areas/target/extra", id="too-deep"),
+        pytest.param("uavtrack/three_areas/uav/2/target/extra", id="too-deep"),
+        pytest.param("uavtrack/three_areas/target", id="shared-target"),
+        pytest.param("uavtrack/three_areas/events", id="shared-events"),
+        pytest.param("uavtrack/three_areas/vt/assignment", id="shared-vt"),
+        pytest.param("uavtrack/three_areas/map/obstacles", id="shared-obstacles"),
+        pytest.param("uavtrack/three_areas/uav/\u00b2/state", id="unicode-digit"),
     ],
 )
 def test_foreign_topics_do_not_parse(topic: str) -> None:
