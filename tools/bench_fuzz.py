@@ -266,7 +266,8 @@ async def fuzz_mqtt(payloads: int, seed: int) -> Row:
     async with EmbeddedBroker() as broker:
         host, port = broker.url.removeprefix("mqtt://").split(":")
         async with (
-            MqttBus(broker.url, "fuzz", 3) as bus,
+            # unsigned: the row measures the decoder (a verifying bus drops these unread)
+            MqttBus(broker.url, "fuzz", 3, insecure=True) as bus,
             aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw,
         ):
             await bus.wait_connected(10)

@@ -35,6 +35,9 @@ LIVE_TICKS = 3
 #: ...but never drop data younger than this in wall seconds: at a high ``--speed`` a tick is a
 #: few tens of milliseconds, less than the jitter of a loaded loopback.
 JITTER_FLOOR_WALL_S = 0.5
+#: Obstacle cells held between two ticks; beyond, reports are dropped and counted, so a flood
+#: of reports costs bounded memory and bounded work for the tick that applies them.
+MAX_PENDING_OBSTACLES = 16_384
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,9 +102,16 @@ class Sighting:
 class PeerTable:
     """Latest-wins tables of peers, sightings, assignments and pending obstacle cells.
 
+    Every table is bounded: one entry per peer sysid (1..254), one sighting, one assignment,
+    at most ``max_pending_obstacles`` cells until the next tick takes them.
+
     Args:
         own_sysid: our sysid (our own reports are never stored as a peer's).
         freshness: the staleness rule (see the module docstring).
+        max_pending_obstacles: the bound on obstacle cells held between two ticks.
+
+    Attributes:
+        obstacles_dropped: reported cells dropped because that bound was reached.
     """
 
     own_sysid: int
@@ -113,6 +123,8 @@ class PeerTable:
     assignment_as_of_s: float | None = None
     pending_obstacles: set[Cell] = field(default_factory=set)
     ended: tuple[str, int | None] | None = None
+    max_pending_obstacles: int = MAX_PENDING_OBSTACLES
+    obstacles_dropped: int = 0
 
     def _fresh(self, as_of_s: float, now_s: float, bound_s: float) -> bool:
         return now_s - as_of_s <= bound_s
@@ -163,8 +175,15 @@ class PeerTable:
         self.assignment_as_of_s = as_of_s
 
     def add_obstacles(self, cells: list[Cell]) -> None:
-        """Obstacle cells a peer discovered; the next tick applies them."""
-        self.pending_obstacles.update(cells)
+        """Obstacle cells a peer discovered; the next tick applies them (up to the bound)."""
+        pending = self.pending_obstacles
+        for cell in cells:
+            if cell in pending:
+                continue
+            if len(pending) >= self.max_pending_obstacles:
+                self.obstacles_dropped += 1
+            else:
+                pending.add(cell)
 
     def take_obstacles(self) -> tuple[Cell, ...]:
         """The obstacle cells received since the last call, sorted (deterministic order)."""

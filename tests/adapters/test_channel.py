@@ -35,7 +35,7 @@ async def test_receive_wakes_on_send() -> None:
 
 @pytest.mark.asyncio
 async def test_iterators_end_when_their_owner_closes() -> None:
-    async with MemoryBus(MemoryHub(), "m", 2) as bus:
+    async with MemoryBus(MemoryHub(), "m", 2, insecure=True) as bus:
         pass
     assert [m async for m in bus.messages()] == []
 

@@ -12,17 +12,21 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import aiomqtt
 import pytest
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from companion.adapters.broker import EmbeddedBroker
+from companion.adapters.fleet_keys import generate_fleet_keys, load_private_key, load_roster
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import InboundMessage
 from companion.core.geometry import LocalNED
 from companion.core.vtbt import VtAssignment
 from companion.errors import BusError
 from companion.protocol.mavlink_codec import VelocityNED
+from companion.protocol.peer_auth import Roster, sign
 from companion.protocol.peer_wire import (
     EventMsg,
     ObstaclesMsg,
@@ -39,6 +43,13 @@ from tools.bench_fuzz import malformed_payloads
 pytestmark = pytest.mark.integration
 
 MISSION = "bus_test"
+KEYS = {sysid: Ed25519PrivateKey.generate() for sysid in range(2, 9)}
+ROSTER = Roster.of_private(KEYS)
+
+
+def signed_bus(url: str, sysid: int, **kwargs: Any) -> MqttBus:
+    """A bus that signs with ``sysid``'s key and checks everything against the test fleet."""
+    return MqttBus(url, MISSION, sysid, private_key=KEYS[sysid], roster=ROSTER, **kwargs)
 
 
 async def _next_matching(
@@ -59,8 +70,8 @@ def _is(kind: TopicKind, sysid: int) -> Callable[[InboundMessage], bool]:
 async def test_every_message_type_round_trips(broker: LocalBroker, tmp_path: Path) -> None:
     log_path = tmp_path / "mqtt3.jsonl"
     async with (
-        MqttBus(broker.url, MISSION, 2) as a,
-        MqttBus(broker.url, MISSION, 3, log_path=log_path) as b,
+        signed_bus(broker.url, 2) as a,
+        signed_bus(broker.url, 3, log_path=log_path) as b,
     ):
         await a.wait_connected()
         await b.wait_connected()
@@ -115,8 +126,17 @@ async def test_every_message_type_round_trips(broker: LocalBroker, tmp_path: Pat
 
 
 @pytest.mark.asyncio
-async def test_will_on_abrupt_death_and_retained_status(broker: LocalBroker) -> None:
-    async with MqttBus(broker.url, MISSION, 3) as watcher:
+async def test_will_on_abrupt_death_and_retained_status(
+    broker: LocalBroker, tmp_path: Path
+) -> None:
+    files = generate_fleet_keys(tmp_path / "keys", [3, 4, 5])
+    roster = load_roster(files.roster)
+
+    def watching(sysid: int) -> MqttBus:
+        key = load_private_key(files.keys[sysid])
+        return MqttBus(broker.url, MISSION, sysid, private_key=key, roster=roster)
+
+    async with watching(3) as watcher:
         await watcher.wait_connected()
         child = await asyncio.create_subprocess_exec(
             sys.executable,
@@ -125,6 +145,8 @@ async def test_will_on_abrupt_death_and_retained_status(broker: LocalBroker) -> 
             broker.url,
             MISSION,
             "5",
+            str(files.keys[5]),
+            str(files.roster),
             stdout=asyncio.subprocess.PIPE,
         )
         try:
@@ -139,8 +161,9 @@ async def test_will_on_abrupt_death_and_retained_status(broker: LocalBroker) -> 
         offline = await _next_matching(watcher, _is(TopicKind.STATUS, 5))
         assert isinstance(offline.message, UavStatusMsg)
         assert (offline.message.status, offline.message.reason) == ("offline", "lost")
-    # a late joiner learns the retained status: UAV 5 is offline
-    async with MqttBus(broker.url, MISSION, 4) as late:
+        assert watcher.drops["bad_signature"] == watcher.drops["missing_signature"] == 0
+    # a late joiner learns the retained status: UAV 5 is offline (the will is signed too)
+    async with watching(4) as late:
         await late.wait_connected()
         retained = await _next_matching(late, _is(TopicKind.STATUS, 5))
         assert retained.message.status == "offline"  # type: ignore[union-attr]
@@ -148,9 +171,9 @@ async def test_will_on_abrupt_death_and_retained_status(broker: LocalBroker) -> 
 
 @pytest.mark.asyncio
 async def test_clean_exit_publishes_offline(broker: LocalBroker) -> None:
-    async with MqttBus(broker.url, MISSION, 3) as watcher:
+    async with signed_bus(broker.url, 3) as watcher:
         await watcher.wait_connected()
-        async with MqttBus(broker.url, MISSION, 6) as leaver:
+        async with signed_bus(broker.url, 6) as leaver:
             await leaver.wait_connected()
             await _next_matching(watcher, _is(TopicKind.STATUS, 6))
         offline = await _next_matching(watcher, _is(TopicKind.STATUS, 6))
@@ -161,8 +184,8 @@ async def test_clean_exit_publishes_offline(broker: LocalBroker) -> None:
 @pytest.mark.asyncio
 async def test_reconnect_after_broker_restart_resubscribes(broker: LocalBroker) -> None:
     async with (
-        MqttBus(broker.url, MISSION, 2, backoff_max_s=0.5) as a,
-        MqttBus(broker.url, MISSION, 3, backoff_max_s=0.5) as b,
+        signed_bus(broker.url, 2, backoff_max_s=0.5) as a,
+        signed_bus(broker.url, 3, backoff_max_s=0.5) as b,
     ):
         await a.wait_connected()
         await b.wait_connected()
@@ -229,7 +252,7 @@ async def test_duplicate_invalid_and_foreign_are_dropped_and_late_ones_aged(
         # retained junk on a topic only `raw` subscribes to: amqtt hands it to every new client
         await raw.subscribe("elsewhere/#", qos=1)
         await raw.publish("elsewhere/retained", b"junk", qos=1, retain=True)
-        async with MqttBus(broker.url, MISSION, 3) as b:
+        async with signed_bus(broker.url, 3) as b:
             await b.wait_connected()
             prefix = f"uavtrack/{MISSION}/"
             now = time.time()
@@ -254,14 +277,19 @@ async def test_duplicate_invalid_and_foreign_are_dropped_and_late_ones_aged(
                     )
                 )
 
-            await raw.publish(prefix + "events", event(5, now), qos=1)
-            await raw.publish(prefix + "events", event(5, now), qos=1)  # duplicate
-            await raw.publish(prefix + "events", event(4, now), qos=1)  # older
-            await raw.publish(prefix + "uav/7/state", state(6, now - 60.0), qos=1)  # late
-            await raw.publish(prefix + "uav/7/state", state(7, now), qos=1)
-            await raw.publish(prefix + "events", b"{not json", qos=1)
-            await raw.publish(prefix + "uav/8/state", state(8, now), qos=1)  # sysid mismatch
-            await raw.publish(prefix + "events", event(9, now, "escaped"), qos=1)
+            def signed(sysid: int, leaf: str, payload: bytes) -> tuple[str, bytes]:
+                topic = f"{prefix}uav/{sysid}/{leaf}"
+                return topic, sign(KEYS[sysid], topic, payload)
+
+            await raw.publish(*signed(7, "events", event(5, now)), qos=1)
+            await raw.publish(*signed(7, "events", event(5, now)), qos=1)  # duplicate
+            await raw.publish(*signed(7, "events", event(4, now)), qos=1)  # older
+            await raw.publish(*signed(7, "state", state(6, now - 60.0)), qos=1)  # late
+            await raw.publish(*signed(7, "state", state(7, now)), qos=1)
+            await raw.publish(*signed(7, "events", b"{not json}"), qos=1)
+            await raw.publish(*signed(8, "state", state(8, now)), qos=1)  # sysid mismatch
+            await raw.publish(f"{prefix}uav/7/events", event(8, now), qos=1)  # unsigned
+            await raw.publish(*signed(7, "events", event(9, now, "escaped")), qos=1)
             kept: list[InboundMessage] = []
             async with asyncio.timeout(5):
                 async for inbound in b.messages():
@@ -282,7 +310,8 @@ async def test_duplicate_invalid_and_foreign_are_dropped_and_late_ones_aged(
     assert b.drops["duplicate"] == 2
     assert "stale" not in b.drops
     assert b.drops["invalid"] == 1
-    assert b.drops["topic_mismatch"] == 1
+    assert b.drops["topic_sysid_mismatch"] == 1
+    assert b.drops["missing_signature"] == 1
     assert all(m.topic.startswith(prefix) for m in kept)
     if isinstance(broker, EmbeddedBroker):
         assert b.drops["foreign_topic"] >= 1  # the amqtt retained-message bug, filtered out
@@ -293,7 +322,7 @@ async def test_wait_connected_fails_without_broker() -> None:
     from companion.adapters.broker import free_port
     from companion.errors import BusError
 
-    async with MqttBus(f"mqtt://127.0.0.1:{free_port()}", MISSION, 2, backoff_max_s=0.2) as bus:
+    async with signed_bus(f"mqtt://127.0.0.1:{free_port()}", 2, backoff_max_s=0.2) as bus:
         with pytest.raises(BusError, match="no MQTT session"):
             await bus.wait_connected(0.5)
         # QoS 0 while disconnected is dropped and counted, never raises
@@ -308,7 +337,7 @@ async def test_a_crashed_session_loop_cancels_the_user_at_once_and_raises_bus_er
 ) -> None:
     from companion.adapters.broker import free_port
 
-    bus = MqttBus(f"mqtt://127.0.0.1:{free_port()}", MISSION, 2)
+    bus = signed_bus(f"mqtt://127.0.0.1:{free_port()}", 2)
 
     def broken_client() -> aiomqtt.Client:
         raise RuntimeError("no client today")
@@ -384,7 +413,7 @@ async def test_a_password_protected_broker_admits_only_the_right_credentials(
     is a clear, immediate error (no retrying with credentials that cannot work), and the right
     ones get a session."""
     async with MosquittoBroker(tmp_path, password_file=mosquitto_passwords) as broker:
-        bus = MqttBus(broker.url, MISSION, 2, username=username, password=password)
+        bus = signed_bus(broker.url, 2, username=username, password=password)
         async with bus:
             if admitted:
                 await bus.wait_connected(5.0)
@@ -453,7 +482,8 @@ async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeov
     client id."""
     port, config = fleet_broker
     async with MosquittoBroker(tmp_path, port=port, config_text=config) as broker:
-        uav3 = MqttBus(broker.url, MISSION, 3, username="uav3", password="pw-uav3")
+        # unsigned on purpose: this shows what the ACL alone stops
+        uav3 = MqttBus(broker.url, MISSION, 3, username="uav3", password="pw-uav3", insecure=True)
         async with uav3:
             await uav3.wait_connected(5.0)
 
@@ -492,7 +522,8 @@ async def test_malformed_payloads_are_counted_and_dropped_and_the_bus_lives_on(
     host, port = broker.url.removeprefix("mqtt://").split(":")
     log = tmp_path / "mqtt.jsonl"
     async with (
-        MqttBus(broker.url, MISSION, 3, log_path=log) as bus,
+        # unsigned: this exercises the decoder (a verifying bus drops them all unread)
+        MqttBus(broker.url, MISSION, 3, log_path=log, insecure=True) as bus,
         aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw,
     ):
         await bus.wait_connected()
@@ -509,3 +540,43 @@ async def test_malformed_payloads_are_counted_and_dropped_and_the_bus_lives_on(
     lines = [json.loads(line) for line in log.read_text().splitlines()]
     assert sum(1 for line in lines if line["drop"] == "invalid") == len(payloads)
     assert log.stat().st_size < 30 * (1 << 20)  # the 1 MB payloads are logged cut short
+
+
+@pytest.mark.asyncio
+async def test_the_shipped_acl_lets_a_tracker_write_only_its_own_subtree(
+    tmp_path: Path, fleet_broker: tuple[int, str]
+) -> None:
+    """issue 8: the shared topics were writable by every tracker, so any fleet user could end
+    every mission with one "caught" event. With docs/mosquitto/acl, uav2 cannot publish under
+    uav4/ nor on any shared topic; a subscriber reading everything sees only uav2's own."""
+    port, config = fleet_broker
+    async with MosquittoBroker(tmp_path, port=port, config_text=config):
+
+        def client(user: str) -> aiomqtt.Client:
+            return aiomqtt.Client("127.0.0.1", port, username=user, password=f"pw-{user}")
+
+        prefix = f"uavtrack/{MISSION}"
+        forged = [
+            f"{prefix}/uav/4/events",
+            f"{prefix}/uav/4/vt",
+            f"{prefix}/uav/4/obstacles",
+            f"{prefix}/events",
+            f"{prefix}/target",
+            f"{prefix}/vt/assignment",
+            f"{prefix}/map/obstacles",
+            f"{prefix}/uav/2/events/extra",
+            "elsewhere/events",
+        ]
+        marker = f"{prefix}/uav/2/events"
+        async with client("uav3") as reader, client("uav2") as uav2:
+            await reader.subscribe("#", qos=1)
+            for topic in forged:
+                await uav2.publish(topic, _state_payload(4, 1), qos=1)
+            await uav2.publish(marker, _state_payload(2, 1), qos=1)
+            seen: list[str] = []
+            async with asyncio.timeout(5):
+                async for message in reader.messages:
+                    seen.append(str(message.topic))
+                    if str(message.topic) == marker:
+                        break
+        assert seen == [marker]

@@ -126,6 +126,16 @@ def test_obstacles_are_taken_once_in_order(table: PeerTable) -> None:
     assert table.take_obstacles() == ()
 
 
+def test_pending_obstacles_are_bounded_and_the_excess_counted() -> None:
+    table = PeerTable(own_sysid=2, freshness=RULE, max_pending_obstacles=100)
+    table.add_obstacles([(x, 0) for x in range(150)])
+    table.add_obstacles([(0, 0), (1, 0)])  # already held: not dropped
+    assert (len(table.pending_obstacles), table.obstacles_dropped) == (100, 50)
+    assert len(table.take_obstacles()) == 100
+    table.add_obstacles([(500, 500)])
+    assert table.take_obstacles() == ((500, 500),)
+
+
 def test_the_first_end_announcement_wins(table: PeerTable) -> None:
     table.mark_ended("caught", 3)
     table.mark_ended("escaped", 4)

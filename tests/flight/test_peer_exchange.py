@@ -1,4 +1,4 @@
-"""PeerExchange in one process: two trackers on a MemoryHub, one manual clock, no sockets."""
+"""PeerExchange in one process: two signed trackers on a MemoryHub, one manual clock, no sockets."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
 import pytest
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.core.geometry import LocalNED
@@ -16,8 +17,12 @@ from companion.core.pursuer import Decision
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange
 from companion.protocol.mavlink_codec import TargetSighting, VelocityNED
+from companion.protocol.peer_auth import Roster, sign
+from companion.protocol.peer_wire import EventMsg, ObstaclesMsg, VtAssignmentMsg, encode
 
 US, PEER = 2, 3
+KEYS = {US: Ed25519PrivateKey.generate(), PEER: Ed25519PrivateKey.generate()}
+ROSTER = Roster.of_private(KEYS)
 #: 5 m/s East is one cell per step on the mission below (5 m cells, 1 s ticks)
 ONE_CELL_EAST = VelocityNED(north_m_s=0.0, east_m_s=5.0, down_m_s=0.0)
 
@@ -74,8 +79,10 @@ async def fleet(mission: Mission, speed: float = 1.0) -> AsyncIterator[Fleet]:
     hub = MemoryHub()
     name = mission.mission.name
     async with (
-        MemoryBus(hub, name, US, clock=clock) as us_bus,
-        MemoryBus(hub, name, PEER, clock=peer_clock) as peer_bus,
+        MemoryBus(hub, name, US, clock=clock, private_key=KEYS[US], roster=ROSTER) as us_bus,
+        MemoryBus(
+            hub, name, PEER, clock=peer_clock, private_key=KEYS[PEER], roster=ROSTER
+        ) as peer_bus,
     ):
         frame = mission.frame()
         us = PeerExchange(us_bus, mission, frame, clock=clock, speed=speed)
@@ -302,7 +309,7 @@ async def test_an_ending_event_ends_the_chase(
 @pytest.mark.asyncio
 async def test_run_ends_when_the_bus_closes(mission: Mission) -> None:
     hub = MemoryHub()
-    async with MemoryBus(hub, mission.mission.name, US) as bus:
+    async with MemoryBus(hub, mission.mission.name, US, insecure=True) as bus:
         exchange = PeerExchange(bus, mission, mission.frame(), clock=ManualClock())
         async with asyncio.TaskGroup() as tg:
             loop = tg.create_task(exchange.run())
@@ -310,3 +317,58 @@ async def test_run_ends_when_the_bus_closes(mission: Mission) -> None:
             assert not loop.done()
             await bus.__aexit__(None, None, None)
     assert loop.done()
+
+
+def _forged(f: Fleet, topic: str, payload: bytes, key: Ed25519PrivateKey | None) -> None:
+    f.hub.deliver(topic, payload if key is None else sign(key, topic, payload), retain=False)
+
+
+@pytest.mark.parametrize(
+    "key",
+    [
+        pytest.param(None, id="unsigned"),
+        pytest.param(Ed25519PrivateKey.generate(), id="outsider-key"),
+    ],
+)
+@pytest.mark.asyncio
+async def test_forged_events_obstacles_and_assignments_change_nothing(
+    mission: Mission, key: Ed25519PrivateKey | None
+) -> None:
+    # issue 8: one forged "caught by 99" ended every mission, forged obstacles walled the map,
+    # a forged assignment sent two vehicles to one cell
+    async with fleet(mission) as f:
+        name = mission.mission.name
+        env = {"epoch": f.peer_bus.epoch, "t": f.clock()}
+        caught = EventMsg(sysid=PEER, seq=100, event="caught", details={"by": 99}, **env)
+        walls = ObstaclesMsg(
+            sysid=PEER, seq=101, cells=[(x, y) for x in range(20) for y in range(20)], **env
+        )
+        vt = VtAssignmentMsg(
+            sysid=PEER, seq=102, term=9, main_sysid=PEER, targets={US: (7, 7), PEER: (7, 7)}, **env
+        )
+        for kind, msg in (("events", caught), ("obstacles", walls), ("vt", vt)):
+            _forged(f, f"uavtrack/{name}/uav/{PEER}/{kind}", encode(msg), key)
+        # and the shared topics of old, which nobody reads any more
+        _forged(f, f"uavtrack/{name}/events", encode(caught), key)
+        await settle()
+        assert f.us.ended is None
+        assert f.us.take_obstacles() == ()
+        assert f.us.assignment(step=1) is None
+        reason = "missing_signature" if key is None else "bad_signature"
+        assert f.us_bus.drops[reason] == 3
+        assert f.us_bus.drops["foreign_topic"] == 1
+        # the genuine peer is still heard
+        await f.peer_bus.publish_event("caught", {"by": PEER})
+        await settle()
+        assert f.us.ended == ("caught", PEER)
+
+
+@pytest.mark.asyncio
+async def test_an_assignment_for_another_main_hunter_is_not_obeyed(mission: Mission) -> None:
+    # the peer signs it itself, but names us as the main hunter: it may speak only for itself
+    async with fleet(mission) as f:
+        forged = VtAssignment(term=4, main=US, targets={US: (10, 5), PEER: (10, 5)})
+        await f.peer_bus.publish_assignment(forged)
+        await settle()
+        assert f.us.assignment(step=1) is None
+        assert f.us_bus.drops["author_mismatch"] == 1
