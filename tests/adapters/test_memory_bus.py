@@ -285,3 +285,32 @@ async def test_the_traffic_log_keeps_to_its_byte_budget(tmp_path: Path) -> None:
     # every record is either written or counted: the 10 000, and our online and offline
     # statuses, each out and back in as our own echo
     assert len(lines) - 1 + us.log_dropped_lines == 10_000 + 4
+
+
+@pytest.mark.parametrize(
+    "update",
+    [
+        pytest.param({"t": 1e9}, id="far-future-stamp"),
+        pytest.param({"epoch": 2**62}, id="epoch-2^62"),
+    ],
+)
+@pytest.mark.asyncio
+async def test_unsigned_one_forged_message_cannot_hide_a_peer(update: dict[str, Any]) -> None:
+    # issue 8: one message with a peer's sysid and a far-future stamp (or epoch 2^62) made all
+    # of that peer's genuine messages count as stale, for good. Even without signatures it is
+    # dropped, not adopted as the baseline.
+    hub = MemoryHub()
+    clock = FakeClock()
+    async with (
+        MemoryBus(hub, "m", 3, clock=clock, insecure=True) as us,
+        MemoryBus(hub, "m", 5, clock=clock, insecure=True) as peer,
+    ):
+        _drain(us)
+        fields = {"sysid": 5, "epoch": peer.epoch, "seq": 50, "t": clock(), "event": "caught"}
+        hub.deliver(EVENTS.format(5), encode(EventMsg(**{**fields, **update})), retain=False)
+        reason = "implausible_stamp" if "t" in update else "implausible_epoch"
+        assert us.drops[reason] == 1
+        clock.t += 0.1
+        await peer.publish_event("failsafe")
+        (kept,) = _drain_messages(us)
+        assert (kept.message.sysid, kept.age_s) == (5, pytest.approx(0.0))
