@@ -66,6 +66,8 @@ class MqttBus(PeerBusBase):
         last_error: the last connection error, in words.
         refused: why the broker refused our very first session (credentials, ACL); no retry
             then.
+        drops: as ``PeerBusBase``'s, plus ``transport_queue_full``: deliveries aiomqtt discarded
+            because ``MAX_QUEUED_INCOMING`` were waiting for our receive path.
     """
 
     def __init__(
@@ -104,6 +106,8 @@ class MqttBus(PeerBusBase):
         self._online_payload = b""
         self._tasks = BackgroundTasks(f"bus {sysid}", BusError)
         self._open = False
+        self._client_log = logging.getLogger(f"{__name__}.client{sysid}")
+        self._client_log.addFilter(_CountDiscards(self))
 
     @property
     def queued(self) -> int:
@@ -204,6 +208,7 @@ class MqttBus(PeerBusBase):
             # aiomqtt's own queue, ahead of our per-kind ones: bounded too, so a flood faster
             # than the reader costs memory up to here and is then discarded by aiomqtt
             max_queued_incoming_messages=MAX_QUEUED_INCOMING,
+            logger=self._client_log,
         )
 
     async def _sessions(self) -> None:
@@ -272,6 +277,24 @@ class MqttBus(PeerBusBase):
             self.send_drops["outbox_overflow"] += 1
         self._outbox.append((topic, payload, qos, retain))
         return False
+
+
+class _CountDiscards(logging.Filter):
+    """aiomqtt warns once per delivery it discards from its full queue: count, do not log.
+
+    A flood would otherwise cost a log line per message; the count is the bus's
+    ``transport_queue_full`` drop.
+    """
+
+    def __init__(self, bus: MqttBus) -> None:
+        super().__init__()
+        self._bus = bus
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.getMessage().startswith("Message queue is full"):
+            self._bus.count_drop("transport_queue_full")
+            return False
+        return True
 
 
 def _as_bytes(payload: object) -> bytes:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 import random
 import shutil
 import subprocess
@@ -580,3 +581,54 @@ async def test_the_shipped_acl_lets_a_tracker_write_only_its_own_subtree(
                     if str(message.topic) == marker:
                         break
         assert seen == [marker]
+
+
+def test_deliveries_aiomqtt_discards_are_counted_not_logged(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    bus = signed_bus("mqtt://127.0.0.1:1", 2)
+    with caplog.at_level(logging.WARNING):
+        for _ in range(1000):  # what aiomqtt says for each delivery its full queue discards
+            bus._client_log.warning("Message queue is full. Discarding message.")
+        bus._client_log.warning("There are %d pending publish calls.", 3)
+    assert bus.drops["transport_queue_full"] == 1000
+    assert [r.getMessage() for r in caplog.records] == ["There are 3 pending publish calls."]
+
+
+@pytest.mark.asyncio
+async def test_forged_events_on_a_real_broker_are_all_counted_and_end_nothing(
+    broker: LocalBroker,
+) -> None:
+    """issue 8: one forged "caught by 99" ended every mission. Over a real broker, 2 000
+    forgeries in a fleet member's subtree (no signature, another tracker's key, an outsider's)
+    are each counted, and the genuine member is still heard."""
+    host, port = broker.url.removeprefix("mqtt://").split(":")
+    topic = f"uavtrack/{MISSION}/uav/4/events"
+    outsider = Ed25519PrivateKey.generate()
+    async with (
+        signed_bus(broker.url, 3) as us,
+        signed_bus(broker.url, 4) as genuine,
+        aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw,
+    ):
+        await us.wait_connected()
+        await genuine.wait_connected()
+        await _next_matching(us, _is(TopicKind.STATUS, 4))
+        forgeries = 2_000
+        for k in range(forgeries):
+            body = encode(
+                EventMsg(sysid=4, epoch=genuine.epoch, seq=100 + k, t=time.time(), event="caught", details={"by": 99})
+            )  # fmt: skip
+            payload = [body, sign(KEYS[2], topic, body), sign(outsider, topic, body)][k % 3]
+            await raw.publish(topic, payload, qos=1)
+        refused = ("missing_signature", "bad_signature", "verify_rate_limited")
+        async with asyncio.timeout(60):
+            while sum(us.drops[reason] for reason in refused) < forgeries:  # noqa: ASYNC110
+                await asyncio.sleep(0.05)
+        assert sum(us.drops[reason] for reason in refused) == forgeries
+        assert us.drops["missing_signature"] == (forgeries + 2) // 3
+        assert len(us._inbound) == 0  # none of them got through
+        # past the flood, the member's check budget refills and its own voice is heard again
+        await asyncio.sleep(1.1)
+        await genuine.publish_event("escaped")
+        got = await _next_matching(us, _is(TopicKind.EVENT, 4), timeout_s=10)
+        assert got.message.event == "escaped"  # type: ignore[union-attr]
