@@ -1,6 +1,8 @@
 """The peer exchange of one tracker: bus messages into the peer table, decisions onto the bus.
 
-Inbound, every message the bus kept becomes a ``PeerTable`` update, dated by when its data was
+Inbound, every message the bus kept (on an authenticated bus: signed by its author, in the
+author's own ``uav/<sysid>/`` subtree, neither a replay nor implausibly stamped; see
+``companion/adapters/peer_bus.py``) becomes a ``PeerTable`` update, dated by when its data was
 true: the arrival time minus the bus's transit age (capped) and, for a relayed sighting, minus
 the age its sender reported. Outbound, each tick publishes this tracker's state, its own newest
 sighting, the obstacle cells it sensed that were never published, and, when it is the main
