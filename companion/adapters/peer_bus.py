@@ -49,6 +49,7 @@ from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError, ProtocolError
 from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_auth import Roster, sign, verify
+from companion.protocol.peer_filter import PeerFilter
 from companion.protocol.peer_wire import (
     MAX_OBSTACLE_CELLS,
     EventKind,
@@ -56,7 +57,6 @@ from companion.protocol.peer_wire import (
     JsonScalar,
     NedModel,
     ObstaclesMsg,
-    PeerFilter,
     PeerMessage,
     Stamper,
     TargetMsg,

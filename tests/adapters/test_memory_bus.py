@@ -16,7 +16,8 @@ from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError
 from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_auth import Roster, sign
-from companion.protocol.peer_wire import LAG_WINDOW, EventMsg, ObstaclesMsg, encode
+from companion.protocol.peer_filter import LAG_WINDOW
+from companion.protocol.peer_wire import EventMsg, ObstaclesMsg, encode
 from companion.protocol.topics import TopicKind
 
 KEYS = {sysid: Ed25519PrivateKey.generate() for sysid in (2, 3, 4, 5)}
