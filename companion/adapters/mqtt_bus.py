@@ -106,7 +106,10 @@ class MqttBus(PeerBusBase):
         self._online_payload = b""
         self._tasks = BackgroundTasks(f"bus {sysid}", BusError)
         self._open = False
-        self._client_log = logging.getLogger(f"{__name__}.client{sysid}")
+        # this bus's own logger for aiomqtt (not registered with logging, so not shared by
+        # another bus of the same sysid), handing what it keeps to the module's logger
+        self._client_log = logging.Logger(f"{__name__}.client{sysid}")
+        self._client_log.parent = log
         self._client_log.addFilter(_CountDiscards(self))
 
     @property
