@@ -6,6 +6,9 @@
    it random bytes, mutated good frames and frames with a valid CRC but random payloads.
 2. MQTT: a real ``MqttBus`` on the embedded broker receives malformed payloads (bad JSON, wrong
    types, NaN, 1 MB, deep nesting).
+3. MQTT forgeries: a signed, verifying ``MqttBus`` receives forged well-formed payloads in a
+   fleet member's subtree (unsigned, signed with another tracker's or an outsider's key, from
+   outside the fleet, naming another sysid than the topic's), then one genuine message.
 
 For each it prints what came in and what was dropped, handler errors, the event loop's lag
 (a 10 ms sleeper's oversleep, p50/p99/max) and the growth of the process's resident memory. The
@@ -24,12 +27,13 @@ import statistics
 import struct
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import aiomqtt
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.generator.mavcrc import x25crc
 
@@ -42,6 +46,7 @@ from companion.adapters.mavlink_link import MavlinkLink  # noqa: E402
 from companion.adapters.mqtt_bus import MqttBus  # noqa: E402
 from companion.adapters.setpoint_streamer import SetpointStreamer  # noqa: E402
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED  # noqa: E402
+from companion.protocol.peer_auth import Roster, sign  # noqa: E402
 from companion.protocol.setpoint import WaypointFollower  # noqa: E402
 
 SYSID = 2
@@ -298,6 +303,65 @@ async def fuzz_mqtt(payloads: int, seed: int) -> Row:
     )
 
 
+def forged_payloads(
+    rng: random.Random, count: int, keys: Mapping[int, Ed25519PrivateKey]
+) -> list[tuple[str, bytes]]:
+    """(topic, payload) forgeries against member 7 of mission "fuzz" (``keys``: 4 and 7), in turn."""
+    outsider = Ed25519PrivateKey.generate()
+    own = "uavtrack/fuzz/uav/7/state"
+    stranger = "uavtrack/fuzz/uav/99/state"
+    kinds: list[Callable[[], tuple[str, bytes]]] = [
+        lambda: (own, state_payload(7, rng.randrange(1 << 30))),
+        lambda: (own, sign(keys[4], own, state_payload(7, rng.randrange(1 << 30)))),
+        lambda: (own, sign(outsider, own, state_payload(7, rng.randrange(1 << 30)))),
+        lambda: (stranger, sign(outsider, stranger, state_payload(99, 1))),
+        lambda: (own, sign(keys[7], own, state_payload(4, rng.randrange(1 << 30)))),
+    ]
+    return [kinds[i % len(kinds)]() for i in range(count)]
+
+
+async def fuzz_mqtt_forgeries(count: int, seed: int) -> Row:
+    keys = {sysid: Ed25519PrivateKey.generate() for sysid in (3, 4, 7)}
+    forgeries = forged_payloads(random.Random(seed), count, keys)
+    probe = LagProbe()
+
+    def refused(bus: MqttBus) -> int:
+        return sum(n for reason, n in bus.drops.items() if reason != "own")
+
+    async with EmbeddedBroker() as broker:
+        host, port = broker.url.removeprefix("mqtt://").split(":")
+        roster = Roster.of_private(keys)
+        async with (
+            MqttBus(broker.url, "fuzz", 3, private_key=keys[3], roster=roster) as bus,
+            aiomqtt.Client(host, int(port), protocol=aiomqtt.ProtocolVersion.V311) as raw,
+        ):
+            await bus.wait_connected(10)
+            before_mb = rss_mb()
+            async with asyncio.TaskGroup() as tg:
+                lag_task = tg.create_task(probe.run())
+                for i, (topic, payload) in enumerate(forgeries):
+                    await raw.publish(topic, payload, qos=1)
+                    if i % 100 == 99:
+                        await asyncio.sleep(0)
+                async with asyncio.timeout(120):
+                    while refused(bus) < count:  # noqa: ASYNC110 (no event for "dropped")
+                        await asyncio.sleep(0.05)
+                await asyncio.sleep(1.1)  # member 7's signature-check budget refills
+                topic = "uavtrack/fuzz/uav/7/state"
+                marker = sign(keys[7], topic, state_payload(7, 1, epoch=10**6))
+                await raw.publish(topic, marker, qos=1)
+                async with asyncio.timeout(30):
+                    async for inbound in bus.messages():
+                        if inbound.message.sysid == 7:
+                            break
+                lag_task.cancel()
+            dropped = refused(bus)
+            errors = bus.drops["handler_error"]
+    return Row(
+        "mqtt forgeries", count, dropped + 1, dropped, errors, probe.summary(), rss_mb() - before_mb
+    )
+
+
 def format_rows(rows: list[Row]) -> str:
     header = (
         f"{'fuzz':<18} {'inputs':>7} {'taken in':>9} {'dropped':>8} {'errors':>6} "
@@ -317,6 +381,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--datagrams", type=int, default=100_000)
     parser.add_argument("--payloads", type=int, default=2_400)
+    parser.add_argument("--forgeries", type=int, default=2_000)
     parser.add_argument("--seed", type=int, default=20261212)
     args = parser.parse_args(argv)
 
@@ -324,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         return [
             await fuzz_mavlink(args.datagrams, args.seed),
             await fuzz_mqtt(args.payloads, args.seed),
+            await fuzz_mqtt_forgeries(args.forgeries, args.seed),
         ]
 
     rows = asyncio.run(both())
