@@ -47,7 +47,6 @@ from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError, ProtocolError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_auth import Roster, sign, verify
 from companion.protocol.peer_filter import PeerFilter
 from companion.protocol.peer_wire import (
@@ -69,6 +68,7 @@ from companion.protocol.peer_wire import (
     kind_of,
 )
 from companion.protocol.topics import SPECS, TopicKind, Topics
+from companion.protocol.vehicle_state import VelocityNED
 
 #: Signature checks per second per fleet member: a tracker sends ~10-20 messages a second.
 DEFAULT_VERIFY_RATE_HZ = 200.0

@@ -27,8 +27,8 @@ from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.core.vtbt import VtAssignment
 from companion.errors import ProtocolError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VelocityNED
 
 SCHEMA_VERSION = 1
 #: Largest obstacle list one message may carry; bigger discoveries are split by the sender.

@@ -1,5 +1,6 @@
-"""Reliability matrix T10 at the companion's own MAVLink port: 100 000 hostile datagrams while
-it streams setpoints. It survives, counts what it drops, and never sends a bad setpoint."""
+"""Reliability matrix T10 (docs/architecture.md) at the companion's own MAVLink port: 100 000
+hostile datagrams while it streams setpoints. It survives, counts what it drops, and never sends
+a bad setpoint."""
 
 from __future__ import annotations
 
@@ -15,8 +16,8 @@ from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 from companion.protocol.setpoint import WaypointFollower
+from sitl_mock.hostile import mutated, random_bytes, valid_crc_frame
 from tests.adapters.fake_autopilot import FakeAutopilot
-from tools.bench_fuzz import mutated, random_bytes, valid_crc_frame
 
 pytestmark = pytest.mark.integration
 

@@ -14,11 +14,11 @@ from companion.adapters.peer_bus import DEFAULT_QUEUE_SIZES, InboundMessage
 from companion.core.geometry import LocalNED
 from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError
-from companion.protocol.mavlink_codec import VelocityNED
 from companion.protocol.peer_auth import Roster, sign
 from companion.protocol.peer_filter import LAG_WINDOW
 from companion.protocol.peer_wire import EventMsg, ObstaclesMsg, encode
 from companion.protocol.topics import TopicKind
+from companion.protocol.vehicle_state import VelocityNED
 
 KEYS = {sysid: Ed25519PrivateKey.generate() for sysid in (2, 3, 4, 5)}
 ROSTER = Roster.of_private(KEYS)

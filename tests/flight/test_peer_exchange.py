@@ -11,14 +11,15 @@ import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from companion.adapters.memory_bus import MemoryBus, MemoryHub
+from companion.core.decision import Decision, GoalNotes, PathFrom, TickTrace
 from companion.core.geometry import LocalNED
 from companion.core.mission import Mission, load_mission, shipped_missions_dir
-from companion.core.pursuer import Decision
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange
-from companion.protocol.mavlink_codec import TargetSighting, VelocityNED
 from companion.protocol.peer_auth import Roster, sign
 from companion.protocol.peer_wire import EventMsg, ObstaclesMsg, VtAssignmentMsg, encode
+from companion.protocol.sensing import TargetSighting
+from companion.protocol.vehicle_state import VelocityNED
 
 US, PEER = 2, 3
 KEYS = {US: Ed25519PrivateKey.generate(), PEER: Ed25519PrivateKey.generate()}
@@ -107,9 +108,12 @@ def decision(role: str = "main", assignment: VtAssignment | None = None) -> Deci
         plan_status=None,
         expansions=0,
         bound=None,
-        caught=False,
+        caught_by=None,
         in_area=True,
         vt_assignment=assignment,
+        path_from=PathFrom.KEPT,
+        goal_notes=GoalNotes(),
+        trace=TickTrace(own_cell=(0, 0), start_cell=(0, 0), sensed_new=0, bt_status="SUCCESS"),
     )
 
 
