@@ -22,6 +22,7 @@ import tomllib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict
 
 from cryptography.exceptions import UnsupportedAlgorithm
 from cryptography.hazmat.primitives import serialization
@@ -49,6 +50,47 @@ class FleetKeyFiles:
 
     roster: Path
     keys: dict[int, Path]
+
+
+class BusAuth(TypedDict, total=False):
+    """A bus's authentication arguments, ready to splat into ``MqttBus``/``MemoryBus``."""
+
+    private_key: Ed25519PrivateKey
+    roster: Roster
+    insecure: bool
+
+
+def load_bus_auth(
+    sysid: int, roster_file: str | Path | None, key_file: str | Path | None, insecure: bool
+) -> BusAuth:
+    """The bus arguments for ``--fleet-roster``, ``--key-file`` and ``--insecure``.
+
+    Raises:
+        ConfigError: ``--insecure`` with a roster or a key; without it, either one missing; a
+            file that does not load (see ``load_roster``, ``load_private_key``); a key that is
+            not ``sysid``'s in the roster.
+    """
+    if insecure:
+        if roster_file is not None or key_file is not None:
+            raise ConfigError(
+                "command line",
+                "--insecure",
+                "turns signing off: give no --fleet-roster or --key-file",
+            )
+        return {"insecure": True}
+    if roster_file is None or key_file is None:
+        missing = "--fleet-roster" if roster_file is None else "--key-file"
+        raise ConfigError(
+            "command line",
+            missing,
+            "peer messages are signed: give --fleet-roster and --key-file (or --insecure)",
+        )
+    auth: BusAuth = {"private_key": load_private_key(key_file), "roster": load_roster(roster_file)}
+    try:
+        check_bus_auth(sysid, auth["private_key"], auth["roster"], insecure=False)
+    except ConfigError as exc:
+        raise ConfigError(str(key_file), "", f"{exc.reason} ({roster_file})") from exc
+    return auth
 
 
 def key_file_name(sysid: int) -> str:

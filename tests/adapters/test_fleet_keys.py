@@ -13,6 +13,7 @@ from cryptography.hazmat.primitives.asymmetric.ec import SECP256R1, generate_pri
 
 from companion.adapters.fleet_keys import (
     generate_fleet_keys,
+    load_bus_auth,
     load_private_key,
     load_roster,
     public_key_hex,
@@ -120,3 +121,32 @@ def test_a_missing_key_file_is_named(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot read") as caught:
         load_private_key(tmp_path / "nope.key")
     assert caught.value.source == str(tmp_path / "nope.key")
+
+
+def test_bus_auth_from_the_command_line_loads_and_matches(tmp_path: Path) -> None:
+    files = generate_fleet_keys(tmp_path, [2, 3])
+    auth = load_bus_auth(2, files.roster, files.keys[2], insecure=False)
+    assert sorted(auth["roster"]) == [2, 3]
+    assert public_key_hex(auth["private_key"].public_key()) == public_key_hex(auth["roster"][2])
+    assert load_bus_auth(2, None, None, insecure=True) == {"insecure": True}
+    with pytest.raises(ConfigError, match=r"not sysid 2's in the roster") as caught:
+        load_bus_auth(2, files.roster, files.keys[3], insecure=False)
+    assert caught.value.source == str(files.keys[3])
+
+
+@pytest.mark.parametrize(
+    ("roster", "key", "insecure", "flag"),
+    [
+        pytest.param(True, False, False, "--key-file", id="no-key"),
+        pytest.param(False, True, False, "--fleet-roster", id="no-roster"),
+        pytest.param(False, False, False, "--fleet-roster", id="neither"),
+        pytest.param(True, True, True, "--insecure", id="insecure-with-keys"),
+    ],
+)
+def test_bus_auth_flags_must_agree(
+    tmp_path: Path, roster: bool, key: bool, insecure: bool, flag: str
+) -> None:
+    files = generate_fleet_keys(tmp_path, [2])
+    with pytest.raises(ConfigError) as caught:
+        load_bus_auth(2, files.roster if roster else None, files.keys[2] if key else None, insecure)
+    assert caught.value.key == flag
