@@ -51,9 +51,13 @@ def measure(messages: int) -> list[tuple[str, float]]:
     signed = sign(key, TOPIC, body)
     forged = sign(Ed25519PrivateKey.generate(), TOPIC, body)
     hub = MemoryHub()
-    secure = MemoryBus(hub, "bench", 3, roster=roster, clock=lambda: 1000.0)
+    secure = MemoryBus(
+        hub, "bench", 3, roster=roster, clock=lambda: 1000.0, steady_clock=lambda: 1000.0
+    )
     secure._verify_budget.rate_hz = float("inf")  # measure the checks, not the rate limit
-    insecure = MemoryBus(hub, "bench", 3, insecure=True, clock=lambda: 1000.0)
+    insecure = MemoryBus(
+        hub, "bench", 3, insecure=True, clock=lambda: 1000.0, steady_clock=lambda: 1000.0
+    )
     seqs = iter(range(2, 10**9))
     fresh = [sign(key, TOPIC, encode(_state(seq))) for seq in range(2, messages * 6 + 2)]
     plain = [encode(_state(seq)) for seq in range(2, messages * 6 + 2)]

@@ -183,7 +183,9 @@ class PeerBusBase(abc.ABC):
         private_key: this tracker's signing key; everything published is signed with it.
         roster: the fleet's public keys; everything received must be signed by its author's.
         insecure: neither sign nor verify (explicit: without it, a key or a roster is needed).
-        clock: wall-clock source for ``t`` and for transit ages (inject for tests).
+        clock: wall-clock source for ``t``, the epoch and ``received_t`` (inject for tests).
+        steady_clock: a clock never stepped (monotonic), for transit ages and the check budget:
+            our own wall clock stepped back must not make every peer's stamps look ahead.
         log_path: JSONL traffic log; None = no log.
         log_max_bytes: the traffic log's byte budget for this run (see ``TrafficLog``).
         queue_sizes: inbound queue bounds per kind, over ``DEFAULT_QUEUE_SIZES``.
@@ -210,6 +212,7 @@ class PeerBusBase(abc.ABC):
         insecure: bool = False,
         epoch: int | None = None,
         clock: Callable[[], float] = time.time,
+        steady_clock: Callable[[], float] = time.monotonic,
         log_path: str | Path | None = None,
         log_max_bytes: int = DEFAULT_MAX_BYTES,
         queue_sizes: Mapping[TopicKind, int] | None = None,
@@ -221,6 +224,7 @@ class PeerBusBase(abc.ABC):
         self.topics = Topics(mission)
         self._sysid = sysid
         self._clock = clock
+        self._steady_clock = steady_clock
         self._private_key = private_key
         self._roster = roster
         self.epoch = _default_epoch(clock) if epoch is None else epoch
@@ -389,6 +393,7 @@ class PeerBusBase(abc.ABC):
             The kept message, None if it was dropped (and counted in ``drops``).
         """
         now = self._clock()
+        steady = self._steady_clock()
         ref = self.topics.parse(topic)
         if ref is None:
             # amqtt hands new clients retained messages of topics they never subscribed to
@@ -398,7 +403,7 @@ class PeerBusBase(abc.ABC):
         body = payload
         if self._roster is not None:
             budget = self._verify_budget
-            verdict = verify(self._roster, topic, payload, lambda s: budget.allow(s, now))
+            verdict = verify(self._roster, topic, payload, lambda s: budget.allow(s, steady))
             if verdict.failure is not None:
                 return self._drop(verdict.failure, topic, payload, retain)
             body = verdict.body
@@ -406,7 +411,7 @@ class PeerBusBase(abc.ABC):
             message = decode(body)
         except ProtocolError:
             return self._drop("invalid", topic, payload, retain)
-        reason = self._filter.check(ref, message, now, retained=retain)
+        reason = self._filter.check(ref, message, steady, retained=retain, wall_s=now)
         if reason is not None:
             return self._drop(reason, topic, payload, retain)
         self._log_line("in", topic, payload, None, retain, None)

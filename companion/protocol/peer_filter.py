@@ -102,10 +102,18 @@ class PeerFilter:
     last_age_s: float = 0.0
 
     def check(
-        self, ref: TopicRef, message: PeerMessage, now_s: float, retained: bool = False
+        self,
+        ref: TopicRef,
+        message: PeerMessage,
+        now_s: float,
+        retained: bool = False,
+        wall_s: float | None = None,
     ) -> str | None:
         """Why to drop ``message`` received on ``ref`` at ``now_s``, or None to keep it.
 
+        ``now_s`` is on a clock that is never stepped (monotonic): lags are taken against it,
+        and the window's minimum absorbs any fixed offset from the sender's clock. ``wall_s``
+        (default ``now_s``) is our wall clock, only for bounding a sender's first message.
         Keeping a (non-retained) message records its epoch, seq and lag, so call this once
         per delivery.
         """
@@ -120,16 +128,17 @@ class PeerFilter:
             return "own"
         if self.fleet is not None and message.sysid not in self.fleet:
             return "unknown_sender"
+        wall = now_s if wall_s is None else wall_s
         lag = now_s - message.t
         state = self.senders.get(message.sysid)
         if state is None:
-            reason = self._first_implausible(message, now_s)
+            reason = self._first_implausible(message, wall)
             if reason is not None or retained:
                 self.last_age_s = 0.0
                 return reason
             state = self.senders[message.sysid] = SenderState(message.epoch)
         else:
-            reason = self._judge(state, kind, message, lag, now_s)
+            reason = self._judge(state, kind, message, lag, now_s, wall)
             if retained:
                 self.last_age_s = max(0.0, lag - min(state.lags, default=lag))
                 return reason
@@ -158,7 +167,13 @@ class PeerFilter:
         return None
 
     def _judge(
-        self, state: SenderState, kind: TopicKind, message: PeerMessage, lag: float, now_s: float
+        self,
+        state: SenderState,
+        kind: TopicKind,
+        message: PeerMessage,
+        lag: float,
+        now_s: float,
+        wall_s: float,
     ) -> str | None:
         if message.epoch < state.epoch:
             return "old_epoch"
@@ -170,10 +185,10 @@ class PeerFilter:
         if lag < smallest - STAMP_AHEAD_S:
             return "implausible_stamp"
         if message.epoch > state.epoch:
-            sender_now_s = now_s - smallest
+            sender_now_s = now_s - smallest  # the sender's clock now, as its lags tell
             if (
                 message.epoch
-                > (min(sender_now_s, now_s + MAX_CLOCK_AHEAD_S) + EPOCH_SLACK_S) * 1000
+                > (min(sender_now_s, wall_s + MAX_CLOCK_AHEAD_S) + EPOCH_SLACK_S) * 1000
             ):
                 return "implausible_epoch"
         return None

@@ -53,7 +53,10 @@ async def test_memory_bus_delivers_filters_and_wills() -> None:
     hub = MemoryHub()
     clock = FakeClock()
     a_clock = FakeClock()  # a's clock runs 5 s behind later on
-    async with secure(hub, 2, clock=a_clock) as a, secure(hub, 3, clock=clock) as b:
+    async with (
+        secure(hub, 2, clock=a_clock, steady_clock=clock) as a,
+        secure(hub, 3, clock=clock, steady_clock=clock) as b,
+    ):
         await a.publish_obstacles([(1, 1)])
         assert (TopicKind.OBSTACLES, 2) in _drain(b)
         assert a.drops["own"] >= 1
@@ -79,7 +82,7 @@ async def test_memory_bus_delivers_filters_and_wills() -> None:
         assert (state.kind, state.age_s) == (TopicKind.STATE, pytest.approx(5.0))
         assert "stale" not in b.drops
 
-        async with secure(hub, 4, clock=clock) as c:
+        async with secure(hub, 4, clock=clock, steady_clock=clock) as c:
             _drain(b)
             c.kill()
         statuses = [m for m in _drain(b) if m[0] is TopicKind.STATUS]
@@ -88,7 +91,7 @@ async def test_memory_bus_delivers_filters_and_wills() -> None:
         assert b"sig" in hub.retained["uavtrack/m/uav/4/status"]  # the will is signed too
 
     # a late joiner gets the retained statuses: 2 and 3 left cleanly, 4 was lost
-    async with secure(hub, 5, clock=clock) as late:
+    async with secure(hub, 5, clock=clock, steady_clock=clock) as late:
         kinds = _drain(late)
     assert sorted(kinds) == [(TopicKind.STATUS, 2), (TopicKind.STATUS, 3), (TopicKind.STATUS, 4)]
     # nothing of the others' was refused (the retained junk is another application's)
@@ -180,8 +183,8 @@ async def test_ten_thousand_forgeries_are_each_counted_and_the_genuine_still_arr
     (topic, payload), counter = FORGERIES[name]
     hub = MemoryHub()
     clock = FakeClock()
-    async with secure(hub, 3, clock=clock, max_verify_rate_hz=BURST) as us:
-        async with secure(hub, 5, clock=clock) as peer:
+    async with secure(hub, 3, clock=clock, steady_clock=clock, max_verify_rate_hz=BURST) as us:
+        async with secure(hub, 5, clock=clock, steady_clock=clock) as peer:
             assert peer.epoch == EPOCH
             # the genuine peer's first event: the baseline replays are judged by
             first = sign(KEYS[5], EVENTS.format(5), _event(5, 0, event="failsafe"))
@@ -257,7 +260,7 @@ async def test_epoch_after_epoch_keeps_the_bookkeeping_flat() -> None:
     # issue 8: the staleness bookkeeping kept ~0.9 KB per distinct epoch, forever
     hub = MemoryHub()
     clock = FakeClock(5_000.0)
-    async with secure(hub, 3, clock=clock, max_verify_rate_hz=1e9) as us:
+    async with secure(hub, 3, clock=clock, steady_clock=clock, max_verify_rate_hz=1e9) as us:
         topic = EVENTS.format(4)
         for epoch in range(10_000):
             payload = encode(EventMsg(sysid=4, epoch=epoch, seq=0, t=clock(), event="failsafe"))
@@ -303,8 +306,8 @@ async def test_unsigned_one_forged_message_cannot_hide_a_peer(update: dict[str, 
     hub = MemoryHub()
     clock = FakeClock()
     async with (
-        MemoryBus(hub, "m", 3, clock=clock, insecure=True) as us,
-        MemoryBus(hub, "m", 5, clock=clock, insecure=True) as peer,
+        MemoryBus(hub, "m", 3, clock=clock, steady_clock=clock, insecure=True) as us,
+        MemoryBus(hub, "m", 5, clock=clock, steady_clock=clock, insecure=True) as peer,
     ):
         _drain(us)
         fields = {"sysid": 5, "epoch": peer.epoch, "seq": 50, "t": clock(), "event": "caught"}
@@ -315,3 +318,24 @@ async def test_unsigned_one_forged_message_cannot_hide_a_peer(update: dict[str, 
         await peer.publish_event("failsafe")
         (kept,) = _drain_messages(us)
         assert (kept.message.sysid, kept.age_s) == (5, pytest.approx(0.0))
+
+
+@pytest.mark.asyncio
+async def test_our_wall_clock_stepped_back_hides_no_peer() -> None:
+    # ages are taken on a steady clock: were they taken on the wall clock, an NTP step back of
+    # ours would make every peer's stamps look an hour ahead, and all be refused
+    hub = MemoryHub()
+    wall, steady, peer_wall = FakeClock(), FakeClock(), FakeClock()
+    async with (
+        MemoryBus(hub, "m", 3, clock=wall, steady_clock=steady, insecure=True) as us,
+        MemoryBus(hub, "m", 5, clock=peer_wall, steady_clock=steady, insecure=True) as peer,
+    ):
+        await peer.publish_event("failsafe")
+        wall.t -= 3600.0
+        for _ in range(3):
+            steady.t += 0.1
+            peer_wall.t += 0.1
+            await peer.publish_event("failsafe")
+        kept = [m for m in _drain_messages(us) if m.kind is TopicKind.EVENT]
+        assert [m.age_s for m in kept] == pytest.approx([0.0] * 4)
+        assert us.drops == {"own": 1}

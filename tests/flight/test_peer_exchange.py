@@ -80,9 +80,17 @@ async def fleet(mission: Mission, speed: float = 1.0) -> AsyncIterator[Fleet]:
     hub = MemoryHub()
     name = mission.mission.name
     async with (
-        MemoryBus(hub, name, US, clock=clock, private_key=KEYS[US], roster=ROSTER) as us_bus,
         MemoryBus(
-            hub, name, PEER, clock=peer_clock, private_key=KEYS[PEER], roster=ROSTER
+            hub, name, US, clock=clock, steady_clock=clock, private_key=KEYS[US], roster=ROSTER
+        ) as us_bus,
+        MemoryBus(
+            hub,
+            name,
+            PEER,
+            clock=peer_clock,
+            steady_clock=clock,
+            private_key=KEYS[PEER],
+            roster=ROSTER,
         ) as peer_bus,
     ):
         frame = mission.frame()
