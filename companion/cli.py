@@ -27,12 +27,11 @@ from pathlib import Path
 
 from companion import exit_codes
 from companion.adapters.broker import SIM_EXTRA_HINT
-from companion.core.mission import (
-    ConfigError,
-    Mission,
-    load_mission,
+from companion.core.mission import ConfigError, Mission
+from companion.core.mission_loader import (
     resolve_mission_path,
     shipped_missions_dir,
+    validate_mission_file,
 )
 from companion.core.signing import load_key_file
 from companion.exit_codes import EXIT_CODE_OF, ExitCode
@@ -172,27 +171,22 @@ def _check_optional_dependencies(
 
 
 async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> int:
-    from companion.adapters.broker import EmbeddedBroker
-    from companion.app import Companion, CompanionSettings
-
     mission_path: Path | None = args.mission
     if mission_path is None:
         if not args.mock:
             raise ConfigError("companion", "--mission", "required (or use --mock for the demo)")
         mission_path = DEFAULT_MOCK_MISSION
     mission_path = resolve_mission_path(mission_path)
-    mission = load_mission(mission_path)
+    # Validation first, before the heavy imports: a bad file fails in well under a second.
     sysid: int = args.sysid
-    if sysid not in mission.pursuers.sysid_list():
-        raise ConfigError(
-            str(mission_path),
-            "pursuers.sysids",
-            f"--sysid {sysid} is not a tracker of this mission {list(mission.pursuers.sysid_list())}",
-        )
+    mission = validate_mission_file(mission_path, sysid=sysid)
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
     _check_optional_dependencies(args, mission_path, mission)
     signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
+    from companion.adapters.broker import EmbeddedBroker
+    from companion.app import Companion, CompanionSettings
+
     out: Path = args.out or (
         Path("runs")
         / f"{mission.mission.name}-live-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-uav{sysid}"

@@ -13,7 +13,8 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.core.decision import Decision, GoalNotes, PathFrom, TickTrace
 from companion.core.geometry import LocalNED
-from companion.core.mission import Mission, load_mission, shipped_missions_dir
+from companion.core.mission import Mission
+from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange
 from companion.protocol.peer_auth import Roster, sign
