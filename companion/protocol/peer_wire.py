@@ -9,20 +9,16 @@ This module is the one place where wire models and core objects meet: ``VtAssign
 ``.to_core`` for the core's ``VtAssignment``, ``ObstaclesMsg.to_core`` for obstacle cells,
 ``NedModel``/``VelocityModel`` for positions and velocities.
 
-``PeerFilter`` decides what a receiver keeps: it drops its own messages, payloads whose ``type``
-does not match the topic, and duplicates (``seq`` not newer than the last accepted from the same
-sender, epoch and kind; an older epoch is a previous boot). It also measures each message's
-transit age without trusting the sender's clock; whether that age makes the data too old to use
-is decided once, by the core's ``PeerTable`` (see ``companion/core/peers.py``).
+What a receiver keeps of them is ``companion.protocol.peer_filter``'s decision; who signed them,
+``companion.protocol.peer_auth``'s.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections import Counter, deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
@@ -31,7 +27,7 @@ from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.core.vtbt import VtAssignment
 from companion.errors import ProtocolError
-from companion.protocol.topics import TopicKind, TopicRef
+from companion.protocol.topics import TopicKind
 from companion.protocol.vehicle_state import VelocityNED
 
 SCHEMA_VERSION = 1
@@ -116,7 +112,7 @@ class UavStatusMsg(Envelope):
 
 
 class TargetMsg(Envelope):
-    """``target`` (QoS 0): a sighting of the target."""
+    """``uav/<sysid>/target`` (QoS 0): a sighting of the target by ``sysid`` itself."""
 
     type: Literal["target"] = "target"
     cell: CellModel
@@ -127,7 +123,7 @@ class TargetMsg(Envelope):
 
 
 class VtAssignmentMsg(Envelope):
-    """``vt/assignment`` (QoS 1): the main hunter's virtual-target assignment for a term."""
+    """``uav/<sysid>/vt`` (QoS 1): main hunter ``sysid``'s virtual-target assignment for a term."""
 
     type: Literal["vt_assignment"] = "vt_assignment"
     term: Annotated[int, Field(ge=0)]
@@ -155,7 +151,7 @@ class VtAssignmentMsg(Envelope):
 
 
 class ObstaclesMsg(Envelope):
-    """``map/obstacles`` (QoS 1): obstacle cells a tracker discovered."""
+    """``uav/<sysid>/obstacles`` (QoS 1): obstacle cells tracker ``sysid`` discovered."""
 
     type: Literal["obstacles"] = "obstacles"
     cells: Annotated[list[CellModel], Field(max_length=MAX_OBSTACLE_CELLS)]
@@ -166,7 +162,7 @@ class ObstaclesMsg(Envelope):
 
 
 class EventMsg(Envelope):
-    """``events`` (QoS 1): caught / escaped / collision / failsafe / aborted."""
+    """``uav/<sysid>/events`` (QoS 1): caught / escaped / collision / failsafe / aborted."""
 
     type: Literal["event"] = "event"
     event: EventKind
@@ -256,69 +252,3 @@ class Stamper:
         if not math.isfinite(t):
             raise ValueError(f"sender time must be finite, got {t}")
         return {"sysid": self.sysid, "epoch": self.epoch, "seq": self.next_seq(), "t": t}
-
-
-#: Messages per sender over which the smallest receive lag is taken (see ``PeerFilter``).
-LAG_WINDOW = 32
-
-
-@dataclass
-class PeerFilter:
-    """The receiver's keep/drop decision, and the transit age of what it keeps.
-
-    Ages are measured without trusting the sender's clock to agree with ours. Each message's
-    lag (receive time minus its stamp ``t``) is the transit time plus the clock offset; the
-    smallest lag over the sender's last ``LAG_WINDOW`` messages estimates that offset (plus the
-    fastest transit), so ``lag - smallest`` is how much later than the best case a message
-    came. Drones without NTP, seconds apart, keep their fresh messages; a message that sat in
-    a queue still shows its delay. A clock stepped back is forgotten after a window.
-
-    Args:
-        own_sysid: our sysid (our own messages come back from the broker and are dropped).
-
-    Attributes:
-        drops: dropped messages by reason.
-    """
-
-    own_sysid: int
-    drops: Counter[str] = field(default_factory=Counter)
-    _last: dict[tuple[int, TopicKind], tuple[int, int]] = field(default_factory=dict)
-    _lags: dict[tuple[int, int], deque[float]] = field(default_factory=dict)
-    #: the age ``check`` measured for the message it judged last
-    last_age_s: float = 0.0
-
-    def age_s(self, message: PeerMessage, now_s: float) -> float:
-        """How much later than its sender's fastest recent delivery ``message`` arrived (>= 0).
-
-        Feeds the sender's lag window, so call it once per delivery (``check`` does).
-        """
-        lag = now_s - message.t
-        window = self._lags.setdefault((message.sysid, message.epoch), deque(maxlen=LAG_WINDOW))
-        window.append(lag)
-        return lag - min(window)
-
-    def check(self, ref: TopicRef, message: PeerMessage, now_s: float) -> str | None:
-        """Why to drop ``message`` received on ``ref`` at ``now_s``, or None to keep it.
-
-        Keeping a message records its (epoch, seq), so call this once per delivery.
-        """
-        kind = kind_of(message)
-        if kind is not ref.kind or (ref.sysid is not None and ref.sysid != message.sysid):
-            return "topic_mismatch"
-        if message.sysid == self.own_sysid:
-            return "own"
-        self.last_age_s = self.age_s(message, now_s)
-        key = (message.sysid, kind)
-        last = self._last.get(key)
-        if last is not None:
-            last_epoch, last_seq = last
-            if message.epoch < last_epoch:
-                return "old_epoch"
-            if message.epoch == last_epoch and message.seq <= last_seq:
-                return "duplicate"
-        self._last[key] = (message.epoch, message.seq)
-        return None
-
-    def count(self, reason: str) -> None:
-        """Count a drop decided elsewhere (foreign topic, invalid payload)."""
-        self.drops[reason] += 1

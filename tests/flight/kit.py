@@ -137,7 +137,9 @@ class InProcessFleet:
 
         @contextlib.asynccontextmanager
         async def bus_factory(s: CompanionSettings, log_path: Path) -> AsyncIterator[PeerBusBase]:
-            bus = MemoryBus(self.hub, s.mission.mission.name, s.sysid, log_path=log_path)
+            bus = MemoryBus(
+                self.hub, s.mission.mission.name, s.sysid, log_path=log_path, insecure=True
+            )
             self.buses[s.sysid] = bus
             async with bus:
                 yield bus

@@ -1,4 +1,4 @@
-"""MQTT payload schemas, their core objects, topics, and the duplicate filter with its ages."""
+"""MQTT payload schemas, their core objects, and the topics they travel on."""
 
 from __future__ import annotations
 
@@ -10,36 +10,17 @@ import pytest
 from companion.core.vtbt import VtAssignment
 from companion.errors import ProtocolError
 from companion.protocol.peer_wire import (
-    LAG_WINDOW,
-    EventMsg,
     NedModel,
     ObstaclesMsg,
-    PeerFilter,
     PeerMessage,
     Stamper,
-    TargetMsg,
-    UavStateMsg,
-    UavStatusMsg,
-    VelocityModel,
     VtAssignmentMsg,
     decode,
     encode,
     kind_of,
 )
 from companion.protocol.topics import TopicKind, TopicRef, Topics
-
-ENV = {"sysid": 3, "epoch": 1000, "seq": 7, "t": 50.0}
-NED = NedModel(north_m=1.0, east_m=2.0, down_m=-20.0)
-VEL = VelocityModel(north_m_s=0.0, east_m_s=1.0, down_m_s=0.0)
-
-SAMPLES: list[PeerMessage] = [
-    UavStateMsg(**ENV, position_ned=NED, position_cells=(0.4, 0.2), cell=(0, 0), velocity_ned=VEL, role="main", planner="mtdstar", status="tracking"),
-    UavStatusMsg(**ENV, status="offline", reason="lost"),
-    TargetMsg(**ENV, cell=(9, 4), position_ned=NED, velocity_ned=None, source_sysid=2, age_s=0.0),
-    VtAssignmentMsg(**ENV, term=2, main_sysid=3, targets={2: (9, 7), 4: (9, 1)}),
-    ObstaclesMsg(**ENV, cells=[(1, 2), (3, 4)]),
-    EventMsg(**ENV, event="collision", details={"cell": "5,5", "step": 12, "fatal": True}),
-]  # fmt: skip
+from tests.protocol.samples import ENV, SAMPLES
 
 
 @pytest.mark.parametrize("msg", [pytest.param(m, id=m.type) for m in SAMPLES])
@@ -88,95 +69,20 @@ def test_stamper_counts_up() -> None:
         s.envelope(math.inf)
 
 
-def _event(sysid: int = 3, epoch: int = 1000, seq: int = 7, t: float = 50.0) -> EventMsg:
-    return EventMsg(sysid=sysid, epoch=epoch, seq=seq, t=t, event="caught")
-
-
-def _state(seq: int, t: float) -> UavStateMsg:
-    return SAMPLES[0].model_copy(update={"seq": seq, "t": t})  # type: ignore[return-value]
-
-
-EVENTS = TopicRef(TopicKind.EVENT)
-
-
-def test_filter_duplicates_and_epochs() -> None:
-    f = PeerFilter(own_sysid=2)
-    assert f.check(EVENTS, _event(seq=7), 50.0) is None
-    assert f.check(EVENTS, _event(seq=7), 50.0) == "duplicate"
-    assert f.check(EVENTS, _event(seq=6), 50.0) == "duplicate"
-    assert f.check(EVENTS, _event(seq=8), 50.0) is None
-    assert f.check(EVENTS, _event(epoch=999, seq=100), 50.0) == "old_epoch"
-    assert f.check(EVENTS, _event(epoch=2000, seq=0), 50.0) is None  # a reboot starts over
-    assert f.check(EVENTS, _event(sysid=4, seq=0), 50.0) is None  # per sender
-    assert f.check(EVENTS, _event(sysid=2, seq=50), 50.0) == "own"
-
-
-def test_the_filter_measures_ages_but_drops_nothing_for_age() -> None:
-    f = PeerFilter(own_sysid=2)
-    ref = TopicRef(TopicKind.STATE, 3)
-    # The first message sets the sender's baseline (transit plus clock offset) ...
-    assert f.check(ref, _state(1, 50.0), now_s=50.01) is None
-    assert f.last_age_s == 0.0
-    # ... against which one that arrives 3 s later than its stamp says is 3 s old: kept, the
-    # peer table decides whether that is too old
-    assert f.check(ref, _state(2, 47.0), now_s=50.02) is None
-    assert f.last_age_s == pytest.approx(3.01)
-    assert f.check(EVENTS, _event(t=0.0), now_s=1e6) is None
-
-
-@pytest.mark.parametrize("skew_s", [-5.0, 5.0, 3600.0], ids=["behind-5s", "ahead-5s", "hour"])
-def test_a_peer_with_a_skewed_clock_is_aged_by_its_transit_only(skew_s: float) -> None:
-    # Reliability matrix T13 (docs/architecture.md): drones without NTP. Transit times are
-    # 5..40 ms; the sender's stamps are off by skew_s. Every message is aged by its transit.
-    f = PeerFilter(own_sysid=2)
-    ref = TopicRef(TopicKind.STATE, 3)
-    transits = [0.012, 0.005, 0.040, 0.020, 0.007, 0.031] * 6
-    for seq, transit in enumerate(transits):
-        sent = 100.0 + 0.1 * seq
-        assert f.check(ref, _state(seq, sent + skew_s), now_s=sent + transit) is None
-        assert 0.0 <= f.last_age_s <= 0.040 - 0.005 + 1e-9
-    # a message that sat 3 s in a queue is still found out
-    late = len(transits)
-    sent = 100.0 + 0.1 * late
-    assert f.check(ref, _state(late, sent + skew_s), now_s=sent + 3.0) is None
-    assert f.last_age_s == pytest.approx(3.0 - 0.005)
-
-
-def test_a_clock_stepped_back_is_forgotten_after_a_window() -> None:
-    f = PeerFilter(own_sysid=2)
-    ref = TopicRef(TopicKind.STATE, 3)
-    for seq in range(LAG_WINDOW):
-        assert f.check(ref, _state(seq, 100.0 + seq), now_s=100.0 + seq) is None
-    # NTP steps the sender's clock 10 s back: its messages look 10 s late ...
-    ages = []
-    for k in range(LAG_WINDOW + 2):
-        sent, now = 90.0 + LAG_WINDOW + k, 100.0 + LAG_WINDOW + k
-        assert f.check(ref, _state(LAG_WINDOW + k, sent), now_s=now) is None
-        ages.append(f.last_age_s)
-    assert ages[0] == pytest.approx(10.0)
-    # ... until the window no longer holds a lag from before the step
-    assert ages[-1] == pytest.approx(0.0)
-
-
-def test_filter_rejects_topic_payload_mismatch() -> None:
-    f = PeerFilter(own_sysid=2)
-    assert f.check(TopicRef(TopicKind.STATE, 4), _state(1, 50.0), 50.0) == "topic_mismatch"
-    assert f.check(TopicRef(TopicKind.TARGET), _event(), 50.0) == "topic_mismatch"
-
-
 def test_topics_build_and_parse() -> None:
     t = Topics("three_areas")
     assert t.state(2) == "uavtrack/three_areas/uav/2/state"
     assert t.status(12) == "uavtrack/three_areas/uav/12/status"
-    assert t.vt_assignment == "uavtrack/three_areas/vt/assignment"
-    assert t.obstacles == "uavtrack/three_areas/map/obstacles"
+    assert t.for_kind(TopicKind.VT_ASSIGNMENT, 4) == "uavtrack/three_areas/uav/4/vt"
+    assert t.for_kind(TopicKind.OBSTACLES, 4) == "uavtrack/three_areas/uav/4/obstacles"
+    assert t.for_kind(TopicKind.EVENT, 4) == "uavtrack/three_areas/uav/4/events"
+    assert t.for_kind(TopicKind.TARGET, 4) == "uavtrack/three_areas/uav/4/target"
     for kind in TopicKind:
         topic = t.for_kind(kind, 5)
-        ref = t.parse(topic)
-        assert ref is not None
-        assert ref.kind is kind
-        assert ref.sysid == (5 if kind in (TopicKind.STATE, TopicKind.STATUS) else None)
-    assert len(t.subscriptions()) == 6
+        assert topic.startswith(t.subtree(5))  # every kind in its author's subtree
+        assert t.parse(topic) == TopicRef(kind, 5)
+    assert all(f.startswith("uavtrack/three_areas/uav/+/") for f in t.subscriptions())
+    assert len(t.subscriptions()) == len(TopicKind)
 
 
 @pytest.mark.parametrize(
@@ -188,7 +94,12 @@ def test_topics_build_and_parse() -> None:
         pytest.param("uavtrack/three_areas/uav/02/state", id="leading-zero"),
         pytest.param("uavtrack/three_areas/uav/x/state", id="not-a-number"),
         pytest.param("uavtrack/three_areas/uav/2/battery", id="unknown-leaf"),
-        pytest.param("uavtrack/three_areas/target/extra", id="too-deep"),
+        pytest.param("uavtrack/three_areas/uav/2/target/extra", id="too-deep"),
+        pytest.param("uavtrack/three_areas/target", id="shared-target"),
+        pytest.param("uavtrack/three_areas/events", id="shared-events"),
+        pytest.param("uavtrack/three_areas/vt/assignment", id="shared-vt"),
+        pytest.param("uavtrack/three_areas/map/obstacles", id="shared-obstacles"),
+        pytest.param("uavtrack/three_areas/uav/\u00b2/state", id="unicode-digit"),
     ],
 )
 def test_foreign_topics_do_not_parse(topic: str) -> None:
