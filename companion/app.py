@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.adapters.fleet_keys import BusAuth
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
@@ -69,6 +70,8 @@ class CompanionSettings:
             flight is given up (wall seconds); the companion holds and waits meanwhile.
         progress: called with one line of text per progress report (the CLI prints it).
         signing_key: MAVLink 2 signing key for the autopilot link (None = unsigned).
+        bus_auth: the peer bus's keys: this tracker's private key and the fleet's roster, or
+            an explicit ``insecure`` (``companion.adapters.fleet_keys.load_bus_auth``).
         stop: set by the CLI's signal handler; the flight unwinds as if cancelled at the next
             tick even if a cancellation got lost.
     """
@@ -78,6 +81,7 @@ class CompanionSettings:
     connect: str
     broker_url: str
     out_dir: Path
+    bus_auth: BusAuth
     speed: float = 1.0
     username: str | None = None
     password: str | None = None
@@ -129,6 +133,7 @@ async def mqtt_bus(settings: CompanionSettings, log_path: Path) -> AsyncIterator
         username=settings.username,
         password=settings.password,
         log_path=log_path,
+        **settings.bus_auth,
     )
     async with bus:
         await bus.wait_connected(settings.broker_timeout_s)
@@ -154,6 +159,8 @@ class Companion:
         self.flight = FlightLog(settings.mission, settings.sysid)
         self.link: MavlinkLink | None = None
         self.pursuer: Pursuer | None = None
+        self.exchange: PeerExchange | None = None
+        self.bus: PeerBusBase | None = None
 
     def _say(self, text: str) -> None:
         log.info("uav %d: %s", self.settings.sysid, text)
@@ -252,7 +259,8 @@ class Companion:
         engaged_mode: int,
     ) -> None:
         s, clock = self.settings, self.clock
-        exchange = PeerExchange(
+        self.bus = bus
+        exchange = self.exchange = PeerExchange(
             bus, self.mission, self.mission.frame(), clock=clock.now, speed=s.speed
         )
         events = LinkEventPump(exchange, self.flight, s.sysid, self._say)
@@ -335,6 +343,8 @@ class Companion:
                 "link_outages": f.link_outages,
                 "reengagements": f.reengagements,
                 "link_drops": dict(link.drops) if link is not None else {},
+                "bus_drops": dict(self.bus.drops) if self.bus is not None else {},
+                "peer_drops": self.exchange.drops() if self.exchange is not None else {},
             }
         )
         path = self.run_files()[2]

@@ -24,10 +24,11 @@ that hand it assignments unjudged, as the lockstep simulator does).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from companion.core.grid import Cell
-from companion.core.observation import PeerObs, TargetObs
+from companion.core.observation import PeerObs, ReportedCells, TargetObs
 from companion.core.vtbt import VtAssignment
 
 #: A state or sighting older than this many ticks is useless for pursuit.
@@ -121,7 +122,7 @@ class PeerTable:
     sighting: Sighting | None = None
     assignment: VtAssignment | None = None
     assignment_as_of_s: float | None = None
-    pending_obstacles: set[Cell] = field(default_factory=set)
+    pending_obstacles: dict[int, set[Cell]] = field(default_factory=dict)
     ended: tuple[str, int | None] | None = None
     max_pending_obstacles: int = MAX_PENDING_OBSTACLES
     obstacles_dropped: int = 0
@@ -174,22 +175,29 @@ class PeerTable:
         self.assignment = assignment
         self.assignment_as_of_s = as_of_s
 
-    def add_obstacles(self, cells: list[Cell]) -> None:
-        """Obstacle cells a peer discovered; the next tick applies them (up to the bound)."""
-        pending = self.pending_obstacles
+    def add_obstacles(self, reporter: int, cells: Iterable[Cell]) -> None:
+        """Obstacle cells ``reporter`` discovered (already judged plausible); the next tick
+        hands them to the pursuer as that peer's hearsay (up to the bound, over all peers)."""
+        pending = self.pending_obstacles.setdefault(reporter, set())
+        held = sum(len(c) for c in self.pending_obstacles.values())
         for cell in cells:
             if cell in pending:
                 continue
-            if len(pending) >= self.max_pending_obstacles:
+            if held >= self.max_pending_obstacles:
                 self.obstacles_dropped += 1
             else:
                 pending.add(cell)
+                held += 1
 
-    def take_obstacles(self) -> tuple[Cell, ...]:
-        """The obstacle cells received since the last call, sorted (deterministic order)."""
-        cells = tuple(sorted(self.pending_obstacles))
+    def take_obstacles(self) -> tuple[ReportedCells, ...]:
+        """The cells received since the last call, per reporter, sorted (deterministic)."""
+        reports = tuple(
+            ReportedCells(reporter, tuple(sorted(cells)))
+            for reporter, cells in sorted(self.pending_obstacles.items())
+            if cells
+        )
         self.pending_obstacles.clear()
-        return cells
+        return reports
 
     def mark_ended(self, outcome: str, sysid: int | None) -> None:
         """A peer announced the end of the chase (caught/escaped/aborted)."""

@@ -8,6 +8,13 @@ the age its sender reported. Outbound, each tick publishes this tracker's state,
 sighting, the obstacle cells it sensed that were never published, and, when it is the main
 hunter, its virtual-target assignment.
 
+What an authenticated peer can still lie about is judged before it changes anything, by the
+pure checkers of ``companion.core.plausibility``: a relayed sighting against the others and our
+own ADS-B (``SightingGate``), obstacle reports against the reporter's sensor range and a rate
+(``ObstacleReports``; the pursuer keeps them as hearsay our own sensor can clear), and a claim
+that the chase ended against where the claimer and the target were (``CaptureClaims``). A peer
+saying it aborted is one tracker fewer, not the end of the chase. Every refusal is counted.
+
 Times. The injected clock gives wall seconds (the link's clock: own sightings are dated on it);
 the table keeps simulated seconds, ``speed`` per wall second, so its staleness rule
 (``companion/core/peers.py``) is the same in ticks at every ``--speed``. Wire ages stay in wall
@@ -16,6 +23,7 @@ seconds: sender and receiver fly at the same speed.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Iterable
 
 from companion.adapters.peer_bus import InboundMessage, PeerBus
@@ -23,8 +31,12 @@ from companion.core.decision import Decision
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.grid import Cell
 from companion.core.mission import Mission
-from companion.core.observation import PeerObs, TargetObs
+from companion.core.observation import PeerObs, ReportedCells, TargetObs
 from companion.core.peers import Freshness, PeerTable, Sighting
+from companion.core.plausibility.capture_claims import CaptureClaims
+from companion.core.plausibility.limits import DatedPoint, FleetLimits
+from companion.core.plausibility.obstacle_reports import ObstacleReports
+from companion.core.plausibility.sightings import SightingGate
 from companion.core.vtbt import VtAssignment
 from companion.protocol.peer_wire import (
     EventMsg,
@@ -37,11 +49,13 @@ from companion.protocol.peer_wire import (
 from companion.protocol.sensing import TargetSighting
 from companion.protocol.vehicle_state import VelocityNED
 
+log = logging.getLogger(__name__)
+
 #: A transit age beyond this (wall seconds) is taken as this: one odd delivery (a clock step the
 #: lag window has not forgotten yet) must not age data without bound.
 MAX_TRANSIT_S = 5.0
-#: The events that end the chase for every tracker.
-ENDING_EVENTS = frozenset({"caught", "escaped", "aborted"})
+#: The events that end the chase for every tracker, once judged plausible.
+ENDING_EVENTS = frozenset({"caught", "escaped"})
 _STILL = VelocityNED(0.0, 0.0, 0.0)
 
 
@@ -77,6 +91,11 @@ class PeerExchange:
         # MAVLink velocities are m/s of simulated time; the core wants cells per step.
         self._cells_per_step_per_m_s = tick_s / mission.map.cell_m
         self.table = PeerTable(bus.sysid, Freshness.for_mission(tick_s, speed))
+        limits = FleetLimits.for_mission(mission, self.table.freshness.live_s)
+        self.claims = CaptureClaims(limits, bus.sysid)
+        self.gate = SightingGate(limits, bus.sysid, mission.target.detection_range_cells)
+        self.reports = ObstacleReports(limits, bus.sysid)
+        self._own_position: DatedPoint | None = None
         self._own_sighting: TargetSighting | None = None
         self._sensed_since_publish: set[Cell] = set()
         self._published_obstacles: set[Cell] = set()
@@ -109,21 +128,76 @@ class PeerExchange:
             velocity = m.velocity_ned.to_core() if m.velocity_ned is not None else None
             # A relayed sighting is as old as the peer says plus its time in transit: dated so,
             # it never displaces a newer sighting of our own.
-            age_s = m.age_s * self._speed + transit_s
-            sighting = self._sighting(point, velocity, m.source_sysid, now_s - age_s)
-            self.table.update_sighting(sighting, now_s)
+            as_of_s = now_s - (m.age_s * self._speed + transit_s)
+            dated = DatedPoint(point[0], point[1], as_of_s)
+            if self.gate.judge(
+                m.sysid, dated, now_s, self._trackers(), self._own_position
+            ).accepted:
+                sighting = self._sighting(point, velocity, m.source_sysid, as_of_s)
+                self.table.update_sighting(sighting, now_s)
         elif isinstance(m, VtAssignmentMsg):
+            # who may assign us a slot (the main hunter we elect) is the pursuer's to judge
             self.table.update_assignment(m.to_core(), now_s, age_s=transit_s)
         elif isinstance(m, ObstaclesMsg):
-            self.table.add_obstacles(m.to_core())
-        elif isinstance(m, EventMsg) and m.event in ENDING_EVENTS:
-            by = m.details.get("by", m.sysid)
-            self.table.mark_ended(m.event, int(by) if isinstance(by, int | float) else m.sysid)
+            reporter = self._dated_peer(m.sysid)
+            verdict = self.reports.judge(m.sysid, m.to_core(), now_s - transit_s, now_s, reporter)
+            if verdict.cells:
+                self.table.add_obstacles(m.sysid, verdict.cells)
+        elif isinstance(m, EventMsg):
+            self._on_event(m, now_s - transit_s, now_s)
+
+    def _on_event(self, m: EventMsg, as_of_s: float, now_s: float) -> None:
+        if m.event == "aborted":
+            self.table.set_offline(m.sysid)  # one tracker fewer; the chase goes on
+            return
+        if m.event not in ENDING_EVENTS:
+            return
+        by = m.details.get("by", m.sysid)
+        claimer = int(by) if isinstance(by, int | float) else m.sysid
+        target = self.gate.estimate
+        if m.event == "caught":
+            verdict = self.claims.judge(claimer, as_of_s, now_s, self._dated_peer(claimer), target)
+        else:
+            verdict = self.claims.judge_escape(m.sysid, as_of_s, now_s, target)
+        if verdict.accepted:
+            self.table.mark_ended(m.event, claimer)
+        else:
+            log.warning(
+                "uav %d: %s claim by UAV %d rejected (%s)",
+                self._sysid,
+                m.event,
+                claimer,
+                verdict.reason,
+            )
+
+    def _dated_peer(self, sysid: int) -> DatedPoint | None:
+        state = self.table.peers.get(sysid)
+        return None if state is None else DatedPoint(state.x, state.y, state.as_of_s)
+
+    def _trackers(self) -> dict[int, DatedPoint]:
+        fleet = {s: DatedPoint(p.x, p.y, p.as_of_s) for s, p in self.table.peers.items()}
+        if self._own_position is not None:
+            fleet[self._sysid] = self._own_position
+        return fleet
+
+    def own_position(self, x: float, y: float) -> None:
+        """Where this tracker is now (cells): sightings on top of us are judged against it."""
+        self._own_position = DatedPoint(x, y, self.now_s())
+
+    def drops(self) -> dict[str, dict[str, int]]:
+        """Everything refused, by checker and reason (for result.json)."""
+        return {
+            "sightings": dict(self.gate.drops),
+            "obstacle_reports": dict(self.reports.drops),
+            "obstacle_cells": dict(self.reports.cell_drops),
+            "claims": dict(self.claims.drops),
+        }
 
     def own_sighting(self, sighting: TargetSighting) -> None:
         """Our ADS-B receiver saw the target: into the table now, onto the bus next tick."""
         self._own_sighting = sighting
         own = self._sighting(sighting.position_cells, sighting.velocity_ned, self._sysid)
+        self.gate.own(DatedPoint(own.x, own.y, own.as_of_s))
         self.table.update_sighting(own, self.now_s())
 
     def sensed(self, cells: Iterable[Cell]) -> None:
@@ -148,8 +222,8 @@ class PeerExchange:
         """The main hunter's assignment if still fresh, stamped with ``step``."""
         return self.table.fresh_assignment(self.now_s(), step)
 
-    def take_obstacles(self) -> tuple[Cell, ...]:
-        """The obstacle cells peers shared since the last call, sorted."""
+    def take_obstacles(self) -> tuple[ReportedCells, ...]:
+        """The obstacle cells peers shared since the last call (judged plausible), per peer."""
         return self.table.take_obstacles()
 
     @property

@@ -67,11 +67,13 @@ class LinkEventPump:
     sysid: int
     say: Callable[[str], None]
     own_sensed: set[Cell] = field(default_factory=set)
+    own_free: set[Cell] = field(default_factory=set)
 
     async def run(self, link: EventLink) -> None:
         async for event in link.events():
             if isinstance(event, ObstacleScan):
                 self.own_sensed |= event.cells
+                self.own_free |= event.free_cells
                 self.exchange.sensed(event.cells)
             elif isinstance(event, TargetSighting):
                 self.exchange.own_sighting(event)
@@ -83,10 +85,11 @@ class LinkEventPump:
                     self.log.critical_text = event.text
                     self.say(f"autopilot: {event.text}")
 
-    def take_sensed(self) -> set[Cell]:
-        """Our own sensed cells since the last call."""
+    def take_sensed(self) -> tuple[set[Cell], set[Cell]]:
+        """Our own sensor's obstacle cells and free cells since the last call."""
         cells, self.own_sensed = self.own_sensed, set()
-        return cells
+        free, self.own_free = self.own_free - cells, set()
+        return cells, free
 
 
 @dataclass
@@ -192,7 +195,8 @@ class TrackingLoop:
         """One pursuit decision for ``step``, and the outcome if the chase ended on it."""
         assert state.position_ned is not None
         own: Point = self.mission.frame().ned_to_point(state.position_ned)
-        sensed = self.events.take_sensed() | set(self.exchange.take_obstacles())
+        self.exchange.own_position(own[0], own[1])
+        sensed, seen_free = self.events.take_sensed()
         observation = Observation(
             step=step,
             time_s=step * self.mission.mission.tick_s,
@@ -200,6 +204,8 @@ class TrackingLoop:
             target=self.exchange.target(),
             peers=self.exchange.peers(),
             sensed_cells=tuple(sorted(sensed)),
+            reported_cells=self.exchange.take_obstacles(),
+            free_cells=tuple(sorted(seen_free)),
             vt_assignment=self.exchange.assignment(step),
         )
         decision = self.pursuer.tick(observation)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from companion.core.observation import ReportedCells
 from companion.core.peers import JITTER_FLOOR_WALL_S, LIVE_TICKS, Freshness, PeerTable, Sighting
 from companion.core.vtbt import VtAssignment
 
@@ -120,20 +121,25 @@ def test_an_assignment_stale_on_arrival_does_not_displace_the_held_one(table: Pe
 
 
 def test_obstacles_are_taken_once_in_order(table: PeerTable) -> None:
-    table.add_obstacles([(3, 1), (1, 2)])
-    table.add_obstacles([(1, 2)])
-    assert table.take_obstacles() == ((1, 2), (3, 1))
+    table.add_obstacles(3, [(3, 1), (1, 2)])
+    table.add_obstacles(3, [(1, 2)])
+    table.add_obstacles(4, [(7, 7)])
+    assert table.take_obstacles() == (
+        ReportedCells(3, ((1, 2), (3, 1))),
+        ReportedCells(4, ((7, 7),)),
+    )
     assert table.take_obstacles() == ()
 
 
 def test_pending_obstacles_are_bounded_and_the_excess_counted() -> None:
     table = PeerTable(own_sysid=2, freshness=RULE, max_pending_obstacles=100)
-    table.add_obstacles([(x, 0) for x in range(150)])
-    table.add_obstacles([(0, 0), (1, 0)])  # already held: not dropped
-    assert (len(table.pending_obstacles), table.obstacles_dropped) == (100, 50)
-    assert len(table.take_obstacles()) == 100
-    table.add_obstacles([(500, 500)])
-    assert table.take_obstacles() == ((500, 500),)
+    table.add_obstacles(3, [(x, 0) for x in range(150)])
+    table.add_obstacles(3, [(0, 0), (1, 0)])  # already held: not dropped
+    held = sum(len(cells) for cells in table.pending_obstacles.values())
+    assert (held, table.obstacles_dropped) == (100, 50)
+    assert len(table.take_obstacles()[0].cells) == 100
+    table.add_obstacles(4, [(500, 500)])
+    assert table.take_obstacles() == (ReportedCells(4, ((500, 500),)),)
 
 
 def test_the_first_end_announcement_wins(table: PeerTable) -> None:

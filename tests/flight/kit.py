@@ -20,6 +20,7 @@ from typing import Any
 import looptime
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.adapters.fleet_keys import generate_fleet_keys, load_bus_auth
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.memory_bus import MemoryBus, MemoryHub
 from companion.adapters.peer_bus import PeerBusBase
@@ -98,6 +99,7 @@ class InProcessFleet:
         self.mission: Mission = load_mission(self.mission_path)
         if self.sysids is None:
             self.sysids = tuple(self.mission.pursuers.sysid_list())
+        self.keys = generate_fleet_keys(self.out / "keys", self.mission.pursuers.sysid_list())
         for sysid in self.mission.pursuers.sysid_list():
             a, b = memory_pair()
             self.radios[sysid] = Radio(a, b)
@@ -120,6 +122,7 @@ class InProcessFleet:
             connect="memory",
             broker_url="memory",
             out_dir=self.out / f"uav{sysid}",
+            bus_auth=load_bus_auth(sysid, self.keys.roster, self.keys.keys[sysid], insecure=False),
             speed=self.speed,
             link_loss_timeout_s=self.link_loss_timeout_s,
             progress=self._progress(sysid),
@@ -138,7 +141,7 @@ class InProcessFleet:
         @contextlib.asynccontextmanager
         async def bus_factory(s: CompanionSettings, log_path: Path) -> AsyncIterator[PeerBusBase]:
             bus = MemoryBus(
-                self.hub, s.mission.mission.name, s.sysid, log_path=log_path, insecure=True
+                self.hub, s.mission.mission.name, s.sysid, log_path=log_path, **s.bus_auth
             )
             self.buses[s.sysid] = bus
             async with bus:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
@@ -15,6 +16,7 @@ from companion.core.decision import Decision, GoalNotes, PathFrom, TickTrace
 from companion.core.geometry import LocalNED
 from companion.core.mission import Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
+from companion.core.observation import ReportedCells
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange
 from companion.protocol.peer_auth import Roster, sign
@@ -63,7 +65,10 @@ class Fleet:
 
 @pytest.fixture
 def mission() -> Mission:
-    mission = load_mission(shipped_missions_dir() / "open_field.toml")
+    # a fleet of two: a peer outside the mission's fleet is never believed
+    mission = load_mission(shipped_missions_dir() / "open_field.toml").with_overrides(
+        pursuers={"count": 2, "sysids": (US, PEER), "starts": ((2, 10), (2, 12))}
+    )
     assert (mission.mission.tick_s, mission.map.cell_m) == (1.0, 5.0)
     return mission
 
@@ -203,7 +208,7 @@ async def test_a_relayed_sighting_is_dated_by_the_peers_age_plus_transit(
         await publish(f.peer, (0.0, 0.0), decision())
         await settle()
         relayed = f.us.fresh_sighting()
-        assert relayed is not None
+        assert relayed is not None, f.us.drops()
         assert relayed.source_sysid == PEER
         assert relayed.as_of_s == pytest.approx(f.us.now_s() - 0.6)
         target = f.us.target()
@@ -274,12 +279,13 @@ async def test_sensed_obstacles_are_published_once(mission: Mission) -> None:
         f.us.sensed({(1, 1), (2, 2)})
         await publish(f.us, (0.0, 0.0), decision())
         await settle()
-        assert f.peer.take_obstacles() == ((1, 1), (2, 2))
+        # believed: within our sensor range of where we said we were
+        assert f.peer.take_obstacles() == (ReportedCells(US, ((1, 1), (2, 2))),)
         f.us.sensed({(2, 2), (3, 3)})
         await publish(f.us, (0.0, 0.0), decision())
         await publish(f.us, (0.0, 0.0), decision())
         await settle()
-        assert f.peer.take_obstacles() == ((3, 3),)
+        assert f.peer.take_obstacles() == (ReportedCells(US, ((3, 3),)),)
         assert f.us_bus.sent["obstacles"] == 2
 
 
@@ -299,24 +305,50 @@ async def test_an_offline_status_removes_the_peer(mission: Mission, goes: str) -
         assert f.us.table.offline == {PEER}
 
 
+async def _peer_beside_the_target(f: Fleet, peer_x: float) -> None:
+    """We see the target at (10, 5.5); the peer says it is at (peer_x, 5.5)."""
+    f.us.own_sighting(sighting(f.clock, 10.0))
+    await publish(f.peer, (peer_x, 5.5), decision())
+    await settle()
+
+
 @pytest.mark.parametrize(
-    ("details", "ended"),
+    ("peer_x", "details", "ended", "refused"),
     [
-        pytest.param({"by": 4, "step": 9}, ("caught", 4), id="caught-by-another"),
-        pytest.param({"step": 9}, ("caught", PEER), id="caught-by-the-sender"),
+        pytest.param(10.4, {"step": 9}, ("caught", PEER), None, id="caught-by-the-sender"),
+        pytest.param(10.4, {"by": PEER, "step": 9}, ("caught", PEER), None, id="by-itself"),
+        pytest.param(10.4, {"by": 99, "step": 9}, None, "not_member", id="by-a-stranger"),
+        pytest.param(10.4, {"by": US, "step": 9}, None, "claims_for_us", id="says-we-caught"),
+        pytest.param(30.0, {"step": 9}, None, "too_far", id="far-from-the-target"),
     ],
 )
 @pytest.mark.asyncio
-async def test_an_ending_event_ends_the_chase(
-    mission: Mission, details: dict[str, int], ended: tuple[str, int]
+async def test_a_capture_claim_ends_the_chase_only_when_plausible(
+    mission: Mission,
+    peer_x: float,
+    details: dict[str, int],
+    ended: tuple[str, int] | None,
+    refused: str | None,
 ) -> None:
     async with fleet(mission) as f:
+        await _peer_beside_the_target(f, peer_x)
         await f.peer_bus.publish_event("failsafe", {"why": "not an ending"})
         await settle()
         assert f.us.ended is None
         await f.peer_bus.publish_event("caught", details)
         await settle()
         assert f.us.ended == ended
+        assert f.us.claims.drops == ({} if refused is None else {refused: 1})
+
+
+@pytest.mark.asyncio
+async def test_a_peer_that_aborts_is_one_tracker_fewer_not_the_end(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        await _peer_beside_the_target(f, 10.4)
+        await f.peer_bus.publish_event("aborted", {"why": "mode taken away"})
+        await settle()
+        assert f.us.ended is None
+        assert PEER in f.us.table.offline
 
 
 @pytest.mark.asyncio
@@ -371,6 +403,7 @@ async def test_forged_events_obstacles_and_assignments_change_nothing(
         assert f.us_bus.drops[reason] == 3
         assert f.us_bus.drops["foreign_topic"] == 1
         # the genuine peer is still heard
+        await _peer_beside_the_target(f, 10.4)
         await f.peer_bus.publish_event("caught", {"by": PEER})
         await settle()
         assert f.us.ended == ("caught", PEER)
@@ -385,3 +418,38 @@ async def test_an_assignment_for_another_main_hunter_is_not_obeyed(mission: Miss
         await settle()
         assert f.us.assignment(step=1) is None
         assert f.us_bus.drops["author_mismatch"] == 1
+
+
+@pytest.mark.asyncio
+async def test_an_authenticated_peer_cannot_wall_the_map(mission: Mission) -> None:
+    # it may lie about what it sensed, but only within its sensor's reach of where it says it is
+    async with fleet(mission) as f:
+        await publish(f.peer, (2.0, 2.0), decision())
+        await settle()
+        await f.peer_bus.publish_obstacles([(x, y) for x in range(40) for y in range(20)])
+        await settle()
+        assert f.us.take_obstacles() == ()  # more cells than one scan can find: refused whole
+        assert f.us.drops()["obstacle_reports"] == {"too_many_cells": 1}
+        await f.peer_bus.publish_obstacles([(x, y) for x in range(15) for y in range(15)])
+        await settle()
+        (report,) = f.us.take_obstacles()
+        assert report.reporter == PEER
+        # its sensor's range, a cell of slack, and how far it can have flown in a tick
+        speed = mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
+        reach = mission.pursuers.sensor_range_cells + 1.0 + math.sqrt(0.5) + speed
+        assert all(math.hypot(x + 0.5 - 2.0, y + 0.5 - 2.0) <= reach for x, y in report.cells)
+        refused = f.us.drops()["obstacle_cells"]["out_of_range"]
+        assert refused == 225 - len(report.cells)
+        assert refused > 0
+
+
+@pytest.mark.asyncio
+async def test_a_sighting_on_top_of_a_tracker_is_an_outlier(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        f.us.own_position(30.0, 5.5)
+        await publish(f.peer, (2.0, 2.0), decision())
+        f.peer.own_sighting(sighting(f.clock, 30.0))  # says the target sits on us
+        await publish(f.peer, (2.0, 2.0), decision())
+        await settle()
+        assert f.us.fresh_sighting() is None
+        assert sum(f.us.drops()["sightings"].values()) == 1
