@@ -8,6 +8,8 @@ counts every drop by reason in a ``Counter``:
 * ``sightings.SightingGate``: relayed target sightings;
 * ``obstacle_reports.ObstacleReports``: peers' obstacle cells (the pursuer then treats the kept
   ones as hearsay, ``companion.core.hearsay``);
-* ``assignments``: virtual-target assignments (applied by ``companion.core.goal_selection``);
-* ``stamps.StampJudge``: envelope epochs, sequence numbers and stamps.
+* ``assignments``: virtual-target assignments (applied by ``companion.core.goal_selection``).
+
+Envelope epochs, sequence numbers and stamps are judged once, at the bus
+(``companion.protocol.peer_filter``), without comparing the two ends' clocks.
 """
