@@ -229,18 +229,18 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
         assignments = [
             m
             for m in received
-            if m["dir"] == "in" and m["topic"].endswith("vt/assignment") and m["drop"] is None
+            if m["dir"] == "in" and m["topic"].endswith("/vt") and m["drop"] is None
         ]
         assert assignments
         assert {m["payload"]["main_sysid"] for m in assignments} >= {mains[0]}
         assert str(s) in assignments[-1]["payload"]["targets"]
-    # Obstacles shared on map/obstacles are real ones: scans are placed where the vehicle was
+    # Obstacles shared on uav/<S>/obstacles are real ones: scans are placed where the vehicle was
     # when it took them, so no phantom obstacle lands in a free cell.
     with np.load(tmp_path / "mock" / "world.npz") as world:
         truth = world["truth"]
     for s in procs:
         for message in mqtt_log(tmp_path / f"uav{s}", s):
-            if message["dir"] == "out" and message["topic"].endswith("map/obstacles"):
+            if message["dir"] == "out" and message["topic"].endswith("/obstacles"):
                 assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
 
 
@@ -271,7 +271,7 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
         found = []
         for m in mqtt_log(tmp_path / f"uav{s}", s):
             fresh = m["dir"] == "out" or m["drop"] is None
-            if fresh and m["topic"].endswith("vt/assignment") and after < m["wall_t"] < before:
+            if fresh and m["topic"].endswith("/vt") and after < m["wall_t"] < before:
                 found.append(m["payload"])
         return found
 
@@ -311,7 +311,7 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
         m
         for m in sent
         if m["dir"] == "out"
-        and m["topic"].endswith("vt/assignment")
+        and m["topic"].endswith("/vt")
         and woke_at < m["wall_t"] < woke_at + 3.0
     ]
     assert claims == [], "the woken main hunter claimed the role from its stale view"
@@ -345,7 +345,7 @@ def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> 
     early, late = [], []
     for s in (2, 4):
         for m in mqtt_log(tmp_path / f"uav{s}", s):
-            if not m["topic"].endswith("vt/assignment"):
+            if not m["topic"].endswith("/vt"):
                 continue
             if m["wall_t"] < killed_at_s:
                 early.append(m["payload"])
