@@ -22,8 +22,10 @@ import logging
 import os
 import signal
 import sys
-from collections.abc import AsyncIterator, Sequence
+import tempfile
+from collections.abc import AsyncIterator, Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from companion import exit_codes
 from companion.adapters.broker import SIM_EXTRA_HINT
@@ -43,6 +45,9 @@ from companion.processes import (
     read_ready_line_async,
     stop_async,
 )
+
+if TYPE_CHECKING:
+    from companion.adapters.fleet_keys import BusAuth
 
 DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
 MOCK_START_TIMEOUT_S = 20.0
@@ -78,6 +83,22 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="MAVLink 2 signing: a file holding the 32-byte key as 64 hex digits, or a passphrase"
         " (key = its SHA-256, as MAVProxy's 'signing setup'); unsigned packets are then dropped",
+    )
+    parser.add_argument(
+        "--fleet-roster",
+        type=Path,
+        help="peer messages: the fleet's roster (every tracker's Ed25519 public key, by sysid)",
+    )
+    parser.add_argument(
+        "--key-file",
+        type=Path,
+        help="peer messages: this tracker's Ed25519 private key (PKCS#8 PEM, mode 0600)",
+    )
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="peer messages unsigned and unchecked (a closed bench only); with --mock, keys are "
+        "made for the run unless this is given",
     )
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-live-…)")
     parser.add_argument(
@@ -197,6 +218,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             print(f"[uav {sysid}] {text}", file=sys.stderr, flush=True)
 
     async with contextlib.AsyncExitStack() as stack:
+        bus_auth = _bus_auth(args, sysid, stack, progress)
         broker_url = args.broker
         if broker_url is None and args.mock:
             broker = await stack.enter_async_context(EmbeddedBroker())
@@ -232,12 +254,32 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             progress=progress,
             stop=stop,
             signing_key=signing_key,
+            bus_auth=bus_auth,
         )
         flight = await Companion(settings).run()
     when = f" at step {flight.caught_step} by UAV {flight.caught_by}" if flight.caught_step else ""
     print(f"{mission.mission.name}: {flight.outcome.value}{when} (steps {flight.steps})")
     print(f"run folder: {out}")
     return EXIT_CODE_OF[flight.outcome]
+
+
+def _bus_auth(
+    args: argparse.Namespace,
+    sysid: int,
+    stack: contextlib.AsyncExitStack,
+    progress: Callable[[str], None],
+) -> BusAuth:
+    """The peer bus's keys: the given files, or with --mock a fleet of one made for this run
+    (in a temporary folder: a run folder never holds a private key)."""
+    from companion.adapters.fleet_keys import generate_fleet_keys, load_bus_auth
+
+    roster, key = args.fleet_roster, args.key_file
+    if args.mock and roster is None and key is None and not args.insecure:
+        folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
+        keys = generate_fleet_keys(folder, [sysid])
+        roster, key = keys.roster, keys.keys[sysid]
+        progress("peer messages signed with keys made for this run")
+    return load_bus_auth(sysid, roster, key, args.insecure)
 
 
 #: After SIGINT/SIGTERM the companion has this long to hold, say offline and stop its

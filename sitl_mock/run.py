@@ -21,6 +21,7 @@ import json
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from contextlib import ExitStack
@@ -67,6 +68,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-run-…)")
     parser.add_argument("--no-plot", action="store_true", help="skip trajectories.png")
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="peer messages unsigned (by default the harness makes the fleet's keys per run)",
+    )
     parser.add_argument(
         "--signing-key-file", type=Path, help="sign every MAVLink link with this key (see serve)"
     )
@@ -143,6 +149,26 @@ def load_companion_results(out: Path, sysids: Sequence[int]) -> dict[int, RunRes
     return found
 
 
+def _peer_keys(insecure: bool, sysids: Sequence[int], stack: ExitStack) -> dict[int, list[str]]:
+    """Each companion's peer-message key arguments: a fleet's keys made for this run, in a
+    temporary folder (a run folder never holds a private key), or ``--insecure``."""
+    if insecure:
+        return {s: ["--insecure"] for s in sysids}
+    folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
+    made = subprocess.run(
+        [sys.executable, "-m", "companion.adapters.fleet_keys", str(folder), *map(str, sysids)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if made.returncode != 0:
+        raise RuntimeError(f"could not make the fleet's keys: {made.stderr.strip()}")
+    roster = str(folder / "roster.toml")
+    return {
+        s: ["--fleet-roster", roster, "--key-file", str(folder / f"uav{s}.key")] for s in sysids
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
     args.mission = resolve_mission_path(args.mission)  # the children get the same file
@@ -188,12 +214,13 @@ def run(args: argparse.Namespace) -> int:
         except ChildFailed as exc:
             raise RuntimeError(f"{exc} (see its error above)") from None
         print(line, file=sys.stderr)
+        peer_auth = _peer_keys(args.insecure, sysids, stack)
         companions: dict[int, subprocess.Popen[bytes]] = {}
         for s in sysids:
             cmd = [py, "-m", "companion", "--sysid", str(s), "--mission", str(args.mission)]
             cmd += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", broker_url]
             cmd += ["--speed", f"{args.speed:g}", "--out", str(out / f"uav{s}"), "--quiet"]
-            cmd += signing
+            cmd += signing + peer_auth[s]
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
             companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
             stack.callback(stop, companions[s], _STOP_GRACE_S)

@@ -15,11 +15,13 @@ and ``sitl-mock run``, ``generate_fleet_keys`` makes a fresh set per run. Every 
 
 from __future__ import annotations
 
+import argparse
 import os
 import re
 import stat
+import sys
 import tomllib
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TypedDict
@@ -254,3 +256,29 @@ def check_bus_auth(
     raw = serialization.Encoding.Raw, serialization.PublicFormat.Raw
     if private_key.public_key().public_bytes(*raw) != ours.public_bytes(*raw):
         raise ConfigError("bus", "key", f"the private key is not sysid {sysid}'s in the roster")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m companion.adapters.fleet_keys DIR SYSID [SYSID ...]``: provision a fleet.
+
+    Writes ``DIR/roster.toml`` (give it to every tracker) and ``DIR/uav<S>.key`` per tracker
+    (give each tracker only its own). Exit 2 on a usage error or an existing key file.
+    """
+    parser = argparse.ArgumentParser(
+        prog="python -m companion.adapters.fleet_keys",
+        description="Make a fleet's Ed25519 keys: a roster of public keys, a private key each.",
+    )
+    parser.add_argument("directory", type=Path, help="where to write roster.toml and uav<S>.key")
+    parser.add_argument("sysids", type=int, nargs="+", help="the trackers' MAVLink sysids")
+    args = parser.parse_args(argv)
+    try:
+        files = generate_fleet_keys(args.directory, args.sysids)
+    except (ConfigError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"roster {files.roster}; keys " + " ".join(str(p) for p in files.keys.values()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -133,6 +133,7 @@ class PeerBus(Protocol):
         role: str,
         planner: str,
         status: str,
+        step: int | None = None,
     ) -> UavStateMsg:
         """Publish our state."""
         ...
@@ -283,6 +284,7 @@ class PeerBusBase(abc.ABC):
         role: str,
         planner: str,
         status: str,
+        step: int | None = None,
     ) -> UavStateMsg:
         """Publish ``uav/<us>/state`` (QoS 0).
 
@@ -301,6 +303,7 @@ class PeerBusBase(abc.ABC):
             role=role,
             planner=planner,
             status=status,
+            step=step,
         )
         await self.publish(msg)
         return msg

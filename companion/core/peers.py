@@ -82,6 +82,8 @@ class PeerState:
     as_of_s: float
     vx: float = 0.0
     vy: float = 0.0
+    #: the chase step the peer said it was at, as of ``as_of_s``
+    step: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,12 +143,13 @@ class PeerTable:
         now_s: float,
         velocity: tuple[float, float] = (0.0, 0.0),
         age_s: float = 0.0,
+        step: int | None = None,
     ) -> None:
         """A peer's state arrived at ``now_s``, ``age_s`` old (``velocity`` in cells per step)."""
         as_of_s = now_s - age_s
         if sysid == self.own_sysid or not self._fresh(as_of_s, now_s, self.freshness.live_s):
             return
-        self.peers[sysid] = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1])
+        self.peers[sysid] = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1], step)
         self.offline.discard(sysid)
 
     def set_offline(self, sysid: int) -> None:

@@ -83,6 +83,7 @@ class PeerExchange:
         speed: float = 1.0,
     ) -> None:
         tick_s = mission.mission.tick_s
+        self._tick_s = tick_s
         self._bus = bus
         self._sysid = bus.sysid
         self._frame = frame
@@ -119,7 +120,9 @@ class PeerExchange:
         if isinstance(m, UavStateMsg):
             x, y = m.position_cells
             step_velocity = self._cells_per_step(m.velocity_ned.to_core())
-            self.table.update_state(m.sysid, x, y, m.role, now_s, step_velocity, transit_s)
+            self.table.update_state(
+                m.sysid, x, y, m.role, now_s, step_velocity, transit_s, step=m.step
+            )
         elif isinstance(m, UavStatusMsg):
             if m.status == "offline":
                 self.table.set_offline(m.sysid)
@@ -184,6 +187,17 @@ class PeerExchange:
         """Where this tracker is now (cells): sightings on top of us are judged against it."""
         self._own_position = DatedPoint(x, y, self.now_s())
 
+    def fleet_step(self) -> int | None:
+        """The chase step the fleet is at, by the median of the fresh peers' reports moved on
+        to now (None without any): one peer's word cannot set it."""
+        now_s, tick_s = self.now_s(), self._tick_s
+        steps = sorted(
+            p.step + int((now_s - p.as_of_s) / tick_s)
+            for p in self.table.peers.values()
+            if p.step is not None and now_s - p.as_of_s <= self.table.freshness.live_s
+        )
+        return steps[(len(steps) - 1) // 2] if steps else None
+
     def drops(self) -> dict[str, dict[str, int]]:
         """Everything refused, by checker and reason (for result.json)."""
         return {
@@ -240,6 +254,7 @@ class PeerExchange:
         position_cells: tuple[float, float],
         velocity_ned: VelocityNED | None,
         decision: Decision,
+        step: int | None = None,
     ) -> None:
         """This tick's messages: our state, our newest own sighting (once), the obstacle cells
         not published before, and the assignment when we are the main hunter."""
@@ -251,6 +266,7 @@ class PeerExchange:
             role=decision.role,
             planner=decision.planner or "-",
             status="tracking",
+            step=step,
         )
         sighting, self._own_sighting = self._own_sighting, None
         if sighting is not None:

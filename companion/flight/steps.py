@@ -33,6 +33,19 @@ class StepClock:
         self._last_step = max(self._last_step, step)
         return self._last_step
 
+    def join(self, step: int, time_ms: int) -> bool:
+        """Count from an earlier start, so that ``time_ms`` is in ``step`` (a tracker that
+        started tracking after its fleet joins the fleet's step). Never moves the start later.
+
+        Returns:
+            Whether the start moved.
+        """
+        start_ms = round(time_ms - step * self.tick_ms)
+        if start_ms >= self.start_ms:
+            return False
+        self.start_ms = start_ms
+        return True
+
     def boundary_ms(self, step: int) -> float:
         """The autopilot time at which ``step`` begins."""
         return self.start_ms + step * self.tick_ms

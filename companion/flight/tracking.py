@@ -38,6 +38,12 @@ from companion.protocol.vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)
 
+#: For its first steps a tracker that started late joins the fleet's step (the median of its
+#: fresh peers'), if the fleet is at most this far ahead: a liar cannot fast-forward it to
+#: max_steps, and the mock's world starts its chase when the first tracker reaches altitude.
+JOIN_WINDOW_STEPS = 3
+MAX_JOIN_LEAD_STEPS = 30
+
 #: How long (ticks of wall time) a step waits for the autopilot's clock to reach it before the
 #: failsafe rules run anyway: telemetry that stops is the link rules' business, not a hang.
 STEP_WAIT_TICKS = 1.5
@@ -126,6 +132,7 @@ class TrackingLoop:
     tick_wall_s: float
     say: Callable[[str], None]
     stop: asyncio.Event | None = None
+    _joined: bool = False
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -141,6 +148,7 @@ class TrackingLoop:
                 raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
             state = self.link.state
             if state.position_time_ms is not None:
+                self._join_the_fleet(steps, state.position_time_ms)
                 step = min(max_steps, steps.step_at(state.position_time_ms))
             verdict = self.monitor.assess(
                 self.clock.now(),
@@ -188,6 +196,16 @@ class TrackingLoop:
                 await self._announce()
                 return
             await self._wait_for_step(steps, step + 1)
+
+    def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
+        own = steps.step_at(time_ms)
+        if self._joined or own >= JOIN_WINDOW_STEPS:
+            return
+        fleet = self.exchange.fleet_step()
+        if fleet is not None and 0 < fleet - own <= MAX_JOIN_LEAD_STEPS:
+            steps.join(fleet, time_ms)
+            self._joined = True
+            self.say(f"joined the fleet at step {fleet}")
 
     def _decide(
         self, step: int, state: VehicleState, escape: EscapeWatch
@@ -245,6 +263,7 @@ class TrackingLoop:
             position_cells=self.mission.frame().ned_to_point(state.position_ned),
             velocity_ned=state.velocity_ned,
             decision=decision,
+            step=self.log.steps,
         )
 
     async def _announce(self) -> None:

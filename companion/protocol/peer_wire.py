@@ -101,6 +101,8 @@ class UavStateMsg(Envelope):
     role: ShortText
     planner: ShortText
     status: ShortText
+    #: the chase step the sender is at (``companion/flight/steps.py``); a late starter joins it
+    step: Annotated[int, Field(ge=0, le=1_000_000)] | None = None
 
 
 class UavStatusMsg(Envelope):

@@ -34,3 +34,13 @@ def test_boundaries_follow_the_tick() -> None:
 def test_a_bad_tick_is_refused() -> None:
     with pytest.raises(ValueError, match="tick_s"):
         StepClock(0.0, 0)
+
+
+def test_a_late_starter_joins_the_fleets_step_and_never_goes_back() -> None:
+    clock = StepClock(1.0, 20_000)
+    assert clock.step_at(20_500) == 0
+    assert clock.join(9, 20_500)  # the fleet has been chasing for 9 steps
+    assert clock.step_at(20_500) == 9
+    assert clock.step_at(21_600) == 10
+    assert not clock.join(3, 21_600)  # a fleet behind us never pulls us back
+    assert clock.step_at(21_700) == 10
