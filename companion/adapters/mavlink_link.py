@@ -62,6 +62,7 @@ from companion.protocol.mavlink_session import (
     Transmit,
 )
 from companion.protocol.sensing import TargetSighting
+from companion.protocol.source_lock import WireAddress
 from companion.protocol.vehicle_state import VehicleState
 
 
@@ -70,7 +71,8 @@ class MavlinkLink(VehicleVerbs):
 
     Args:
         connection: a connection URL (see ``parse_connection_url``) or a ``Transport``.
-        sysid: the vehicle's system id S; we send as S/191 and accept only S/1.
+        sysid: the vehicle's system id S; we send as S/191 and obey only S/1, and on UDP only
+            the address S/1 first spoke from (``protocol.source_lock``; the rest is counted).
         frame: the mission frame, needed to turn OBSTACLE_DISTANCE and ADSB_VEHICLE into cells
             and to refuse off-map setpoints; without it those messages are only folded/counted.
         tlog_path: where to write the two-direction tlog; None = no tlog.
@@ -212,6 +214,11 @@ class MavlinkLink(VehicleVerbs):
         return self._tasks.failure
 
     @property
+    def locked_address(self) -> WireAddress | None:
+        """The UDP address the autopilot is locked onto (``protocol.source_lock``), if any."""
+        return self._session.locked_address
+
+    @property
     def local_address(self) -> tuple[str, int]:
         """The bound local (host, port), e.g. to learn the port of ``udpin:127.0.0.1:0``."""
         address = self.transport.local_address
@@ -315,10 +322,13 @@ class MavlinkLink(VehicleVerbs):
         self.sent[transmit.kind] += 1
         return True
 
-    def _on_bytes(self, data: bytes) -> bool:
+    def _on_bytes(self, data: bytes, source: WireAddress | None) -> bool:
         self.received_chunks += 1
         accepted = self._session.accepted
-        self._apply(self._session.receive(data, self._clock(), datagram=self.transport.datagram))
+        outputs = self._session.receive(
+            data, self._clock(), datagram=self.transport.datagram, source=source
+        )
+        self._apply(outputs)
         return self._session.accepted > accepted
 
     def _on_transport_lost(self, reason: str) -> None:

@@ -1,7 +1,7 @@
 """The byte carriers under the MAVLink link: UDP, TCP, serial and an in-memory pair.
 
 A ``Transport`` moves bytes and nothing else: it hands every datagram or stream chunk to its
-``Receiver``, reports once when the other end is gone for good (a stream closed, a device
+``Receiver`` (a datagram with its sender's address), reports once when the other end is gone for good (a stream closed, a device
 unplugged) and says why a send was dropped. What the bytes mean is the session's business, so
 the link can run over any of them, and a test can fly a whole companion over ``memory_pair()``
 in one process with a fake autopilot on the other end.
@@ -18,6 +18,7 @@ from typing import Protocol
 from companion.adapters.connection_url import Endpoint
 from companion.adapters.serial_port import SerialPort, termios_speed
 from companion.errors import ConfigError, LinkError
+from companion.protocol.source_lock import WireAddress
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,14 +26,16 @@ class Receiver:
     """Where a transport delivers.
 
     Attributes:
-        on_bytes: every datagram or chunk read; returns whether it held anything valid from
-            the vehicle (a listening UDP socket then replies to its sender).
+        on_bytes: every datagram or chunk read, with the sender's address (UDP; None on a
+            transport with one peer); returns whether it held anything the vehicle said and the
+            receiver believed (a listening UDP socket then replies to that sender, see
+            ``UdpTransport``).
         on_lost: the other end is gone for good (called at most once per open, never on our
             own close).
         on_error: a transient error worth counting, by reason (e.g. ``socket_error``).
     """
 
-    on_bytes: Callable[[bytes], bool]
+    on_bytes: Callable[[bytes, WireAddress | None], bool]
     on_lost: Callable[[str], None]
     on_error: Callable[[str], None]
 
@@ -86,9 +89,16 @@ class _UdpProtocol(asyncio.DatagramProtocol):
         # ICMP port-unreachable while the autopilot is not up yet: expected, keep going
         self._owner.error_received()
 
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._owner.socket_closed()
+
 
 class UdpTransport:
-    """``udpin`` (listen, reply to whoever the vehicle talks from) or ``udpout`` (send to).
+    """``udpin`` (listen, reply to the vehicle) or ``udpout`` (send to a fixed address).
+
+    A listening socket replies to the first sender whose datagram the receiver believed, and
+    only to it until it is reopened: a spoofer on another port cannot divert the replies, even
+    with packets the receiver would take (the session's own lock refuses those anyway).
 
     Args:
         host: the address to bind (listen) or send to.
@@ -104,7 +114,8 @@ class UdpTransport:
         self.listen = listen
         self._udp: asyncio.DatagramTransport | None = None
         self._receiver: Receiver | None = None
-        self._peer: tuple[str | int, ...] | None = None
+        self._peer: WireAddress | None = None
+        self._closed: asyncio.Future[None] | None = None
 
     @property
     def name(self) -> str:
@@ -121,6 +132,7 @@ class UdpTransport:
         loop = asyncio.get_running_loop()
         self._receiver = receiver
         self._peer = None
+        self._closed = loop.create_future()
         try:
             if self.listen:
                 transport, _ = await loop.create_datagram_endpoint(
@@ -137,9 +149,13 @@ class UdpTransport:
 
     def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
         receiver = self._receiver
-        if receiver is not None and receiver.on_bytes(data) and self.listen:
-            # reply to wherever the vehicle talks from (as pymavlink's udpin does)
-            self._peer = addr
+        source = (str(addr[0]), int(addr[1]))
+        if receiver is not None and receiver.on_bytes(data, source) and self._peer is None:
+            self._peer = source
+
+    def socket_closed(self) -> None:
+        if self._closed is not None and not self._closed.done():
+            self._closed.set_result(None)
 
     def error_received(self) -> None:
         if self._receiver is not None:
@@ -162,6 +178,8 @@ class UdpTransport:
         self._receiver = None
         if udp is not None:
             udp.close()
+            if self._closed is not None:
+                await self._closed  # the port is free again once this returns
 
 
 # -- TCP --------------------------------------------------------------------------------------
@@ -223,7 +241,7 @@ class TcpTransport:
 
     def data_received(self, data: bytes) -> None:
         if self._receiver is not None:
-            self._receiver.on_bytes(data)
+            self._receiver.on_bytes(data, None)
 
     def connection_lost(self, exc: Exception | None) -> None:
         if self._closed is not None and not self._closed.done():
@@ -281,7 +299,9 @@ class SerialTransport:
         return f"serial:{self.device}:{self.baud}"
 
     async def open(self, receiver: Receiver) -> None:
-        port = SerialPort(self.device, self.baud, receiver.on_bytes, receiver.on_lost)
+        port = SerialPort(
+            self.device, self.baud, lambda data: receiver.on_bytes(data, None), receiver.on_lost
+        )
         await port.open()
         self._port = port
 
@@ -342,7 +362,7 @@ class MemoryTransport:
 
     def _deliver(self, packet: bytes) -> None:
         if self._receiver is not None:
-            self._receiver.on_bytes(packet)
+            self._receiver.on_bytes(packet, None)
 
     def _hung_up(self, reason: str, opens: int) -> None:
         receiver = self._receiver

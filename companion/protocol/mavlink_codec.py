@@ -67,15 +67,18 @@ class MavlinkDecoder:
     """Turns received bytes into validated messages from one vehicle, counting what it drops.
 
     Args:
-        vehicle_sysid: the only system id accepted.
-        vehicle_compid: the only component id accepted (the autopilot's).
+        vehicle_sysid: the only system id accepted; None leaves who sent what to the caller
+            (``MavlinkSession`` applies its lock-on rules, ``protocol.source_lock``).
+        vehicle_compid: the only component id accepted (the autopilot's) when
+            ``vehicle_sysid`` is given.
 
     Attributes:
-        drops: dropped packets/messages by reason (``bad_crc``, ``wrong_sysid``, ``non_finite`` ...).
+        drops: dropped packets/messages by reason (``bad_crc``, ``wrong_sysid``,
+            ``foreign_component``, ``non_finite`` ...).
         accepted: messages passed on.
     """
 
-    vehicle_sysid: int
+    vehicle_sysid: int | None
     vehicle_compid: int = AUTOPILOT_COMPID
     drops: Counter[str] = field(default_factory=Counter)
     accepted: int = 0
@@ -140,10 +143,11 @@ class MavlinkDecoder:
             return _bad_data_reason(msg)
         if kind.startswith("UNKNOWN"):
             return "unknown_message"
-        if msg.get_srcSystem() != self.vehicle_sysid:
-            return "wrong_sysid"
-        if msg.get_srcComponent() != self.vehicle_compid:
-            return "wrong_component"
+        if self.vehicle_sysid is not None:
+            if msg.get_srcSystem() != self.vehicle_sysid:
+                return "wrong_sysid"
+            if msg.get_srcComponent() != self.vehicle_compid:
+                return "foreign_component"
         for name in _REQUIRED_FINITE.get(kind, ()):
             if not math.isfinite(getattr(msg, name)):
                 return "non_finite"

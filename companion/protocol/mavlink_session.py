@@ -3,7 +3,8 @@
 Bytes go in with their receive time; what they mean comes out: the folded ``VehicleState``,
 link and sensing events, finished commands, and the packets to put on the wire. Nothing here
 owns a socket, a task or a clock, so the whole MAVLink conversation (heartbeats, COMMAND_LONG
-retries, link loss and recovery, signing) is testable by calling methods with made-up times.
+retries, link loss and recovery, signing, whom to believe) is testable by calling methods with
+made-up times and made-up sender addresses.
 The adapter (``adapters.mavlink_link``) moves the bytes and carries out the outputs in order.
 """
 
@@ -32,6 +33,7 @@ from companion.protocol.sensing import (
     obstacle_scan,
     target_sighting,
 )
+from companion.protocol.source_lock import ForeignSetpoint, SourceLock, WireAddress
 from companion.protocol.vehicle_state import VehicleState, check_link, fold
 
 log = logging.getLogger(__name__)
@@ -54,7 +56,7 @@ class StatusText:
     time_s: float
 
 
-LinkEvent = ObstacleScan | TargetSighting | LinkStatusChanged | StatusText
+LinkEvent = ObstacleScan | TargetSighting | LinkStatusChanged | StatusText | ForeignSetpoint
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +79,11 @@ SessionOutput = Transmit | Heard | CommandDone | LinkEvent
 
 class MavlinkSession:
     """The MAVLink conversation with one autopilot (sysid S, compid 1) as S/191.
+
+    Only the autopilot it first heard is obeyed (``protocol.source_lock``): S/1 and, on UDP,
+    the address S/1 first spoke from, until the transport is reopened. Everything else is
+    counted in ``drops`` by reason, and steering traffic for our vehicle from anyone else comes
+    out as one ``ForeignSetpoint`` event per sender.
 
     Args:
         sysid: the vehicle's system id S.
@@ -110,9 +117,10 @@ class MavlinkSession:
         self.frame = frame
         self.link_timeout_s = link_timeout_s
         self.signing = signing_key is not None
-        self._decoder = MavlinkDecoder(
-            sysid, AUTOPILOT_COMPID, signing_key=signing_key, unix_s=unix_s
-        )
+        # the decoder checks the wire format and signatures; whom to believe is the lock's call
+        self._decoder = MavlinkDecoder(None, signing_key=signing_key, unix_s=unix_s)
+        self._lock = SourceLock(sysid, AUTOPILOT_COMPID)
+        self._accepted = 0
         self._encoder = MavlinkEncoder(
             sysid, COMPANION_COMPID, signing_key=signing_key, unix_s=unix_s
         )
@@ -129,13 +137,25 @@ class MavlinkSession:
 
     @property
     def accepted(self) -> int:
-        """Messages from the vehicle that passed validation so far."""
-        return self._decoder.accepted
+        """Messages from the vehicle that passed validation and the lock so far."""
+        return self._accepted
+
+    @property
+    def locked_address(self) -> WireAddress | None:
+        """The UDP address the autopilot is locked onto, None before it spoke (or off UDP)."""
+        return self._lock.address
+
+    @property
+    def foreign_senders(self) -> dict[tuple[int, int], int]:
+        """Steering packets for our vehicle seen per foreign (sysid, compid)."""
+        return self._lock.foreign_senders
 
     def open(self, now_s: float) -> None:
-        """The transport is (re)opened: our boot clock restarts and nothing is closed."""
+        """The transport is (re)opened: our boot clock restarts, nothing is closed, and the
+        address lock is released (a new socket, a new conversation)."""
         self.closed_reason = None
         self._start_s = now_s
+        self._lock.release()
 
     def close(self, reason: str = "link closed") -> None:
         """The adapter closed the link: ``lost_error`` reports ``reason`` from now on."""
@@ -147,13 +167,21 @@ class MavlinkSession:
 
     # -- receive ---------------------------------------------------------------------------
 
-    def receive(self, data: bytes, now_s: float, *, datagram: bool) -> list[SessionOutput]:
+    def receive(
+        self,
+        data: bytes,
+        now_s: float,
+        *,
+        datagram: bool,
+        source: WireAddress | None = None,
+    ) -> list[SessionOutput]:
         """Bytes from the transport, received at ``now_s``.
 
         Args:
             data: a datagram or a chunk of a byte stream.
             now_s: receive time on the caller's monotonic clock.
             datagram: whether a packet never spans two reads (UDP, the in-memory pair).
+            source: the sender's UDP address; None on a transport with one peer.
         """
         out: list[SessionOutput] = []
         for msg, reason in self._decoder.feed_all(data, datagram=datagram):
@@ -161,6 +189,14 @@ class MavlinkSession:
                 out.append(Heard(msg.get_msgbuf()))
             if reason is not None:
                 continue
+            admission = self._lock.admit(msg, source, now_s)
+            if admission.drop is not None:
+                self.drops[admission.drop] += 1
+                if admission.report is not None:
+                    log.warning("sysid %d: %s", self.sysid, admission.report.describe())
+                    out.append(admission.report)
+                continue
+            self._accepted += 1
             try:
                 out.extend(self._dispatch(msg, now_s))
             except Exception:  # a bug in one handler must not take the receive path down

@@ -67,7 +67,7 @@ class FakeAutopilot:
         self.attempts: dict[int, int] = {}
 
     # receiving ---------------------------------------------------------------------------
-    def _on_bytes(self, data: bytes) -> bool:
+    def _on_bytes(self, data: bytes, source: tuple[str, int] | None = None) -> bool:
         for msg in self.parser.parse_buffer(data) or []:
             if msg.get_type() == "BAD_DATA":
                 continue

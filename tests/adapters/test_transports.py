@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
@@ -25,6 +26,7 @@ class Inbox:
     """Records what a transport delivers."""
 
     chunks: list[bytes] = field(default_factory=list)
+    sources: list[tuple[str, int] | None] = field(default_factory=list)
     lost: list[str] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     valid: bool = True
@@ -32,8 +34,9 @@ class Inbox:
     def receiver(self) -> Receiver:
         return Receiver(self._on_bytes, self.lost.append, self.errors.append)
 
-    def _on_bytes(self, data: bytes) -> bool:
+    def _on_bytes(self, data: bytes, source: tuple[str, int] | None) -> bool:
         self.chunks.append(data)
+        self.sources.append(source)
         return self.valid
 
 
@@ -138,6 +141,51 @@ async def test_udpin_replies_only_to_a_sender_that_said_something_valid() -> Non
         await server.aclose()
     assert server.send(b"x") == "send_closed"
     assert server.local_address is None
+
+
+async def _until(predicate: Callable[[], bool]) -> None:
+    async with asyncio.timeout(2):
+        while not predicate():  # noqa: ASYNC110
+            await asyncio.sleep(0.01)
+
+
+@pytest.mark.asyncio
+async def test_udpin_keeps_replying_to_the_first_believed_sender() -> None:
+    server = UdpTransport("127.0.0.1", 0, listen=True)
+    inbox = Inbox()  # believes everything: the transport alone must not follow a spoofer
+    await server.open(inbox.receiver())
+    address = server.local_address
+    assert address is not None
+    vehicle, spoofer = (UdpTransport(*address, listen=False) for _ in range(2))
+    vehicle_inbox, spoofer_inbox = Inbox(), Inbox()
+    await vehicle.open(vehicle_inbox.receiver())
+    await spoofer.open(spoofer_inbox.receiver())
+    try:
+        vehicle.send(b"vehicle")
+        await _until(lambda: len(inbox.chunks) == 1)
+        for _ in range(5):
+            spoofer.send(b"spoofer")
+        await _until(lambda: len(inbox.chunks) == 6)
+        # every datagram came with its sender's address, and they are two
+        assert inbox.sources[0] == vehicle.local_address
+        assert set(inbox.sources[1:]) == {spoofer.local_address}
+        assert server.send(b"reply") is None
+        await _until(lambda: bool(vehicle_inbox.chunks))
+        await asyncio.sleep(0.05)
+        assert vehicle_inbox.chunks == [b"reply"]
+        assert spoofer_inbox.chunks == []
+        # a reopened socket starts a new conversation
+        await server.aclose()
+        server.port = address[1]
+        await server.open(inbox.receiver())
+        spoofer.send(b"first now")
+        await _until(lambda: len(inbox.chunks) == 7)
+        assert server.send(b"reply") is None
+        await _until(lambda: bool(spoofer_inbox.chunks))
+    finally:
+        await vehicle.aclose()
+        await spoofer.aclose()
+        await server.aclose()
 
 
 @pytest.mark.asyncio

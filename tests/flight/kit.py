@@ -44,7 +44,7 @@ class MemoryVehicleLink:
         self.on_datagram = on_datagram
 
     async def start(self) -> None:
-        def on_bytes(data: bytes) -> bool:
+        def on_bytes(data: bytes, _source: object) -> bool:
             self.on_datagram(data, ("companion", 0))
             return True
 

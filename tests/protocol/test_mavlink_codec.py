@@ -146,7 +146,7 @@ def test_drop_reasons_are_counted() -> None:
     assert dec.drops == {
         "bad_crc": 1,
         "wrong_sysid": 1,
-        "wrong_component": 1,
+        "foreign_component": 1,
         "non_finite": 1,
         "truncated": 1,
     }
