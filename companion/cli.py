@@ -5,6 +5,11 @@
 
     companion --sysid 2 --mock      # the demo: starts a broker and the mock autopilot itself
 
+The demo's MAVLink link is signed with a fresh key per run (``<run folder>/mavlink.key``, mode
+0600, handed to the mock); ``--insecure`` turns that off. Without ``--mock`` the link is signed
+when ``--signing-key-file`` names the vehicle's key. Signed or not, the companion obeys only the
+autopilot it heard first (its ids and, on UDP, its address).
+
 Exit codes (``companion.exit_codes.ExitCode``): 0 caught, 1 escaped or timeout, 2 usage or
 configuration error, 3 autopilot unreachable or link failure, 4 broker unreachable, 5 aborted
 (mode taken away, link lost), 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
@@ -33,7 +38,7 @@ from companion.core.mission_loader import (
     shipped_missions_dir,
     validate_mission_file,
 )
-from companion.core.signing import load_key_file
+from companion.core.signing import load_key_file, write_new_key_file
 from companion.exit_codes import EXIT_CODE_OF, ExitCode
 from companion.processes import (
     SERVE_READY_PREFIX,
@@ -48,6 +53,8 @@ DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
 MOCK_START_TIMEOUT_S = 20.0
 #: The mock flushes its logs on SIGTERM; past this it is killed.
 MOCK_STOP_GRACE_S = 1.5
+#: With --mock, the run's fresh MAVLink signing key, in the run folder.
+MOCK_KEY_FILE = "mavlink.key"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,7 +84,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--signing-key-file",
         type=Path,
         help="MAVLink 2 signing: a file holding the 32-byte key as 64 hex digits, or a passphrase"
-        " (key = its SHA-256, as MAVProxy's 'signing setup'); unsigned packets are then dropped",
+        " (key = its SHA-256, as MAVProxy's 'signing setup'); unsigned packets are then dropped."
+        " With --mock a fresh key is made per run unless --insecure is given",
+    )
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no authentication for the demo: with --mock, no MAVLink signing key is made and"
+        " the link runs unsigned (still locked onto the first autopilot heard)",
     )
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-live-…)")
     parser.add_argument(
@@ -183,6 +197,8 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
     _check_optional_dependencies(args, mission_path, mission)
+    if args.insecure and args.signing_key_file is not None:
+        raise ConfigError("companion", "--insecure", "contradicts --signing-key-file")
     signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
     from companion.adapters.broker import EmbeddedBroker
     from companion.app import Companion, CompanionSettings
@@ -195,6 +211,12 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     def progress(text: str) -> None:
         if not args.quiet:
             print(f"[uav {sysid}] {text}", file=sys.stderr, flush=True)
+
+    key_file: Path | None = args.signing_key_file
+    if args.mock and args.connect is None and key_file is None and not args.insecure:
+        key_file = out / MOCK_KEY_FILE
+        signing_key = write_new_key_file(key_file)
+        progress(f"MAVLink signing key for this run: {key_file}")
 
     async with contextlib.AsyncExitStack() as stack:
         broker_url = args.broker
@@ -213,7 +235,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
                     args.speed,
                     args.flavour,
                     out / "mock",
-                    args.signing_key_file,
+                    key_file,
                 )
             )
             progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")

@@ -9,6 +9,10 @@ alone, so the run can be judged without trusting the trackers; what only a compa
 planner ticks, roles and virtual targets followed) is taken from its own ``result.json``. The
 folder's files: docs/run-folders.md; ``sitl-mock check`` validates it.
 
+Every MAVLink link of the run is signed: with ``--signing-key-file``'s key, else with a fresh
+random key made for this run (``<run folder>/mavlink.key``, mode 0600) that the mock and every
+companion get; ``--insecure`` runs the links unsigned (and is passed on to the companions).
+
 This module starts companions and the broker as commands (``python -m companion``); it does not
 import them: the mock and the companion share nothing but MAVLink, MQTT and the mission file.
 """
@@ -36,7 +40,7 @@ from companion.core.mission_loader import load_mission, resolve_mission_path
 from companion.core.outcome import Outcome
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings, UavResult
-from companion.core.signing import load_key_file
+from companion.core.signing import load_key_file, write_new_key_file
 from companion.processes import (
     SERVE_READY_PREFIX,
     BrokerChild,
@@ -52,6 +56,8 @@ _SLACK_S = 60.0
 _STOP_GRACE_S = 3.0
 #: How long ``sitl-mock serve`` may take to print its start line.
 _START_TIMEOUT_S = 30.0
+#: The run's fresh MAVLink signing key, in the run folder (unless --signing-key-file/--insecure).
+RUN_KEY_FILE = "mavlink.key"
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -68,7 +74,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-run-…)")
     parser.add_argument("--no-plot", action="store_true", help="skip trajectories.png")
     parser.add_argument(
-        "--signing-key-file", type=Path, help="sign every MAVLink link with this key (see serve)"
+        "--signing-key-file",
+        type=Path,
+        help="sign every MAVLink link with this key (see serve); default: a fresh key per run,"
+        f" written to the run folder as {RUN_KEY_FILE}",
+    )
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no authentication: unsigned MAVLink links (the companions get --insecure too)",
     )
     parser.set_defaults(handler=run)
     return parser
@@ -147,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
     args.mission = resolve_mission_path(args.mission)  # the children get the same file
     mission = load_mission(args.mission)
+    if args.insecure and args.signing_key_file is not None:
+        raise ConfigError("sitl-mock run", "--insecure", "contradicts --signing-key-file")
     if args.signing_key_file is not None:
         load_key_file(args.signing_key_file)  # a bad key file stops us before any child starts
     if not 0 < args.speed <= 100:
@@ -166,8 +182,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"broker: embedded amqtt {broker_url} (pid {broker.pid})", file=sys.stderr)
         # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
         base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
-        key_file = args.signing_key_file
+        key_file: Path | None = args.signing_key_file
+        if key_file is None and not args.insecure:
+            key_file = out / RUN_KEY_FILE
+            write_new_key_file(key_file)
         signing = ["--signing-key-file", str(key_file)] if key_file else []
+        print(f"mavlink: {f'signed ({key_file})' if key_file else 'unsigned'}", file=sys.stderr)
         mock = subprocess.Popen(
             [
                 py, "-m", "sitl_mock", "serve", str(args.mission), "--speed", f"{args.speed:g}",
@@ -193,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
             cmd = [py, "-m", "companion", "--sysid", str(s), "--mission", str(args.mission)]
             cmd += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", broker_url]
             cmd += ["--speed", f"{args.speed:g}", "--out", str(out / f"uav{s}"), "--quiet"]
-            cmd += signing
+            cmd += signing or ["--insecure"]
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
             companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
             stack.callback(stop, companions[s], _STOP_GRACE_S)

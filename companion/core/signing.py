@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import os
+import secrets
 import string
 from pathlib import Path
 from typing import Any
@@ -71,6 +73,21 @@ def load_key_file(path: str | Path) -> bytes:
         return key_from_text(text)
     except ValueError as exc:
         raise ConfigError(str(path), "signing key", str(exc)) from None
+
+
+def write_new_key_file(path: str | Path) -> bytes:
+    """A fresh random key for one run, written to ``path`` as 64 hex digits (mode 0600).
+
+    An existing file is replaced, never reused: a run folder used twice gets a new key.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)
+    key = secrets.token_bytes(KEY_BYTES)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="ascii") as file:
+        file.write(key.hex() + "\n")
+    return key
 
 
 def signature_matches(key: bytes, packet: bytes | bytearray) -> bool:

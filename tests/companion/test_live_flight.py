@@ -80,19 +80,68 @@ def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     assert f"run folder: {tmp_path / 'run'}" in proc.stdout
     assert "Traceback" not in proc.stderr
     _assert_folder_valid(tmp_path / "run")
+    # signed by default: a fresh key of this run's own, and every packet both ways signed
+    key_file = tmp_path / "run" / "mavlink.key"
+    assert key_file.stat().st_mode & 0o777 == 0o600
+    assert len(bytes.fromhex(key_file.read_text())) == 32
+    assert ", signed" in proc.stderr
+    assert _signing_by_direction(tmp_path / "run" / "uav2.tlog") == {
+        "to vehicle": (True,),
+        "from vehicle": (True,),
+    }
+
+
+def test_an_insecure_demo_flight_is_unsigned(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        companion_cmd("--sysid", "2", "--mock", "--speed", "8", "--insecure",
+                      "--out", str(tmp_path / "run")),
+        capture_output=True, text=True, timeout=150, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert ", signed" not in proc.stderr
+    assert not (tmp_path / "run" / "mavlink.key").exists()
+    assert _signing_by_direction(tmp_path / "run" / "uav2.tlog") == {
+        "to vehicle": (False,),
+        "from vehicle": (False,),
+    }
+
+
+def test_insecure_contradicts_a_key_file(tmp_path: Path) -> None:
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text("a passphrase\n")
+    proc = subprocess.run(
+        companion_cmd("--sysid", "2", "--mock", "--insecure", "--signing-key-file", str(key_file)),
+        capture_output=True, text=True, timeout=60, check=False, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "error: companion: --insecure: contradicts --signing-key-file"
+
+
+def _packets(tlog: Path) -> list[bytes]:
+    """The MAVLink 2 packets of a tlog, in order (records: 8-byte stamp + packet)."""
+    data, i, packets = tlog.read_bytes(), 0, []
+    while i + 8 + 3 <= len(data):
+        i += 8  # the record's timestamp
+        assert data[i] == 0xFD, "the companion only speaks MAVLink 2"
+        size = 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        packets.append(data[i : i + size])
+        i += size
+    return packets
 
 
 def _signed_share(tlog: Path) -> tuple[int, int]:
     """(signed, unsigned) MAVLink 2 packets in a tlog, both directions."""
-    data, i, signed, unsigned = tlog.read_bytes(), 0, 0, 0
-    while i + 8 + 3 <= len(data):
-        i += 8  # the record's timestamp
-        assert data[i] == 0xFD, "the companion only speaks MAVLink 2"
-        flags = data[i + 2]
-        signed += flags & 1
-        unsigned += not flags & 1
-        i += 12 + data[i + 1] + (13 if flags & 1 else 0)
-    return signed, unsigned
+    flags = [p[2] & 1 for p in _packets(tlog)]
+    return sum(flags), len(flags) - sum(flags)
+
+
+def _signing_by_direction(tlog: Path) -> dict[str, tuple[bool, ...]]:
+    """Per direction (our compid 191 sends, the autopilot's 1 answers): the signed flags seen."""
+    seen: dict[str, set[bool]] = {}
+    for packet in _packets(tlog):
+        direction = "to vehicle" if packet[6] == 191 else "from vehicle"
+        seen.setdefault(direction, set()).add(bool(packet[2] & 1))
+    return {d: tuple(sorted(flags)) for d, flags in seen.items()}
 
 
 def test_a_signed_demo_flight_signs_every_packet_both_ways(tmp_path: Path) -> None:

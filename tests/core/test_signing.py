@@ -18,6 +18,7 @@ from companion.core.signing import (
     load_key_file,
     packet_timestamp,
     signing_timestamp,
+    write_new_key_file,
 )
 
 KEY = bytes(range(32))
@@ -64,6 +65,17 @@ def test_a_bad_key_file_is_a_config_error_that_never_shows_the_key(
     with pytest.raises(ConfigError) as info:
         load_key_file(path)
     assert (info.value.source, info.value.key) == (str(path), "signing key")
+
+
+def test_a_run_key_is_fresh_private_and_readable_back(tmp_path: Path) -> None:
+    path = tmp_path / "run" / "mavlink.key"
+    first = write_new_key_file(path)
+    assert (len(first), path.stat().st_mode & 0o777) == (32, 0o600)
+    assert load_key_file(path) == first
+    path.chmod(0o644)
+    second = write_new_key_file(path)  # a reused folder: a new key, private again
+    assert second != first
+    assert (load_key_file(path), path.stat().st_mode & 0o777) == (second, 0o600)
 
 
 def test_a_genuine_packet_passes_once_and_its_replay_does_not() -> None:

@@ -50,6 +50,37 @@ def test_run_flies_a_mission_and_writes_a_truth_result(tmp_path: Path) -> None:
     assert result["uavs"]["2"]["planner_ticks"] == companion["uavs"]["2"]["planner_ticks"] != {}
     report = check_run(out)
     assert report.passed, [c.line() for c in report.checks]
+    # signed by default, with a fresh key of the run's own that only its owner can read
+    key_file = out / "mavlink.key"
+    assert key_file.stat().st_mode & 0o777 == 0o600
+    assert f"mavlink: signed ({key_file})" in proc.stderr
+    stats = json.loads((out / "mock" / "serve_stats.json").read_text())["vehicles"]["2"]
+    assert stats["signature_rejected"] == 0
+    assert_every_packet_signed(out / "uav2" / "uav2.tlog")
+
+
+def assert_every_packet_signed(tlog_path: Path) -> None:
+    """Every record's packet has the signed flag (records: 8-byte stamp + MAVLink 2 packet)."""
+    tlog, i = tlog_path.read_bytes(), 0
+    assert tlog
+    while i < len(tlog):
+        flags, length = tlog[i + 10], tlog[i + 9]
+        assert flags & 1, f"unsigned packet in {tlog_path.name} at {i}"
+        i += 8 + 12 + length + 13
+
+
+@pytest.mark.integration
+def test_run_insecure_contradicts_a_key_file(tmp_path: Path) -> None:
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text("a passphrase\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl_mock", "run", "open_field", "--insecure",
+         "--signing-key-file", str(key_file), "--out", str(tmp_path / "run")],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "error: sitl-mock run: --insecure: contradicts --signing-key-file"
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.integration
@@ -88,10 +119,5 @@ def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
         assert stats["accepted_setpoints"] > 0
         assert stats["signature_rejected"] == 0
     for s in (2, 3, 4):
-        tlog = (out / f"uav{s}" / f"uav{s}.tlog").read_bytes()
-        # every record's packet has the signed flag (records: 8-byte stamp + MAVLink 2 packet)
-        i = 0
-        while i < len(tlog):
-            flags, length = tlog[i + 10], tlog[i + 9]
-            assert flags & 1, f"unsigned packet in uav{s}.tlog at {i}"
-            i += 8 + 12 + length + 13
+        assert_every_packet_signed(out / f"uav{s}" / f"uav{s}.tlog")
+    assert not (out / "mavlink.key").exists()  # the given key is used, none is made
