@@ -1,10 +1,11 @@
 """The byte carriers under the MAVLink link: UDP, TCP, serial and an in-memory pair.
 
 A ``Transport`` moves bytes and nothing else: it hands every datagram or stream chunk to its
-``Receiver`` (a datagram with its sender's address), reports once when the other end is gone for good (a stream closed, a device
-unplugged) and says why a send was dropped. What the bytes mean is the session's business, so
-the link can run over any of them, and a test can fly a whole companion over ``memory_pair()``
-in one process with a fake autopilot on the other end.
+``Receiver`` (a UDP datagram with its sender's address), reports once when the other end is
+gone for good (a stream closed, a device unplugged) and says why a send was dropped. What the
+bytes mean, and whom to believe, is the session's business, so the link can run over any of
+them, and a test can fly a whole companion over ``memory_pair()`` in one process with a fake
+autopilot on the other end.
 """
 
 from __future__ import annotations
