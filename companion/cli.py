@@ -5,6 +5,11 @@
 
     companion --sysid 2 --mock      # the demo: starts a broker and the mock autopilot itself
 
+The demo's MAVLink link is signed with a fresh key per run (``<run folder>/mavlink.key``, mode
+0600, handed to the mock); ``--insecure`` turns that off. Without ``--mock`` the link is signed
+when ``--signing-key-file`` names the vehicle's key. Signed or not, the companion obeys only the
+autopilot it heard first (its ids and, on UDP, its address).
+
 Exit codes (``companion.exit_codes.ExitCode``): 0 caught, 1 escaped or timeout, 2 usage or
 configuration error, 3 autopilot unreachable or link failure, 4 broker unreachable, 5 aborted
 (mode taken away, link lost), 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
@@ -35,7 +40,7 @@ from companion.core.mission_loader import (
     shipped_missions_dir,
     validate_mission_file,
 )
-from companion.core.signing import load_key_file
+from companion.core.signing import load_key_file, write_new_key_file
 from companion.exit_codes import EXIT_CODE_OF, ExitCode
 from companion.processes import (
     SERVE_READY_PREFIX,
@@ -53,6 +58,8 @@ DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
 MOCK_START_TIMEOUT_S = 20.0
 #: The mock flushes its logs on SIGTERM; past this it is killed.
 MOCK_STOP_GRACE_S = 1.5
+#: With --mock, the run's fresh MAVLink signing key, in the run folder.
+MOCK_KEY_FILE = "mavlink.key"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,7 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--signing-key-file",
         type=Path,
         help="MAVLink 2 signing: a file holding the 32-byte key as 64 hex digits, or a passphrase"
-        " (key = its SHA-256, as MAVProxy's 'signing setup'); unsigned packets are then dropped",
+        " (key = its SHA-256, as MAVProxy's 'signing setup'); unsigned packets are then dropped."
+        " With --mock a fresh key is made per run unless --insecure is given",
     )
     parser.add_argument(
         "--fleet-roster",
@@ -97,8 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--insecure",
         action="store_true",
-        help="peer messages unsigned and unchecked (a closed bench only); with --mock, keys are "
-        "made for the run unless this is given",
+        help="no authentication (a closed bench only): peer messages unsigned and unchecked, and"
+        " with --mock no MAVLink signing key is made (the link is still locked onto the first"
+        " autopilot heard). By default --mock makes the run's keys",
     )
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-live-…)")
     parser.add_argument(
@@ -204,6 +213,8 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
     _check_optional_dependencies(args, mission_path, mission)
+    if args.insecure and args.signing_key_file is not None:
+        raise ConfigError("companion", "--insecure", "contradicts --signing-key-file")
     signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
     from companion.adapters.broker import EmbeddedBroker
     from companion.app import Companion, CompanionSettings
@@ -218,7 +229,17 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             print(f"[uav {sysid}] {text}", file=sys.stderr, flush=True)
 
     async with contextlib.AsyncExitStack() as stack:
-        bus_auth = _bus_auth(args, sysid, stack, progress)
+        # the demo's keys, made for this run, live as long as it (a run folder holds no key)
+        keys: Path | None = None
+        if args.mock and not args.insecure:
+            made = tempfile.TemporaryDirectory(prefix="uavtrack-keys-")
+            keys = Path(stack.enter_context(made))
+        key_file: Path | None = args.signing_key_file
+        if keys is not None and args.connect is None and key_file is None:
+            key_file = keys / MOCK_KEY_FILE
+            signing_key = write_new_key_file(key_file)
+            progress("MAVLink link signed with a key made for this run")
+        bus_auth = _bus_auth(args, sysid, keys, progress)
         broker_url = args.broker
         if broker_url is None and args.mock:
             broker = await stack.enter_async_context(EmbeddedBroker())
@@ -235,7 +256,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
                     args.speed,
                     args.flavour,
                     out / "mock",
-                    args.signing_key_file,
+                    key_file,
                 )
             )
             progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")
@@ -266,7 +287,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
 def _bus_auth(
     args: argparse.Namespace,
     sysid: int,
-    stack: contextlib.AsyncExitStack,
+    keys: Path | None,
     progress: Callable[[str], None],
 ) -> BusAuth:
     """The peer bus's keys: the given files, or with --mock a fleet of one made for this run
@@ -274,10 +295,9 @@ def _bus_auth(
     from companion.adapters.fleet_keys import generate_fleet_keys, load_bus_auth
 
     roster, key = args.fleet_roster, args.key_file
-    if args.mock and roster is None and key is None and not args.insecure:
-        folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
-        keys = generate_fleet_keys(folder, [sysid])
-        roster, key = keys.roster, keys.keys[sysid]
+    if keys is not None and roster is None and key is None:
+        made = generate_fleet_keys(keys, [sysid])
+        roster, key = made.roster, made.keys[sysid]
         progress("peer messages signed with keys made for this run")
     return load_bus_auth(sysid, roster, key, args.insecure)
 

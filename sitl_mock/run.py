@@ -9,6 +9,12 @@ alone, so the run can be judged without trusting the trackers; what only a compa
 planner ticks, roles and virtual targets followed) is taken from its own ``result.json``. The
 folder's files: docs/run-folders.md; ``sitl-mock check`` validates it.
 
+Every MAVLink link of the run is signed: with ``--signing-key-file``'s key, else with a fresh
+random key made for this run that the mock and every companion get; every peer message is
+signed with the fleet's Ed25519 keys made for this run. The keys live in a temporary folder for
+as long as the run (a run folder never holds a key); ``--insecure`` runs unsigned and
+unauthenticated (and is passed on to the companions).
+
 This module starts companions and the broker as commands (``python -m companion``); it does not
 import them: the mock and the companion share nothing but MAVLink, MQTT and the mission file.
 """
@@ -37,7 +43,7 @@ from companion.core.mission_loader import load_mission, resolve_mission_path
 from companion.core.outcome import Outcome
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings, UavResult
-from companion.core.signing import load_key_file
+from companion.core.signing import load_key_file, write_new_key_file
 from companion.processes import (
     SERVE_READY_PREFIX,
     BrokerChild,
@@ -53,6 +59,9 @@ _SLACK_S = 60.0
 _STOP_GRACE_S = 3.0
 #: How long ``sitl-mock serve`` may take to print its start line.
 _START_TIMEOUT_S = 30.0
+#: The run's fresh MAVLink signing key, beside the peer keys in a temporary folder that lives
+#: as long as the run (unless --signing-key-file/--insecure): a run folder never holds a key.
+RUN_KEY_FILE = "mavlink.key"
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -69,12 +78,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-run-…)")
     parser.add_argument("--no-plot", action="store_true", help="skip trajectories.png")
     parser.add_argument(
-        "--insecure",
-        action="store_true",
-        help="peer messages unsigned (by default the harness makes the fleet's keys per run)",
+        "--signing-key-file",
+        type=Path,
+        help="sign every MAVLink link with this key (see serve); default: a fresh key per run",
     )
     parser.add_argument(
-        "--signing-key-file", type=Path, help="sign every MAVLink link with this key (see serve)"
+        "--insecure",
+        action="store_true",
+        help="no authentication: unsigned MAVLink links and peer messages (the companions get"
+        " --insecure too); by default the harness makes the run's keys",
     )
     parser.set_defaults(handler=run)
     return parser
@@ -149,12 +161,11 @@ def load_companion_results(out: Path, sysids: Sequence[int]) -> dict[int, RunRes
     return found
 
 
-def _peer_keys(insecure: bool, sysids: Sequence[int], stack: ExitStack) -> dict[int, list[str]]:
-    """Each companion's peer-message key arguments: a fleet's keys made for this run, in a
-    temporary folder (a run folder never holds a private key), or ``--insecure``."""
-    if insecure:
+def _peer_keys(folder: Path | None, sysids: Sequence[int]) -> dict[int, list[str]]:
+    """Each companion's peer-message key arguments: a fleet's keys made for this run in
+    ``folder``, or ``--insecure`` without one."""
+    if folder is None:
         return {s: ["--insecure"] for s in sysids}
-    folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
     made = subprocess.run(
         [sys.executable, "-m", "companion.adapters.fleet_keys", str(folder), *map(str, sysids)],
         capture_output=True,
@@ -173,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
     args.mission = resolve_mission_path(args.mission)  # the children get the same file
     mission = load_mission(args.mission)
+    if args.insecure and args.signing_key_file is not None:
+        raise ConfigError("sitl-mock run", "--insecure", "contradicts --signing-key-file")
     if args.signing_key_file is not None:
         load_key_file(args.signing_key_file)  # a bad key file stops us before any child starts
     if not 0 < args.speed <= 100:
@@ -192,8 +205,15 @@ def run(args: argparse.Namespace) -> int:
             print(f"broker: embedded amqtt {broker_url} (pid {broker.pid})", file=sys.stderr)
         # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
         base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
-        key_file = args.signing_key_file
+        keys: Path | None = None
+        if not args.insecure:
+            keys = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
+        key_file: Path | None = args.signing_key_file
+        if key_file is None and keys is not None:
+            key_file = keys / RUN_KEY_FILE
+            write_new_key_file(key_file)
         signing = ["--signing-key-file", str(key_file)] if key_file else []
+        print(f"mavlink: {f'signed ({key_file})' if key_file else 'unsigned'}", file=sys.stderr)
         mock = subprocess.Popen(
             [
                 py, "-m", "sitl_mock", "serve", str(args.mission), "--speed", f"{args.speed:g}",
@@ -214,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         except ChildFailed as exc:
             raise RuntimeError(f"{exc} (see its error above)") from None
         print(line, file=sys.stderr)
-        peer_auth = _peer_keys(args.insecure, sysids, stack)
+        peer_auth = _peer_keys(keys, sysids)
         companions: dict[int, subprocess.Popen[bytes]] = {}
         for s in sysids:
             cmd = [py, "-m", "companion", "--sysid", str(s), "--mission", str(args.mission)]

@@ -34,6 +34,7 @@ from companion.flight.steps import StepClock
 from companion.mavlink_facts import MAV_SEVERITY_CRITICAL, Flavour, FlightMode, custom_mode_for
 from companion.protocol.mavlink_session import LinkStatusChanged, StatusText
 from companion.protocol.sensing import ObstacleScan, TargetSighting
+from companion.protocol.source_lock import ForeignSetpoint
 from companion.protocol.vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)
@@ -83,6 +84,8 @@ class LinkEventPump:
                 self.exchange.sensed(event.cells)
             elif isinstance(event, TargetSighting):
                 self.exchange.own_sighting(event)
+            elif isinstance(event, ForeignSetpoint):
+                self.say(event.describe())  # once per sender: someone else steers our vehicle
             elif isinstance(event, LinkStatusChanged):
                 self.say(f"autopilot link {'up' if event.alive else 'lost'}")
             elif isinstance(event, StatusText):
