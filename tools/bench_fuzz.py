@@ -1,4 +1,4 @@
-"""Hostile input at a companion's two doors, with the figures the reliability matrix asks for (T10).
+"""Hostile input at a companion's two doors, with the figures docs/architecture.md §9 asks for (T10).
 
     python tools/bench_fuzz.py [--datagrams 100000] [--payloads 2400]
 

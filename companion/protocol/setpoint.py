@@ -4,7 +4,7 @@ Pure logic behind the adapters' ``SetpointStreamer``. The caller gives waypoints
 each cycle the follower advances past waypoints the vehicle has reached, turns the current one
 into local NED at the mission altitude, and checks it with ``GridFrame.contains_ned`` just before
 it would go on the wire. A non-finite or off-map setpoint is counted, dropped from the queue and
-replaced by the last valid one, so the autopilot never receives garbage (DESIGN §6). With no
+replaced by the last valid one, so the autopilot never receives garbage (docs/architecture.md §6). With no
 waypoints, the follower holds: it streams the position the vehicle was at when holding began.
 """
 

@@ -1,4 +1,4 @@
-"""Reliability matrix T10 (docs/architecture.md) at the companion's own MAVLink port: 100 000
+"""docs/architecture.md §9 (T10) (docs/architecture.md) at the companion's own MAVLink port: 100 000
 hostile datagrams while it streams setpoints. It survives, counts what it drops, and never sends
 a bad setpoint."""
 

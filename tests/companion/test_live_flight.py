@@ -295,7 +295,7 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
 
 
 def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path: Path) -> None:
-    """Reliability matrix T14: the main hunter's broker connection stalls for 4 s (a
+    """docs/architecture.md §9 (T14): the main hunter's broker connection stalls for 4 s (a
     partition, the TCP session stays up). The others elect a main among themselves; after the
     heal one main is left, and the target is still caught."""
     mission = MISSIONS / "three_areas_3uav.toml"
@@ -335,7 +335,7 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
 
 
 def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
-    """Reliability matrix T2: SIGSTOP the main hunter for 5 s, then SIGCONT. Meanwhile the
+    """docs/architecture.md §9 (T2): SIGSTOP the main hunter for 5 s, then SIGCONT. Meanwhile the
     others elect a new main; the vehicle of the frozen one fails safe into Hold. Woken up, it
     takes OFFBOARD back, does not claim the main role from its stale view, and all catch."""
     mission = MISSIONS / "three_areas_3uav.toml"
@@ -368,7 +368,7 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
 
 
 def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> None:
-    """Reliability matrix T1: kill -9 one companion mid-chase. The others stop counting on it
+    """docs/architecture.md §9 (T1): kill -9 one companion mid-chase. The others stop counting on it
     (no slot is assigned to it again, a main hunter among them decides) and still catch."""
     mission = MISSIONS / "three_areas_3uav.toml"
     base = free_udp_base(5)

@@ -96,7 +96,7 @@ def test_a_wrong_key_fails() -> None:
 
 
 def test_a_forged_packet_from_the_future_does_not_deafen_the_stream() -> None:
-    # The E1 attack on pymavlink 2.4.50: its check stores the timestamp before the hash test.
+    # The E1 attack (docs/architecture.md §9.2) on pymavlink 2.4.50: its check stores the timestamp before the hash test.
     streams: dict[tuple[int, int, int], int] = {}
     local = signing_timestamp(NOW_S)
     ok, local = check_signature(KEY, streams, local, signed_heartbeat(), 2, 1)

@@ -107,7 +107,9 @@ def test_a_signing_decoder_keeps_genuine_packets_and_names_what_it_drops() -> No
     dec = MavlinkDecoder(S, signing_key=key, unix_s=now_s)
     autopilot = MavlinkEncoder(S, 1, signing_key=key, unix_s=now_s)
     forger = MavlinkEncoder(S, 1, signing_key=b"\x09" * 32, unix_s=now_s)
-    forger._mav.signing.timestamp = 2**48 - 10  # the E1 attack: a forged packet "from the future"
+    forger._mav.signing.timestamp = (
+        2**48 - 10
+    )  # the E1 attack (docs/architecture.md §9.2): a forged packet "from the future"
     genuine = autopilot.heartbeat()
     radio = mavlink.MAVLink(None, srcSystem=S, srcComponent=1)
     for data in (
