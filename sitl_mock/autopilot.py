@@ -10,9 +10,13 @@ The timed rules copied from the real autopilots (the command rules are in
 ``sitl_mock.autopilot_commands``, the mode tables in ``sitl_mock.modes``):
 
 PX4
-    * OFFBOARD is accepted only after more than 1 s of setpoint stream whose last setpoint is
-      less than 0.5 s old; arming in OFFBOARD needs the same.
-    * Leaves OFFBOARD for Hold (AUTO.LOITER) when no setpoint arrived for ``COM_OF_LOSS_T``.
+    * Offboard is available as soon as a setpoint has arrived and stays available until none
+      arrived for ``COM_OF_LOSS_T`` (commander's hysteresis runs only from available to lost):
+      DO_SET_MODE OFFBOARD and arming in OFFBOARD need it.
+    * Leaves OFFBOARD when no setpoint arrived for ``COM_OF_LOSS_T``: for RTL if
+      ``COM_OBL_RC_ACT`` is 3, Land if 4, otherwise Hold (the manual fallbacks need an RC the
+      mock does not have).
+    * With ``NAV_DLL_ACT`` 1/2/3, no datagram for ``COM_DL_LOSS_T`` in the air means Hold/RTL/Land.
     * Disarms ``COM_DISARM_PRFLT`` seconds after arming if it has not taken off.
     * A NAV_TAKEOFF climb ends in AUTO.LOITER (landed_state 3 → 2). Armed in OFFBOARD on the
       ground with a setpoint above ground, it climbs straight to the setpoint.
@@ -54,13 +58,22 @@ from sitl_mock.mav_numbers import (
     Flavour,
     LandedState,
 )
-from sitl_mock.modes import BOOT_MODE, MODES, PX4_HOLD, Behaviour, ModeSpec
+from sitl_mock.modes import (
+    BOOT_MODE,
+    LAND_MODE,
+    MODES,
+    PX4_HOLD,
+    RTL_MODE,
+    Behaviour,
+    ModeSpec,
+)
 from sitl_mock.params import DISARM_DELAY_PARAM, initial_params
 
-#: A setpoint stream with a gap longer than this has stopped (PX4 wants > 2 Hz).
+#: A setpoint stream with a gap longer than this has stopped (a new one starts).
 STREAM_GAP_S = 0.5
-#: PX4 ≥ 1.14 wants the stream running for more than this before OFFBOARD.
-STREAM_PROOF_S = 1.0
+#: COM_OBL_RC_ACT and NAV_DLL_ACT values the mock acts on (others mean Hold).
+OBL_RTL, OBL_LAND = 3, 4
+DLL_HOLD, DLL_RTL, DLL_LAND = 1, 2, 3
 #: Altitudes within this of their target count as reached.
 ALTITUDE_TOLERANCE_M = 0.01
 #: Climbing through this height ends a PX4 offboard takeoff (landed_state 3 → 2).
@@ -107,6 +120,12 @@ class Autopilot:
         self.setpoint_altitude_m: float | None = None
         self.stream_start_s: float | None = None
         self.last_setpoint_s: float | None = None
+        #: climb rate commanded by a velocity setpoint (None: the setpoint is a position)
+        self.climb_command_mps: float | None = None
+        self.last_link_s = now_s
+        self.gps_failed = False
+        #: a mission is stored (PX4 refuses AUTO.MISSION without one); kept by the navigator
+        self.mission_ready = False
         self._last_update_s = now_s
         self._offboard_takeoff = False
         self._rtl_landing = False
@@ -136,26 +155,24 @@ class Autopilot:
     def horizontal(self) -> Behaviour | None:
         """What the horizontal axis does now; None = on the ground (the world must not move it).
 
-        Only ``SETPOINT`` (fly to the last setpoint), ``HOLD`` (stay) and ``RTL`` (fly home)
-        are returned; take-off and landing hold position.
+        The mode's behaviour, except that take-off and landing hold position (``HOLD``). The
+        endpoint's navigator turns it into waypoints (setpoint, hold point, home, mission item,
+        orbit, follow target).
         """
         if not self.in_air or self.crashed:
             return None
         if self.landed_state is not LandedState.IN_AIR or self._rtl_landing:
             return Behaviour.HOLD
         behaviour = self.mode.behaviour
-        if behaviour in (Behaviour.SETPOINT, Behaviour.RTL):
-            return behaviour
-        return Behaviour.HOLD
+        if behaviour in (Behaviour.TAKEOFF, Behaviour.LAND):
+            return Behaviour.HOLD
+        return behaviour
 
     def stream_ok(self, now_s: float) -> bool:
-        """PX4's proof of life: a setpoint stream for > 1 s, the last one < 0.5 s old."""
-        if self.stream_start_s is None or self.last_setpoint_s is None:
+        """PX4's offboard availability: a setpoint arrived within ``COM_OF_LOSS_T``."""
+        if self.last_setpoint_s is None:
             return False
-        return (
-            now_s - self.last_setpoint_s < STREAM_GAP_S
-            and self.last_setpoint_s - self.stream_start_s > STREAM_PROOF_S
-        )
+        return now_s - self.last_setpoint_s <= self.params["COM_OF_LOSS_T"]
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -178,16 +195,37 @@ class Autopilot:
 
     # -- inputs -------------------------------------------------------------------------------
 
-    def note_setpoint(self, now_s: float, altitude_m: float) -> None:
-        """A valid position setpoint arrived (whatever the mode: PX4 counts the stream anyway)."""
+    def note_setpoint(
+        self, now_s: float, altitude_m: float | None, climb_mps: float | None = None
+    ) -> None:
+        """A valid setpoint arrived (whatever the mode: PX4 counts the stream anyway): a
+        position (``altitude_m`` above home) or a velocity (``climb_mps``, up positive)."""
         if self.last_setpoint_s is None or now_s - self.last_setpoint_s >= STREAM_GAP_S:
             self.stream_start_s = now_s
         self.last_setpoint_s = now_s
+        self.climb_command_mps = climb_mps if altitude_m is None else None
+        if altitude_m is None:
+            return
         self.setpoint_altitude_m = max(0.0, altitude_m)
         if self.mode.behaviour is Behaviour.SETPOINT and (
             self.landed_state is LandedState.IN_AIR or self._offboard_takeoff
         ):
             self.altitude_target_m = self.setpoint_altitude_m
+
+    def note_link(self, now_s: float) -> None:
+        """A datagram arrived from the ground (the data link is alive)."""
+        self.last_link_s = now_s
+
+    def set_altitude_goal(self, altitude_m: float) -> None:
+        """Climb or descend to ``altitude_m`` above home (in the air, outside take-off/landing)."""
+        if self.landed_state is LandedState.IN_AIR and not self._rtl_landing:
+            self.altitude_target_m = max(0.0, altitude_m)
+
+    def begin_landing(self) -> None:
+        """Descend in place and land (a mission's NAV_LAND)."""
+        if self.in_air:
+            self.landed_state = LandedState.LANDING
+            self.altitude_target_m = 0.0
 
     def handle_command(self, command: int, params: Sequence[float], now_s: float) -> CommandOutcome:
         """Run a COMMAND_LONG/COMMAND_INT (params p1..p7); unknown commands are UNSUPPORTED."""
@@ -234,19 +272,39 @@ class Autopilot:
         effects: list[Effect] = []
         if self.crashed:
             return effects
-        # PX4 takes off from the ground in OFFBOARD when armed with a setpoint above ground.
+        # PX4 takes off from the ground in OFFBOARD when armed with a setpoint above ground
+        # (or a velocity setpoint that climbs).
+        climb = self.climb_command_mps
+        velocity_control = climb is not None and self.mode.behaviour is Behaviour.SETPOINT
         if (
             self.flavour is Flavour.PX4
             and self.armed
             and self.landed_state is LandedState.ON_GROUND
             and self.mode.behaviour is Behaviour.SETPOINT
-            and self.setpoint_altitude_m is not None
-            and self.setpoint_altitude_m > OFFBOARD_LIFTOFF_M / 10
+            and (
+                (climb is not None and climb > 0)
+                or (
+                    climb is None
+                    and self.setpoint_altitude_m is not None
+                    and self.setpoint_altitude_m > OFFBOARD_LIFTOFF_M / 10
+                )
+            )
         ):
             self._offboard_takeoff = True
             self.landed_state = LandedState.TAKEOFF
-            self.altitude_target_m = self.setpoint_altitude_m
-        if self.in_air and dt > 0:
+            goal = self.setpoint_altitude_m if climb is None else OFFBOARD_LIFTOFF_M
+            self.altitude_target_m = goal or 0.0
+        if (
+            velocity_control
+            and climb is not None
+            and self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF)
+            and dt > 0
+        ):
+            rate = max(-self._descent_rate_mps(), min(self._climb_rate_mps(), climb))
+            self.altitude_m = max(0.0, self.altitude_m + rate * dt)
+            if self.landed_state is LandedState.IN_AIR:
+                self.altitude_target_m = self.altitude_m
+        elif self.in_air and dt > 0:
             delta = self.altitude_target_m - self.altitude_m
             rate = self._climb_rate_mps() if delta > 0 else self._descent_rate_mps()
             step = min(abs(delta), rate * dt)
@@ -282,12 +340,23 @@ class Autopilot:
                 or now_s - self.last_setpoint_s > self.params["COM_OF_LOSS_T"]
             )
         ):
-            effects.append(
-                StatusText(
-                    MAV_SEVERITY_WARNING, "Failsafe: offboard signal lost, switching to Hold"
-                )
+            action = int(self.params["COM_OBL_RC_ACT"])
+            fallback = {OBL_RTL: RTL_MODE[self.flavour], OBL_LAND: LAND_MODE[self.flavour]}
+            effects += self._failsafe("offboard signal lost", fallback.get(action, PX4_HOLD))
+        # Data link loss (PX4's NAV_DLL_ACT; 0 = disabled).
+        dll = int(self.params.get("NAV_DLL_ACT", 0))
+        if (
+            dll in (DLL_HOLD, DLL_RTL, DLL_LAND)
+            and self.in_air
+            and now_s - self.last_link_s > self.params["COM_DL_LOSS_T"]
+        ):
+            target = {DLL_HOLD: PX4_HOLD, DLL_RTL: RTL_MODE[self.flavour]}.get(
+                dll, LAND_MODE[self.flavour]
             )
-            effects += self.enter_mode(self.modes_by_name[PX4_HOLD])
+            if self.mode.name != target and not (
+                self.mode.behaviour is Behaviour.LAND or self._rtl_landing
+            ):
+                effects += self._failsafe("data link lost", target)
         # Pre-flight auto-disarm.
         delay = self.params[DISARM_DELAY_PARAM[self.flavour]]
         if (
@@ -301,6 +370,14 @@ class Autopilot:
             )
             effects += self.disarm("preflight timeout")
         return effects
+
+    def _failsafe(self, what: str, mode_name: str) -> list[Effect]:
+        mode = self.modes_by_name[mode_name]
+        shown = "Hold" if mode_name == PX4_HOLD else mode_name
+        effects: list[Effect] = [
+            StatusText(MAV_SEVERITY_WARNING, f"Failsafe: {what}, switching to {shown}")
+        ]
+        return effects + self.enter_mode(mode)
 
     # -- transitions (also used by the command rules) ------------------------------------------
 

@@ -7,9 +7,11 @@ PX4
     * NAV_TAKEOFF: AUTO.TAKEOFF, climb to p7 (AMSL) or, when p7 is NaN as MAVSDK sends it, to
       ``MIS_TAKEOFF_ALT``; refused in the air.
     * DO_SET_MODE to OFFBOARD and arming in OFFBOARD need the setpoint stream's proof of life.
-    * INJECT_FAILURE (motors off) needs ``SYS_FAILURE_EN``; in the air it is a crash.
+    * INJECT_FAILURE needs ``SYS_FAILURE_EN``: motors off in the air is a crash; GPS off
+      (or back OK) only changes GPS_RAW_INT's fix (the mock's position does not degrade).
 ArduPilot (copter)
     * NAV_TAKEOFF only in GUIDED and armed, to p7 metres; stays in GUIDED.
+    * FOLLOW needs ``FOLL_ENABLE``.
 Both
     * NAV_LAND (or a land mode) descends in place, then lands and disarms; on the ground it
       disarms at once.
@@ -26,6 +28,8 @@ from typing import TYPE_CHECKING
 from sitl_mock.effects import ArmedChanged, CommandOutcome, Effect, StatusText
 from sitl_mock.mav_numbers import (
     FAILURE_TYPE_OFF,
+    FAILURE_TYPE_OK,
+    FAILURE_UNIT_SENSOR_GPS,
     FAILURE_UNIT_SYSTEM_MOTOR,
     FORCE_DISARM_MAGIC,
     MAV_CMD_COMPONENT_ARM_DISARM,
@@ -134,6 +138,10 @@ def inject_failure(ap: Autopilot, p: Sequence[float], now_s: float) -> CommandOu
     # modelled; in the air that brings the vehicle down like a collision does.
     if ap.params["SYS_FAILURE_EN"] < 0.5:
         return _denied(MAV_SEVERITY_WARNING, "Failure injection disabled")
+    if p[0] == FAILURE_UNIT_SENSOR_GPS and p[1] in (FAILURE_TYPE_OFF, FAILURE_TYPE_OK):
+        ap.gps_failed = p[1] == FAILURE_TYPE_OFF
+        text = "GPS failure injected" if ap.gps_failed else "GPS failure cleared"
+        return CommandOutcome(MAV_RESULT_ACCEPTED, (StatusText(MAV_SEVERITY_WARNING, text),))
     if p[0] != FAILURE_UNIT_SYSTEM_MOTOR or p[1] != FAILURE_TYPE_OFF:
         return CommandOutcome(MAV_RESULT_UNSUPPORTED)
     if ap.crashed:
@@ -173,8 +181,12 @@ def set_mode(ap: Autopilot, p: Sequence[float], now_s: float) -> CommandOutcome:
     b = mode.behaviour
     if b is Behaviour.SETPOINT and ap.flavour is Flavour.PX4 and not ap.stream_ok(now_s):
         return _denied(MAV_SEVERITY_WARNING, "Switching to Offboard denied: no setpoint stream")
-    if b is Behaviour.RTL and not ap.in_air:
+    if b is Behaviour.MISSION and not ap.mission_ready:
+        return _denied(MAV_SEVERITY_WARNING, "Mission mode denied: no mission")
+    if b in (Behaviour.RTL, Behaviour.ORBIT) and not ap.in_air:
         return CommandOutcome(MAV_RESULT_DENIED)
+    if b is Behaviour.FOLLOW and ap.flavour is Flavour.ARDUPILOT and ap.params["FOLL_ENABLE"] < 1:
+        return _denied(MAV_SEVERITY_WARNING, "FOLLOW needs FOLL_ENABLE=1")
     if b is Behaviour.TAKEOFF and ap.in_air:
         return CommandOutcome(MAV_RESULT_DENIED)
     effects = ap.enter_mode(mode)

@@ -1,9 +1,11 @@
 """The request/response side of a vehicle link: commands, message intervals, params, time sync.
 
 COMMAND_LONG and COMMAND_INT are answered with a COMMAND_ACK: the stream commands
-(SET_MESSAGE_INTERVAL, REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES) are handled here,
-every other command goes to the autopilot. PARAM_* read and write the autopilot's parameter
-table; TIMESYNC answers with simulated time, PING echoes.
+(SET_MESSAGE_INTERVAL, REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES) are handled here, the
+commands that need the map (``nav_rules``: reposition, orbit, mission start) go to the
+navigator, every other command goes to the autopilot. PARAM_* read and write the autopilot's
+parameter table with the types and encoding of the flavour (``sitl_mock.params``); TIMESYNC
+answers with simulated time, PING echoes.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl_mock.effects import Effect
+from sitl_mock.effects import CommandOutcome, Effect
 from sitl_mock.framing import EndpointStats, for_other_component
 from sitl_mock.mav_numbers import (
     MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
@@ -23,7 +25,10 @@ from sitl_mock.mav_numbers import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
     MAV_RESULT_UNSUPPORTED,
+    MAV_SEVERITY_INFO,
+    Flavour,
 )
+from sitl_mock.params import SPECS, decode_set, encode_value
 from sitl_mock.streams import StreamSchedule
 
 if TYPE_CHECKING:
@@ -32,6 +37,9 @@ if TYPE_CHECKING:
 
 _AUTOPILOT_VERSION_ID: int = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 _NS_PER_S = 1e9
+
+#: A command needing the map: (p1..p7, COMMAND_INT's frame or None for COMMAND_LONG) → outcome.
+NavRule = Callable[[tuple[float, ...], int | None], CommandOutcome]
 
 
 class CommandService:
@@ -54,6 +62,7 @@ class CommandService:
         senders: Mapping[int, Callable[[], None]],
         stats: EndpointStats,
         on_effects: Callable[[Iterable[Effect]], None],
+        nav_rules: Mapping[int, NavRule] | None = None,
     ) -> None:
         self._autopilot = autopilot
         self._clock = clock
@@ -63,6 +72,7 @@ class CommandService:
         self._senders = senders
         self._stats = stats
         self._on_effects = on_effects
+        self._nav_rules = dict(nav_rules or {})
         self.handlers: dict[str, Callable[[Any], None]] = {
             "COMMAND_LONG": self.on_command_long,
             "COMMAND_INT": self.on_command_int,
@@ -85,11 +95,11 @@ class CommandService:
             msg.param6,
             msg.param7,
         )
-        self._command(msg, msg.command, params)
+        self._command(msg, msg.command, params, None)
 
     def on_command_int(self, msg: Any) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        self._command(msg, msg.command, params)
+        self._command(msg, msg.command, params, int(msg.frame))
 
     def _ack(self, msg: Any, command: int, result: int) -> None:
         self._send(
@@ -98,7 +108,9 @@ class CommandService:
             )
         )
 
-    def _command(self, msg: Any, command: int, params: tuple[float, ...]) -> None:
+    def _command(
+        self, msg: Any, command: int, params: tuple[float, ...], frame: int | None
+    ) -> None:
         if for_other_component(msg):
             self._stats.ignored_other_sysid += 1
             return
@@ -111,7 +123,12 @@ class CommandService:
         elif command == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             result, follow_up = MAV_RESULT_ACCEPTED, self._senders[_AUTOPILOT_VERSION_ID]
         else:
-            outcome = self._autopilot.handle_command(command, params, self._clock.sim_s)
+            nav = self._nav_rules.get(command)
+            if nav is not None:
+                self._autopilot.update(self._clock.sim_s)
+                outcome = nav(params, frame)
+            else:
+                outcome = self._autopilot.handle_command(command, params, self._clock.sim_s)
             self._ack(msg, command, outcome.result)
             self._on_effects(outcome.effects)
             return
@@ -132,15 +149,21 @@ class CommandService:
     def _param_value(self, name: str) -> None:
         params = self._autopilot.params
         names = list(params)
+        flavour = self._autopilot.flavour
+        spec = SPECS[flavour][name]
         self._send(
             self._mav.param_value_encode(
                 name.encode("ascii"),
-                params[name],
-                mavlink.MAV_PARAM_TYPE_REAL32,
+                encode_value(flavour, spec, params[name]),
+                spec.param_type,
                 len(names),
                 names.index(name),
             )
         )
+
+    def _px4_param_error(self, text: str) -> None:
+        if self._autopilot.flavour is Flavour.PX4:
+            self._send(self._mav.statustext_encode(MAV_SEVERITY_INFO, text.encode("ascii")[:50]))
 
     def on_param_request_read(self, msg: Any) -> None:
         names = list(self._autopilot.params)
@@ -156,9 +179,19 @@ class CommandService:
 
     def on_param_set(self, msg: Any) -> None:
         name = msg.param_id
-        if name in self._autopilot.params:
-            self._autopilot.set_param(name, float(msg.param_value))
-            self._param_value(name)  # echo the value now in force (the old one if refused)
+        flavour = self._autopilot.flavour
+        spec = SPECS[flavour].get(name)
+        if spec is None:
+            self._px4_param_error(f"[pm] unknown param: {name}")
+            return
+        value = decode_set(flavour, spec, float(msg.param_value), int(msg.param_type))
+        if value is None and flavour is Flavour.PX4 and msg.param_type != spec.param_type:
+            # PX4 refuses a PARAM_SET of the wrong type and sends no PARAM_VALUE.
+            self._px4_param_error(f"[pm] param types mismatch param: {name}")
+            return
+        if value is not None:
+            self._autopilot.set_param(name, value)
+        self._param_value(name)  # echo the value now in force (the old one if refused)
 
     # -- time sync, ping ----------------------------------------------------------------------
 

@@ -26,7 +26,6 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.core.geometry import LocalNED
 from sitl_mock.autopilot import Autopilot
 from sitl_mock.clock import Clock
 from sitl_mock.commands import CommandService
@@ -42,11 +41,15 @@ from sitl_mock.framing import (
     is_signature_rejection,
 )
 from sitl_mock.mav_numbers import MAV_SEVERITY_INFO, MAV_SEVERITY_WARNING, Flavour
+from sitl_mock.mission_link import MissionLink
+from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import Behaviour
+from sitl_mock.navigator import HEADING_MIN_SPEED_MPS, Navigator
 from sitl_mock.setpoints import (
+    SetpointCommand,
     SetpointRejected,
-    global_setpoint_ned,
-    local_setpoint_ned,
+    global_setpoint,
+    local_setpoint,
     to_setpoint,
 )
 from sitl_mock.streams import HEARTBEAT_ID, StreamSchedule
@@ -147,6 +150,20 @@ class VehicleEndpoint:
             streams=self._streams,
             home_cells=self.home_cells,
         )
+        self.missions = MissionProtocol()
+        mission_link = MissionLink(protocol=self.missions, mav=self._mav, send=self._send)
+        self.navigator = Navigator(
+            world=world,
+            sysid=sysid,
+            frame=self.frame,
+            autopilot=self.autopilot,
+            home_cells=self.home_cells,
+            mission=self.missions,
+            on_effects=self._handle_effects,
+            on_mission=mission_link.on_mission_event,
+        )
+        mission_link.navigator = self.navigator
+        self.telemetry.senders[mavlink.MAVLINK_MSG_ID_MISSION_CURRENT] = mission_link.send_current
         commands = CommandService(
             autopilot=self.autopilot,
             clock=clock,
@@ -156,16 +173,19 @@ class VehicleEndpoint:
             senders=self.telemetry.senders,
             stats=self.stats,
             on_effects=self._handle_effects,
+            nav_rules=self.navigator.rules(),
         )
         self._handlers: dict[str, Callable[[Any], None]] = {
             **commands.handlers,
+            **mission_link.handlers,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_setpoint_local,
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_setpoint_global,
+            "FOLLOW_TARGET": self._on_follow_target,
         }
         self._on_effect = on_effect
-        self._setpoint_cells: Point | None = None
-        self._setpoint_seq = 0
-        self._applied: tuple[Behaviour | None, int] | None = None
+        self._yaw_command_rad: float | None = None
+        self._yaw_rate_rps: float | None = None
+        self._last_control_s: float | None = None
         self._last_warning_s: dict[str, float] = {}
 
     # -- lifecycle ----------------------------------------------------------------------------
@@ -194,8 +214,8 @@ class VehicleEndpoint:
 
     @property
     def setpoint_cells(self) -> Point | None:
-        """The last accepted setpoint, in cells (None before the first)."""
-        return self._setpoint_cells
+        """The last accepted position setpoint, in cells (None before the first)."""
+        return self.navigator.setpoint_cells
 
     def obstacle_distances_cm(self) -> tuple[list[int], int, int]:
         """OBSTACLE_DISTANCE's (distances, min_distance, max_distance) in centimetres."""
@@ -210,8 +230,14 @@ class VehicleEndpoint:
 
     def control(self) -> None:
         """Before a world advance: apply the autopilot's timed rules, steer the world vehicle."""
-        self._handle_effects(self.autopilot.update(self.clock.sim_s))
-        self._steer()
+        now = self.clock.sim_s
+        self._handle_effects(self.autopilot.update(now))
+        vehicle = self.world.vehicles[self.sysid]
+        home = math.dist((vehicle.x, vehicle.y), self.home_cells)
+        if self.autopilot.horizontal is Behaviour.RTL and home <= HOME_RADIUS_CELLS:
+            self._handle_effects(self.autopilot.home_reached(now))
+        self.navigator.steer(now)
+        self._update_yaw(now)
 
     def send_telemetry(self) -> None:
         """After a world advance: send the streams that are due."""
@@ -224,32 +250,26 @@ class VehicleEndpoint:
             if e.kind == "collision" and e.sysid == self.sysid:
                 where = f"at cell ({math.floor(e.x)}, {math.floor(e.y)})"
                 self._handle_effects(self.autopilot.crash(self.clock.sim_s, where))
-                self._applied = None
+                self.navigator.reset_applied()
             elif e.kind == "caught":
                 self._statustext(MAV_SEVERITY_INFO, f"Target caught by sysid {e.sysid}")
             elif e.kind == "escaped":
                 self._statustext(MAV_SEVERITY_INFO, "Target escaped")
 
-    def _steer(self) -> None:
-        """Keep the world vehicle's activity and waypoints in line with the autopilot."""
-        vehicle = self.world.vehicles[self.sysid]
-        behaviour = self.autopilot.horizontal
-        vehicle.active = behaviour is not None and not vehicle.crashed
-        key = (behaviour, self._setpoint_seq if behaviour is Behaviour.SETPOINT else 0)
-        home = math.dist((vehicle.x, vehicle.y), self.home_cells)
-        if behaviour is Behaviour.RTL and home <= HOME_RADIUS_CELLS:
-            self._handle_effects(self.autopilot.home_reached(self.clock.sim_s))
-            key = (self.autopilot.horizontal, 0)
-        if key == self._applied:
-            return
-        self._applied = key
-        if behaviour is Behaviour.SETPOINT and self._setpoint_cells is not None:
-            self.world.set_waypoints(self.sysid, [self._setpoint_cells])
-        elif key[0] is Behaviour.RTL:
-            self.world.set_waypoints(self.sysid, [self.home_cells])
+    def _update_yaw(self, now_s: float) -> None:
+        """The heading ATTITUDE reports: as commanded in offboard, else along the motion."""
+        dt = 0.0 if self._last_control_s is None else max(0.0, now_s - self._last_control_s)
+        self._last_control_s = now_s
+        tel = self.telemetry
+        offboard = self.autopilot.mode.behaviour is Behaviour.SETPOINT
+        if offboard and self._yaw_command_rad is not None:
+            tel.yaw_rad = self._yaw_command_rad
+        elif offboard and self._yaw_rate_rps is not None:
+            tel.yaw_rad = (tel.yaw_rad + self._yaw_rate_rps * dt) % (2 * math.pi)
         else:
-            # Hold (and on the ground): stay exactly where it is now.
-            self.world.set_waypoints(self.sysid, [(vehicle.x, vehicle.y)])
+            vn, ve, _ = tel.velocity_ned_mps()
+            if math.hypot(vn, ve) > HEADING_MIN_SPEED_MPS:
+                tel.yaw_rad = math.atan2(ve, vn) % (2 * math.pi)
 
     def _handle_effects(self, effects: Iterable[Effect]) -> None:
         for effect in effects:
@@ -278,6 +298,7 @@ class VehicleEndpoint:
             return
         self.stats.parsed += 1
         self.link.learn(addr)
+        self.autopilot.note_link(self.clock.sim_s)
         for msg in messages:
             self.stats.messages += 1
             name = msg.get_type()
@@ -304,7 +325,7 @@ class VehicleEndpoint:
             self.stats.ignored_other_sysid += 1
             return
         try:
-            self._accept(local_setpoint_ned(msg, self.telemetry.ned_now))
+            self._accept(local_setpoint(msg, self.telemetry.ned_now, self.telemetry.yaw_rad))
         except SetpointRejected as r:
             self._reject(r.reason)
 
@@ -313,16 +334,27 @@ class VehicleEndpoint:
             self.stats.ignored_other_sysid += 1
             return
         try:
-            self._accept(global_setpoint_ned(msg, self.frame))
+            self._accept(global_setpoint(msg, self.frame))
         except SetpointRejected as r:
             self._reject(r.reason)
 
-    def _accept(self, ned: LocalNED) -> None:
-        setpoint = to_setpoint(ned, self.frame)
-        self._setpoint_cells = setpoint.cells
-        self._setpoint_seq += 1
+    def _accept(self, command: SetpointCommand) -> None:
+        now = self.clock.sim_s
+        if command.position is not None:
+            setpoint = to_setpoint(command.position, self.frame)
+            self.navigator.set_position(setpoint.cells)
+            self.autopilot.note_setpoint(now, setpoint.altitude_m)
+        else:
+            assert command.velocity_ned is not None
+            self.navigator.set_velocity(command.velocity_ned)
+            self.autopilot.note_setpoint(now, None, climb_mps=-command.velocity_ned[2])
+        self._yaw_command_rad = command.yaw_rad
+        self._yaw_rate_rps = command.yaw_rate_rps
         self.stats.accepted_setpoints += 1
-        self.autopilot.note_setpoint(self.clock.sim_s, setpoint.altitude_m)
+
+    def _on_follow_target(self, msg: Any) -> None:
+        vn, ve = float(msg.vel[0]), float(msg.vel[1])
+        self.navigator.on_follow_target(int(msg.lat), int(msg.lon), float(msg.alt), vn, ve)
 
     def _reject(self, reason: str) -> None:
         self.stats.rejected_setpoints_by_reason[reason] += 1

@@ -20,6 +20,9 @@ class Behaviour(StrEnum):
     TAKEOFF = "takeoff"  # climbs vertically to the takeoff altitude
     LAND = "land"  # descends in place, lands, disarms
     RTL = "rtl"  # flies home, then lands
+    MISSION = "mission"  # flies the uploaded mission (PX4 AUTO.MISSION, ArduPilot AUTO)
+    ORBIT = "orbit"  # circles the DO_ORBIT centre (PX4 Orbit)
+    FOLLOW = "follow"  # follows the FOLLOW_TARGET position (PX4 Follow Target, ArduPilot FOLLOW)
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,9 +47,12 @@ PX4_MODES: tuple[ModeSpec, ...] = (
     _px4("MANUAL", Behaviour.HOLD),
     _px4("ALTCTL", Behaviour.HOLD),
     _px4("POSCTL", Behaviour.HOLD),
+    _px4("POSCTL.ORBIT", Behaviour.ORBIT, can_arm=False),
     _px4("AUTO.READY", Behaviour.HOLD),
     _px4("AUTO.TAKEOFF", Behaviour.TAKEOFF),
     _px4("AUTO.LOITER", Behaviour.HOLD),
+    _px4("AUTO.MISSION", Behaviour.MISSION),
+    _px4("AUTO.FOLLOW_TARGET", Behaviour.FOLLOW),
     _px4("AUTO.RTL", Behaviour.RTL, can_arm=False),
     _px4("AUTO.LAND", Behaviour.LAND, can_arm=False),
     _px4("ACRO", Behaviour.HOLD),
@@ -58,12 +64,14 @@ ARDUPILOT_MODES: tuple[ModeSpec, ...] = (
     _copter("STABILIZE", Behaviour.HOLD),
     _copter("ACRO", Behaviour.HOLD),
     _copter("ALT_HOLD", Behaviour.HOLD),
+    _copter("AUTO", Behaviour.MISSION),
     _copter("GUIDED", Behaviour.SETPOINT),
     _copter("LOITER", Behaviour.HOLD),
     _copter("RTL", Behaviour.RTL, can_arm=False),
     _copter("LAND", Behaviour.LAND, can_arm=False),
     _copter("POSHOLD", Behaviour.HOLD),
     _copter("BRAKE", Behaviour.HOLD, can_arm=False),
+    _copter("FOLLOW", Behaviour.FOLLOW),
 )
 
 MODES: dict[Flavour, tuple[ModeSpec, ...]] = {
@@ -76,5 +84,9 @@ BOOT_MODE = {Flavour.PX4: "AUTO.LOITER", Flavour.ARDUPILOT: "STABILIZE"}
 PX4_HOLD = "AUTO.LOITER"
 #: The mode NAV_LAND switches to.
 LAND_MODE = {Flavour.PX4: "AUTO.LAND", Flavour.ARDUPILOT: "LAND"}
+#: The mode a mission start (MISSION_START or the mission mode) runs in.
+MISSION_MODE = {Flavour.PX4: "AUTO.MISSION", Flavour.ARDUPILOT: "AUTO"}
+#: The mode DO_ORBIT switches to (ArduCopter has no DO_ORBIT).
+PX4_ORBIT = "POSCTL.ORBIT"
 #: The mode NAV_RETURN_TO_LAUNCH switches to.
 RTL_MODE = {Flavour.PX4: "AUTO.RTL", Flavour.ARDUPILOT: "RTL"}

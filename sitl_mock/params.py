@@ -1,31 +1,94 @@
-"""The mock autopilots' parameter tables (all REAL32) and their validation."""
+"""The mock autopilots' parameter tables: names, defaults and the types the firmware declares.
+
+PX4 declares every parameter INT32 or REAL32 and puts an INT32's bits into PARAM_VALUE's float
+field unchanged (bytewise encoding); a PARAM_SET whose type is not the declared one is refused
+with a STATUSTEXT and no PARAM_VALUE (PX4's ``mavlink_parameters.cpp``). ArduPilot has INT8,
+INT16, INT32 and REAL32 parameters, carries every value as a float number (C-cast encoding) and
+takes a PARAM_SET of any type, converting it.
+
+Defaults are PX4's and ArduCopter's where the mock does not depend on them; the vertical rates,
+``MIS_TAKEOFF_ALT`` and the offboard-loss and disarm timers keep the mock's own defaults, which
+the companion's live tests are timed against.
+"""
 
 from __future__ import annotations
 
+import math
+import struct
 from collections.abc import Mapping
+from dataclasses import dataclass
 
-from sitl_mock.mav_numbers import Flavour
+from sitl_mock.mav_numbers import (
+    MAV_PARAM_TYPE_INT8,
+    MAV_PARAM_TYPE_INT16,
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    Flavour,
+)
 
-#: Parameters: (name, default). The rates are the mock's own vertical model.
-PX4_PARAMS: tuple[tuple[str, float], ...] = (
-    ("MIS_TAKEOFF_ALT", 2.5),
-    ("COM_OF_LOSS_T", 1.0),
-    ("COM_DISARM_PRFLT", 10.0),
-    ("MPC_Z_VEL_MAX_UP", 2.5),
-    ("MPC_Z_VEL_MAX_DN", 2.5),
+
+@dataclass(frozen=True, slots=True)
+class ParamSpec:
+    """One parameter: its name, default and MAV_PARAM_TYPE."""
+
+    name: str
+    default: float
+    param_type: int = MAV_PARAM_TYPE_REAL32
+
+    @property
+    def is_integer(self) -> bool:
+        return self.param_type != MAV_PARAM_TYPE_REAL32
+
+
+def _int32(name: str, default: int) -> ParamSpec:
+    return ParamSpec(name, float(default), MAV_PARAM_TYPE_INT32)
+
+
+PX4_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("MIS_TAKEOFF_ALT", 2.5),
+    ParamSpec("COM_OF_LOSS_T", 1.0),
+    ParamSpec("COM_DISARM_PRFLT", 10.0),
+    ParamSpec("MPC_Z_VEL_MAX_UP", 2.5),
+    ParamSpec("MPC_Z_VEL_MAX_DN", 2.5),
     # PX4 refuses MAV_CMD_INJECT_FAILURE unless this is 1 (as in PX4 SITL)
-    ("SYS_FAILURE_EN", 0.0),
+    _int32("SYS_FAILURE_EN", 0),
+    ParamSpec("MPC_XY_VEL_MAX", 12.0),
+    ParamSpec("MPC_XY_CRUISE", 5.0),
+    ParamSpec("MPC_ACC_HOR", 3.0),
+    ParamSpec("NAV_ACC_RAD", 10.0),
+    # what the vehicle does after losing offboard / the data link (see sitl_mock.failsafe)
+    _int32("COM_OBL_RC_ACT", 0),
+    _int32("NAV_DLL_ACT", 0),
+    _int32("COM_DL_LOSS_T", 10),
+    ParamSpec("FLW_TGT_HT", 8.0),
+    ParamSpec("FLW_TGT_DST", 8.0),
+    ParamSpec("FLW_TGT_FA", 180.0),
+    _int32("FLW_TGT_ALT_M", 0),
+    ParamSpec("FLW_TGT_MAX_VEL", 5.0),
+    ParamSpec("FLW_TGT_RS", 0.1),
 )
-ARDUPILOT_PARAMS: tuple[tuple[str, float], ...] = (
-    ("GUID_TIMEOUT", 3.0),
-    ("DISARM_DELAY", 10.0),
-    ("WPNAV_SPEED_UP", 250.0),  # cm/s, as ArduPilot spells it
-    ("WPNAV_SPEED_DN", 250.0),
+ARDUPILOT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("GUID_TIMEOUT", 3.0),
+    ParamSpec("DISARM_DELAY", 10.0, MAV_PARAM_TYPE_INT16),
+    ParamSpec("WPNAV_SPEED_UP", 250.0),  # cm/s, as ArduPilot spells it
+    ParamSpec("WPNAV_SPEED_DN", 250.0),
+    ParamSpec("WPNAV_SPEED", 1000.0),
+    ParamSpec("WPNAV_ACCEL", 250.0),  # cm/s/s
+    ParamSpec("WPNAV_RADIUS", 200.0),  # cm
+    ParamSpec("FOLL_ENABLE", 0.0, MAV_PARAM_TYPE_INT8),
+    ParamSpec("FOLL_SYSID", 0.0, MAV_PARAM_TYPE_INT16),
+    ParamSpec("FOLL_DIST_MAX", 100.0),
+    ParamSpec("FOLL_OFS_X", 0.0),
+    ParamSpec("FOLL_OFS_Y", 0.0),
+    ParamSpec("FOLL_OFS_Z", 0.0),
+    ParamSpec("FOLL_OFS_TYPE", 0.0, MAV_PARAM_TYPE_INT8),
+    ParamSpec("FOLL_ALT_TYPE", 1.0, MAV_PARAM_TYPE_INT8),
 )
-PARAMS: dict[Flavour, tuple[tuple[str, float], ...]] = {
+PARAMS: dict[Flavour, tuple[ParamSpec, ...]] = {
     Flavour.PX4: PX4_PARAMS,
     Flavour.ARDUPILOT: ARDUPILOT_PARAMS,
 }
+SPECS: dict[Flavour, dict[str, ParamSpec]] = {f: {p.name: p for p in t} for f, t in PARAMS.items()}
 #: The pre-flight auto-disarm delay of each flavour.
 DISARM_DELAY_PARAM = {Flavour.PX4: "COM_DISARM_PRFLT", Flavour.ARDUPILOT: "DISARM_DELAY"}
 
@@ -35,12 +98,38 @@ def initial_params(
 ) -> dict[str, float]:
     """The flavour's defaults with ``overrides`` applied, in PARAM index order.
 
+    Integer parameters hold whole numbers (an override is rounded).
+
     Raises:
         KeyError: an override names a parameter the flavour does not have.
     """
-    params: dict[str, float] = dict(PARAMS[flavour])
+    params: dict[str, float] = {p.name: p.default for p in PARAMS[flavour]}
+    specs = SPECS[flavour]
     for name, value in (overrides or {}).items():
         if name not in params:
             raise KeyError(f"unknown {flavour} parameter {name!r}")
-        params[name] = float(value)
+        params[name] = float(round(value)) if specs[name].is_integer else float(value)
     return params
+
+
+def encode_value(flavour: Flavour, spec: ParamSpec, value: float) -> float:
+    """PARAM_VALUE's float field for ``value``: PX4 puts an INT32's bits in it."""
+    if flavour is Flavour.PX4 and spec.param_type == MAV_PARAM_TYPE_INT32:
+        unpacked: float = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        return unpacked
+    return float(value)
+
+
+def decode_set(
+    flavour: Flavour, spec: ParamSpec, wire_value: float, wire_type: int
+) -> float | None:
+    """The value a PARAM_SET asks for, or None if the firmware refuses it (wrong type, NaN)."""
+    if flavour is Flavour.PX4:
+        if wire_type != spec.param_type:
+            return None
+        if spec.param_type == MAV_PARAM_TYPE_INT32:
+            bits: int = struct.unpack("<i", struct.pack("<f", wire_value))[0]
+            return float(bits)
+    if not math.isfinite(wire_value):
+        return None
+    return float(round(wire_value)) if spec.is_integer else float(wire_value)

@@ -26,7 +26,11 @@ DEFAULT_INTERVALS_S: dict[int, float | None] = {
     LOCAL_POSITION_ID: 0.1,
     mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: 0.2,
     mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE: 0.2,  # only sent while the target is visible
-    mavlink.MAVLINK_MSG_ID_HOME_POSITION: None,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
+    # MAVSDK's telemetry.home() only yields HOME_POSITIONs that arrive after it subscribed
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }
 #: Fastest stream SET_MESSAGE_INTERVAL may ask for (the serve loop caps it anyway).
 MIN_INTERVAL_S = 0.005

@@ -13,7 +13,12 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import LocalNED
-from sitl_mock.mav_numbers import MAV_AUTOPILOT_BY_FLAVOUR
+from sitl_mock.mav_numbers import (
+    GPS_FIX_TYPE_3D_FIX,
+    GPS_FIX_TYPE_NO_FIX,
+    MAV_AUTOPILOT_BY_FLAVOUR,
+    Flavour,
+)
 from sitl_mock.streams import LOCAL_POSITION_ID, StreamSchedule
 
 if TYPE_CHECKING:
@@ -53,11 +58,21 @@ BATTERY_REMAINING_PCT = 100
 #: AUTOPILOT_VERSION's capabilities and flight software version ("1.14.0").
 CAPABILITIES: int = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
+#: How each firmware encodes integer parameters in PARAM_VALUE (see sitl_mock.params).
+PARAM_ENCODING: dict[Flavour, int] = {
+    Flavour.PX4: mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+    Flavour.ARDUPILOT: mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST,
+}
+#: GPS_RAW_INT's accuracy figures for a healthy fix: HDOP/VDOP (x100), satellites.
+GPS_DOP_X100 = 80
+GPS_SATELLITES = 12
 FLIGHT_SW_VERSION = 0x010E0000
 #: OBSTACLE_DISTANCE: one ray every this many degrees (72 rays), its largest encodable range.
 RAY_INCREMENT_DEG = 5
@@ -108,6 +123,8 @@ class Telemetry:
         self._local_position_sent_sim_s: float | None = None
         self._vz_mps = 0.0
         self._heading_deg = 0.0
+        #: the vehicle's yaw (rad, clockwise from North), kept by the endpoint
+        self.yaw_rad = 0.0
         self.senders: dict[int, Callable[[], None]] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self.send_heartbeat,
             mavlink.MAVLINK_MSG_ID_SYS_STATUS: self.send_sys_status,
@@ -117,6 +134,8 @@ class Telemetry:
             mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: self.send_obstacle_distance,
             mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE: self.send_adsb_target,
             mavlink.MAVLINK_MSG_ID_HOME_POSITION: self.send_home_position,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self.send_attitude,
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: self.send_gps_raw,
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.send_autopilot_version,
         }
 
@@ -139,7 +158,7 @@ class Telemetry:
     def _time_usec(self) -> int:
         return int(self._clock.sim_s * 1e6)
 
-    def _velocity_ned_mps(self) -> tuple[float, float, float]:
+    def velocity_ned_mps(self) -> tuple[float, float, float]:
         v = self._world.vehicles[self._sysid]
         scale = self._frame.cell_m / self._world.tick_s
         return (v.vy_cells_per_step * scale, v.vx_cells_per_step * scale, self._vz_mps)
@@ -186,7 +205,7 @@ class Telemetry:
     def send_global_position(self) -> None:
         ned = self.ned_now()
         pos = self._frame.ned_to_global(ned)
-        vn, ve, vd = self._velocity_ned_mps()
+        vn, ve, vd = self.velocity_ned_mps()
         if math.hypot(vn, ve) > HEADING_MIN_SPEED_MPS:
             self._heading_deg = math.degrees(math.atan2(ve, vn)) % 360
         self._send(
@@ -206,7 +225,7 @@ class Telemetry:
     def send_local_position(self) -> None:
         self._local_position_sent_sim_s = self._clock.sim_s
         ned = self.ned_now()
-        vn, ve, vd = self._velocity_ned_mps()
+        vn, ve, vd = self.velocity_ned_mps()
         self._send(
             self._mav.local_position_ned_encode(
                 self._time_boot_ms(), ned.north_m, ned.east_m, ned.down_m, vn, ve, vd
@@ -232,10 +251,35 @@ class Telemetry:
             )
         )
 
+    def send_attitude(self) -> None:
+        # Level flight: the mock has no attitude dynamics, only a heading.
+        yaw = math.remainder(self.yaw_rad, 2 * math.pi)
+        self._send(self._mav.attitude_encode(self._time_boot_ms(), 0.0, 0.0, yaw, 0.0, 0.0, 0.0))
+
+    def send_gps_raw(self) -> None:
+        pos = self._frame.ned_to_global(self.ned_now())
+        vn, ve, _ = self.velocity_ned_mps()
+        failed = self._autopilot.gps_failed
+        course_cdeg = round(self._heading_deg * _CDEG_PER_DEG) % _CDEG_FULL_TURN
+        self._send(
+            self._mav.gps_raw_int_encode(
+                self._time_usec(),
+                GPS_FIX_TYPE_NO_FIX if failed else GPS_FIX_TYPE_3D_FIX,
+                0 if failed else round(pos.lat_deg * _DEG_E7),
+                0 if failed else round(pos.lon_deg * _DEG_E7),
+                0 if failed else round(pos.alt_m * _MM_PER_M),
+                _UINT16_MAX if failed else GPS_DOP_X100,
+                _UINT16_MAX if failed else GPS_DOP_X100,
+                min(_UINT16_MAX - 1, round(math.hypot(vn, ve) * _CM_PER_M)),
+                course_cdeg,
+                0 if failed else GPS_SATELLITES,
+            )
+        )
+
     def send_autopilot_version(self) -> None:
         self._send(
             self._mav.autopilot_version_encode(
-                CAPABILITIES,
+                CAPABILITIES | PARAM_ENCODING[self._autopilot.flavour],
                 FLIGHT_SW_VERSION,
                 0,
                 0,

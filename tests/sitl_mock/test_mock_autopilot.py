@@ -62,6 +62,7 @@ class Wait:
     seconds: float
     stream_alt_m: float | None = None
     rate_hz: float = 20.0
+    stream_climb_mps: float | None = None
 
 
 @dataclass
@@ -110,6 +111,8 @@ def run(scenario: Scenario) -> None:
                 now = min(end, now + dt)
                 if step.stream_alt_m is not None:
                     ap.note_setpoint(now, step.stream_alt_m)
+                if step.stream_climb_mps is not None:
+                    ap.note_setpoint(now, None, climb_mps=step.stream_climb_mps)
                 collect(ap.update(now))
         elif isinstance(step, Call):
             if step.name == "crash":
@@ -176,34 +179,84 @@ SCENARIOS: dict[str, Scenario] = {
     "px4-takeoff-disarmed-rejected": Scenario(
         PX4, [Cmd(TAKEOFF, MAV_RESULT_TEMPORARILY_REJECTED), Expect(landed=ON_GROUND)]
     ),
-    "px4-offboard-refused-without-stream": Scenario(
+    "px4-offboard-available-with-the-first-setpoint": Scenario(
         PX4,
         [
             Cmd(OFFBOARD, MAV_RESULT_DENIED),
             Expect(mode="AUTO.LOITER", text="Offboard denied"),
-            Wait(0.5, stream_alt_m=10.0),
-            Cmd(OFFBOARD, MAV_RESULT_DENIED),  # only 0.5 s of stream
-            Wait(0.7, stream_alt_m=10.0),
-            Cmd(OFFBOARD, MAV_RESULT_ACCEPTED),  # 1.2 s of stream
+            Wait(0.05, stream_alt_m=10.0),  # one setpoint is enough, as in PX4's commander
+            Cmd(OFFBOARD, MAV_RESULT_ACCEPTED),
             Expect(mode="OFFBOARD"),
+        ],
+    ),
+    "px4-offboard-available-until-loss-time": Scenario(
+        PX4,
+        [
+            Wait(1.5, stream_alt_m=10.0),
+            Wait(0.9),
+            Cmd(OFFBOARD, MAV_RESULT_ACCEPTED),
         ],
     ),
     "px4-offboard-refused-with-stale-stream": Scenario(
         PX4,
         [
             Wait(1.5, stream_alt_m=10.0),
-            Wait(0.6),
+            Wait(1.1),
             Cmd(OFFBOARD, MAV_RESULT_DENIED),
         ],
     ),
-    "px4-offboard-stream-restarts-after-gap": Scenario(
+    "px4-offboard-loss-action-land": Scenario(
         PX4,
         [
+            Cmd(ARM, 0),
+            Cmd(TAKEOFF, 0),
             Wait(1.5, stream_alt_m=10.0),
-            Wait(0.6),
-            Wait(0.5, stream_alt_m=10.0),  # a new stream: only 0.5 s old
-            Cmd(OFFBOARD, MAV_RESULT_DENIED),
+            Cmd(OFFBOARD, MAV_RESULT_ACCEPTED),
+            Wait(1.2),
+            Expect(mode="AUTO.LAND", landed=LANDING, text="switching to AUTO.LAND"),
         ],
+        params={"COM_OBL_RC_ACT": 4},
+    ),
+    "px4-offboard-loss-action-rtl": Scenario(
+        PX4,
+        [
+            Cmd(ARM, 0),
+            Cmd(TAKEOFF, 0),
+            Wait(1.5, stream_alt_m=10.0),
+            Cmd(OFFBOARD, MAV_RESULT_ACCEPTED),
+            Wait(1.2),
+            Expect(mode="AUTO.RTL", horizontal=Behaviour.RTL),
+        ],
+        params={"COM_OBL_RC_ACT": 3},
+    ),
+    "px4-velocity-setpoint-takes-off-and-climbs": Scenario(
+        PX4,
+        [
+            Wait(0.05, stream_climb_mps=0.0),
+            Cmd(OFFBOARD, MAV_RESULT_ACCEPTED),
+            Cmd(ARM, MAV_RESULT_ACCEPTED),
+            Wait(1.0, stream_climb_mps=0.0),
+            Expect(landed=ON_GROUND, armed=True),  # zero velocity: it stays on the ground
+            Wait(2.0, stream_climb_mps=1.0),
+            Expect(landed=IN_AIR, horizontal=Behaviour.SETPOINT),
+            Wait(2.0, stream_climb_mps=-0.5),
+            Expect(altitude_m=1.0),  # 2 s up at 1 m/s, then 2 s down at 0.5 m/s
+        ],
+    ),
+    "px4-data-link-loss-returns": Scenario(
+        PX4,
+        [
+            Cmd(ARM, 0),
+            Cmd(TAKEOFF, 0),
+            Wait(9.0),
+            Expect(mode="AUTO.LOITER"),
+            Wait(1.2),
+            Expect(mode="AUTO.RTL", text="data link lost"),
+        ],
+        params={"NAV_DLL_ACT": 2},
+    ),
+    "px4-data-link-loss-disabled-by-default": Scenario(
+        PX4, [Cmd(ARM, 0), Cmd(TAKEOFF, 0), Wait(20.0), Expect(mode="AUTO.LOITER")]
     ),
     "px4-offboard-loss-failsafe-to-hold": Scenario(
         PX4,
@@ -264,8 +317,8 @@ SCENARIOS: dict[str, Scenario] = {
         [
             Wait(1.5, stream_alt_m=6.0),
             Cmd(OFFBOARD, 0),
-            Wait(0.6),  # stream gone stale (< COM_OF_LOSS_T, so still OFFBOARD)
-            Cmd(ARM, MAV_RESULT_DENIED),
+            Wait(0.6),  # no setpoint for 0.6 s: still available (< COM_OF_LOSS_T)
+            Cmd(ARM, MAV_RESULT_ACCEPTED),
         ],
     ),
     "px4-preflight-auto-disarm": Scenario(

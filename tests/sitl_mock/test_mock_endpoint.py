@@ -118,8 +118,8 @@ async def test_bad_setpoints_are_rejected_counted_and_the_last_valid_one_kept(
         since = client.mark()
         setpoint(client, math.nan, 1.0, -10.0)
         setpoint(client, 1.0, math.inf, -10.0)
-        setpoint(client, 1.0, 1.0, -10.0, mask=0x0DC7)  # velocity only
-        setpoint(client, 1.0, 1.0, -10.0, frame=8)  # BODY_NED
+        setpoint(client, 1.0, 1.0, -10.0, mask=0x0C3F)  # acceleration only
+        setpoint(client, 1.0, 1.0, -10.0, frame=12)  # BODY_FRD
         setpoint(client, 1.0, 1000.0, -10.0)  # East of the 150 m map
         setpoint(client, -0.5, 1.0, -10.0)  # South of it
         setpoint(client, 1.0, 1.0, 5.0)  # underground

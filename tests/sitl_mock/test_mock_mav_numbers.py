@@ -21,7 +21,8 @@ from sitl_mock.modes import ARDUPILOT_MODES, BOOT_MODE, LAND_MODE, MODES, PX4_HO
 _DIALECT_NAMES = sorted(
     name
     for name in vars(mav_numbers)
-    if name.startswith(("MAV_", "FAILURE_")) and isinstance(getattr(mav_numbers, name), int)
+    if name.startswith(("MAV_", "FAILURE_", "MISSION_STATE_", "GPS_FIX_TYPE_"))
+    and isinstance(getattr(mav_numbers, name), int)
 )
 
 
@@ -50,7 +51,10 @@ def test_heartbeat_autopilot_of_each_flavour() -> None:
 def test_px4_mode_matches_mavutil(name: str) -> None:
     main_name, _, sub_name = name.partition(".")
     main = getattr(mavutil, f"PX4_CUSTOM_MAIN_MODE_{main_name}")
-    sub = getattr(mavutil, f"PX4_CUSTOM_SUB_MODE_AUTO_{sub_name}") if sub_name else 0
+    if name == "POSCTL.ORBIT":
+        sub = 1  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT (mavutil has no POSCTL sub-modes)
+    else:
+        sub = getattr(mavutil, f"PX4_CUSTOM_SUB_MODE_AUTO_{sub_name}") if sub_name else 0
     assert PX4_CUSTOM_MODES[name] == px4_custom_mode(main, sub)
 
 

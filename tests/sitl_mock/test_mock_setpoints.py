@@ -15,6 +15,7 @@ from sitl_mock.setpoints import (
     SetpointRejected,
     check_type_mask,
     global_setpoint_ned,
+    local_setpoint,
     local_setpoint_ned,
     to_setpoint,
 )
@@ -52,7 +53,9 @@ def _local(mav: Any, frame_id: int, mask: int, xyz: tuple[float, ...], **kw: flo
         pytest.param(0x09F8, {"yaw_rate": NAN}, None, id="yaw-rate-ignored"),
         pytest.param(POSITION_VELOCITY, {"vx": 1.0}, None, id="position-velocity"),
         pytest.param(0x0FFF, {}, "unsupported_type_mask", id="nothing-used"),
-        pytest.param(0x0DC7, {}, "unsupported_type_mask", id="velocity-only"),
+        pytest.param(0x0DC7, {"x": NAN}, None, id="velocity-only"),
+        pytest.param(0x0C3F, {}, "unsupported_type_mask", id="acceleration-only"),
+        pytest.param(0x0DC7, {"vy": NAN}, "non_finite", id="nan-velocity-only"),
         pytest.param(POSITION_VELOCITY, {"vz": NAN}, "non_finite", id="nan-velocity"),
         pytest.param(0x09F8, {"yaw": NAN}, "non_finite", id="nan-yaw-used"),
         pytest.param(POSITION, {"vx": NAN}, None, id="nan-velocity-ignored"),
@@ -138,3 +141,42 @@ def test_to_setpoint_rejects(frame: GridFrame, ned: LocalNED | None, reason: str
     with pytest.raises(SetpointRejected) as rejected:
         to_setpoint(point, frame)
     assert rejected.value.reason == reason
+
+
+VELOCITY = 0x0DC7
+
+
+@pytest.mark.parametrize(
+    ("frame_id", "yaw_deg", "expected_ned"),
+    [
+        pytest.param(LOCAL_NED, 90.0, (2.0, 1.0, -0.5), id="local-ned-not-rotated"),
+        pytest.param(mavlink.MAV_FRAME_BODY_NED, 0.0, (2.0, 1.0, -0.5), id="body-facing-north"),
+        pytest.param(mavlink.MAV_FRAME_BODY_NED, 90.0, (-1.0, 2.0, -0.5), id="body-facing-east"),
+        pytest.param(
+            mavlink.MAV_FRAME_BODY_OFFSET_NED, 180.0, (-2.0, -1.0, -0.5), id="body-offset-south"
+        ),
+    ],
+)
+def test_velocity_setpoint_frames(
+    mav: Any, frame_id: int, yaw_deg: float, expected_ned: tuple[float, float, float]
+) -> None:
+    msg = _local(mav, frame_id, VELOCITY, (0.0, 0.0, 0.0), vx=2.0, vy=1.0, vz=-0.5)
+    command = local_setpoint(msg, lambda: HERE, math.radians(yaw_deg))
+    assert command.position is None
+    assert command.velocity_ned == pytest.approx(expected_ned)
+
+
+def test_body_offset_position_is_rotated_from_here(mav: Any) -> None:
+    msg = _local(mav, mavlink.MAV_FRAME_BODY_OFFSET_NED, POSITION, (3.0, 0.0, -1.0))
+    command = local_setpoint(msg, lambda: HERE, math.radians(90.0))
+    assert command.position == pytest.approx(LocalNED(10.0, 23.0, -6.0))
+    assert command.velocity_ned is None
+
+
+def test_yaw_and_yaw_rate_are_passed_when_used(mav: Any) -> None:
+    with_yaw = _local(mav, LOCAL_NED, 0x09F8, (1.0, 2.0, -3.0), yaw=1.5)
+    with_rate = _local(mav, LOCAL_NED, VELOCITY & ~0x0800 | 0x0400, (0, 0, 0), yaw_rate=0.5)
+    assert local_setpoint(with_yaw, lambda: HERE, 0.0).yaw_rad == pytest.approx(1.5)
+    rate = local_setpoint(with_rate, lambda: HERE, 0.0)
+    assert rate.yaw_rad is None
+    assert rate.yaw_rate_rps == pytest.approx(0.5)
