@@ -297,7 +297,7 @@ class Autopilot:
         if (
             velocity_control
             and climb is not None
-            and self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF)
+            and (self.landed_state is LandedState.IN_AIR or self._offboard_takeoff)
             and dt > 0
         ):
             rate = max(-self._descent_rate_mps(), min(self._climb_rate_mps(), climb))

@@ -73,6 +73,7 @@ class CommandService:
         self._stats = stats
         self._on_effects = on_effects
         self._nav_rules = dict(nav_rules or {})
+        self._untransmitted: list[str] = []
         self.handlers: dict[str, Callable[[Any], None]] = {
             "COMMAND_LONG": self.on_command_long,
             "COMMAND_INT": self.on_command_int,
@@ -189,9 +190,17 @@ class CommandService:
             # PX4 refuses a PARAM_SET of the wrong type and sends no PARAM_VALUE.
             self._px4_param_error(f"[pm] param types mismatch param: {name}")
             return
-        if value is not None:
-            self._autopilot.set_param(name, value)
+        changed = value is not None and self._autopilot.set_param(name, value)
+        if changed and flavour is Flavour.PX4 and name not in self._untransmitted:
+            self._untransmitted.append(name)
         self._param_value(name)  # echo the value now in force (the old one if refused)
+
+    def send_untransmitted(self) -> None:
+        """PX4 broadcasts a changed parameter once more after the PARAM_SET echo; MAVSDK's
+        parameter subscriptions (the failure plugin's SYS_FAILURE_EN) only see that one."""
+        for name in self._untransmitted:
+            self._param_value(name)
+        self._untransmitted.clear()
 
     # -- time sync, ping ----------------------------------------------------------------------
 

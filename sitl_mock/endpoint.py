@@ -164,7 +164,7 @@ class VehicleEndpoint:
         )
         mission_link.navigator = self.navigator
         self.telemetry.senders[mavlink.MAVLINK_MSG_ID_MISSION_CURRENT] = mission_link.send_current
-        commands = CommandService(
+        self._commands = commands = CommandService(
             autopilot=self.autopilot,
             clock=clock,
             mav=self._mav,
@@ -243,6 +243,7 @@ class VehicleEndpoint:
         """After a world advance: send the streams that are due."""
         self.telemetry.note_time()
         self._streams.send_due(self.clock.wall_s(), self._send_now)
+        self._commands.send_untransmitted()
 
     def on_world_events(self, events: Iterable[WorldEvent]) -> None:
         """React to world events: a collision crashes this vehicle; the end is announced."""

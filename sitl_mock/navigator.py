@@ -46,6 +46,10 @@ from sitl_mock.mission_protocol import MissionItem, MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, RTL_MODE, Behaviour
 from sitl_mock.world import Point, World
 
+#: The mission items the mock flies; the others are passed over.
+FLOWN_ITEMS = frozenset(
+    {MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH}
+)
 #: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
 DEFAULT_ORBIT_RADIUS_M = 10.0
 DEFAULT_ORBIT_SPEED_MPS = 1.0
@@ -309,10 +313,15 @@ class Navigator:
         ap = self._ap
         plan = self._plan()
         v = self._world.vehicles[self._sysid]
+        if ap.flavour is Flavour.ARDUPILOT and self.mission_current == 0 and len(plan) > 1:
+            self._set_current(1)  # ArduPilot's item 0 is home: a mission starts at 1
         for _ in range(len(plan) + 1):
             if self.mission_current >= len(plan):
                 return None
             item = plan[self.mission_current]
+            if item.command not in FLOWN_ITEMS:
+                self._advance()  # a DO_* or unsupported item: passed over
+                continue
             point = self._item_point(item)
             altitude = self._item_altitude(item)
             if item.command == MAV_CMD_NAV_TAKEOFF or (
@@ -371,7 +380,6 @@ class Navigator:
                 self.mission_started = False
                 self._on_effects(ap.enter_mode(ap.modes_by_name[RTL_MODE[ap.flavour]]))
                 return None
-            self._advance()  # a DO_* or unsupported item: passed over
         return None
 
     # -- the control step ----------------------------------------------------------------------

@@ -86,12 +86,10 @@ async def test_mavsdk_flies_the_mock(tmp_path: Path, flavour: Flavour) -> None:
             goal_n, goal_e, goal_d = 4.5 * 5.0, 6.5 * 5.0, -8.0
             setpoint = PositionNedYaw(goal_n, goal_e, goal_d, 0.0)
             if flavour is Flavour.PX4:
-                await off.set_position_ned(setpoint)
                 with pytest.raises(OffboardError):
-                    await off.start()  # PX4 wants > 1 s of setpoint stream first
-                await off.stop()
+                    await off.start()  # no setpoint yet: offboard is not available
+            # One setpoint makes it available (MAVSDK keeps streaming it), as in PX4.
             await off.set_position_ned(setpoint)
-            await asyncio.sleep(1.2)
             await off.start()
 
             async def offboard_mode() -> bool:
