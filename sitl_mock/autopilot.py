@@ -69,8 +69,6 @@ from sitl_mock.modes import (
 )
 from sitl_mock.params import DISARM_DELAY_PARAM, initial_params
 
-#: A setpoint stream with a gap longer than this has stopped (a new one starts).
-STREAM_GAP_S = 0.5
 #: COM_OBL_RC_ACT and NAV_DLL_ACT values the mock acts on (others mean Hold).
 OBL_RTL, OBL_LAND = 3, 4
 DLL_HOLD, DLL_RTL, DLL_LAND = 1, 2, 3
@@ -118,7 +116,6 @@ class Autopilot:
         self.altitude_target_m = 0.0
         self.crashed = False
         self.setpoint_altitude_m: float | None = None
-        self.stream_start_s: float | None = None
         self.last_setpoint_s: float | None = None
         #: climb rate commanded by a velocity setpoint (None: the setpoint is a position)
         self.climb_command_mps: float | None = None
@@ -200,8 +197,6 @@ class Autopilot:
     ) -> None:
         """A valid setpoint arrived (whatever the mode: PX4 counts the stream anyway): a
         position (``altitude_m`` above home) or a velocity (``climb_mps``, up positive)."""
-        if self.last_setpoint_s is None or now_s - self.last_setpoint_s >= STREAM_GAP_S:
-            self.stream_start_s = now_s
         self.last_setpoint_s = now_s
         self.climb_command_mps = climb_mps if altitude_m is None else None
         if altitude_m is None:

@@ -45,7 +45,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "Run the mission's world and target, and one PX4- or ArduPilot-flavoured mock "
             "autopilot per tracker sysid S, sending MAVLink 2 to 127.0.0.1:(BASE_PORT+S-1). "
             "The target starts moving when the first tracker reaches the mission altitude "
-            "(see --target-starts)."
+            "(see --target-starts). The bundled mission 'single' is one vehicle, sysid 1, at "
+            "PX4 SITL's default home, sending to 14540 like a single PX4 SITL: MAVSDK's "
+            "examples and other tools fly it with their port as written "
+            "(udpin://0.0.0.0:14540), e.g. 'sitl-mock serve single --speed 1'."
         ),
     )
     parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")

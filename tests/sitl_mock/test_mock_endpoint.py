@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 import json
 import math
+import struct
 from collections.abc import AsyncIterator
 from pathlib import Path
 
@@ -13,7 +14,12 @@ import pytest
 from sitl_mock_testkit import MavClient, free_udp_port, running_server, write_small_mission
 
 from companion.core.geometry import GlobalPosition
-from sitl_mock.mav_numbers import Flavour, px4_custom_mode
+from sitl_mock.mav_numbers import (
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    Flavour,
+    px4_custom_mode,
+)
 from sitl_mock.serve import ServeConfig, Server
 
 pytestmark = pytest.mark.integration
@@ -389,3 +395,72 @@ async def test_collision_crashes_the_vehicle_and_is_logged(tmp_path: Path) -> No
     assert lines[-1]["vehicles"]["2"]["collisions"] == 1
     steps = [line["step"] for line in lines if line["type"] == "snapshot"]
     assert steps == list(range(len(steps)))
+
+
+@pytest.mark.asyncio
+async def test_px4_param_set_of_the_wrong_type_is_refused_without_param_value(
+    tmp_path: Path,
+) -> None:
+    async with vehicle(tmp_path) as (server, client):
+        mav = client.mav
+        since = client.mark()
+        client.send(mav.param_request_read_encode(SYSID, 1, b"SYS_FAILURE_EN", -1))
+        value = await client.wait_for("PARAM_VALUE", since=since)
+        assert value.param_type == MAV_PARAM_TYPE_INT32
+        since = client.mark()
+        client.send(mav.param_set_encode(SYSID, 1, b"SYS_FAILURE_EN", 1.0, MAV_PARAM_TYPE_REAL32))
+        text = await client.wait_for("STATUSTEXT", lambda m: "mismatch" in m.text, since=since)
+        assert text.text == "[pm] param types mismatch param: SYS_FAILURE_EN"
+        await asyncio.sleep(0.2)
+        assert not [m for m in client.messages[since:] if m.get_type() == "PARAM_VALUE"]
+        assert server.endpoint(SYSID).autopilot.params["SYS_FAILURE_EN"] == 0
+        one = struct.unpack("<f", struct.pack("<i", 1))[0]
+        since = client.mark()
+        client.send(mav.param_set_encode(SYSID, 1, b"SYS_FAILURE_EN", one, MAV_PARAM_TYPE_INT32))
+        echo = await client.wait_for("PARAM_VALUE", since=since)
+        assert struct.unpack("<i", struct.pack("<f", echo.param_value))[0] == 1
+        assert server.endpoint(SYSID).autopilot.params["SYS_FAILURE_EN"] == 1
+
+
+@pytest.mark.asyncio
+async def test_mission_upload_and_download_over_the_wire(tmp_path: Path) -> None:
+    async with vehicle(tmp_path) as (server, client):
+        mav = client.mav
+        since = client.mark()
+        client.send(mav.mission_count_encode(SYSID, 1, 2, 0))
+        for seq in range(2):
+            request = await client.wait_for(
+                "MISSION_REQUEST_INT", lambda m, s=seq: m.seq == s, since=since
+            )
+            assert request.mission_type == 0
+            client.send(
+                mav.mission_item_int_encode(
+                    SYSID,
+                    1,
+                    seq,
+                    6,
+                    16,
+                    0,
+                    1,
+                    0,
+                    1.0,
+                    0,
+                    math.nan,
+                    473977000 + seq,
+                    85456000,
+                    10.0,
+                    0,
+                )
+            )
+        ack = await client.wait_for("MISSION_ACK", since=since)
+        assert ack.type == 0
+        since = client.mark()
+        client.send(mav.mission_request_list_encode(SYSID, 1, 0))
+        count = await client.wait_for("MISSION_COUNT", since=since)
+        assert count.count == 2
+        client.send(mav.mission_request_int_encode(SYSID, 1, 1, 0))
+        item = await client.wait_for("MISSION_ITEM_INT", since=since)
+        assert (item.seq, item.x, item.command) == (1, 473977001, 16)
+        current = await client.wait_for("MISSION_CURRENT", lambda m: m.total == 2, since=since)
+        assert current.seq == 0
+        assert len(server.endpoint(SYSID).missions.plans[0]) == 2
