@@ -85,8 +85,12 @@ class Rig:
 
 @pytest.fixture
 def rig(tmp_path: Path) -> Rig:
+    return make_rig(tmp_path, Flavour.PX4)
+
+
+def make_rig(tmp_path: Path, flavour: Flavour) -> Rig:
     world = World(load_mission(write_small_mission(tmp_path)))
-    ap = Autopilot(Flavour.PX4, home_alt_amsl_m=world.mission.frame().origin.alt_m)
+    ap = Autopilot(flavour, home_alt_amsl_m=world.mission.frame().origin.alt_m)
     missions = MissionProtocol()
     effects: list[Effect] = []
     events: list[MissionEvent] = []
@@ -245,3 +249,43 @@ def test_follow_target_keeps_the_distance_in_front_of_the_target_course(rig: Rig
     rig.run(20.0)  # 49 m at 3.75 m/s
     assert rig.cells == pytest.approx((12.0, 5.0), abs=0.01)  # 10 m ahead, to the East
     assert rig.ap.altitude_m == pytest.approx(12.0, abs=0.05)
+
+
+GUIDED = (MAV_CMD_DO_SET_MODE, 1.0, 4.0)
+FOLLOW = (MAV_CMD_DO_SET_MODE, 1.0, 23.0)
+LOITER = (MAV_CMD_DO_SET_MODE, 1.0, 5.0)
+
+
+def _ardupilot_in_the_air(tmp_path: Path) -> Rig:
+    rig = make_rig(tmp_path, Flavour.ARDUPILOT)
+    assert rig.command(*GUIDED) == MAV_RESULT_ACCEPTED
+    assert rig.command(MAV_CMD_COMPONENT_ARM_DISARM, 1) == MAV_RESULT_ACCEPTED
+    assert rig.command(MAV_CMD_NAV_TAKEOFF, *[NAN] * 6, 10.0) == MAV_RESULT_ACCEPTED
+    rig.run(5.0)
+    assert rig.ap.landed_state is LandedState.IN_AIR
+    return rig
+
+
+def test_ardupilot_follow_needs_foll_enable_and_keeps_the_ned_offset(tmp_path: Path) -> None:
+    rig = _ardupilot_in_the_air(tmp_path)
+    assert rig.command(*FOLLOW) == MAV_RESULT_DENIED
+    rig.ap.params.update({"FOLL_ENABLE": 1.0, "FOLL_OFS_X": -5.0, "FOLL_OFS_Z": -8.0})
+    assert rig.command(*FOLLOW) == MAV_RESULT_ACCEPTED
+    target = rig.global_of(8.0, 6.0)
+    lat, lon = round(target.lat_deg * 1e7), round(target.lon_deg * 1e7)
+    rig.nav.on_follow_target(lat, lon, target.alt_m + 4.0, 0.0, 0.0)
+    rig.run(15.0)
+    assert rig.cells == pytest.approx((8.0, 5.0), abs=0.01)  # 5 m South of the target
+    assert rig.ap.altitude_m == pytest.approx(12.0, abs=0.05)  # 8 m above its 4 m
+
+
+def test_ardupilot_reposition_flies_in_guided(tmp_path: Path) -> None:
+    rig = _ardupilot_in_the_air(tmp_path)
+    assert rig.command(*LOITER) == MAV_RESULT_ACCEPTED
+    target = rig.global_of(7.5, 4.5)
+    p = (NAN, 1.0, NAN, NAN, target.lat_deg * 1e7, target.lon_deg * 1e7, target.alt_m + 6.0)
+    assert rig.nav.reposition(p, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT).result == MAV_RESULT_ACCEPTED
+    assert rig.ap.mode.name == "GUIDED"
+    rig.run(10.0)
+    assert rig.cells == pytest.approx((7.5, 4.5), abs=1e-6)
+    assert rig.ap.altitude_m == pytest.approx(6.0, abs=0.05)
