@@ -296,6 +296,12 @@ class Autopilot:
             and dt > 0
         ):
             rate = max(-self._descent_rate_mps(), min(self._climb_rate_mps(), climb))
+            if (
+                self.flavour is Flavour.ARDUPILOT
+                and self.last_setpoint_s is not None
+                and now_s - self.last_setpoint_s > self.params["GUID_TIMEOUT"]
+            ):
+                rate = 0.0
             self.altitude_m = max(0.0, self.altitude_m + rate * dt)
             if self.landed_state is LandedState.IN_AIR:
                 self.altitude_target_m = self.altitude_m

@@ -4,7 +4,8 @@ Each control step the navigator turns the autopilot's ``horizontal`` behaviour i
 waypoints (``World.set_waypoints``): the last position setpoint, a point moved by the commanded
 velocity (so the vehicle flies at that velocity, bounded by its speed), the hold point (where it
 stopped, or a DO_REPOSITION target), home, the current mission item, the next point of an orbit,
-or the follow-target position. It also owns the commands that need the map: DO_REPOSITION,
+or the follow-target position (ArduPilot stops when no velocity target arrived for
+``GUID_TIMEOUT``). It also owns the commands that need the map: DO_REPOSITION,
 DO_ORBIT, MISSION_START and DO_SET_MISSION_CURRENT, and the FOLLOW_TARGET input.
 
 Mission items flown: NAV_WAYPOINT (reached within its acceptance radius, else ``NAV_ACC_RAD`` /
@@ -404,6 +405,13 @@ class Navigator:
         key: tuple[object, ...]
         if behaviour is Behaviour.SETPOINT and self.velocity_ned is not None:
             vn, ve, _ = self.velocity_ned
+            last = ap.last_setpoint_s
+            if (
+                ap.flavour is Flavour.ARDUPILOT
+                and last is not None
+                and now_s - last > ap.params["GUID_TIMEOUT"]
+            ):
+                vn = ve = 0.0  # ArduCopter stops when velocity commands stop for GUID_TIMEOUT
             speed = math.hypot(vn, ve)
             cap = self._max_speed_mps()
             if speed > cap > 0:

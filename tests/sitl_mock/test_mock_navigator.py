@@ -289,3 +289,13 @@ def test_ardupilot_reposition_flies_in_guided(tmp_path: Path) -> None:
     rig.run(10.0)
     assert rig.cells == pytest.approx((7.5, 4.5), abs=1e-6)
     assert rig.ap.altitude_m == pytest.approx(6.0, abs=0.05)
+
+
+def test_ardupilot_stops_when_velocity_targets_stop_for_guid_timeout(tmp_path: Path) -> None:
+    rig = _ardupilot_in_the_air(tmp_path)
+    rig.nav.set_velocity((0.0, 2.0, -1.0))
+    rig.ap.note_setpoint(rig.now_s, None, climb_mps=1.0)
+    start, height = rig.cells, rig.ap.altitude_m
+    rig.run(5.0)  # GUID_TIMEOUT is 3 s: 3 s East and up, then it stops
+    assert (rig.cells[0] - start[0]) * CELL_M == pytest.approx(6.0, abs=0.1)
+    assert rig.ap.altitude_m - height == pytest.approx(3.0, abs=0.05)
