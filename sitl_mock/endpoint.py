@@ -89,6 +89,11 @@ class VehicleEndpoint:
         stats: link counters.
         link: the UDP socket and its peers.
         home_cells: where RTL flies to (the centre of the start cell).
+
+    ``local_origin_at_home`` puts the local NED frame's origin (LOCAL_POSITION_NED, local
+    setpoints, HOME_POSITION's x/y/z, GPS_GLOBAL_ORIGIN) at home, where PX4's and ArduPilot's
+    EKF starts it; by default it is the mission map's south-west corner, the frame the
+    companion uses.
     """
 
     def __init__(
@@ -104,6 +109,7 @@ class VehicleEndpoint:
         autopilot_params: dict[str, float] | None = None,
         on_effect: Callable[[int, Effect], None] | None = None,
         signing_key: bytes | None = None,
+        local_origin_at_home: bool = False,
     ) -> None:
         if sysid not in world.vehicles:
             raise KeyError(
@@ -149,6 +155,11 @@ class VehicleEndpoint:
             send=self._send,
             streams=self._streams,
             home_cells=self.home_cells,
+            local_origin=(
+                self.frame.point_to_ned(self.home_cells[0], self.home_cells[1], 0.0)
+                if local_origin_at_home
+                else None
+            ),
         )
         self.missions = MissionProtocol()
         mission_link = MissionLink(protocol=self.missions, mav=self._mav, send=self._send)
@@ -326,7 +337,8 @@ class VehicleEndpoint:
             self.stats.ignored_other_sysid += 1
             return
         try:
-            self._accept(local_setpoint(msg, self.telemetry.ned_now, self.telemetry.yaw_rad))
+            tel = self.telemetry
+            self._accept(local_setpoint(msg, tel.ned_now, tel.yaw_rad, tel.local_origin))
         except SetpointRejected as r:
             self._reject(r.reason)
 

@@ -59,6 +59,7 @@ CHASE_START_ALTITUDE_FRACTION = 0.9
 _STEP_EPS = 1e-12
 
 TargetStart = Literal["altitude", "airborne", "immediately"]
+LocalOrigin = Literal["corner", "home"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,8 @@ class ServeConfig:
     target_starts: TargetStart = "altitude"
     autopilot_params: tuple[tuple[str, float], ...] = ()
     signing_key: bytes | None = None
+    #: the vehicles' local NED origin: the map's south-west corner, or each vehicle's home
+    local_origin: LocalOrigin = "corner"
 
     def __post_init__(self) -> None:
         for name in ("speed", "rate_hz"):
@@ -174,6 +177,7 @@ class Server:
                 autopilot_params=dict(config.autopilot_params),
                 on_effect=lambda s, e: log.effect(clock.sim_s, s, e),
                 signing_key=config.signing_key,
+                local_origin_at_home=config.local_origin == "home",
             )
             self.endpoints.append(await self._stack.enter_async_context(ep))
         if self._install_signal_handlers:

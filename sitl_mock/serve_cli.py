@@ -48,7 +48,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "(see --target-starts). The bundled mission 'single' is one vehicle, sysid 1, at "
             "PX4 SITL's default home, sending to 14540 like a single PX4 SITL: MAVSDK's "
             "examples and other tools fly it with their port as written "
-            "(udpin://0.0.0.0:14540), e.g. 'sitl-mock serve single --speed 1'."
+            "(udpin://0.0.0.0:14540), e.g. 'sitl-mock serve single --local-origin home' (then "
+            "the local NED frame starts at home, as on PX4 SITL)."
         ),
     )
     parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
@@ -102,6 +103,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="override an autopilot parameter, e.g. COM_OF_LOSS_T=2 (repeatable)",
     )
     parser.add_argument(
+        "--local-origin",
+        choices=["corner", "home"],
+        default="corner",
+        help=(
+            "origin of LOCAL_POSITION_NED and of local setpoints: the map's south-west corner "
+            "(default: the frame the companion flies in) or each vehicle's home, as on PX4 SITL "
+            "(MAVSDK's offboard examples: set_position_ned(0, 0, -5) is 5 m above home)"
+        ),
+    )
+    parser.add_argument(
         "--signing-key-file",
         type=Path,
         help="MAVLink 2 signing key file (64 hex digits, or a passphrase); unsigned input is dropped",
@@ -124,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         rate_hz=args.rate_hz,
         grace_s=args.grace_s,
         target_starts=args.target_starts,
+        local_origin=args.local_origin,
         autopilot_params=tuple(args.param),
         signing_key=load_key_file(args.signing_key_file) if args.signing_key_file else None,
     )

@@ -138,9 +138,15 @@ def _rotate(forward: float, right: float, yaw_rad: float) -> tuple[float, float]
     return (forward * c - right * s, forward * s + right * c)
 
 
-def local_setpoint(msg: Any, here: Callable[[], LocalNED], yaw_rad: float) -> SetpointCommand:
-    """SET_POSITION_TARGET_LOCAL_NED as a command (offsets are from ``here()``; body frames
-    are rotated by the vehicle's heading ``yaw_rad``).
+def local_setpoint(
+    msg: Any,
+    here: Callable[[], LocalNED],
+    yaw_rad: float,
+    origin: LocalNED | None = None,
+) -> SetpointCommand:
+    """SET_POSITION_TARGET_LOCAL_NED as a command in the mission frame (LOCAL_NED positions are
+    from the vehicle's local ``origin``, in the mission frame; offsets are from ``here()``;
+    body frames are rotated by the vehicle's heading ``yaw_rad``).
 
     Raises:
         SetpointRejected: a bad type_mask, non-finite fields or an unknown frame.
@@ -159,9 +165,9 @@ def local_setpoint(msg: Any, here: Callable[[], LocalNED], yaw_rad: float) -> Se
     north, east, down = float(msg.x), float(msg.y), float(msg.z)
     if frame in BODY_FRAMES:
         north, east = _rotate(north, east, yaw_rad)
-    if frame in OFFSET_FRAMES:
-        now = here()
-        north, east, down = north + now.north_m, east + now.east_m, down + now.down_m
+    base = here() if frame in OFFSET_FRAMES else origin
+    if base is not None:
+        north, east, down = north + base.north_m, east + base.east_m, down + base.down_m
     return SetpointCommand(LocalNED(north, east, down), velocity, yaw, yaw_rate)
 
 

@@ -108,6 +108,7 @@ class Telemetry:
         send: Callable[[Any], None],
         streams: StreamSchedule,
         home_cells: Point,
+        local_origin: LocalNED | None = None,
     ) -> None:
         self._world = world
         self._sysid = sysid
@@ -117,6 +118,8 @@ class Telemetry:
         self._send = send
         self._streams = streams
         self._home_cells = home_cells
+        #: where LOCAL_POSITION_NED's origin is, in the mission frame (the map's SW corner: 0)
+        self.local_origin = local_origin or LocalNED(0.0, 0.0, 0.0)
         self._frame = world.mission.frame()
         self._last_altitude_m = 0.0
         self._last_sim_s = clock.sim_s
@@ -135,6 +138,7 @@ class Telemetry:
             mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE: self.send_adsb_target,
             mavlink.MAVLINK_MSG_ID_HOME_POSITION: self.send_home_position,
             mavlink.MAVLINK_MSG_ID_ATTITUDE: self.send_attitude,
+            mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: self.send_gps_global_origin,
             mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: self.send_gps_raw,
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.send_autopilot_version,
         }
@@ -149,8 +153,14 @@ class Telemetry:
             self._last_sim_s = now
 
     def ned_now(self) -> LocalNED:
+        """Where the vehicle is in the mission frame (origin: the map's south-west corner)."""
         v = self._world.vehicles[self._sysid]
         return self._frame.point_to_ned(v.x, v.y, self._autopilot.altitude_m)
+
+    def to_local(self, ned: LocalNED) -> LocalNED:
+        """A mission-frame point in the vehicle's local frame (LOCAL_POSITION_NED's)."""
+        o = self.local_origin
+        return LocalNED(ned.north_m - o.north_m, ned.east_m - o.east_m, ned.down_m - o.down_m)
 
     def _time_boot_ms(self) -> int:
         return int(self._clock.sim_s * 1000) & 0xFFFFFFFF
@@ -224,7 +234,7 @@ class Telemetry:
 
     def send_local_position(self) -> None:
         self._local_position_sent_sim_s = self._clock.sim_s
-        ned = self.ned_now()
+        ned = self.to_local(self.ned_now())
         vn, ve, vd = self.velocity_ned_mps()
         self._send(
             self._mav.local_position_ned_encode(
@@ -235,18 +245,31 @@ class Telemetry:
     def send_home_position(self) -> None:
         home = self._frame.point_to_ned(self._home_cells[0], self._home_cells[1], 0.0)
         pos = self._frame.ned_to_global(home)
+        local = self.to_local(home)
         self._send(
             self._mav.home_position_encode(
                 round(pos.lat_deg * _DEG_E7),
                 round(pos.lon_deg * _DEG_E7),
                 round(pos.alt_m * _MM_PER_M),
-                home.north_m,
-                home.east_m,
-                home.down_m,
+                local.north_m,
+                local.east_m,
+                local.down_m,
                 IDENTITY_QUATERNION,
                 0.0,
                 0.0,
                 0.0,
+                self._time_usec(),
+            )
+        )
+
+    def send_gps_global_origin(self) -> None:
+        """The global position of the local frame's origin (on request, as PX4 answers it)."""
+        pos = self._frame.ned_to_global(self.local_origin)
+        self._send(
+            self._mav.gps_global_origin_encode(
+                round(pos.lat_deg * _DEG_E7),
+                round(pos.lon_deg * _DEG_E7),
+                round(pos.alt_m * _MM_PER_M),
                 self._time_usec(),
             )
         )

@@ -279,6 +279,7 @@ async def test_params_timesync_ping_intervals_and_requests(tmp_path: Path) -> No
         client.send(mav.param_set_encode(SYSID, 1, b"MIS_TAKEOFF_ALT", 4.0, 9))
         await client.wait_for("PARAM_VALUE", lambda m: m.param_value == 4.0, since=since)
         assert server.endpoint(SYSID).autopilot.params["MIS_TAKEOFF_ALT"] == 4.0
+        await asyncio.sleep(0.1)  # PX4 broadcasts the changed parameter once more
         since = client.mark()
         client.send(mav.param_request_list_encode(SYSID, 1))
         await asyncio.sleep(0.2)
@@ -464,3 +465,38 @@ async def test_mission_upload_and_download_over_the_wire(tmp_path: Path) -> None
         current = await client.wait_for("MISSION_CURRENT", lambda m: m.total == 2, since=since)
         assert current.seq == 0
         assert len(server.endpoint(SYSID).missions.plans[0]) == 2
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize(
+    ("origin", "expected_ned"),
+    [
+        pytest.param("corner", (2.5 * CELL_M, 2.5 * CELL_M), id="corner"),
+        pytest.param("home", (0.0, 0.0), id="home"),
+    ],
+)
+async def test_local_origin(tmp_path: Path, origin: str, expected_ned: tuple[float, float]) -> None:
+    port = free_udp_port()
+    config = ServeConfig(
+        mission_path=write_small_mission(tmp_path),
+        speed=SPEED,
+        base_port=port - SYSID + 1,
+        out_dir=tmp_path / "run",
+        grace_s=0.1,
+        local_origin=origin,  # type: ignore[arg-type]
+    )
+    async with MavClient.listening(port) as client, running_server(config) as server:
+        await client.wait_for("HEARTBEAT")
+        local = await client.wait_for("LOCAL_POSITION_NED")
+        assert (local.x, local.y) == pytest.approx(expected_ned, abs=1e-3)
+        home = await client.wait_for("HOME_POSITION")
+        assert (home.x, home.y) == pytest.approx(expected_ned, abs=1e-3)
+        assert await client.command(512, 49) == 0  # GPS_GLOBAL_ORIGIN
+        gps_origin = await client.wait_for("GPS_GLOBAL_ORIGIN")
+        frame = server.world.mission.frame()
+        at_origin = frame.ned_to_global(server.endpoint(SYSID).telemetry.local_origin)
+        assert gps_origin.latitude == round(at_origin.lat_deg * 1e7)
+        # A LOCAL_NED setpoint is in the same frame as LOCAL_POSITION_NED.
+        setpoint(client, expected_ned[0] + CELL_M, expected_ned[1], -10.0)
+        await asyncio.sleep(0.2)
+        assert server.endpoint(SYSID).setpoint_cells == pytest.approx((2.5, 3.5))

@@ -3,7 +3,8 @@
 Each test is one example of mavlink/MAVSDK-Python's ``examples/`` folder, written against the
 native 4.x API (the calls map one to one onto the legacy ``System()`` API the examples use),
 flown on the bundled mission ``single`` (sysid 1, PX4 SITL's default home) at ``SPEED`` times
-real time, so the examples' sleeps are divided by ``SPEED``. After the example's own calls each
+real time, so the examples' sleeps are divided by ``SPEED``, with the local NED origin at home
+(``--local-origin home``, as on PX4 SITL). After the example's own calls each
 test checks what the example only prints. ArduPilot runs the examples that apply to ArduCopter,
 or their ArduPilot equivalent (take off in GUIDED before velocity control; a mission with a
 home item 0 and a take-off item).
@@ -124,15 +125,15 @@ class Flight:
         await self.until("global position and home OK", ok)
 
     def truth(self) -> tuple[float, float, float]:
-        """Where the mock has the vehicle now: north, east, height above home (metres).
+        """Where the mock has the vehicle now: north and east of home, height above it (m).
 
         Sampled at once, unlike telemetry that is up to a stream period (``SPEED`` times as
         much simulated time) old.
         """
         ep = self.server.endpoint(SYSID)
         v = self.server.world.vehicles[SYSID]
-        cell_m = ep.frame.cell_m
-        return (v.y * cell_m, v.x * cell_m, ep.autopilot.altitude_m)
+        (hx, hy), cell_m = ep.home_cells, ep.frame.cell_m
+        return ((v.y - hy) * cell_m, (v.x - hx) * cell_m, ep.autopilot.altitude_m)
 
     async def first_home(self) -> HomePosition:
         """The examples' ``async for home in drone.telemetry.home(): break``."""
@@ -166,6 +167,7 @@ async def flying(tmp_path: Path, flavour: Flavour) -> AsyncIterator[Flight]:
         base_port=port,  # sysid 1 sends to the base port, as PX4 SITL sends to 14540
         out_dir=tmp_path / "run",
         grace_s=0.2,
+        local_origin="home",  # as PX4's and ArduPilot's EKF put it: NED (0, 0, 0) is home
     )
     async with running_server(config) as server:
         cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
@@ -264,18 +266,17 @@ async def offboard_position_ned(f: Flight) -> None:
     await f.off.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
     await f.sleep(10)
     assert await f.mode_is(FlightMode.OFFBOARD)
-    assert (await f.tel.position()).relative_altitude_m == pytest.approx(5.0, abs=0.1)
-    # The mock's local origin is the map's south-west corner (not home, as on PX4): the
-    # vehicle flies toward it.
-    start = await f.tel.position_velocity_ned()
+    assert f.truth() == pytest.approx((0.0, 0.0, 5.0), abs=0.05)  # 5 m above home
     await f.off.set_position_ned(PositionNedYaw(5.0, 0.0, -5.0, 90.0))
     await f.sleep(10)
+    assert f.truth() == pytest.approx((5.0, 0.0, 5.0), abs=0.05)
+    assert (await f.tel.attitude_euler()).yaw_deg == pytest.approx(90.0, abs=0.5)
     await f.off.set_position_ned(PositionNedYaw(5.0, 10.0, -5.0, 90.0))
     await f.sleep(15)
+    assert f.truth() == pytest.approx((5.0, 10.0, 5.0), abs=0.05)
     await f.off.set_position_ned(PositionNedYaw(0.0, 10.0, 0.0, 180.0))
     await f.sleep(10)
-    now = await f.tel.position_velocity_ned()
-    assert now.position.east_m < start.position.east_m - 100
+    assert f.truth() == pytest.approx((0.0, 10.0, 0.0), abs=0.05)
     await f.off.stop()
     await f.until("Hold", lambda: f.mode_is(FlightMode.HOLD))
 
@@ -326,19 +327,17 @@ async def offboard_velocity_ned(f: Flight) -> None:
 
 async def offboard_position_velocity_ned(f: Flight) -> None:
     await _offboard_start(f, lambda: f.off.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
-    here = (await f.tel.position_velocity_ned()).position
     await f.off.set_position_velocity_ned(
-        PositionNedYaw(here.north_m, here.east_m, -10.0, 0.0), VelocityNedYaw(0.0, 0.0, -1.0, 0.0)
+        PositionNedYaw(0.0, 0.0, -10.0, 0.0), VelocityNedYaw(0.0, 0.0, -1.0, 0.0)
     )
     await f.sleep(10)
-    assert (await f.tel.position()).relative_altitude_m == pytest.approx(10.0, abs=0.1)
+    assert f.truth() == pytest.approx((0.0, 0.0, 10.0), abs=0.05)
     await f.off.set_position_velocity_ned(
-        PositionNedYaw(here.north_m + 50.0, here.east_m, -10.0, 0.0),
-        VelocityNedYaw(1.0, 0.0, 0.0, 0.0),
+        PositionNedYaw(50.0, 0.0, -10.0, 0.0), VelocityNedYaw(1.0, 0.0, 0.0, 0.0)
     )
     await f.sleep(20)
     p = (await f.tel.position_velocity_ned()).position
-    assert p.north_m == pytest.approx(here.north_m + 50.0, abs=0.1)
+    assert (p.north_m, p.east_m) == pytest.approx((50.0, 0.0), abs=0.1)
     await f.act.land()
     await f.off.stop()
     # As on PX4: stop() switches to Hold, which ends the landing just begun.

@@ -180,3 +180,13 @@ def test_yaw_and_yaw_rate_are_passed_when_used(mav: Any) -> None:
     rate = local_setpoint(with_rate, lambda: HERE, 0.0)
     assert rate.yaw_rad is None
     assert rate.yaw_rate_rps == pytest.approx(0.5)
+
+
+def test_local_ned_positions_are_from_the_local_origin_offsets_from_here(mav: Any) -> None:
+    origin = LocalNED(100.0, 200.0, 0.0)
+    absolute = _local(mav, LOCAL_NED, POSITION, (1.0, 2.0, -3.0))
+    offset = _local(mav, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, POSITION, (1.0, 2.0, -3.0))
+    assert local_setpoint(absolute, lambda: HERE, 0.0, origin).position == LocalNED(
+        101.0, 202.0, -3.0
+    )
+    assert local_setpoint(offset, lambda: HERE, 0.0, origin).position == LocalNED(11.0, 22.0, -8.0)
