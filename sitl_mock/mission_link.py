@@ -28,7 +28,8 @@ from sitl_mock.mission_protocol import (
 )
 
 if TYPE_CHECKING:
-    from sitl_mock.navigator import MissionEvent, Navigator
+    from sitl_mock.mission_flight import MissionEvent
+    from sitl_mock.navigator import Navigator
 
 
 class MissionLink:

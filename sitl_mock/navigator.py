@@ -2,17 +2,11 @@
 
 Each control step the navigator turns the autopilot's ``horizontal`` behaviour into world
 waypoints (``World.set_waypoints``): the last position setpoint, a point moved by the commanded
-velocity (so the vehicle flies at that velocity, bounded by its speed), the hold point (where it
-stopped, or a DO_REPOSITION target), home, the current mission item, the next point of an orbit,
-or the follow-target position (ArduPilot stops when no velocity target arrived for
-``GUID_TIMEOUT``). It also owns the commands that need the map: DO_REPOSITION,
-DO_ORBIT, MISSION_START and DO_SET_MISSION_CURRENT, and the FOLLOW_TARGET input.
-
-Mission items flown: NAV_WAYPOINT (reached within its acceptance radius, else ``NAV_ACC_RAD`` /
-``WPNAV_RADIUS``), NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH; other items (DO_CHANGE_SPEED,
-camera, ...) are passed over. PX4 takes off by itself when the mission starts on the ground;
-ArduPilot's item 0 is home and is not flown, and on the ground it needs a NAV_TAKEOFF item.
-After the last item the vehicle holds (PX4: AUTO.LOITER).
+velocity (so the vehicle flies at that velocity, bounded by its speed; ArduPilot stops when no
+velocity target arrived for ``GUID_TIMEOUT``), the hold point (where it stopped, or a
+DO_REPOSITION target), home, the current mission item (``sitl_mock.mission_flight``), the next
+point of an orbit, or the follow-target position. It also owns the commands that need the map:
+DO_REPOSITION, DO_ORBIT, MISSION_START and DO_SET_MISSION_CURRENT, and the FOLLOW_TARGET input.
 """
 
 from __future__ import annotations
@@ -29,33 +23,20 @@ from sitl_mock.mav_numbers import (
     MAV_CMD_DO_REPOSITION,
     MAV_CMD_DO_SET_MISSION_CURRENT,
     MAV_CMD_MISSION_START,
-    MAV_CMD_NAV_LAND,
-    MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    MAV_CMD_NAV_TAKEOFF,
-    MAV_CMD_NAV_WAYPOINT,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    MAV_MISSION_TYPE_MISSION,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
     MAV_SEVERITY_INFO,
     Flavour,
-    LandedState,
 )
-from sitl_mock.mission_protocol import MissionItem, MissionProtocol
-from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, RTL_MODE, Behaviour
+from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
+from sitl_mock.mission_protocol import MissionProtocol
+from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour
 from sitl_mock.world import Point, World
 
-#: The mission items the mock flies; the others are passed over.
-FLOWN_ITEMS = frozenset(
-    {MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH}
-)
 #: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
 DEFAULT_ORBIT_RADIUS_M = 10.0
 DEFAULT_ORBIT_SPEED_MPS = 1.0
-#: A waypoint's height counts as reached within this.
-ALTITUDE_ACCEPT_M = 1.0
 #: PX4's Follow Target never flies lower than this above home.
 FOLLOW_MIN_ALTITUDE_M = 1.0
 #: Below this ground speed the heading of the last real motion is kept.
@@ -82,14 +63,6 @@ class FollowTarget:
     velocity_ne_mps: tuple[float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class MissionEvent:
-    """What the endpoint should tell: a new current item and/or an item reached."""
-
-    current: int | None = None
-    reached: int | None = None
-
-
 class Navigator:
     """The horizontal guidance of one vehicle (see the module docstring)."""
 
@@ -110,7 +83,15 @@ class Navigator:
         self._frame = frame
         self._ap = autopilot
         self.home_cells = home_cells
-        self.mission = mission
+        self.flight = MissionFlight(
+            world=world,
+            sysid=sysid,
+            frame=frame,
+            autopilot=autopilot,
+            protocol=mission,
+            on_effects=on_effects,
+            on_mission=on_mission,
+        )
         self._on_effects = on_effects
         self._on_mission = on_mission
         self.setpoint_cells: Point | None = None
@@ -121,9 +102,6 @@ class Navigator:
         self.orbit: Orbit | None = None
         self.follow: FollowTarget | None = None
         self._follow_course_rad = 0.0
-        self.mission_current = 0
-        self.mission_started = False
-        self._mission_version = -1
         self._applied: tuple[object, ...] | None = None
         self._last_s: float | None = None
 
@@ -164,28 +142,11 @@ class Navigator:
         )
 
     def _global_point(self, lat_deg: float, lon_deg: float) -> Point | None:
-        ned = self._frame.global_to_ned(GlobalPosition(lat_deg, lon_deg, self._frame.origin.alt_m))
-        point = self._frame.ned_to_point(ned)
-        grid = self._world.grid
-        if not (0 <= point[0] < grid.width and 0 <= point[1] < grid.height):
-            return None
-        return point
+        return map_point(self._world, self._frame, lat_deg, lon_deg)
 
     def _lat_lon(self, p: tuple[float, ...], frame: int | None) -> tuple[float, float]:
         scale = 1.0 if frame is None else _DEG_E7  # COMMAND_INT carries degE7
         return p[4] / scale, p[5] / scale
-
-    def _item_point(self, item: MissionItem) -> Point | None:
-        if item.x == 0 and item.y == 0:
-            return None
-        return self._global_point(item.x / _DEG_E7, item.y / _DEG_E7)
-
-    def _item_altitude(self, item: MissionItem) -> float | None:
-        if not math.isfinite(item.z):
-            return None
-        if item.frame in (MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            return item.z
-        return item.z - self._ap.home_alt_amsl_m
 
     def _max_speed_mps(self) -> float:
         v = self._world.vehicles[self._sysid]
@@ -244,17 +205,16 @@ class Navigator:
         return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(effects))
 
     def mission_start(self, p: tuple[float, ...], frame: int | None) -> CommandOutcome:
-        if not self.mission.plans[MAV_MISSION_TYPE_MISSION]:
+        if not self.flight.plan:
             return CommandOutcome(
                 MAV_RESULT_DENIED,
                 (StatusText(MAV_SEVERITY_INFO, "Mission start denied: no mission"),),
             )
         first = p[0]
         if math.isfinite(first) and first >= 0 and first == int(first):
-            self._set_current(int(first))
+            self.flight.set_current(int(first))
         ap = self._ap
         effects = ap.enter_mode(ap.modes_by_name[MISSION_MODE[ap.flavour]])
-        self.mission_started = True
         return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(effects))
 
     def set_mission_current(self, p: tuple[float, ...], frame: int | None) -> CommandOutcome:
@@ -273,115 +233,17 @@ class Navigator:
 
     # -- mission -------------------------------------------------------------------------------
 
-    def _plan(self) -> list[MissionItem]:
-        return self.mission.plans[MAV_MISSION_TYPE_MISSION]
+    @property
+    def mission_current(self) -> int:
+        return self.flight.current
+
+    @property
+    def mission_started(self) -> bool:
+        return self.flight.started
 
     def set_current(self, seq: int) -> bool:
         """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: False if the plan has no such item."""
-        if not 0 <= seq < len(self._plan()):
-            return False
-        self._set_current(seq)
-        return True
-
-    def _set_current(self, seq: int) -> None:
-        self.mission_current = seq
-        self._on_mission(MissionEvent(current=seq))
-
-    def _sync_plan(self) -> None:
-        version = self.mission.versions[MAV_MISSION_TYPE_MISSION]
-        if version != self._mission_version:
-            self._mission_version = version
-            self.mission_started = False
-            self._ap.mission_ready = bool(self._plan())
-            start = 1 if self._ap.flavour is Flavour.ARDUPILOT and len(self._plan()) > 1 else 0
-            self._set_current(start)
-
-    def _advance(self) -> None:
-        reached = self.mission_current
-        nxt = reached + 1
-        self._on_mission(MissionEvent(reached=reached))
-        if nxt < len(self._plan()):
-            self._set_current(nxt)
-        else:
-            self.mission_current = nxt  # past the end: done
-            self.mission_started = False
-            ap = self._ap
-            hold = PX4_HOLD if ap.flavour is Flavour.PX4 else "LOITER"
-            self._on_effects(ap.enter_mode(ap.modes_by_name[hold]))
-
-    def _fly_mission(self) -> Point | None:
-        """Run the mission's current item; the point to fly to (None: hold where it is)."""
-        ap = self._ap
-        plan = self._plan()
-        v = self._world.vehicles[self._sysid]
-        if ap.flavour is Flavour.ARDUPILOT and self.mission_current == 0 and len(plan) > 1:
-            self._set_current(1)  # ArduPilot's item 0 is home: a mission starts at 1
-        for _ in range(len(plan) + 1):
-            if self.mission_current >= len(plan):
-                return None
-            item = plan[self.mission_current]
-            if item.command not in FLOWN_ITEMS:
-                self._advance()  # a DO_* or unsupported item: passed over
-                continue
-            point = self._item_point(item)
-            altitude = self._item_altitude(item)
-            if item.command == MAV_CMD_NAV_TAKEOFF or (
-                not ap.in_air and ap.flavour is Flavour.PX4 and item.command == MAV_CMD_NAV_WAYPOINT
-            ):
-                if not ap.armed:
-                    return None
-                goal = (
-                    altitude if altitude and altitude > 0 else ap.params.get("MIS_TAKEOFF_ALT", 2.5)
-                )
-                if not ap.in_air:
-                    ap.begin_takeoff(goal)
-                    return None
-                if item.command != MAV_CMD_NAV_TAKEOFF:
-                    pass  # an automatic PX4 take-off is over: fly the waypoint
-                elif (
-                    ap.landed_state is LandedState.IN_AIR
-                    and ap.altitude_m >= goal - ALTITUDE_ACCEPT_M
-                ):
-                    self._advance()
-                    continue
-                else:
-                    ap.set_altitude_goal(goal)
-                    return None
-            if not ap.in_air or ap.landed_state is not LandedState.IN_AIR:
-                return None
-            if item.command == MAV_CMD_NAV_WAYPOINT:
-                if altitude is not None:
-                    ap.set_altitude_goal(altitude)
-                target = point if point is not None else (v.x, v.y)
-                radius_m = (
-                    item.param2
-                    if math.isfinite(item.param2) and item.param2 > 0
-                    else (
-                        ap.params["NAV_ACC_RAD"]
-                        if ap.flavour is Flavour.PX4
-                        else ap.params["WPNAV_RADIUS"] / 100.0
-                    )
-                )
-                distance_m = math.dist(target, (v.x, v.y)) * self._frame.cell_m
-                height_ok = altitude is None or abs(ap.altitude_m - altitude) <= ALTITUDE_ACCEPT_M
-                if distance_m <= min(radius_m, self._frame.cell_m) and height_ok:
-                    self._advance()
-                    continue
-                return target
-            if item.command == MAV_CMD_NAV_LAND:
-                if point is not None and math.dist(point, (v.x, v.y)) * self._frame.cell_m > 0.5:
-                    return point
-                self._on_mission(MissionEvent(reached=self.mission_current))
-                self.mission_current = len(plan)
-                ap.begin_landing()
-                return None
-            if item.command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                self._on_mission(MissionEvent(reached=self.mission_current))
-                self.mission_current = len(plan)
-                self.mission_started = False
-                self._on_effects(ap.enter_mode(ap.modes_by_name[RTL_MODE[ap.flavour]]))
-                return None
-        return None
+        return self.flight.set_current(seq)
 
     # -- the control step ----------------------------------------------------------------------
 
@@ -389,13 +251,11 @@ class Navigator:
         """Keep the world vehicle's activity and waypoints in line with the autopilot."""
         dt = 0.0 if self._last_s is None else max(0.0, now_s - self._last_s)
         self._last_s = now_s
-        self._sync_plan()
+        self.flight.sync()
         ap = self._ap
         vehicle = self._world.vehicles[self._sysid]
         if ap.mode.behaviour is Behaviour.MISSION and not vehicle.crashed:
-            if not self.mission_started and self.mission_current < len(self._plan()):
-                self.mission_started = True
-            mission_point = self._fly_mission()
+            mission_point = self.flight.fly()
         else:
             mission_point = None
         behaviour = ap.horizontal

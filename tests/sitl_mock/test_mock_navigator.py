@@ -31,9 +31,10 @@ from sitl_mock.mav_numbers import (
     Flavour,
     LandedState,
 )
+from sitl_mock.mission_flight import MissionEvent
 from sitl_mock.mission_protocol import MissionItem, MissionProtocol
 from sitl_mock.modes import Behaviour
-from sitl_mock.navigator import MissionEvent, Navigator
+from sitl_mock.navigator import Navigator
 from sitl_mock.world import World
 
 SYSID = 2
