@@ -26,6 +26,7 @@ from sitl_mock.mav_numbers import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
+    MAV_RESULT_UNSUPPORTED,
     MAV_SEVERITY_INFO,
     Flavour,
 )
@@ -186,7 +187,9 @@ class Navigator:
 
     def do_orbit(self, p: tuple[float, ...], frame: int | None) -> CommandOutcome:
         ap = self._ap
-        if ap.flavour is not Flavour.PX4 or not ap.in_air:
+        if ap.flavour is not Flavour.PX4:
+            return CommandOutcome(MAV_RESULT_UNSUPPORTED)  # ArduCopter has no DO_ORBIT
+        if not ap.in_air:
             return CommandOutcome(MAV_RESULT_DENIED)
         v = self._world.vehicles[self._sysid]
         lat, lon = self._lat_lon(p, frame)

@@ -28,6 +28,7 @@ from sitl_mock.mav_numbers import (
     MAV_MISSION_TYPE_MISSION,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
+    MAV_RESULT_UNSUPPORTED,
     Flavour,
     LandedState,
 )
@@ -300,3 +301,9 @@ def test_ardupilot_stops_when_velocity_targets_stop_for_guid_timeout(tmp_path: P
     rig.run(5.0)  # GUID_TIMEOUT is 3 s: 3 s East and up, then it stops
     assert (rig.cells[0] - start[0]) * CELL_M == pytest.approx(6.0, abs=0.1)
     assert rig.ap.altitude_m - height == pytest.approx(3.0, abs=0.05)
+
+
+def test_ardupilot_has_no_orbit(tmp_path: Path) -> None:
+    rig = _ardupilot_in_the_air(tmp_path)
+    p = (10.0, 2.0, 0.0, NAN, NAN, NAN, NAN)
+    assert rig.nav.do_orbit(p, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT).result == MAV_RESULT_UNSUPPORTED
