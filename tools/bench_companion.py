@@ -73,6 +73,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion import processes
+from companion.adapters.fleet_keys import generate_fleet_keys
 from companion.core.geometry import GridFrame
 from companion.core.grid import Cell
 from companion.core.mission import Mission
@@ -524,6 +525,7 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
             "sitl-mock serve start line",
             dead,
         )
+        keys = generate_fleet_keys(workdir / "keys", sysids)
         companions: dict[int, subprocess.Popen[bytes]] = {}
         for sysid in sysids:
             companions[sysid] = fleet.start(
@@ -535,6 +537,7 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
                     "--connect", f"udpin:127.0.0.1:{base + sysid - 1}",
                     "--broker", f"mqtt://127.0.0.1:{port}", "--speed", f"{speed:g}",
                     "--out", str(workdir / f"uav{sysid}"), "--quiet",
+                    "--fleet-roster", str(keys.roster), "--key-file", str(keys.keys[sysid]),
                 ],
             )  # fmt: skip
 

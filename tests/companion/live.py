@@ -131,6 +131,23 @@ def pid_alive(pid: int) -> bool:
     return state != "Z"
 
 
+def peer_keys(folder: Path, mission: Path, sysid: int) -> list[str]:
+    """``--fleet-roster``/``--key-file`` for tracker ``sysid``: the mission's fleet's keys, made
+    once in ``folder`` for all the test's companions."""
+    from companion.adapters.fleet_keys import ROSTER_NAME, generate_fleet_keys, key_file_name
+    from companion.core.mission_loader import load_mission
+
+    keys = folder / "peer-keys"
+    if not (keys / ROSTER_NAME).exists():
+        generate_fleet_keys(keys, load_mission(mission).pursuers.sysid_list())
+    return [
+        "--fleet-roster",
+        str(keys / ROSTER_NAME),
+        "--key-file",
+        str(keys / key_file_name(sysid)),
+    ]
+
+
 def start_companion(
     mission: Path,
     sysid: int,
@@ -148,6 +165,7 @@ def start_companion(
             *("--sysid", str(sysid), "--mission", str(mission), "--speed", f"{speed:g}"),
             *("--connect", connect, "--broker", broker_url),
             *("--out", str(out)),
+            *(() if "--insecure" in extra else peer_keys(out.parent, mission, sysid)),
             *extra,
         ),
         stdout=subprocess.PIPE,

@@ -31,6 +31,7 @@ from tests.companion.live import (
     free_udp_base,
     mode_changes,
     mqtt_log,
+    peer_keys,
     pid_alive,
     serve,
     start_companion,
@@ -177,7 +178,7 @@ def test_a_companion_with_the_wrong_key_hears_nothing_and_commands_nothing(
                 "--sysid", "2", "--mission", str(mission), "--speed", "4",
                 "--connect", f"udpin:127.0.0.1:{base + 1}", "--broker", "mqtt://127.0.0.1:9",
                 "--signing-key-file", str(tmp_path / "other.key"), "--autopilot-timeout", "2",
-                "--out", str(tmp_path / "run"),
+                "--out", str(tmp_path / "run"), *peer_keys(tmp_path, mission, 2),
             ),
             capture_output=True, text=True, timeout=60, check=False,
         )  # fmt: skip
@@ -443,7 +444,7 @@ def test_unreachable_autopilot_exits_3(tmp_path: Path) -> None:
         companion_cmd(
             "--sysid", "2", "--mission", str(MISSIONS / "open_field.toml"),
             "--connect", f"udpin:127.0.0.1:{port}", "--autopilot-timeout", "1",
-            "--out", str(tmp_path / "run"), "--quiet",
+            "--out", str(tmp_path / "run"), "--quiet", "--insecure",
         ),
         capture_output=True, text=True, timeout=60, check=False,
     )  # fmt: skip
@@ -461,7 +462,7 @@ def test_a_reused_run_folder_holds_only_the_last_run(tmp_path: Path) -> None:
             companion_cmd(
                 "--sysid", "2", "--mission", str(MISSIONS / "open_field.toml"),
                 "--connect", f"udpout:127.0.0.1:{port}", "--autopilot-timeout", "1",
-                "--out", str(out),
+                "--out", str(out), "--insecure",
             ),
             capture_output=True, text=True, timeout=60, check=False,
         )  # fmt: skip
@@ -490,7 +491,7 @@ def test_unreachable_broker_exits_4(tmp_path: Path) -> None:
                 "--sysid", "2", "--mission", str(mission),
                 "--connect", f"udpin:127.0.0.1:{base + 1}",
                 "--broker", f"mqtt://127.0.0.1:{free_tcp_port()}", "--broker-timeout", "1",
-                "--out", str(tmp_path / "run"), "--quiet",
+                "--out", str(tmp_path / "run"), "--quiet", "--insecure",
             ),
             capture_output=True, text=True, timeout=60, check=False,
         )  # fmt: skip

@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 import json
 import math
+import struct
 from collections.abc import AsyncIterator
 from pathlib import Path
 
@@ -13,7 +14,12 @@ import pytest
 from sitl_mock_testkit import MavClient, free_udp_port, running_server, write_small_mission
 
 from companion.core.geometry import GlobalPosition
-from sitl_mock.mav_numbers import Flavour, px4_custom_mode
+from sitl_mock.mav_numbers import (
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    Flavour,
+    px4_custom_mode,
+)
 from sitl_mock.serve import ServeConfig, Server
 
 pytestmark = pytest.mark.integration
@@ -118,8 +124,8 @@ async def test_bad_setpoints_are_rejected_counted_and_the_last_valid_one_kept(
         since = client.mark()
         setpoint(client, math.nan, 1.0, -10.0)
         setpoint(client, 1.0, math.inf, -10.0)
-        setpoint(client, 1.0, 1.0, -10.0, mask=0x0DC7)  # velocity only
-        setpoint(client, 1.0, 1.0, -10.0, frame=8)  # BODY_NED
+        setpoint(client, 1.0, 1.0, -10.0, mask=0x0C3F)  # acceleration only
+        setpoint(client, 1.0, 1.0, -10.0, frame=12)  # BODY_FRD
         setpoint(client, 1.0, 1000.0, -10.0)  # East of the 150 m map
         setpoint(client, -0.5, 1.0, -10.0)  # South of it
         setpoint(client, 1.0, 1.0, 5.0)  # underground
@@ -273,6 +279,7 @@ async def test_params_timesync_ping_intervals_and_requests(tmp_path: Path) -> No
         client.send(mav.param_set_encode(SYSID, 1, b"MIS_TAKEOFF_ALT", 4.0, 9))
         await client.wait_for("PARAM_VALUE", lambda m: m.param_value == 4.0, since=since)
         assert server.endpoint(SYSID).autopilot.params["MIS_TAKEOFF_ALT"] == 4.0
+        await asyncio.sleep(0.1)  # PX4 broadcasts the changed parameter once more
         since = client.mark()
         client.send(mav.param_request_list_encode(SYSID, 1))
         await asyncio.sleep(0.2)
@@ -389,3 +396,107 @@ async def test_collision_crashes_the_vehicle_and_is_logged(tmp_path: Path) -> No
     assert lines[-1]["vehicles"]["2"]["collisions"] == 1
     steps = [line["step"] for line in lines if line["type"] == "snapshot"]
     assert steps == list(range(len(steps)))
+
+
+@pytest.mark.asyncio
+async def test_px4_param_set_of_the_wrong_type_is_refused_without_param_value(
+    tmp_path: Path,
+) -> None:
+    async with vehicle(tmp_path) as (server, client):
+        mav = client.mav
+        since = client.mark()
+        client.send(mav.param_request_read_encode(SYSID, 1, b"SYS_FAILURE_EN", -1))
+        value = await client.wait_for("PARAM_VALUE", since=since)
+        assert value.param_type == MAV_PARAM_TYPE_INT32
+        since = client.mark()
+        client.send(mav.param_set_encode(SYSID, 1, b"SYS_FAILURE_EN", 1.0, MAV_PARAM_TYPE_REAL32))
+        text = await client.wait_for("STATUSTEXT", lambda m: "mismatch" in m.text, since=since)
+        assert text.text == "[pm] param types mismatch param: SYS_FAILURE_EN"
+        await asyncio.sleep(0.2)
+        assert not [m for m in client.messages[since:] if m.get_type() == "PARAM_VALUE"]
+        assert server.endpoint(SYSID).autopilot.params["SYS_FAILURE_EN"] == 0
+        one = struct.unpack("<f", struct.pack("<i", 1))[0]
+        since = client.mark()
+        client.send(mav.param_set_encode(SYSID, 1, b"SYS_FAILURE_EN", one, MAV_PARAM_TYPE_INT32))
+        echo = await client.wait_for("PARAM_VALUE", since=since)
+        assert struct.unpack("<i", struct.pack("<f", echo.param_value))[0] == 1
+        assert server.endpoint(SYSID).autopilot.params["SYS_FAILURE_EN"] == 1
+
+
+@pytest.mark.asyncio
+async def test_mission_upload_and_download_over_the_wire(tmp_path: Path) -> None:
+    async with vehicle(tmp_path) as (server, client):
+        mav = client.mav
+        since = client.mark()
+        client.send(mav.mission_count_encode(SYSID, 1, 2, 0))
+        for seq in range(2):
+            request = await client.wait_for(
+                "MISSION_REQUEST_INT", lambda m, s=seq: m.seq == s, since=since
+            )
+            assert request.mission_type == 0
+            client.send(
+                mav.mission_item_int_encode(
+                    SYSID,
+                    1,
+                    seq,
+                    6,
+                    16,
+                    0,
+                    1,
+                    0,
+                    1.0,
+                    0,
+                    math.nan,
+                    473977000 + seq,
+                    85456000,
+                    10.0,
+                    0,
+                )
+            )
+        ack = await client.wait_for("MISSION_ACK", since=since)
+        assert ack.type == 0
+        since = client.mark()
+        client.send(mav.mission_request_list_encode(SYSID, 1, 0))
+        count = await client.wait_for("MISSION_COUNT", since=since)
+        assert count.count == 2
+        client.send(mav.mission_request_int_encode(SYSID, 1, 1, 0))
+        item = await client.wait_for("MISSION_ITEM_INT", since=since)
+        assert (item.seq, item.x, item.command) == (1, 473977001, 16)
+        current = await client.wait_for("MISSION_CURRENT", lambda m: m.total == 2, since=since)
+        assert current.seq == 0
+        assert len(server.endpoint(SYSID).missions.plans[0]) == 2
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize(
+    ("origin", "expected_ned"),
+    [
+        pytest.param("corner", (2.5 * CELL_M, 2.5 * CELL_M), id="corner"),
+        pytest.param("home", (0.0, 0.0), id="home"),
+    ],
+)
+async def test_local_origin(tmp_path: Path, origin: str, expected_ned: tuple[float, float]) -> None:
+    port = free_udp_port()
+    config = ServeConfig(
+        mission_path=write_small_mission(tmp_path),
+        speed=SPEED,
+        base_port=port - SYSID + 1,
+        out_dir=tmp_path / "run",
+        grace_s=0.1,
+        local_origin=origin,  # type: ignore[arg-type]
+    )
+    async with MavClient.listening(port) as client, running_server(config) as server:
+        await client.wait_for("HEARTBEAT")
+        local = await client.wait_for("LOCAL_POSITION_NED")
+        assert (local.x, local.y) == pytest.approx(expected_ned, abs=1e-3)
+        home = await client.wait_for("HOME_POSITION")
+        assert (home.x, home.y) == pytest.approx(expected_ned, abs=1e-3)
+        assert await client.command(512, 49) == 0  # GPS_GLOBAL_ORIGIN
+        gps_origin = await client.wait_for("GPS_GLOBAL_ORIGIN")
+        frame = server.world.mission.frame()
+        at_origin = frame.ned_to_global(server.endpoint(SYSID).telemetry.local_origin)
+        assert gps_origin.latitude == round(at_origin.lat_deg * 1e7)
+        # A LOCAL_NED setpoint is in the same frame as LOCAL_POSITION_NED.
+        setpoint(client, expected_ned[0] + CELL_M, expected_ned[1], -10.0)
+        await asyncio.sleep(0.2)
+        assert server.endpoint(SYSID).setpoint_cells == pytest.approx((2.5, 3.5))
