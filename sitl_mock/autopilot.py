@@ -33,12 +33,9 @@ Both
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
-from sitl_mock.autopilot_commands import CommandRule, command_rules
 from sitl_mock.effects import (
     ArmedChanged,
-    CommandOutcome,
     Effect,
     ModeChanged,
     StatusText,
@@ -47,7 +44,6 @@ from sitl_mock.effects import (
 from sitl_mock.mav_numbers import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
-    MAV_RESULT_UNSUPPORTED,
     MAV_SEVERITY_CRITICAL,
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_NOTICE,
@@ -126,7 +122,6 @@ class Autopilot:
         self._last_update_s = now_s
         self._offboard_takeoff = False
         self._rtl_landing = False
-        self._commands: dict[int, CommandRule] = command_rules(self.flavour)
 
     # -- what the heartbeat and the sys state say ---------------------------------------------
 
@@ -221,16 +216,6 @@ class Autopilot:
         if self.in_air:
             self.landed_state = LandedState.LANDING
             self.altitude_target_m = 0.0
-
-    def handle_command(self, command: int, params: Sequence[float], now_s: float) -> CommandOutcome:
-        """Run a COMMAND_LONG/COMMAND_INT (params p1..p7); unknown commands are UNSUPPORTED."""
-        handler = self._commands.get(command)
-        if handler is None:
-            return CommandOutcome(MAV_RESULT_UNSUPPORTED)
-        padded = [float(p) for p in params[:7]] + [math.nan] * (7 - min(7, len(params)))
-        effects = self.update(now_s)
-        outcome = handler(self, padded, now_s)
-        return CommandOutcome(outcome.result, (*effects, *outcome.effects))
 
     def crash(self, now_s: float, where: str, cause: str = "Collision") -> list[Effect]:
         """A collision (or another way down): the vehicle is down, disarmed and stays so."""

@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
 
+from sitl_mock.autopilot import Autopilot
 from sitl_mock.effects import ArmedChanged, CommandOutcome, Effect, StatusText
 from sitl_mock.mav_numbers import (
     FAILURE_TYPE_OFF,
@@ -51,9 +51,6 @@ from sitl_mock.mav_numbers import (
     px4_custom_mode,
 )
 from sitl_mock.modes import LAND_MODE, RTL_MODE, Behaviour, ModeSpec
-
-if TYPE_CHECKING:
-    from sitl_mock.autopilot import Autopilot
 
 CommandRule = Callable[["Autopilot", Sequence[float], float], CommandOutcome]
 
@@ -209,3 +206,23 @@ def command_rules(flavour: Flavour) -> dict[int, CommandRule]:
     if flavour is Flavour.PX4:  # ArduPilot has no MAV_CMD_INJECT_FAILURE handler
         rules[MAV_CMD_INJECT_FAILURE] = inject_failure
     return rules
+
+
+_RULES: dict[Flavour, dict[int, CommandRule]] = {}
+
+
+def handle_command(
+    ap: Autopilot, command: int, params: Sequence[float], now_s: float
+) -> CommandOutcome:
+    """Run a COMMAND_LONG/COMMAND_INT (params p1..p7) on ``ap``; unknown commands are
+    UNSUPPORTED."""
+    rules = _RULES.get(ap.flavour)
+    if rules is None:
+        rules = _RULES[ap.flavour] = command_rules(ap.flavour)
+    handler = rules.get(command)
+    if handler is None:
+        return CommandOutcome(MAV_RESULT_UNSUPPORTED)
+    padded = [float(p) for p in params[:7]] + [math.nan] * (7 - min(7, len(params)))
+    effects = ap.update(now_s)
+    outcome = handler(ap, padded, now_s)
+    return CommandOutcome(outcome.result, (*effects, *outcome.effects))

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl_mock.autopilot_commands import handle_command
 from sitl_mock.effects import CommandOutcome, Effect
 from sitl_mock.framing import EndpointStats, for_other_component
 from sitl_mock.mav_numbers import (
@@ -129,7 +130,7 @@ class CommandService:
                 self._autopilot.update(self._clock.sim_s)
                 outcome = nav(params, frame)
             else:
-                outcome = self._autopilot.handle_command(command, params, self._clock.sim_s)
+                outcome = handle_command(self._autopilot, command, params, self._clock.sim_s)
             self._ack(msg, command, outcome.result)
             self._on_effects(outcome.effects)
             return

@@ -26,6 +26,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.core.geometry import Point
 from sitl_mock.autopilot import Autopilot
 from sitl_mock.clock import Clock
 from sitl_mock.commands import CommandService
@@ -54,8 +55,9 @@ from sitl_mock.setpoints import (
 )
 from sitl_mock.streams import HEARTBEAT_ID, StreamSchedule
 from sitl_mock.telemetry import Telemetry
+from sitl_mock.truth import WorldEvent
 from sitl_mock.udp_link import LOCALHOST, DatagramLinkFactory, UdpLink
-from sitl_mock.world import Point, World, WorldEvent
+from sitl_mock.world import World
 
 log = logging.getLogger(__name__)
 

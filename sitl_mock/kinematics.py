@@ -16,7 +16,8 @@ from companion.core.grid import Grid
 from sitl_mock.tracks import EPS_CELLS, Track, at, index_at, length, velocity_at
 
 if TYPE_CHECKING:
-    from sitl_mock.world import Point, TargetTruth, VehicleTruth
+    from companion.core.geometry import Point
+    from sitl_mock.truth import TargetTruth, VehicleTruth
 
 
 def track_target(t: TargetTruth, dt_steps: float) -> tuple[Track, list[int], float | None]:

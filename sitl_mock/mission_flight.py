@@ -17,7 +17,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from companion.core.geometry import GlobalPosition, GridFrame
+from companion.core.geometry import GlobalPosition, GridFrame, Point
 from sitl_mock.autopilot import Autopilot
 from sitl_mock.effects import Effect
 from sitl_mock.mav_numbers import (
@@ -33,7 +33,7 @@ from sitl_mock.mav_numbers import (
 )
 from sitl_mock.mission_protocol import MissionItem, MissionProtocol
 from sitl_mock.modes import PX4_HOLD, RTL_MODE
-from sitl_mock.world import Point, World
+from sitl_mock.world import World
 
 #: The mission items the mock flies; the others are passed over.
 FLOWN_ITEMS = frozenset(

@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from companion.core.geometry import GlobalPosition, GridFrame
+from companion.core.geometry import GlobalPosition, GridFrame, Point
 from sitl_mock.autopilot import Autopilot
 from sitl_mock.effects import CommandOutcome, Effect, StatusText
 from sitl_mock.mav_numbers import (
@@ -33,7 +33,7 @@ from sitl_mock.mav_numbers import (
 from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour
-from sitl_mock.world import Point, World
+from sitl_mock.world import World
 
 #: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
 DEFAULT_ORBIT_RADIUS_M = 10.0

@@ -42,8 +42,9 @@ from sitl_mock.endpoint import VehicleEndpoint
 from sitl_mock.mav_numbers import Flavour
 from sitl_mock.params import initial_params
 from sitl_mock.run_folder import RunLog, default_out_dir, write_world_npz
+from sitl_mock.truth import WorldEvent
 from sitl_mock.udp_link import DatagramLinkFactory, UdpLink
-from sitl_mock.world import World, WorldEvent
+from sitl_mock.world import World
 
 #: If the loop falls this far behind its schedule it stops trying to catch up.
 MAX_LAG_S = 0.25

@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
 
 if TYPE_CHECKING:
-    from sitl_mock.world import Point
+    from companion.core.geometry import Point
 
 #: The type_mask bits that say which of position, velocity and acceleration are used.
 _CORE_MASK = 0x1FF

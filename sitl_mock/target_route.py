@@ -16,7 +16,7 @@ from companion.core.grid import Cell, Grid
 from companion.core.mission import ConfigError, Mission
 
 if TYPE_CHECKING:
-    from sitl_mock.world import Point
+    from companion.core.geometry import Point
 
 
 def centre(cell: Sequence[int]) -> Point:

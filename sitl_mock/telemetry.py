@@ -22,9 +22,10 @@ from sitl_mock.mav_numbers import (
 from sitl_mock.streams import LOCAL_POSITION_ID, StreamSchedule
 
 if TYPE_CHECKING:
+    from companion.core.geometry import Point
     from sitl_mock.autopilot import Autopilot
     from sitl_mock.clock import Clock
-    from sitl_mock.world import Point, World
+    from sitl_mock.world import World
 
 #: ADS-B identity of the target UAV.
 TARGET_ICAO = 0xA1B2C3

@@ -12,7 +12,7 @@ import math
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from sitl_mock.world import Point
+    from companion.core.geometry import Point
 
 #: Distances below this (in cells) count as "already there"; far below any cell size.
 EPS_CELLS = 1e-9

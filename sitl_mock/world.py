@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from typing import Any, Literal
 
-from companion.core.geometry import Point as Point
-from companion.core.grid import Cell, Grid
+from companion.core.geometry import Point
+from companion.core.grid import Grid
 from companion.core.mission import Mission
 from companion.core.mission_maps import MissionMaps, build_maps
 from companion.core.outcome import Outcome
@@ -32,97 +32,10 @@ from companion.core.sensing import cast_rays
 from sitl_mock.kinematics import fly, track_target, track_vehicle
 from sitl_mock.target_route import centre, target_route
 from sitl_mock.tracks import EPS_CELLS, Track, at, first_within, index_at, velocity_at
+from sitl_mock.truth import EventKind, TargetTruth, VehicleTruth, WorldEvent
 
-EventKind = Literal["caught", "escaped", "collision", "failure"]
 #: The world ends a chase by capture or escape, or runs out of steps; it never aborts one.
 WorldOutcome = Literal[Outcome.CAUGHT, Outcome.ESCAPED, Outcome.TIMEOUT]
-
-
-@dataclass(frozen=True, slots=True)
-class WorldEvent:
-    """Something that ended a chase or a vehicle.
-
-    Attributes:
-        step: the step during which it happened: step ``k`` covers times ``(k-1, k]`` (an event at
-            exactly time 0 is step 0), so a lockstep ``advance(1.0)`` from step k-1 reports k.
-        time_s: simulated seconds since the world started.
-        kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None), ``collision``, or
-            ``failure`` (the autopilot brought the vehicle down, e.g. an injected motor failure).
-        sysid: the tracker involved, if any.
-        x: position in cells, East (the target's for caught/escaped, the vehicle's for a collision).
-        y: position in cells, North.
-    """
-
-    step: int
-    time_s: float
-    kind: EventKind
-    sysid: int | None
-    x: float
-    y: float
-
-    @property
-    def position(self) -> Point:
-        return (self.x, self.y)
-
-
-@dataclass(slots=True)
-class TargetTruth:
-    """The target UAV. ``x``/``y`` are continuous cells; its cell is ``(floor(x), floor(y))``.
-
-    Attributes:
-        route: the polyline it follows, starting at its start cell's centre.
-        leg: index in ``route`` of the next point it flies toward.
-        finished: it reached the end of its route (escaped).
-        vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
-        heading_deg: course over ground, clockwise from North (kept while it stands still).
-    """
-
-    x: float
-    y: float
-    speed_cells_per_step: float
-    route: list[Point]
-    leg: int = 1
-    finished: bool = False
-    vx_cells_per_step: float = 0.0
-    vy_cells_per_step: float = 0.0
-    heading_deg: float = 90.0
-
-    @property
-    def cell(self) -> Cell:
-        return (math.floor(self.x), math.floor(self.y))
-
-
-@dataclass(slots=True)
-class VehicleTruth:
-    """One tracker as the world sees it.
-
-    Attributes:
-        sysid: MAVLink system id.
-        x, y: continuous position in cells.
-        speed_cells_per_step: ``pursuers.speed_ratio * target.speed_cells_per_step``.
-        waypoints: points still to fly to; the last one is held.
-        crashed: it hit an obstacle (it never moves again).
-        active: only active vehicles move and can capture (the mock: while in the air).
-        vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
-        path_length_cells: distance flown so far.
-        collisions: number of collisions (0 or 1: a crashed vehicle stays crashed).
-    """
-
-    sysid: int
-    x: float
-    y: float
-    speed_cells_per_step: float
-    waypoints: list[Point] = field(default_factory=list)
-    crashed: bool = False
-    active: bool = False
-    vx_cells_per_step: float = 0.0
-    vy_cells_per_step: float = 0.0
-    path_length_cells: float = 0.0
-    collisions: int = 0
-
-    @property
-    def cell(self) -> Cell:
-        return (math.floor(self.x), math.floor(self.y))
 
 
 class World:

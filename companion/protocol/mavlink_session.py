@@ -193,8 +193,7 @@ class MavlinkSession:
             if admission.drop is not None:
                 self.drops[admission.drop] += 1
                 if admission.report is not None:
-                    log.warning("sysid %d: %s", self.sysid, admission.report.describe())
-                    out.append(admission.report)
+                    out.append(admission.report)  # the flight says it, once per sender
                 continue
             self._accepted += 1
             try:

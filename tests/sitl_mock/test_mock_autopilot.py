@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 
 from sitl_mock.autopilot import Autopilot
+from sitl_mock.autopilot_commands import handle_command
 from sitl_mock.effects import StatusText, VehicleDown
 from sitl_mock.mav_numbers import (
     MAV_RESULT_ACCEPTED,
@@ -101,7 +102,7 @@ def run(scenario: Scenario) -> None:
         where = f"step {i}: {step}"
         if isinstance(step, Cmd):
             command, *params = step.command
-            outcome = ap.handle_command(int(command), params, now)
+            outcome = handle_command(ap, int(command), params, now)
             collect(outcome.effects)
             assert outcome.result == step.result, where
         elif isinstance(step, Wait):
@@ -516,7 +517,7 @@ def test_autopilot_scenario(scenario: Scenario) -> None:
 def test_heartbeat_fields() -> None:
     ap = Autopilot(PX4)
     assert (ap.base_mode, ap.custom_mode, ap.system_status) == (1, 50593792, 3)
-    ap.handle_command(400, [1.0], 0.0)
+    handle_command(ap, 400, [1.0], 0.0)
     assert (ap.base_mode, ap.system_status) == (129, 4)
     assert Autopilot(AP).custom_mode == 0
 
@@ -538,10 +539,10 @@ def test_px4_mode_numbers(name: str, custom_mode: int) -> None:
 
 def test_every_way_down_says_so_as_an_effect() -> None:
     ap = Autopilot(PX4, params={"SYS_FAILURE_EN": 1.0})
-    ap.handle_command(400, [1.0], 0.0)
-    ap.handle_command(22, [NAN] * 7, 0.0)
+    handle_command(ap, 400, [1.0], 0.0)
+    handle_command(ap, 22, [NAN] * 7, 0.0)
     ap.update(3.0)
-    outcome = ap.handle_command(420, [101.0, 1.0], 3.0)
+    outcome = handle_command(ap, 420, [101.0, 1.0], 3.0)
     assert VehicleDown("motor failure") in outcome.effects
     collided = Autopilot(PX4)
     assert VehicleDown("collision") in collided.crash(0.0, "at cell (1, 1)")

@@ -11,8 +11,9 @@ import pytest
 from sitl_mock_testkit import write_small_mission
 
 from companion.core.geometry import GlobalPosition
-from companion.core.mission import load_mission
+from companion.core.mission_loader import load_mission
 from sitl_mock.autopilot import Autopilot
+from sitl_mock.autopilot_commands import handle_command
 from sitl_mock.effects import Effect
 from sitl_mock.endpoint import HOME_RADIUS_CELLS
 from sitl_mock.mav_numbers import (
@@ -66,7 +67,7 @@ class Rig:
 
     def command(self, command: int, *params: float) -> int:
         p = [*params] + [NAN] * (7 - len(params))
-        return self.ap.handle_command(command, p, self.now_s).result
+        return handle_command(self.ap, command, p, self.now_s).result
 
     def take_off(self, altitude_m: float = 10.0) -> None:
         self.ap.params["MIS_TAKEOFF_ALT"] = altitude_m

@@ -1,0 +1,103 @@
+"""The world's state, as plain records: its events, the target and each tracker.
+
+Shared by the world and the kinematics that move them (``sitl_mock/kinematics.py``), so
+neither has to import the other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from companion.core.geometry import Point
+from companion.core.grid import Cell
+
+EventKind = Literal["caught", "escaped", "collision", "failure"]
+
+
+@dataclass(frozen=True, slots=True)
+class WorldEvent:
+    """Something that ended a chase or a vehicle.
+
+    Attributes:
+        step: the step during which it happened: step ``k`` covers times ``(k-1, k]`` (an event at
+            exactly time 0 is step 0), so a lockstep ``advance(1.0)`` from step k-1 reports k.
+        time_s: simulated seconds since the world started.
+        kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None), ``collision``, or
+            ``failure`` (the autopilot brought the vehicle down, e.g. an injected motor failure).
+        sysid: the tracker involved, if any.
+        x: position in cells, East (the target's for caught/escaped, the vehicle's for a collision).
+        y: position in cells, North.
+    """
+
+    step: int
+    time_s: float
+    kind: EventKind
+    sysid: int | None
+    x: float
+    y: float
+
+    @property
+    def position(self) -> Point:
+        return (self.x, self.y)
+
+
+@dataclass(slots=True)
+class TargetTruth:
+    """The target UAV. ``x``/``y`` are continuous cells; its cell is ``(floor(x), floor(y))``.
+
+    Attributes:
+        route: the polyline it follows, starting at its start cell's centre.
+        leg: index in ``route`` of the next point it flies toward.
+        finished: it reached the end of its route (escaped).
+        vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
+        heading_deg: course over ground, clockwise from North (kept while it stands still).
+    """
+
+    x: float
+    y: float
+    speed_cells_per_step: float
+    route: list[Point]
+    leg: int = 1
+    finished: bool = False
+    vx_cells_per_step: float = 0.0
+    vy_cells_per_step: float = 0.0
+    heading_deg: float = 90.0
+
+    @property
+    def cell(self) -> Cell:
+        return (math.floor(self.x), math.floor(self.y))
+
+
+@dataclass(slots=True)
+class VehicleTruth:
+    """One tracker as the world sees it.
+
+    Attributes:
+        sysid: MAVLink system id.
+        x, y: continuous position in cells.
+        speed_cells_per_step: ``pursuers.speed_ratio * target.speed_cells_per_step``.
+        waypoints: points still to fly to; the last one is held.
+        crashed: it hit an obstacle (it never moves again).
+        active: only active vehicles move and can capture (the mock: while in the air).
+        vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
+        path_length_cells: distance flown so far.
+        collisions: number of collisions (0 or 1: a crashed vehicle stays crashed).
+    """
+
+    sysid: int
+    x: float
+    y: float
+    speed_cells_per_step: float
+    waypoints: list[Point] = field(default_factory=list)
+    crashed: bool = False
+    active: bool = False
+    vx_cells_per_step: float = 0.0
+    vy_cells_per_step: float = 0.0
+    path_length_cells: float = 0.0
+    collisions: int = 0
+
+    @property
+    def cell(self) -> Cell:
+        return (math.floor(self.x), math.floor(self.y))
