@@ -147,6 +147,57 @@ class LandedState(IntEnum):
 
 # -- flavours and flight modes ----------------------------------------------------------------
 
+# What the mock autopilot implements on top (pinned against the dialect by the same test).
+
+# commands the mock autopilot carries out (MAV_CMD)
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_DO_ORBIT = 34
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_CMD_DO_REPOSITION = 192
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
+MAV_CMD_MISSION_START = 300
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+# failure injection (FAILURE_UNIT, FAILURE_TYPE)
+FAILURE_UNIT_SENSOR_GPS = 4
+FAILURE_TYPE_OK = 0
+
+# parameter types (MAV_PARAM_TYPE)
+MAV_PARAM_TYPE_INT8 = 2
+MAV_PARAM_TYPE_INT16 = 4
+MAV_PARAM_TYPE_INT32 = 6
+
+# the mission protocol (MAV_MISSION_TYPE, MAV_MISSION_RESULT, MISSION_STATE)
+MAV_MISSION_TYPE_MISSION = 0
+MAV_MISSION_TYPE_FENCE = 1
+MAV_MISSION_TYPE_RALLY = 2
+MAV_MISSION_TYPE_ALL = 255
+MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_ERROR = 1
+MAV_MISSION_UNSUPPORTED = 3
+MAV_MISSION_NO_SPACE = 4
+MAV_MISSION_INVALID_SEQUENCE = 13
+MAV_MISSION_DENIED = 14
+MAV_MISSION_OPERATION_CANCELLED = 15
+MISSION_STATE_NO_MISSION = 1
+MISSION_STATE_NOT_STARTED = 2
+MISSION_STATE_ACTIVE = 3
+MISSION_STATE_COMPLETE = 5
+
+# more frames (MAV_FRAME)
+MAV_FRAME_MISSION = 2
+MAV_FRAME_BODY_NED = 8
+MAV_FRAME_BODY_OFFSET_NED = 9
+
+# GPS fix types (GPS_FIX_TYPE)
+GPS_FIX_TYPE_NO_FIX = 1
+GPS_FIX_TYPE_3D_FIX = 3
+
+#: PX4's (and ArduPilot's) force-disarm magic number, param 2 of COMPONENT_ARM_DISARM
+#: (PX4 ``commander``: 21196).
+FORCE_DISARM_MAGIC = 21196
+
 
 class Flavour(StrEnum):
     """Which autopilot firmware is on the other end (from HEARTBEAT.autopilot)."""

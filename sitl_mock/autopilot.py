@@ -34,14 +34,7 @@ from __future__ import annotations
 
 import math
 
-from sitl_mock.effects import (
-    ArmedChanged,
-    Effect,
-    ModeChanged,
-    StatusText,
-    VehicleDown,
-)
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_SEVERITY_CRITICAL,
@@ -53,6 +46,13 @@ from sitl_mock.mav_numbers import (
     MAV_STATE_STANDBY,
     Flavour,
     LandedState,
+)
+from sitl_mock.effects import (
+    ArmedChanged,
+    Effect,
+    ModeChanged,
+    StatusText,
+    VehicleDown,
 )
 from sitl_mock.modes import (
     BOOT_MODE,

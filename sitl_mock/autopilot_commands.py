@@ -24,9 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-from sitl_mock.autopilot import Autopilot
-from sitl_mock.effects import ArmedChanged, CommandOutcome, Effect, StatusText
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     FAILURE_TYPE_OFF,
     FAILURE_TYPE_OK,
     FAILURE_UNIT_SENSOR_GPS,
@@ -50,6 +48,8 @@ from sitl_mock.mav_numbers import (
     LandedState,
     px4_custom_mode,
 )
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.effects import ArmedChanged, CommandOutcome, Effect, StatusText
 from sitl_mock.modes import LAND_MODE, RTL_MODE, Behaviour, ModeSpec
 
 CommandRule = Callable[["Autopilot", Sequence[float], float], CommandOutcome]

@@ -16,10 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl_mock.autopilot_commands import handle_command
-from sitl_mock.effects import CommandOutcome, Effect
-from sitl_mock.framing import EndpointStats, for_other_component
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
     MAV_CMD_REQUEST_MESSAGE,
     MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -29,6 +26,9 @@ from sitl_mock.mav_numbers import (
     MAV_SEVERITY_INFO,
     Flavour,
 )
+from sitl_mock.autopilot_commands import handle_command
+from sitl_mock.effects import CommandOutcome, Effect
+from sitl_mock.framing import EndpointStats, for_other_component
 from sitl_mock.params import SPECS, decode_set, encode_value
 from sitl_mock.streams import StreamSchedule
 

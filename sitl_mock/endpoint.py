@@ -27,6 +27,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import Point
+from companion.mavlink_facts import MAV_SEVERITY_INFO, MAV_SEVERITY_WARNING, Flavour
 from sitl_mock.autopilot import Autopilot
 from sitl_mock.clock import Clock
 from sitl_mock.commands import CommandService
@@ -41,7 +42,6 @@ from sitl_mock.framing import (
     install_link_signing,
     is_signature_rejection,
 )
-from sitl_mock.mav_numbers import MAV_SEVERITY_INFO, MAV_SEVERITY_WARNING, Flavour
 from sitl_mock.mission_link import MissionLink
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import Behaviour

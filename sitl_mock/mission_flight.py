@@ -18,9 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from companion.core.geometry import GlobalPosition, GridFrame, Point
-from sitl_mock.autopilot import Autopilot
-from sitl_mock.effects import Effect
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
     MAV_CMD_NAV_TAKEOFF,
@@ -31,6 +29,8 @@ from sitl_mock.mav_numbers import (
     Flavour,
     LandedState,
 )
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.effects import Effect
 from sitl_mock.mission_protocol import MissionItem, MissionProtocol
 from sitl_mock.modes import PX4_HOLD, RTL_MODE
 from sitl_mock.world import World

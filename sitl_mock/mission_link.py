@@ -10,14 +10,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from sitl_mock.framing import for_other_component
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_MISSION_TYPE_MISSION,
     MISSION_STATE_ACTIVE,
     MISSION_STATE_COMPLETE,
     MISSION_STATE_NO_MISSION,
     MISSION_STATE_NOT_STARTED,
 )
+from sitl_mock.framing import for_other_component
 from sitl_mock.mission_protocol import (
     MissionItem,
     MissionProtocol,

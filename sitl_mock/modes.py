@@ -9,7 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from sitl_mock.mav_numbers import ARDUCOPTER_CUSTOM_MODES, PX4_CUSTOM_MODES, Flavour
+from companion.mavlink_facts import Flavour
+from sitl_mock.mav_numbers import ARDUCOPTER_CUSTOM_MODES, PX4_CUSTOM_MODES
 
 
 class Behaviour(StrEnum):

@@ -16,9 +16,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from companion.core.geometry import GlobalPosition, GridFrame, Point
-from sitl_mock.autopilot import Autopilot
-from sitl_mock.effects import CommandOutcome, Effect, StatusText
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_CMD_DO_ORBIT,
     MAV_CMD_DO_REPOSITION,
     MAV_CMD_DO_SET_MISSION_CURRENT,
@@ -30,6 +28,8 @@ from sitl_mock.mav_numbers import (
     MAV_SEVERITY_INFO,
     Flavour,
 )
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.effects import CommandOutcome, Effect, StatusText
 from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour

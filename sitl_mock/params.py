@@ -18,7 +18,7 @@ import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_PARAM_TYPE_INT8,
     MAV_PARAM_TYPE_INT16,
     MAV_PARAM_TYPE_INT32,

@@ -37,9 +37,9 @@ from typing import Any, Literal
 
 from companion.core.mission import ConfigError
 from companion.core.mission_loader import load_mission
+from companion.mavlink_facts import Flavour
 from sitl_mock.clock import Clock
 from sitl_mock.endpoint import VehicleEndpoint
-from sitl_mock.mav_numbers import Flavour
 from sitl_mock.params import initial_params
 from sitl_mock.run_folder import RunLog, default_out_dir, write_world_npz
 from sitl_mock.truth import WorldEvent

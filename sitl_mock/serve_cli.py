@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from companion.core.signing import load_key_file
-from sitl_mock.mav_numbers import Flavour
+from companion.mavlink_facts import Flavour
+from sitl_mock.mav_numbers import MOCK_FLAVOURS
 from sitl_mock.serve import (
     CHASE_START_ALTITUDE_FRACTION,
     COMPANION_BASE_PORT,
@@ -57,7 +58,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--speed", type=_positive_float, default=1.0, help="simulated time per wall second"
     )
     parser.add_argument(
-        "--flavour", choices=[f.value for f in Flavour], default="px4", help="autopilot flavour"
+        "--flavour",
+        choices=[f.value for f in MOCK_FLAVOURS],
+        default="px4",
+        help="autopilot flavour",
     )
     parser.add_argument(
         "--gcs",

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl_mock.mav_numbers import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED
+from companion.mavlink_facts import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED
 
 HEARTBEAT_ID: int = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 LOCAL_POSITION_ID: int = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED

@@ -13,12 +13,8 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import LocalNED
-from sitl_mock.mav_numbers import (
-    GPS_FIX_TYPE_3D_FIX,
-    GPS_FIX_TYPE_NO_FIX,
-    MAV_AUTOPILOT_BY_FLAVOUR,
-    Flavour,
-)
+from companion.mavlink_facts import GPS_FIX_TYPE_3D_FIX, GPS_FIX_TYPE_NO_FIX, Flavour
+from sitl_mock.mav_numbers import MAV_AUTOPILOT_BY_FLAVOUR
 from sitl_mock.streams import LOCAL_POSITION_ID, StreamSchedule
 
 if TYPE_CHECKING:

@@ -32,7 +32,14 @@ from companion.mavlink_facts import (
 )
 
 #: Module constants named as in pymavlink's common dialect.
-_DIALECT_PREFIXES = ("MAV_", "ADSB_", "FAILURE_", "POSITION_TARGET_TYPEMASK_")
+_DIALECT_PREFIXES = (
+    "MAV_",
+    "ADSB_",
+    "FAILURE_",
+    "POSITION_TARGET_TYPEMASK_",
+    "MISSION_STATE_",
+    "GPS_FIX_TYPE_",
+)
 DIALECT_NAMES = sorted(
     name
     for name, value in vars(facts).items()

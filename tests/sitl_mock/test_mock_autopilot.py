@@ -8,10 +8,7 @@ from typing import Any
 
 import pytest
 
-from sitl_mock.autopilot import Autopilot
-from sitl_mock.autopilot_commands import handle_command
-from sitl_mock.effects import StatusText, VehicleDown
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
@@ -20,6 +17,9 @@ from sitl_mock.mav_numbers import (
     Flavour,
     LandedState,
 )
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.autopilot_commands import handle_command
+from sitl_mock.effects import StatusText, VehicleDown
 from sitl_mock.modes import Behaviour
 
 NAN = math.nan

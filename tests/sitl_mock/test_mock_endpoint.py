@@ -14,7 +14,7 @@ import pytest
 from sitl_mock_testkit import MavClient, free_udp_port, running_server, write_small_mission
 
 from companion.core.geometry import GlobalPosition
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_PARAM_TYPE_INT32,
     MAV_PARAM_TYPE_REAL32,
     Flavour,

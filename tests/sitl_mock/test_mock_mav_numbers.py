@@ -1,4 +1,5 @@
-"""Every MAVLink number the mock types itself, pinned against pymavlink's own tables."""
+"""The mock's mode tables and flavours, pinned against pymavlink's own (every other number is
+in ``companion.mavlink_facts``, pinned by ``tests/test_mavlink_facts.py``)."""
 
 from __future__ import annotations
 
@@ -6,38 +7,14 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl_mock import mav_numbers
+from companion.mavlink_facts import Flavour, px4_custom_mode
 from sitl_mock.mav_numbers import (
     ARDUCOPTER_CUSTOM_MODES,
     MAV_AUTOPILOT_BY_FLAVOUR,
+    MOCK_FLAVOURS,
     PX4_CUSTOM_MODES,
-    Flavour,
-    LandedState,
-    px4_custom_mode,
 )
 from sitl_mock.modes import ARDUPILOT_MODES, BOOT_MODE, LAND_MODE, MODES, PX4_HOLD, RTL_MODE
-
-#: The numbers named after a pymavlink ``common`` constant of the same name.
-_DIALECT_NAMES = sorted(
-    name
-    for name in vars(mav_numbers)
-    if name.startswith(("MAV_", "FAILURE_", "MISSION_STATE_", "GPS_FIX_TYPE_"))
-    and isinstance(getattr(mav_numbers, name), int)
-)
-
-
-def test_every_dialect_number_is_checked() -> None:
-    assert len(_DIALECT_NAMES) >= 25
-
-
-@pytest.mark.parametrize("name", _DIALECT_NAMES)
-def test_number_matches_the_pymavlink_dialect(name: str) -> None:
-    assert getattr(mav_numbers, name) == getattr(mavlink, name)
-
-
-@pytest.mark.parametrize("state", list(LandedState), ids=lambda s: s.name)
-def test_landed_state_matches_mav_landed_state(state: LandedState) -> None:
-    assert state == getattr(mavlink, f"MAV_LANDED_STATE_{state.name}")
 
 
 def test_heartbeat_autopilot_of_each_flavour() -> None:
@@ -73,7 +50,7 @@ def test_arducopter_mode_matches_mavutil(name: str) -> None:
     assert mavutil.mode_mapping_acm[ARDUCOPTER_CUSTOM_MODES[name]] == name
 
 
-@pytest.mark.parametrize("flavour", list(Flavour))
+@pytest.mark.parametrize("flavour", MOCK_FLAVOURS)
 def test_mode_table_rows_use_the_numbers(flavour: Flavour) -> None:
     numbers = PX4_CUSTOM_MODES if flavour is Flavour.PX4 else ARDUCOPTER_CUSTOM_MODES
     assert {m.name: m.custom_mode for m in MODES[flavour]} == numbers

@@ -17,7 +17,7 @@ from mavsdk.plugins.offboard import OffboardError, PositionNedYaw
 from mavsdk.plugins.telemetry import FlightMode
 from sitl_mock_testkit import free_udp_port, running_server, write_small_mission
 
-from sitl_mock.mav_numbers import Flavour
+from companion.mavlink_facts import Flavour
 from sitl_mock.serve import ServeConfig
 
 pytestmark = pytest.mark.integration

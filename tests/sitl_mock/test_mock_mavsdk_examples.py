@@ -53,7 +53,7 @@ from mavsdk.plugins.offboard import PositionNedYaw, VelocityBodyYawspeed, Veloci
 from mavsdk.plugins.telemetry import FixType, FlightMode, HomePosition, LandedState
 from sitl_mock_testkit import MISSIONS, free_udp_port, running_server
 
-from sitl_mock.mav_numbers import MAV_FRAME_GLOBAL_INT, MAV_MISSION_TYPE_FENCE, Flavour
+from companion.mavlink_facts import MAV_FRAME_GLOBAL_INT, MAV_MISSION_TYPE_FENCE, Flavour
 from sitl_mock.serve import ServeConfig, Server
 from sitl_mock.telemetry import TARGET_ICAO
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_MISSION_ACCEPTED,
     MAV_MISSION_INVALID_SEQUENCE,
     MAV_MISSION_NO_SPACE,

@@ -12,11 +12,7 @@ from sitl_mock_testkit import write_small_mission
 
 from companion.core.geometry import GlobalPosition
 from companion.core.mission_loader import load_mission
-from sitl_mock.autopilot import Autopilot
-from sitl_mock.autopilot_commands import handle_command
-from sitl_mock.effects import Effect
-from sitl_mock.endpoint import HOME_RADIUS_CELLS
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_DO_SET_MODE,
@@ -33,6 +29,10 @@ from sitl_mock.mav_numbers import (
     Flavour,
     LandedState,
 )
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.autopilot_commands import handle_command
+from sitl_mock.effects import Effect
+from sitl_mock.endpoint import HOME_RADIUS_CELLS
 from sitl_mock.mission_flight import MissionEvent
 from sitl_mock.mission_protocol import MissionItem, MissionProtocol
 from sitl_mock.modes import Behaviour

@@ -7,7 +7,7 @@ import struct
 
 import pytest
 
-from sitl_mock.mav_numbers import (
+from companion.mavlink_facts import (
     MAV_PARAM_TYPE_INT16,
     MAV_PARAM_TYPE_INT32,
     MAV_PARAM_TYPE_REAL32,

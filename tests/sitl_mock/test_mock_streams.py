@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from sitl_mock.mav_numbers import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED
+from companion.mavlink_facts import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED
 from sitl_mock.streams import (
     DEFAULT_INTERVALS_S,
     HEARTBEAT_ID,
