@@ -3,7 +3,7 @@
 Writers call ``write`` from the loop; it only appends to an in-memory buffer. A background task
 hands the buffer to a worker thread every ``flush_period_s``, so a slow disk never stalls the
 20 Hz setpoint stream. Only that thread touches the file object. The flush task belongs to the
-file's ``BackgroundTasks``: if writing fails (a full disk), the file's user is cancelled at once
+file's ``TaskSupervisor``: if writing fails (a full disk), the file's user is cancelled at once
 and leaving the file raises ``OSError`` naming it.
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO, Self
 
-from companion.adapters.background import BackgroundTasks
+from companion.adapters.supervisor import TaskSupervisor
 
 
 class AppendOnlyFile:
@@ -33,7 +33,12 @@ class AppendOnlyFile:
         self.bytes_written = 0
         self._buffer = bytearray()
         self._file: BinaryIO | None = None
-        self._tasks = BackgroundTasks(f"log {self.path}", OSError)
+        label = f"log {self.path}"
+        self._tasks: TaskSupervisor[OSError] = TaskSupervisor(
+            label,
+            lambda name, exc: OSError(f"{label}: {name} crashed: {type(exc).__name__}: {exc}"),
+            lambda _error: None,  # the TaskGroup cancels the file's user; leaving raises it
+        )
 
     def write(self, data: bytes) -> None:
         """Queue bytes for the file (never blocks)."""
@@ -60,8 +65,8 @@ class AppendOnlyFile:
         if self._file is not None:
             raise RuntimeError(f"{self.path} is already open")
         self._file = await asyncio.to_thread(_open_append, self.path)
-        await self._tasks.__aenter__()
-        self._tasks.start(self._flush_forever(), name=f"flush {self.path.name}")
+        await self._tasks.open()
+        self._tasks.start(f"flush {self.path.name}", self._flush_forever())
         return self
 
     async def __aexit__(
@@ -72,7 +77,7 @@ class AppendOnlyFile:
     ) -> None:
         file = self._file
         try:
-            await self._tasks.__aexit__(exc_type, exc, tb)
+            await self._tasks.aclose()
             await self.flush()
         finally:
             self._file = None

@@ -1,6 +1,6 @@
 """The peer bus over MQTT (aiomqtt, MQTT 3.1.1: amqtt speaks nothing newer).
 
-``MqttBus`` is an async context manager owning one background task, in its ``BackgroundTasks``:
+``MqttBus`` is an async context manager owning one background task, in its ``TaskSupervisor``:
 the session loop, which connects with capped exponential back-off, re-subscribes on every
 connect, publishes a retained ``online`` status (with an ``offline`` will), sends the QoS 1
 messages queued while disconnected, and feeds every delivery to ``PeerBusBase.receive``. If that
@@ -28,9 +28,9 @@ from typing import Any, Self
 
 import aiomqtt
 
-from companion.adapters.background import BackgroundTasks
 from companion.adapters.broker_url import parse_broker_url
 from companion.adapters.peer_bus import PeerBusBase
+from companion.adapters.supervisor import TaskSupervisor
 from companion.errors import BusError, ConfigError
 from companion.protocol.peer_wire import UavStatusMsg
 
@@ -104,7 +104,11 @@ class MqttBus(PeerBusBase):
         self._settled = asyncio.Event()  # set on every connect and on a refusal
         self._outbox: deque[tuple[str, bytes, int, bool]] = deque(maxlen=outbox_size)
         self._online_payload = b""
-        self._tasks = BackgroundTasks(f"bus {sysid}", BusError)
+        self._tasks: TaskSupervisor[BusError] = TaskSupervisor(
+            f"bus {sysid}",
+            lambda name, exc: BusError(f"bus {sysid}: {name} crashed: {type(exc).__name__}: {exc}"),
+            lambda _error: None,  # the TaskGroup cancels the bus's user; leaving raises it
+        )
         self._open = False
         # this bus's own logger for aiomqtt (not registered with logging, so not shared by
         # another bus of the same sysid), handing what it keeps to the module's logger
@@ -149,12 +153,12 @@ class MqttBus(PeerBusBase):
             raise RuntimeError("MqttBus is not re-entrant")
         await self._begin()
         try:
-            await self._tasks.__aenter__()
+            await self._tasks.open()
         except BaseException:
             await self._end()
             raise
         self._open = True
-        self._tasks.start(self._sessions(), name="session loop")
+        self._tasks.start("session loop", self._sessions())
         return self
 
     async def __aexit__(
@@ -168,7 +172,7 @@ class MqttBus(PeerBusBase):
         finally:
             self._open = False
             try:
-                await self._tasks.__aexit__(exc_type, exc, tb)
+                await self._tasks.aclose()
             finally:
                 await self._end()
 

@@ -1,5 +1,8 @@
 """``TaskSupervisor``: one TaskGroup for an adapter's background tasks, where a crash is loud.
 
+Every adapter with background tasks uses it: the MAVLink link (heartbeat, watchdog, setpoint
+stream), the MQTT bus (its session loop) and the append-only log files (their flush loop).
+
 asyncio's TaskGroup already cancels the task that entered it when a child fails. The supervisor
 adds what an adapter needs on top: the child's name in the error, a callback so the adapter can
 wake everyone waiting on it at once, and a close that cancels the endless loops rather than
@@ -12,6 +15,8 @@ import asyncio
 import logging
 from collections.abc import Callable, Coroutine
 from typing import Any, Generic, TypeVar
+
+from companion.adapters.tasks import cancel_and_wait
 
 log = logging.getLogger(__name__)
 
@@ -101,8 +106,16 @@ class TaskSupervisor(Generic[E]):
         group, self._group = self._group, None
         if group is None:
             return
+        me = asyncio.current_task()
+        calm = self.failure is None and (me is None or me.cancelling() == 0)
         for task in list(self._tasks):
-            task.cancel()
+            if calm:
+                # a cancel swallowed by 3.11's wait_for (aiomqtt's publish) is repeated
+                await cancel_and_wait(task)
+            else:
+                # we are being cancelled (by a crash or by our caller): waiting here would
+                # only re-raise that; the TaskGroup below waits for the children
+                task.cancel()
         try:
             # the caller's own exception goes on by itself; only task errors come here
             await group.__aexit__(None, None, None)
