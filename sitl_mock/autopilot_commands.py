@@ -92,6 +92,9 @@ def arm_disarm(ap: Autopilot, p: Sequence[float], now_s: float) -> CommandOutcom
     forced = _finite_or(p[1], 0.0) == FORCE_DISARM_MAGIC
     if ap.in_air and not forced:
         return _denied(MAV_SEVERITY_WARNING, "Disarming denied: in air")
+    if ap.in_air:
+        # A multicopter whose motors are stopped in the air falls: it does not land.
+        return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(ap.crash(now_s, "", "Forced disarm")))
     ap.landed_state = LandedState.ON_GROUND
     ap.altitude_m = ap.altitude_target_m = 0.0
     return CommandOutcome(MAV_RESULT_ACCEPTED, tuple(ap.disarm("command")))

@@ -349,7 +349,7 @@ SCENARIOS: dict[str, Scenario] = {
             Expect(landed=ON_GROUND, armed=False, altitude_m=0.0, text="Landing complete"),
         ],
     ),
-    "px4-disarm-in-air-denied-unless-forced": Scenario(
+    "px4-disarm-in-air-denied-unless-forced-then-it-falls": Scenario(
         PX4,
         [
             Cmd(ARM, 0),
@@ -357,8 +357,10 @@ SCENARIOS: dict[str, Scenario] = {
             Wait(2.0),
             Cmd(DISARM, MAV_RESULT_DENIED),
             Expect(armed=True),
+            # motors stopped in the air: the vehicle falls and is down for good
             Cmd(FORCE_DISARM, MAV_RESULT_ACCEPTED),
-            Expect(armed=False, landed=ON_GROUND),
+            Expect(armed=False, landed=ON_GROUND, text="Forced disarm: crashed"),
+            Cmd(ARM, MAV_RESULT_DENIED),
         ],
     ),
     "px4-rtl-flies-home-then-lands": Scenario(
