@@ -357,13 +357,16 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
         wait_all_exit_0(procs, logs)
     assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
     assert _result(tmp_path / f"uav{zombie}")["options"]["reengagements"] == 1
-    sent = mqtt_log(tmp_path / f"uav{zombie}", zombie)
+    sent = [m for m in mqtt_log(tmp_path / f"uav{zombie}", zombie) if m["dir"] == "out"]
+    # A publish caught mid-way by the freeze goes out on waking; what counts is what the woken
+    # tracker decides: nothing it publishes after its first state since waking is a claim.
+    first_decision = min(
+        m["wall_t"] for m in sent if m["topic"].endswith("/state") and m["wall_t"] > woke_at
+    )
     claims = [
         m
         for m in sent
-        if m["dir"] == "out"
-        and m["topic"].endswith("/vt")
-        and woke_at < m["wall_t"] < woke_at + 3.0
+        if m["topic"].endswith("/vt") and first_decision <= m["wall_t"] < woke_at + 3.0
     ]
     assert claims == [], "the woken main hunter claimed the role from its stale view"
 

@@ -163,7 +163,7 @@ def test_an_unknown_name_lists_the_bundled_missions(
     monkeypatch.chdir(tmp_path)
     assert shipped_mission_names() == sorted(p.stem for p in MISSIONS)
     with pytest.raises(
-        ConfigError, match="bundled missions: open_field, three_areas, three_areas_3uav"
+        ConfigError, match="bundled missions: " + ", ".join(shipped_mission_names())
     ):
         load_mission("nope")
 

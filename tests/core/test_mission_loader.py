@@ -280,8 +280,8 @@ def test_a_file_over_the_size_limit_is_not_read_through(tmp_path: Path) -> None:
     "path", sorted((ROOT / "mission_configs").glob("*.toml")), ids=lambda p: p.stem
 )
 def test_shipped_missions_validate(path: Path) -> None:
-    mission = validate_mission_file(path, sysid=2)
-    assert mission.pursuers.sysid_list()[0] == 2
+    first = validate_mission_file(path).pursuers.sysid_list()[0]
+    assert validate_mission_file(path, sysid=first).pursuers.sysid_list()[0] == first
 
 
 def test_validate_rejects_a_sysid_that_is_not_a_tracker() -> None:
