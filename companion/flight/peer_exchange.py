@@ -26,7 +26,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Iterable
 
-from companion.adapters.peer_bus import InboundMessage, PeerBus
+from companion.adapters.bus_api import InboundMessage, PeerBus
 from companion.core.decision import Decision
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.grid import Cell

@@ -15,7 +15,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from companion.adapters.peer_bus import PeerBus
+from companion.adapters.bus_api import PeerBus
 from companion.core.decision import Decision
 from companion.core.geometry import Point
 from companion.core.grid import Cell

@@ -9,8 +9,9 @@ from typing import Any
 import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
+from companion.adapters.bus_api import InboundMessage
 from companion.adapters.memory_bus import MemoryBus, MemoryHub
-from companion.adapters.peer_bus import DEFAULT_QUEUE_SIZES, InboundMessage
+from companion.adapters.peer_bus import DEFAULT_QUEUE_SIZES
 from companion.core.geometry import LocalNED
 from companion.core.vtbt import VtAssignment
 from companion.errors import ConfigError

@@ -20,9 +20,9 @@ import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from companion.adapters.broker import EmbeddedBroker
+from companion.adapters.bus_api import InboundMessage
 from companion.adapters.fleet_keys import generate_fleet_keys, load_private_key, load_roster
 from companion.adapters.mqtt_bus import MqttBus
-from companion.adapters.peer_bus import InboundMessage
 from companion.core.geometry import LocalNED
 from companion.core.vtbt import VtAssignment
 from companion.errors import BusError
