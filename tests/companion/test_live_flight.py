@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import re
 import shutil
 import signal
@@ -24,7 +23,6 @@ import pytest
 from sitl_mock.check import check_run
 from tests.companion.live import (
     MISSIONS,
-    TcpPauseProxy,
     broker,
     companion_cmd,
     free_tcp_port,
@@ -193,7 +191,7 @@ def test_a_companion_with_the_wrong_key_hears_nothing_and_commands_nothing(
     assert stats["accepted_setpoints"] == 0
 
 
-def test_one_companion_result_agrees_with_the_mock_truth(tmp_path: Path) -> None:
+def test_one_companion_agrees_with_the_mock_truth_and_its_tlog_replays(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.run(
         companion_cmd("--sysid", "2", "--mock", "--speed", "5", "--out", str(out), "--quiet"),
@@ -226,18 +224,7 @@ def test_one_companion_result_agrees_with_the_mock_truth(tmp_path: Path) -> None
     vehicle = at_catch["vehicles"]["2"]
     assert abs(track[-1][0] - vehicle["x"]) <= 2.5
     assert abs(track[-1][1] - vehicle["y"]) <= 1.5
-
-
-def test_tlog_replays_with_pymavlink_and_holds_both_directions(tmp_path: Path) -> None:
-    out = tmp_path / "run"
-    proc = subprocess.run(
-        companion_cmd("--sysid", "2", "--mock", "--speed", "5", "--out", str(out), "--quiet"),
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    # the tlog replays with pymavlink and holds both directions
     seen = {(m.get_type(), m.get_srcComponent()) for m in tlog_messages(out / "uav2.tlog")}
     assert ("HEARTBEAT", 1) in seen  # from the autopilot
     assert ("ADSB_VEHICLE", 1) in seen
@@ -293,46 +280,6 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
         for message in mqtt_log(tmp_path / f"uav{s}", s):
             if message["dir"] == "out" and message["topic"].endswith("/obstacles"):
                 assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
-
-
-def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path: Path) -> None:
-    """docs/architecture.md §9 (T14): the main hunter's broker connection stalls for 4 s (a
-    partition, the TCP session stays up). The others elect a main among themselves; after the
-    heal one main is left, and the target is still caught."""
-    mission = MISSIONS / "three_areas_3uav.toml"
-    base = free_udp_base(5)
-    speed = 1.5
-    sysids = (2, 3, 4)
-    with broker("amqtt", tmp_path) as url, serve(mission, base, tmp_path / "mock", speed):
-        port = int(url.rsplit(":", 1)[1])
-        with contextlib.ExitStack() as stack:
-            proxies = {s: stack.enter_context(TcpPauseProxy(port)) for s in sysids}
-            urls = {s: proxies[s].url for s in sysids}
-            procs, logs, cut = start_fleet(stack, mission, base, urls, tmp_path, speed)
-            proxies[cut].paused.set()
-            cut_at = time.time()
-            time.sleep(4.0)
-            proxies[cut].paused.clear()
-            healed_at = time.time()
-            wait_all_exit_0(procs, logs)
-    assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
-    others = [s for s in sysids if s != cut]
-
-    def assignments(s: int, after: float, before: float) -> list[dict[str, Any]]:
-        found = []
-        for m in mqtt_log(tmp_path / f"uav{s}", s):
-            fresh = m["dir"] == "out" or m["drop"] is None
-            if fresh and m["topic"].endswith("/vt") and after < m["wall_t"] < before:
-                found.append(m["payload"])
-        return found
-
-    # during the cut, the others coordinate under a main of their own
-    during = [a for s in others for a in assignments(s, cut_at + 2.5, healed_at)]
-    assert during, "the others kept coordinating"
-    assert {a["main_sysid"] for a in during} <= set(others)
-    # a few seconds after the heal, everyone hears one main
-    after = [a for s in sysids for a in assignments(s, healed_at + 3.0, math.inf)]
-    assert len({a["main_sysid"] for a in after}) <= 1, {a["main_sysid"] for a in after}
 
 
 def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:

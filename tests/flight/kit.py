@@ -65,6 +65,30 @@ class MemoryVehicleLink:
         self.end.send(buf)
 
 
+class PartitionHub(MemoryHub):
+    """A broker that can cut one tracker off: its publishes and deliveries are lost while cut,
+    its session stays up (a partition, as a stalled TCP path)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.cut: set[int] = set()
+
+    def deliver(self, topic: str, payload: bytes, retain: bool) -> None:
+        author = _author(topic)
+        if author in self.cut:
+            return
+        if retain:
+            self.retained[topic] = payload
+        for bus in list(self._buses):
+            if bus.sysid not in self.cut:
+                bus.receive(topic, payload)
+
+
+def _author(topic: str) -> int | None:
+    parts = topic.split("/")
+    return int(parts[3]) if len(parts) > 3 and parts[2] == "uav" and parts[3].isdigit() else None
+
+
 @dataclass
 class Radio:
     """One tracker's in-memory MAVLink pair; ``cut()`` silences both directions."""
@@ -86,7 +110,7 @@ class InProcessFleet:
     speed: float = 1.0
     link_loss_timeout_s: float = 10.0
     sysids: tuple[int, ...] | None = None
-    hub: MemoryHub = field(default_factory=MemoryHub)
+    hub: PartitionHub = field(default_factory=PartitionHub)
     radios: dict[int, Radio] = field(default_factory=dict)
     buses: dict[int, MemoryBus] = field(default_factory=dict)
     lines: dict[int, list[str]] = field(default_factory=dict)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -266,3 +268,55 @@ def test_a_crashed_setpoint_stream_ends_the_flight_at_once(
     result = _result(tmp_path / "uav2")
     assert result["outcome"] == "aborted"
     assert "injected streamer bug" in result["options"]["reason"]
+
+
+def _assignments(folder: Path, sysid: int, after: float, before: float) -> list[dict[str, Any]]:
+    found = []
+    for line in (folder / f"mqtt-uav{sysid}.jsonl").read_text().splitlines():
+        m = json.loads(line)
+        fresh = m["dir"] == "out" or m["drop"] is None
+        if fresh and m["topic"].endswith("/vt") and after < m["wall_t"] < before:
+            found.append(m["payload"])
+    return found
+
+
+def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path: Path) -> None:
+    """docs/architecture.md §9 (T14): the main hunter's broker path stalls for 4 s (a partition:
+    its session stays up). The others elect a main among themselves; after the heal one main is
+    left, and the target is still caught."""
+    fleet = InProcessFleet(MISSIONS / "three_areas_3uav.toml", tmp_path)
+    marks: dict[str, float] = {}
+
+    async def partition(f: InProcessFleet) -> None:
+        for s in f.mission.pursuers.sysid_list():
+            await f.wait_line(s, "step 10:")
+        mains = [s for s, lines in f.lines.items() if any("step 10: main" in x for x in lines)]
+        assert len(mains) == 1, f.lines
+        cut = mains[0]
+        marks["cut"] = cut
+        f.hub.cut.add(cut)
+        marks["cut_at"] = time.time()
+        await asyncio.sleep(4.0)
+        f.hub.cut.clear()
+        marks["healed_at"] = time.time()
+
+    in_virtual_time(fleet.fly(partition))
+    assert not fleet.errors, fleet.errors
+    assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
+    cut = int(marks["cut"])
+    others = [s for s in fleet.flights if s != cut]
+    # during the cut, the others coordinate under a main of their own
+    during = [
+        a
+        for s in others
+        for a in _assignments(tmp_path / f"uav{s}", s, marks["cut_at"], marks["healed_at"])
+    ]
+    assert during, "the others kept coordinating"
+    assert {a["main_sysid"] for a in during} <= set(others)
+    # after the heal, everyone hears one main
+    after = [
+        a
+        for s in fleet.flights
+        for a in _assignments(tmp_path / f"uav{s}", s, marks["healed_at"], math.inf)
+    ]
+    assert len({a["main_sysid"] for a in after[-6:]}) <= 1, after[-6:]

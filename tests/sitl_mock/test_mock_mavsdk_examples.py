@@ -59,7 +59,7 @@ from sitl_mock.telemetry import TARGET_ICAO
 
 pytestmark = pytest.mark.integration
 
-SPEED = 5.0
+SPEED = 10.0
 SYSID = 1
 #: Where the examples fly (the coordinates are the examples' own).
 GOTO = (47.397606, 8.543060)
