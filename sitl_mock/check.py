@@ -24,7 +24,7 @@ from companion.core.geometry import Point
 from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_cells
-from sitl_mock.check_report import TRUTH_TOLERANCE_CELLS, Report
+from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
 from sitl_mock.run import TRUTH_SOURCE
 
 Kind = Literal["lockstep", "harness", "companion"]
@@ -124,7 +124,7 @@ def check_run(run_dir: Path, *, mission: Mission | None = None, plot: bool = Tru
         truth.flying if truth is not None else (lambda s, _k: result.uavs[s].collisions == 0)
     )
     _check_capture(report, result, kind, flying)
-    _check_figures(report, result)
+    _check_figures(report, result, kind)
     _check_map(report, result, run_dir / "world.npz")
     chosen = mission or _bundled_mission(result)
     if chosen is None:
@@ -206,7 +206,10 @@ def _check_capture(report: Report, result: RunResult, kind: Kind, flying: Flying
     report.verdict("no earlier capture", early, f"no tracker within the radius {what}")
 
 
-def _check_figures(report: Report, result: RunResult) -> None:
+def _check_figures(report: Report, result: RunResult, kind: Kind) -> None:
+    # a harness's decision counts come from its companions, whose last step may be the truth's
+    # plus one (a capture declared a margin inside the radius)
+    slack = LIVE_STEP_TOLERANCE if kind == "harness" else 0
     problems: list[str] = []
     if result.outcome == "caught":
         want = 0.0
@@ -223,7 +226,7 @@ def _check_figures(report: Report, result: RunResult) -> None:
                 f"UAV {s} path_length_cells {uav.path_length_cells}, track {length:.4f}"
             )
         decided = sum(uav.roles.values())
-        if sum(uav.planner_ticks.values()) > decided or decided > result.steps + 1:
+        if sum(uav.planner_ticks.values()) > decided or decided > result.steps + 1 + slack:
             problems.append(f"UAV {s}: {decided} roles, planner ticks {uav.planner_ticks}")
         if decided == 0 and result.steps > 0 and result.outcome != "aborted":
             problems.append(f"UAV {s} made no decision in {result.steps} steps (roles empty)")

@@ -232,6 +232,31 @@ def test_a_harness_folder_passes_every_check(harness_folder: Path) -> None:
     assert {"truth", "companions", "no earlier capture"} <= {c.name for c in report.checks}
 
 
+def _more_roles(extra: int) -> Callable[[dict[str, Any]], None]:
+    def add(data: dict[str, Any]) -> None:
+        roles = data["uavs"]["3"]["roles"]
+        first = next(iter(roles))
+        roles[first] += extra
+
+    return add
+
+
+@pytest.mark.parametrize(
+    ("extra", "passes"),
+    [pytest.param(1, True, id="a-step-more-passes"), pytest.param(2, False, id="two-fail")],
+)
+def test_a_harness_allows_its_companions_one_step_more_of_decisions(
+    harness_folder: Path, extra: int, passes: bool
+) -> None:
+    # a companion may declare the capture a step after the world: one decision more than the
+    # truth's steps + 1 is no defect at the top level, two are
+    result = json.loads((harness_folder / "result.json").read_text())
+    decided = sum(result["uavs"]["3"]["roles"].values())
+    _edit_result(_more_roles(extra + result["steps"] + 1 - decided))(harness_folder)
+    report = check_run(harness_folder, plot=False)
+    assert ("figures" not in _failed(report)) is passes, _lines(report)
+
+
 def _empty_knowledge(data: dict[str, Any]) -> None:
     for uav in data["uavs"].values():
         uav.update(planner_ticks={}, roles={})
