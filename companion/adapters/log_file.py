@@ -33,6 +33,9 @@ class AppendOnlyFile:
         self.bytes_written = 0
         self._buffer = bytearray()
         self._file: BinaryIO | None = None
+        # the write a worker thread is doing now: cancelling the flush task cannot stop the
+        # thread, so leaving waits for it before the last flush and the close
+        self._in_flight: asyncio.Future[None] | None = None
         label = f"log {self.path}"
         self._tasks: TaskSupervisor[OSError] = TaskSupervisor(
             label,
@@ -50,11 +53,23 @@ class AppendOnlyFile:
         """Write everything queued so far (in a worker thread)."""
         if not self._buffer or self._file is None:
             return
+        await self._settle()  # one write at a time, in order
         data = bytes(self._buffer)
         self._buffer.clear()
-        file = self._file
-        await asyncio.to_thread(_write_all, file, data)
+        write = asyncio.get_running_loop().run_in_executor(None, _write_all, self._file, data)
+        self._in_flight = write
+        await asyncio.shield(write)
+        self._in_flight = None
         self.bytes_written += len(data)
+
+    async def _settle(self) -> None:
+        """Wait for a write a cancelled flush left running; raise what it failed with."""
+        write = self._in_flight
+        if write is None:
+            return
+        await asyncio.wait([write])
+        self._in_flight = None
+        write.result()
 
     async def _flush_forever(self) -> None:
         while True:
@@ -79,6 +94,7 @@ class AppendOnlyFile:
         try:
             await self._tasks.aclose()
             await self.flush()
+            await self._settle()
         finally:
             self._file = None
             if file is not None:

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from pathlib import Path
+from typing import BinaryIO
 
 import pytest
 
@@ -43,3 +45,29 @@ async def test_the_users_own_error_is_not_wrapped_and_the_file_is_closed(tmp_pat
     with pytest.raises(KeyError, match="the user's"):
         await write_and_fail()
     assert path.read_bytes() == b"kept\n"
+
+
+@pytest.mark.asyncio
+async def test_leaving_during_a_flush_waits_for_the_write_and_loses_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a loaded machine: the flush task is cancelled while its thread is still writing
+    in_write = threading.Event()
+    release = threading.Event()
+    real_write = log_file._write_all
+
+    def slow_write(file: BinaryIO, data: bytes) -> None:
+        if not in_write.is_set():  # only the first write is slow
+            in_write.set()
+            release.wait(timeout=10)
+        real_write(file, data)
+
+    monkeypatch.setattr(log_file, "_write_all", slow_write)
+    path = tmp_path / "z.log"
+    async with AppendOnlyFile(path, flush_period_s=0.01) as log:
+        log.write(b"first\n")
+        await asyncio.to_thread(in_write.wait, 10)
+        log.write(b"second\n")
+        # the thread finishes only after the exit began cancelling the flush task
+        asyncio.get_running_loop().call_later(0.05, release.set)
+    assert path.read_bytes() == b"first\nsecond\n"
