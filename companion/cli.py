@@ -241,12 +241,20 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             progress("MAVLink link signed with a key made for this run")
         bus_auth = _bus_auth(args, sysid, keys, progress)
         broker_url = args.broker
+        username, password = args.username, args.password
         if broker_url is None and args.mock:
-            broker = await stack.enter_async_context(EmbeddedBroker())
+            broker_auth = None
+            if keys is not None:  # our own broker admits only us, with a password for this run
+                from companion.adapters.broker_auth import fleet_username, make_broker_auth
+
+                broker_auth = make_broker_auth(keys, [sysid])
+                username, password = fleet_username(sysid), broker_auth.passwords[sysid]
+            broker = await stack.enter_async_context(EmbeddedBroker(auth=broker_auth))
             broker_url = broker.url
             if broker.pid is not None:
                 _CHILD_PIDS.add(broker.pid)
-            progress(f"embedded MQTT broker at {broker_url} (pid {broker.pid})")
+            who = "password protected" if broker_auth else "anonymous"
+            progress(f"embedded MQTT broker at {broker_url} ({who}, pid {broker.pid})")
         connect = args.connect
         if connect is None and args.mock:
             connect, pid = await stack.enter_async_context(
@@ -267,8 +275,8 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             broker_url=broker_url or "mqtt://127.0.0.1:1883",
             out_dir=out,
             speed=args.speed,
-            username=args.username,
-            password=args.password,
+            username=username,
+            password=password,
             autopilot_timeout_s=args.autopilot_timeout,
             broker_timeout_s=args.broker_timeout,
             link_loss_timeout_s=args.link_loss_timeout,

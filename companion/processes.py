@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterable
+from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Self
 
@@ -268,9 +269,19 @@ def kill_pids(pids: Iterable[int]) -> None:
 # -- the embedded broker --------------------------------------------------------------------------
 
 
-def broker_command(port: int, host: str = LOCALHOST) -> list[str]:
+def broker_command(
+    port: int,
+    host: str = LOCALHOST,
+    password_file: Path | None = None,
+    acl_file: Path | None = None,
+) -> list[str]:
     """The command line of the embedded amqtt broker child on ``host:port``."""
-    return [sys.executable, "-m", BROKER_MODULE, "--host", host, "--port", str(port)]
+    cmd = [sys.executable, "-m", BROKER_MODULE, "--host", host, "--port", str(port)]
+    if password_file is not None:
+        cmd += ["--password-file", str(password_file)]
+    if acl_file is not None:
+        cmd += ["--acl-file", str(acl_file)]
+    return cmd
 
 
 class BrokerChild:
@@ -284,6 +295,8 @@ class BrokerChild:
         host: the bind address.
         startup_timeout_s: how long the child may take to print its start line.
         stop_grace_s: how long after SIGTERM before SIGKILL.
+        password_file: the users (``adapters/broker_auth.py``); None = anonymous clients.
+        acl_file: their topic ACL (needs ``password_file``).
     """
 
     def __init__(
@@ -293,7 +306,13 @@ class BrokerChild:
         host: str = LOCALHOST,
         startup_timeout_s: float = 15.0,
         stop_grace_s: float = STOP_GRACE_S,
+        password_file: Path | None = None,
+        acl_file: Path | None = None,
     ) -> None:
+        if acl_file is not None and password_file is None:
+            raise ValueError("an ACL needs a password file (anonymous users have no names)")
+        self.password_file = password_file
+        self.acl_file = acl_file
         self.host = host
         self.port = port or 0
         self._fixed_port = port is not None
@@ -341,7 +360,7 @@ class BrokerChild:
         # stderr goes to a file: a pipe nobody drains would fill up and stall the broker
         with tempfile.TemporaryFile() as stderr_file:
             proc = subprocess.Popen(
-                broker_command(self.port, self.host),
+                broker_command(self.port, self.host, self.password_file, self.acl_file),
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.PIPE,
                 stderr=stderr_file,

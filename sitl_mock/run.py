@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -180,6 +181,25 @@ def _peer_keys(folder: Path | None, sysids: Sequence[int]) -> dict[int, list[str
     }
 
 
+def _broker_users(folder: Path, sysids: Sequence[int]) -> dict[int, str]:
+    """Make the embedded broker's users for this run in ``folder``: each tracker's password.
+
+    ``companion.adapters.broker_auth`` writes the password file, the ACL and the plain
+    passwords (``broker-passwords.json``) there; a child, as for the keys: sitl_mock uses
+    nothing of the companion's adapters.
+    """
+    made = subprocess.run(
+        [sys.executable, "-m", "companion.adapters.broker_auth", str(folder), *map(str, sysids)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if made.returncode != 0:
+        raise RuntimeError(f"could not make the broker's users: {made.stderr.strip()}")
+    data = json.loads((folder / "broker-passwords.json").read_text(encoding="utf-8"))
+    return {int(s): str(p) for s, p in data.items()}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
     args.mission = resolve_mission_path(args.mission)  # the children get the same file
@@ -198,16 +218,26 @@ def run(args: argparse.Namespace) -> int:
     wall_start = time.perf_counter()
     duration_s = mission.mission.max_steps * mission.mission.tick_s / args.speed + _SLACK_S
     with ExitStack() as stack:
-        broker_url = args.broker
-        if broker_url is None:
-            broker = stack.enter_context(BrokerChild(stop_grace_s=_STOP_GRACE_S))
-            broker_url = broker.url
-            print(f"broker: embedded amqtt {broker_url} (pid {broker.pid})", file=sys.stderr)
-        # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
-        base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
         keys: Path | None = None
         if not args.insecure:
             keys = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
+        broker_url = args.broker
+        broker_users: dict[int, str] | None = None
+        if broker_url is None:
+            if keys is not None:
+                broker_users = _broker_users(keys, sysids)
+            broker = stack.enter_context(
+                BrokerChild(
+                    stop_grace_s=_STOP_GRACE_S,
+                    password_file=None if keys is None else keys / "broker-passwd",
+                    acl_file=None if keys is None else keys / "broker-acl.json",
+                )
+            )
+            broker_url = broker.url
+            who = "fleet users only" if broker_users else "anonymous"
+            print(f"broker: embedded amqtt {broker_url} ({who}, pid {broker.pid})", file=sys.stderr)
+        # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
+        base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
         key_file: Path | None = args.signing_key_file
         if key_file is None and keys is not None:
             key_file = keys / RUN_KEY_FILE
@@ -241,8 +271,12 @@ def run(args: argparse.Namespace) -> int:
             cmd += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", broker_url]
             cmd += ["--speed", f"{args.speed:g}", "--out", str(out / f"uav{s}"), "--quiet"]
             cmd += signing + peer_auth[s]
+            env = None
+            if broker_users is not None:  # the password in the environment: ps shows argv
+                cmd += ["--username", f"uav{s}"]
+                env = {**os.environ, "UAVTRACK_MQTT_PASSWORD": broker_users[s]}
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
-            companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+            companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
             stack.callback(stop, companions[s], _STOP_GRACE_S)
         print(
             f"companions: {', '.join(f'{s} (pid {p.pid})' for s, p in companions.items())}",

@@ -19,11 +19,13 @@ import contextlib
 import logging
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
-from companion.errors import BusError
+from companion.adapters.broker_auth import BrokerAuth, load_acl
+from companion.errors import BusError, ConfigError
 from companion.processes import BROKER_READY_PREFIX, LOCALHOST, BrokerChild, ChildFailed
 from companion.processes import free_tcp_port as free_port
 
@@ -42,16 +44,34 @@ SIM_EXTRA_HINT = "pip install 'uavtrack[sim]'"
 log = logging.getLogger(__name__)
 
 
-def broker_config(host: str, port: int) -> dict[str, Any]:
-    """amqtt configuration: one TCP listener, anonymous clients, no $SYS or packet logging.
+def broker_config(
+    host: str,
+    port: int,
+    password_file: Path | None = None,
+    acl: Mapping[str, Mapping[str, list[str]]] | None = None,
+) -> dict[str, Any]:
+    """amqtt configuration: one TCP listener, no $SYS or packet logging.
 
-    A ``plugins`` key replaces amqtt's defaults (which include a noisy packet logger and a
-    ``$SYS`` publisher), so list only what we want.
+    Without ``password_file`` clients are anonymous (tests, ``--insecure``); with it only its
+    users get a session, and ``acl`` (``broker_auth.fleet_acl``'s tables) says what each may
+    subscribe to and publish on. A ``plugins`` key replaces amqtt's defaults (which include a
+    noisy packet logger and a ``$SYS`` publisher), so list only what we want.
     """
-    return {
-        "listeners": {"default": {"type": "tcp", "bind": f"{host}:{port}"}},
-        "plugins": {"amqtt.plugins.authentication.AnonymousAuthPlugin": {"allow_anonymous": True}},
-    }
+    plugins: dict[str, Any]
+    if password_file is None:
+        plugins = {"amqtt.plugins.authentication.AnonymousAuthPlugin": {"allow_anonymous": True}}
+    else:
+        plugins = {
+            "amqtt.plugins.authentication.FileAuthPlugin": {"password_file": str(password_file)},
+            # named, not imported: this module must import without amqtt
+            "companion.adapters.broker_plugins.TrackerClientIds": {},
+        }
+        if acl is not None:
+            plugins["amqtt.plugins.topic_checking.TopicAccessControlListPlugin"] = {
+                key: {user: list(topics) for user, topics in table.items()}
+                for key, table in acl.items()
+            }
+    return {"listeners": {"default": {"type": "tcp", "bind": f"{host}:{port}"}}, "plugins": plugins}
 
 
 class EmbeddedBroker:
@@ -64,6 +84,7 @@ class EmbeddedBroker:
         port: the port; None = a free one.
         startup_timeout_s: how long the child may take to print its start line.
         stop_timeout_s: how long after SIGTERM before SIGKILL.
+        auth: users, passwords and ACL (``broker_auth.make_broker_auth``); None = anonymous.
     """
 
     def __init__(
@@ -72,9 +93,14 @@ class EmbeddedBroker:
         *,
         startup_timeout_s: float = 15.0,
         stop_timeout_s: float = 5.0,
+        auth: BrokerAuth | None = None,
     ) -> None:
         self._child = BrokerChild(
-            port, startup_timeout_s=startup_timeout_s, stop_grace_s=stop_timeout_s
+            port,
+            startup_timeout_s=startup_timeout_s,
+            stop_grace_s=stop_timeout_s,
+            password_file=None if auth is None else auth.password_file,
+            acl_file=None if auth is None else auth.acl_file,
         )
 
     @property
@@ -141,12 +167,15 @@ class EmbeddedBroker:
         await self.stop()
 
 
-async def serve(host: str, port: int) -> None:
+async def serve(
+    host: str, port: int, password_file: Path | None = None, acl_file: Path | None = None
+) -> None:
     """Run an amqtt broker in this process until SIGTERM or SIGINT."""
     # imported here: only the child needs amqtt, which the drone side need not install
     from amqtt.broker import Broker
 
-    broker = Broker(broker_config(host, port))
+    acl = load_acl(acl_file) if acl_file is not None else None
+    broker = Broker(broker_config(host, port, password_file, acl))
     await broker.start()
     print(f"{BROKER_READY_PREFIX} {host}:{port}", flush=True)
     stop = asyncio.Event()
@@ -164,13 +193,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="companion.adapters.broker", description=__doc__)
     parser.add_argument("--host", default=LOCALHOST, help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, required=True, help="TCP port")
+    parser.add_argument(
+        "--password-file", type=Path, help="user:argon2 lines; no anonymous clients"
+    )
+    parser.add_argument("--acl-file", type=Path, help="broker_auth's JSON topic ACL")
     args = parser.parse_args(argv)
+    if args.acl_file is not None and args.password_file is None:
+        print(
+            "broker: --acl-file needs --password-file (an ACL of anonymous users)", file=sys.stderr
+        )
+        return 2
     # amqtt logs every client that vanishes; only errors are worth a line in the stderr file
     logging.basicConfig(level=logging.ERROR)
     try:
-        asyncio.run(serve(args.host, args.port))
+        asyncio.run(serve(args.host, args.port, args.password_file, args.acl_file))
     except ModuleNotFoundError as exc:
         print(f"broker: {exc} ({SIM_EXTRA_HINT})", file=sys.stderr)
+        return 2
+    except ConfigError as exc:
+        print(f"broker: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # amqtt wraps bind errors in BrokerError; report any start failure
         print(f"broker: cannot serve on {args.host}:{args.port}: {exc}", file=sys.stderr)

@@ -28,6 +28,7 @@ from typing import Any, Self
 
 import aiomqtt
 
+from companion.adapters.broker_auth import tracker_client_id
 from companion.adapters.broker_url import parse_broker_url
 from companion.adapters.peer_bus import PeerBusBase
 from companion.adapters.supervisor import TaskSupervisor
@@ -62,6 +63,7 @@ class MqttBus(PeerBusBase):
         **kwargs: see ``PeerBusBase``.
 
     Attributes:
+        client_id: this bus's MQTT client id, unguessable (``broker_auth.tracker_client_id``).
         connects: successful connections so far (a reconnect makes it > 1).
         last_error: the last connection error, in words.
         refused: why the broker refused our very first session (credentials, ACL); no retry
@@ -88,6 +90,7 @@ class MqttBus(PeerBusBase):
         super().__init__(mission, sysid, **kwargs)
         self.address = parse_broker_url(url)
         self.url = url
+        self.client_id = tracker_client_id(mission, sysid, self.epoch)
         self._username = username if username is not None else self.address.username
         self._password = password if password is not None else self.address.password
         if not 0 < backoff_initial_s <= backoff_max_s:
@@ -206,7 +209,7 @@ class MqttBus(PeerBusBase):
             self.address.port,
             username=self._username,
             password=self._password,
-            identifier=f"uavtrack-{self.topics.mission}-{self.sysid}-{self.epoch}",
+            identifier=self.client_id,
             protocol=aiomqtt.ProtocolVersion.V311,
             will=aiomqtt.Will(status_topic, self._wire(status_topic, will), qos=1, retain=True),
             clean_session=True,

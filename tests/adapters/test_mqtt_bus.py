@@ -508,7 +508,7 @@ async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeov
                             break
             assert sorted(seen) == [(2, 100), (4, 200)]  # the forgery (4, 100) never arrived
             # uav2 logs in with uav3's client id: the broker makes it "uav2" (its user name)
-            identifier = f"uavtrack-{MISSION}-3-{uav3.epoch}"
+            identifier = uav3.client_id
             async with client("uav2", identifier=identifier):
                 await asyncio.sleep(1.0)
                 assert uav3.connected

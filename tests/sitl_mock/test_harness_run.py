@@ -57,6 +57,10 @@ def test_run_flies_a_mission_and_writes_a_truth_result(tmp_path: Path) -> None:
     assert key_file.name == "mavlink.key"
     assert not key_file.exists()
     assert not list(out.rglob("*.key"))
+    # the embedded broker admits only the fleet's users, with passwords made for the run
+    assert "(fleet users only, pid" in proc.stderr
+    assert not key_file.parent.exists()
+    assert not list(out.rglob("broker-*"))
     stats = json.loads((out / "mock" / "serve_stats.json").read_text())["vehicles"]["2"]
     assert stats["signature_rejected"] == 0
     assert_every_packet_signed(out / "uav2" / "uav2.tlog")
@@ -116,6 +120,8 @@ def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "caught" in proc.stdout
+    # three users, each writing only its own subtree under the broker's ACL, still hear each other
+    assert "(fleet users only, pid" in proc.stderr
     vehicles = json.loads((out / "mock" / "serve_stats.json").read_text())["vehicles"]
     assert set(vehicles) == {"2", "3", "4"}
     for stats in vehicles.values():
