@@ -89,6 +89,9 @@ def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
         "to vehicle": (True,),
         "from vehicle": (True,),
     }
+    # its own broker admits only it, with a password made for the run (and left nowhere)
+    assert "(password protected, pid" in proc.stderr
+    assert not list((tmp_path / "run").rglob("broker-*"))
 
 
 def test_an_insecure_demo_flight_is_unsigned(tmp_path: Path) -> None:
@@ -100,6 +103,7 @@ def test_an_insecure_demo_flight_is_unsigned(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert ", signed" not in proc.stderr
     assert "keys made for this run" not in proc.stderr
+    assert "(anonymous, pid" in proc.stderr
     assert _signing_by_direction(tmp_path / "run" / "uav2.tlog") == {
         "to vehicle": (False,),
         "from vehicle": (False,),
