@@ -75,9 +75,22 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
     parser.add_argument("--speed", type=float, default=5.0, help="simulation speed factor K")
     parser.add_argument("--broker", help="use this broker (mqtt://host:port), else start amqtt")
+    parser.add_argument(
+        "--broker-passwords",
+        type=Path,
+        help='with --broker: JSON {"<sysid>": "<password>"}; tracker S logs in as user uav<S>'
+        " (the users of docs/mosquitto/)",
+    )
     parser.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-run-…)")
     parser.add_argument("--no-plot", action="store_true", help="skip trajectories.png")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="passed on to sitl-mock serve: override an autopilot parameter (repeatable)",
+    )
     parser.add_argument(
         "--signing-key-file",
         type=Path,
@@ -181,6 +194,25 @@ def _peer_keys(folder: Path | None, sysids: Sequence[int]) -> dict[int, list[str
     }
 
 
+def _given_broker_users(
+    path: Path | None, broker: str | None, sysids: Sequence[int]
+) -> dict[int, str] | None:
+    """``--broker-passwords``: every tracker's password on the given broker."""
+    if path is None:
+        return None
+    if broker is None:
+        raise ConfigError("sitl-mock run", "--broker-passwords", "needs --broker")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        users = {int(s): p for s, p in data.items() if isinstance(p, str)}
+    except (OSError, ValueError, AttributeError) as exc:
+        raise ConfigError(str(path), "", f"not a JSON table of sysid -> password: {exc}") from None
+    missing = [s for s in sysids if s not in users]
+    if missing:
+        raise ConfigError(str(path), str(missing[0]), "no password for this tracker")
+    return users
+
+
 def _broker_users(folder: Path, sysids: Sequence[int]) -> dict[int, str]:
     """Make the embedded broker's users for this run in ``folder``: each tracker's password.
 
@@ -211,6 +243,7 @@ def run(args: argparse.Namespace) -> int:
     if not 0 < args.speed <= 100:
         raise ConfigError("sitl-mock run", "--speed", f"must be in (0, 100], got {args.speed}")
     sysids = mission.pursuers.sysid_list()
+    given_users = _given_broker_users(args.broker_passwords, args.broker, sysids)
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     out: Path = args.out or Path("runs") / f"{mission.mission.name}-run-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
@@ -222,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.insecure:
             keys = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
         broker_url = args.broker
-        broker_users: dict[int, str] | None = None
+        broker_users = given_users
         if broker_url is None:
             if keys is not None:
                 broker_users = _broker_users(keys, sysids)
@@ -248,7 +281,7 @@ def run(args: argparse.Namespace) -> int:
             [
                 py, "-m", "sitl_mock", "serve", str(args.mission), "--speed", f"{args.speed:g}",
                 "--flavour", args.flavour, "--base-port", str(base), "--out", str(out / "mock"),
-                "--grace-s", "60", *signing,
+                "--grace-s", "60", *signing, *(f"--param={p}" for p in args.param),
             ],
             stdout=subprocess.PIPE,
         )  # fmt: skip

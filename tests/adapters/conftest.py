@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import os
 import shutil
+import subprocess
 from collections.abc import AsyncIterator
 from pathlib import Path
 from types import TracebackType
@@ -112,3 +113,35 @@ async def broker(request: pytest.FixtureRequest, tmp_path: Path) -> AsyncIterato
     else:
         async with MosquittoBroker(tmp_path) as mosquitto:
             yield mosquitto
+
+
+SHIPPED_BROKER = Path(__file__).resolve().parents[2] / "docs" / "mosquitto"
+
+
+def shipped_fleet_config(workdir: Path, sysids: tuple[int, ...]) -> tuple[int, str, dict[int, str]]:
+    """docs/mosquitto/'s config and ACL on a free port, a user uav<S> per sysid.
+
+    Returns:
+        The port, the config text and each user's password (``pw-uav<S>``).
+    """
+    tool = shutil.which("mosquitto_passwd")
+    if tool is None or shutil.which("mosquitto") is None:
+        pytest.skip("mosquitto / mosquitto_passwd are not installed")
+    passwords = workdir / "passwd"
+    users = {s: f"pw-uav{s}" for s in sysids}
+    for n, (s, password) in enumerate(users.items()):
+        create = ["-c"] if n == 0 else []
+        subprocess.run([tool, "-b", *create, str(passwords), f"uav{s}", password], check=True)
+    acl = workdir / "acl"
+    acl.write_text((SHIPPED_BROKER / "acl").read_text())
+    port = free_tcp_port()
+    config = (
+        (SHIPPED_BROKER / "mosquitto.conf")
+        .read_text()
+        .replace("listener 1883 0.0.0.0", f"listener {port} 127.0.0.1")
+        .replace("password_file passwd", f"password_file {passwords}")
+        .replace("acl_file acl", f"acl_file {acl}")
+    )
+    assert f"listener {port}" in config
+    assert str(acl) in config
+    return port, config + AS_ROOT, users

@@ -39,7 +39,7 @@ from companion.protocol.peer_wire import (
 from companion.protocol.topics import TopicKind
 from companion.protocol.vehicle_state import VelocityNED
 from sitl_mock.hostile import malformed_payloads
-from tests.adapters.conftest import AS_ROOT, LocalBroker, MosquittoBroker
+from tests.adapters.conftest import LocalBroker, MosquittoBroker, shipped_fleet_config
 
 pytestmark = pytest.mark.integration
 
@@ -444,34 +444,11 @@ def _state_payload(sysid: int, seq: int, epoch: int = 100) -> bytes:
     )
 
 
-SHIPPED_BROKER = Path(__file__).resolve().parents[2] / "docs" / "mosquitto"
-
-
 @pytest.fixture
 def fleet_broker(tmp_path: Path) -> tuple[int, str]:
     """docs/mosquitto/'s config and ACL on a free port, users uav2..uav4 (password pw-<user>)."""
-    tool = shutil.which("mosquitto_passwd")
-    if tool is None or shutil.which("mosquitto") is None:
-        pytest.skip("mosquitto / mosquitto_passwd are not installed")
-    passwords = tmp_path / "passwd"
-    for n, user in enumerate(("uav2", "uav3", "uav4")):
-        create = ["-c"] if n == 0 else []
-        subprocess.run([tool, "-b", *create, str(passwords), user, f"pw-{user}"], check=True)
-    acl = tmp_path / "acl"
-    acl.write_text((SHIPPED_BROKER / "acl").read_text())
-    from companion.adapters.broker import free_port
-
-    port = free_port()
-    config = (
-        (SHIPPED_BROKER / "mosquitto.conf")
-        .read_text()
-        .replace("listener 1883 0.0.0.0", f"listener {port} 127.0.0.1")
-        .replace("password_file passwd", f"password_file {passwords}")
-        .replace("acl_file acl", f"acl_file {acl}")
-    )
-    assert f"listener {port}" in config
-    assert str(acl) in config
-    return port, config + AS_ROOT
+    port, config, _ = shipped_fleet_config(tmp_path, (2, 3, 4))
+    return port, config
 
 
 @pytest.mark.asyncio
