@@ -9,6 +9,9 @@
 3. MQTT forgeries: a signed, verifying ``MqttBus`` receives forged well-formed payloads in a
    fleet member's subtree (unsigned, signed with another tracker's or an outsider's key, from
    outside the fleet, naming another sysid than the topic's), then one genuine message.
+4. A flight under a flood (``tools/bench_flood.py``, skipped with ``--flood-seconds 0``): a real
+   companion flying the mock while a flooder child floods its fleet's topics; setpoint rate and
+   gaps, loop lag and memory per kind of flood.
 
 For each it prints what came in and what was dropped, handler errors, the event loop's lag
 (a 10 ms sleeper's oversleep, p50/p99/max) and the growth of the process's resident memory. The
@@ -20,13 +23,10 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import random
-import resource
-import statistics
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,12 +39,17 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
 from companion.adapters.broker import EmbeddedBroker  # noqa: E402
+from companion.adapters.loop_health import LagProbe, rss_mb  # noqa: E402
 from companion.adapters.mavlink_link import MavlinkLink  # noqa: E402
 from companion.adapters.mqtt_bus import MqttBus  # noqa: E402
 from companion.adapters.setpoint_streamer import SetpointStreamer  # noqa: E402
 from companion.core.geometry import GlobalPosition, GridFrame, LocalNED  # noqa: E402
 from companion.protocol.peer_auth import Roster, sign  # noqa: E402
 from companion.protocol.setpoint import WaypointFollower  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "tools"))
+import bench_flood  # noqa: E402
+
 from sitl_mock.hostile import (  # noqa: E402
     malformed_payloads,
     mutated,
@@ -59,34 +64,6 @@ FRAME = GridFrame(cell_m=5.0, width=20, height=10, origin=GlobalPosition(47.0, 8
 BURST = 50
 
 # -- measuring ----------------------------------------------------------------------------------
-
-
-def rss_mb() -> float:
-    """Resident memory now (Linux /proc), else the peak (getrusage)."""
-    with contextlib.suppress(OSError):
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-@dataclass
-class LagProbe:
-    """Oversleep of a 10 ms sleeper: how long the loop was kept from running it."""
-
-    lags_ms: list[float] = field(default_factory=list)
-
-    async def run(self) -> None:
-        loop = asyncio.get_running_loop()
-        while True:
-            start = loop.time()
-            await asyncio.sleep(0.01)
-            self.lags_ms.append(max(0.0, (loop.time() - start - 0.01) * 1000))
-
-    def summary(self) -> tuple[float, float, float]:
-        ordered = sorted(self.lags_ms) or [0.0]
-        p99 = ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
-        return statistics.median(ordered), p99, ordered[-1]
 
 
 @dataclass
@@ -306,6 +283,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--payloads", type=int, default=2_400)
     parser.add_argument("--forgeries", type=int, default=2_000)
     parser.add_argument("--seed", type=int, default=20261212)
+    parser.add_argument(
+        "--flood-seconds",
+        type=float,
+        default=8.0,
+        help="length of each flood of tools/bench_flood.py (0: skip the flight under flood)",
+    )
     args = parser.parse_args(argv)
 
     async def both() -> list[Row]:
@@ -317,7 +300,15 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = asyncio.run(both())
     print(format_rows(rows))
-    return 0 if all(r.handler_errors == 0 and r.bad_setpoints == 0 for r in rows) else 1
+    ok = all(r.handler_errors == 0 and r.bad_setpoints == 0 for r in rows)
+    if args.flood_seconds > 0:
+        flood = asyncio.run(
+            bench_flood.all_kinds(list(bench_flood.KINDS), args.flood_seconds, 2000.0)
+        )
+        print()
+        print(bench_flood.format_rows(flood))
+        ok = ok and all(bench_flood.meets_goals(r) for r in flood)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
