@@ -1,4 +1,4 @@
-"""Whole-map distances and the clairvoyant capture bound."""
+"""Whole-map grid distances and the clairvoyant capture bound."""
 
 from __future__ import annotations
 
@@ -52,8 +52,37 @@ def test_clairvoyant_bound_on_open_field() -> None:
     # Target from cell 10 eastwards at 1 cell/step; tracker at cell 0 with twice the speed.
     track = [(10.5 + k, 2.5) for k in range(40)]
     bound = clairvoyant_bound_steps(grid, {2: (0, 2)}, {2: 2.0}, track, capture_radius_cells=1.0)
-    # Distance to the target's cell at step k is 10 + k cells; (10 + k - 1) / 2 <= k → k >= 9.
+    # The target is 10 + k cells away at step k; (10 + k - 1) / 2 <= k → k >= 9.
     assert bound == 9.0
+
+
+def test_the_bound_flies_around_a_corner_at_any_angle() -> None:
+    # Around cell (1, 1) from (0.5, 0.5) to (2.5, 2.5): sqrt(10) ≈ 3.162 flyable, where the old
+    # bound's 8-connected distance (4.0 / 1.0824 ≈ 3.696) was more than any flight needs.
+    grid = Grid(4, 4, [(1, 1)])
+    track = [(2.5, 2.5)] * 10
+    bound = clairvoyant_bound_steps(grid, {2: (0, 0)}, {2: 0.8}, track, capture_radius_cells=0.1)
+    # (sqrt(10) - 0.1) / 0.8 ≈ 3.83 → step 4; the old formula said (3.696 - 0.1) / 0.8 → step 5.
+    assert bound == 4.0
+
+
+def test_a_capture_across_a_thin_wall_counts() -> None:
+    # The target rests against the far side of a one-cell wall: a tracker at the near side is
+    # within the capture radius (Euclidean) after 2.5 cells, long before it could fly round.
+    grid = Grid(7, 6, [(3, 0), (3, 1), (3, 2)])
+    track = [(4.0, 1.5)] * 10
+    bound = clairvoyant_bound_steps(grid, {2: (0, 1)}, {2: 1.0}, track, capture_radius_cells=1.0)
+    assert bound == 3.0
+
+
+def test_a_fast_target_passing_a_slow_tracker_between_two_steps_counts() -> None:
+    # At 4 cells per step the target is 2.1 cells away at steps 1 and 2 but 0.7 away at t = 1.5,
+    # where a tracker at 0.2 cells per step can close the remaining 0.2: step 2 is possible.
+    grid = Grid(20, 6)
+    track = [(0.5 + 4.0 * k, 2.8) for k in range(5)]
+    bound = clairvoyant_bound_steps(grid, {2: (6, 3)}, {2: 0.2}, track, capture_radius_cells=0.5)
+    assert bound is not None
+    assert bound <= 2.0
 
 
 def test_clairvoyant_bound_none_when_unreachable() -> None:
