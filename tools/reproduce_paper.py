@@ -7,9 +7,11 @@ Fig. 5: final distance vs initial distance ``d`` and speed ratio ``a``, BT-OPP v
 Figs. 6-7: one tracker vs N trackers with VTB-T; capture step vs ``a`` and N.
 Beyond the paper: target-motion prediction and Hungarian slot assignment, on the Fig. 7 grid.
 
-Every configuration also gets the clairvoyant bound (the earliest step any tracker could be at the
-target, route known in advance) and the efficiency ratio capture step / bound. Writes
-``runs.csv`` (one row per run), PNG plots and ``summary.json`` to ``--out``.
+Every configuration also gets the clairvoyant bound (the earliest step any tracker could catch the
+target, route known in advance, flying shortest any-angle paths; ``companion.core.distance``) and
+the efficiency ratio capture step / bound. The summary's ``bound_check`` counts the captures
+that beat the bound (``violations``, which must be 0). Writes ``runs.csv`` (one row per run), PNG
+plots and ``summary.json`` to ``--out``.
 """
 
 from __future__ import annotations
@@ -259,7 +261,35 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "median_efficiency": _round(_median(r["efficiency"] for r in sel)),
             "runs": len(sel),
         }
+    summary["bound_check"] = bound_check(rows)
     return summary
+
+
+def bound_check(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Whether the clairvoyant bound held for every capture: it must, being a lower bound.
+
+    ``violations`` counts captured runs whose bound exceeds their capture step (efficiency < 1);
+    the first few are listed so a regression can be replayed.
+    """
+    caught = [r for r in rows if r["outcome"] == "caught"]
+    bounded = [r for r in caught if r["bound_steps"] not in (None, "")]
+    bad = [r for r in bounded if float(r["bound_steps"]) > float(r["caught_step"])]
+    efficiencies = [float(r["efficiency"]) for r in bounded if r["efficiency"] not in (None, "")]
+    config_keys = [f.name for f in Config.__dataclass_fields__.values()]
+    return {
+        "caught_runs": len(caught),
+        "caught_runs_with_bound": len(bounded),
+        "violations": len(bad),
+        "min_efficiency": _round(min(efficiencies)) if efficiencies else None,
+        "first_violations": [
+            {
+                **{k: r[k] for k in config_keys},
+                "caught_step": r["caught_step"],
+                "bound": r["bound_steps"],
+            }
+            for r in bad[:5]
+        ],
+    }
 
 
 def _round(value: float | None) -> float | None:
@@ -396,6 +426,12 @@ def main(argv: list[str] | None = None) -> int:
     summary = {"fig4": fig4, **summarise(rows), "quick": args.quick, "runs": len(rows)}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     print(json.dumps(summary, indent=1))
+    check = summary["bound_check"]
+    print(
+        f"bound check: {check['violations']} of {check['caught_runs_with_bound']} captures "
+        f"beat the clairvoyant bound (must be 0)",
+        file=sys.stderr,
+    )
     print(f"wrote {out / 'runs.csv'}, {', '.join(str(p) for p in plots)}", file=sys.stderr)
     return 0
 

@@ -163,6 +163,7 @@ class RunRecorder:
                 dict.fromkeys(self.sysids, speed),
                 route,
                 mission.mission.capture_radius_cells,
+                target_speed_cells_per_step=mission.target.speed_cells_per_step,
             )
         caught_step = self.caught_step
         efficiency = (caught_step / bound) if (caught_step is not None and bound) else None
