@@ -78,6 +78,7 @@ def _mission(name: str, **overrides: dict[str, object]) -> Mission:
 def _runs() -> list[tuple[str, Mission]]:
     return [
         ("open_field", _mission("open_field")),
+        ("three_areas", _mission("three_areas")),
         ("three_areas_3uav", _mission("three_areas_3uav")),
         (
             "three_areas_3uav-a1.5-seed2",
@@ -96,7 +97,28 @@ def _runs() -> list[tuple[str, Mission]]:
                 pursuers={"starts": ((45, 41),), "speed_ratio": 2.0},
             ),
         ),
+        # Any-angle flight (shortcut_paths) among the obstacles beat the old bound (max of the
+        # straight line and grid distance / 1.0824): caught at step 14 with old bound 15 (new
+        # bound 12), and caught at step 7 with old bound 8 (new bound 7: as early as possible).
+        _shortcut_run(seed=2, start=(50, 36), target=(57, 30), speed_ratio=1.5),
+        _shortcut_run(seed=6, start=(84, 24), target=(98, 30), speed_ratio=3.0),
     ]
+
+
+def _shortcut_run(
+    *, seed: int, start: tuple[int, int], target: tuple[int, int], speed_ratio: float
+) -> tuple[str, Mission]:
+    name = f"three_areas-shortcut-seed{seed}-a{speed_ratio:g}"
+    return name, _mission(
+        "three_areas",
+        mission={"seed": seed},
+        target={
+            "start": target,
+            "route": {"kind": "planned", "waypoints": (), "exit_y": target[1]},
+        },
+        pursuers={"starts": (start,), "speed_ratio": speed_ratio},
+        planners={"shortcut_paths": True},
+    )
 
 
 RUNS = _runs()
