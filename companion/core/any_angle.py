@@ -1,10 +1,12 @@
 """Shortest flyable distances among a grid's obstacles, at any angle.
 
-The flyable region of a map is the plane minus its blocked cells, each a closed unit square, and
-minus everything off the map. A vehicle flies straight segments and may touch an obstacle's edge
-or corner, but it cannot slip between two blocked cells that meet only at a corner (a *pinch*
-point): that is the simulator's collision rule (``sitl_mock.kinematics.first_blocked``), and any
-legal flight stays in this region. Shortest paths in it are polylines that bend only at convex
+The flyable region of a map is the plane minus the interiors of its blocked cells (unit squares)
+and of everything off the map, minus the *pinch* points where two blocked cells meet only at a
+corner: a path may touch an obstacle's edge or corner but not slip between two such cells. Every
+flight the simulator allows stays in this region (``sitl_mock.kinematics.first_blocked`` stops a
+vehicle entering a blocked cell, and passing exactly through a lattice point counts as touching
+all three cells beyond it; it even forbids some grazes allowed here, which only lowers the
+distances below). Shortest paths in the region are polylines that bend only at convex
 obstacle corners (lattice points with exactly one blocked cell among the four around them), and
 every bend is tangent to its obstacle; so Dijkstra over the visibility graph of those corners,
 with tangent edges only, gives the exact distances.
@@ -41,8 +43,9 @@ EPS_CELLS = 1e-9
 PINCH_EPS_CELLS = 1e-7
 #: A pinch point this close to an end of a segment (along its major axis) does not block it.
 PINCH_MARGIN_CELLS = 1e-6
-#: Segments tested per numpy batch: bounds the memory of the strip expansion.
-_BATCH = 100_000
+#: Segments tested per numpy batch: bounds the memory of the strip expansion (a segment makes one
+#: row of arrays per grid line it crosses along its minor axis).
+_BATCH = 20_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,8 +166,7 @@ class FlyableMap:
         # A line through a corner is tangent to its one blocked cell when it does not enter the
         # cell's open quadrant: dx * dy * sign <= 0, sign = +1 for a SW or NE cell, -1 otherwise.
         self._tangent_sign = np.where((sw | ne)[jj, ii], 1.0, -1.0)
-        self._edges: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None
-        self._edges = None
+        self._edges: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None = None
 
     # -- line of sight ------------------------------------------------------------------------
 

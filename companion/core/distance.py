@@ -13,6 +13,7 @@ import heapq
 import itertools
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -109,14 +110,15 @@ def clairvoyant_bound_steps(
     return None
 
 
+@dataclass(frozen=True, slots=True)
 class _EdgeNearTarget:
-    """An obstacle edge facing free space, its end points and the part of it within R."""
+    """An obstacle edge facing free space: its end points and the part of it within R, as
+    fractions of the way from ``end_a`` to ``end_b``."""
 
-    __slots__ = ("end_a", "end_b", "lam_hi", "lam_lo")
-
-    def __init__(self, end_a: Point, end_b: Point, lam_lo: float, lam_hi: float) -> None:
-        self.end_a, self.end_b = end_a, end_b
-        self.lam_lo, self.lam_hi = lam_lo, lam_hi
+    end_a: Point
+    end_b: Point
+    lam_lo: float
+    lam_hi: float
 
 
 def _edges_near(grid: Grid, point: Point, radius: float) -> list[_EdgeNearTarget]:
