@@ -209,14 +209,23 @@ class FlyableMap:
         """The corners' visibility graph in CSR form (offsets, neighbours, lengths), built once."""
         if self._edges is None:
             n = len(self.corners)
-            a, b = np.triu_indices(n, k=1)
-            d = self.corners[b] - self.corners[a]
-            prod = d[:, 0] * d[:, 1]
-            tangent = (self._tangent_sign[a] * prod <= 0) & (self._tangent_sign[b] * prod <= 0)
-            a, b = a[tangent], b[tangent]
-            ca, cb = self.corners[a], self.corners[b]
-            clear = self.segments_clear(ca[:, 0], ca[:, 1], cb[:, 0], cb[:, 1])
-            a, b = a[clear], b[clear]
+            xs, ys, sign = self.corners[:, 0], self.corners[:, 1], self._tangent_sign
+            kept_a: list[NDArray[np.int64]] = []
+            kept_b: list[NDArray[np.int64]] = []
+            # Pairs a < b, a block of rows at a time, so memory stays linear in n per block.
+            block = max(1, _BATCH // max(1, n))
+            for lo in range(0, n, block):
+                rows = np.arange(lo, min(n, lo + block))
+                prod = (xs[None, :] - xs[rows, None]) * (ys[None, :] - ys[rows, None])
+                tangent = (sign[rows, None] * prod <= 0) & (sign[None, :] * prod <= 0)
+                tangent &= np.arange(n)[None, :] > rows[:, None]
+                ia, ib = np.nonzero(tangent)
+                a, b = rows[ia], ib
+                clear = self.segments_clear(xs[a], ys[a], xs[b], ys[b])
+                kept_a.append(a[clear])
+                kept_b.append(b[clear])
+            a = np.concatenate(kept_a) if kept_a else np.zeros(0, dtype=np.int64)
+            b = np.concatenate(kept_b) if kept_b else np.zeros(0, dtype=np.int64)
             src = np.concatenate([a, b])
             dst = np.concatenate([b, a])
             order = np.argsort(src, kind="stable")
