@@ -86,10 +86,13 @@ def setpoint_times(tlog: Path, start_s: float, end_s: float) -> list[float]:
 
     log = mavutil.mavlink_connection(str(tlog), robust_parsing=True)
     times: list[float] = []
-    while (msg := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
-        t = float(msg._timestamp)
-        if start_s <= t <= end_s:
-            times.append(t)
+    try:
+        while (msg := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
+            t = float(msg._timestamp)
+            if start_s <= t <= end_s:
+                times.append(t)
+    finally:
+        log.close()
     return times
 
 
