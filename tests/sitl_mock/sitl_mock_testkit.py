@@ -11,6 +11,7 @@ from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 
+from companion.mavlink_facts import Flavour
 from companion.processes import free_udp_port as free_udp_port
 from sitl_mock.serve import ServeConfig, Server
 
@@ -168,3 +169,56 @@ class MavClient(asyncio.DatagramProtocol):
             "COMMAND_ACK", lambda m: m.command == command, timeout_s, since=since
         )
         return int(ack.result)
+
+
+#: MAVSDK-Python's examples (the ``examples/`` folder of mavlink/MAVSDK-Python) that the mock
+#: flies, as test_mock_mavsdk_examples.py (mavsdk 4) and test_mock_mavsdk_legacy.py (mavsdk<4)
+#: run them: at this speed, on the bundled mission ``single`` (sysid 1, PX4 SITL's home).
+MAVSDK_EXAMPLES_SPEED = 10.0
+MAVSDK_EXAMPLES = (
+    "takeoff_and_land",
+    "telemetry_takeoff_and_land",
+    "telemetry_flight_mode",
+    "telemetry_is_armed_is_in_air",
+    "all_params",
+    "firmware_version",
+    "offboard_position_ned",
+    "offboard_velocity_ned",
+    "offboard_position_velocity_ned",
+    "offboard_velocity_body",
+    "goto",
+    "mission",
+    "geofence",
+    "do_orbit",
+    "failure_injection",
+    "follow_me_example",
+    "transponder",
+)
+#: The examples that apply to ArduCopter, or have an ArduPilot equivalent.
+MAVSDK_ARDUPILOT_EXAMPLES = (
+    "takeoff_and_land",
+    "telemetry_takeoff_and_land",
+    "telemetry_flight_mode",
+    "telemetry_is_armed_is_in_air",
+    "all_params",
+    "firmware_version",
+    "offboard_velocity_ned",
+    "offboard_velocity_body",
+    "goto",
+    "mission",
+    "geofence",
+    "transponder",
+)
+
+
+def mavsdk_example_config(out_dir: Path, flavour: Flavour, port: int) -> ServeConfig:
+    """The mock a MAVSDK example flies: sysid 1 sending to ``port``, as PX4 SITL to 14540."""
+    return ServeConfig(
+        mission_path=MISSIONS / "single.toml",
+        speed=MAVSDK_EXAMPLES_SPEED,
+        flavour=flavour,
+        base_port=port,
+        out_dir=out_dir,
+        grace_s=0.2,
+        local_origin="home",  # as PX4's and ArduPilot's EKF put it: NED (0, 0, 0) is home
+    )

@@ -1,0 +1,184 @@
+"""The four offboard examples on the legacy API (see mavsdk_legacy_examples.py).
+
+Positions are checked where the vehicle holds still, or half-way through a phase against the
+simulated time flown (the mock's LOCAL_POSITION_NED is fresh when sent, but comes at most every
+0.1 wall seconds, which is ``speed`` times as much simulated time).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Awaitable
+
+from mavsdk_legacy_drone import Run, check, first, near, printing, until
+
+with warnings.catch_warnings():  # the rename notice, see mavsdk_legacy_drone
+    warnings.simplefilter("ignore", FutureWarning)
+    from mavsdk.offboard import PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
+    from mavsdk.telemetry import FlightMode, LandedState
+
+
+async def _offboard_start(r: Run, setpoint: Awaitable[None]) -> None:
+    """Connect, arm, one setpoint, start offboard: what every offboard example does first."""
+    await r.connected()
+    await r.healthy()
+    await r.drone.action.arm()
+    await setpoint
+    await r.drone.offboard.start()
+    check(await r.drone.offboard.is_active(), "offboard not active after start()")
+
+
+async def _ardupilot_start(r: Run, setpoint: Awaitable[None]) -> None:
+    """ArduCopter flies velocity targets only once the take-off's climb is over."""
+    await r.connected()
+    await r.drone.action.arm()
+    await r.drone.action.takeoff()
+    await until("take-off complete", r.drone.telemetry.landed_state(), LandedState.IN_AIR.__eq__)
+    await setpoint
+    await r.drone.offboard.start()
+
+
+def _stayed_offboard(modes: list[object]) -> None:
+    """Offboard from its first HEARTBEAT on (read in the background: one comes a wall second)."""
+    check(bool(modes) and modes[0] == FlightMode.OFFBOARD, f"not in offboard: {modes[:1]}")
+    check(set(modes) == {FlightMode.OFFBOARD}, f"left offboard: flight modes {modes}")
+
+
+async def _yaw_deg(r: Run) -> float:
+    return float((await first(r.drone.telemetry.attitude_euler())).yaw_deg)
+
+
+def _turned_deg(yaw_deg: float, from_deg: float) -> float:
+    return (yaw_deg - from_deg + 180.0) % 360.0 - 180.0
+
+
+async def offboard_position_ned(r: Run) -> None:
+    off = r.drone.offboard
+    await _offboard_start(r, off.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
+    async with printing(r.drone.telemetry.flight_mode()) as modes:
+        await _hold_position_ned(r, (0.0, 0.0, -5.0, 0.0), 10)
+        await _hold_position_ned(r, (5.0, 0.0, -5.0, 90.0), 10)
+        await _hold_position_ned(r, (5.0, 10.0, -5.0, 90.0), 15)
+    _stayed_offboard(modes)
+    await _hold_position_ned(r, (0.0, 10.0, 0.0, 180.0), 10)  # on the ground: may disarm
+    await off.stop()
+    await r.mode_becomes(FlightMode.HOLD)
+
+
+async def _hold_position_ned(
+    r: Run, setpoint: tuple[float, float, float, float], example_s: float
+) -> None:
+    north_m, east_m, down_m, yaw_deg = setpoint
+    await r.drone.offboard.set_position_ned(PositionNedYaw(*setpoint))
+    await r.sleep(example_s)
+    at = await r.ned()
+    for got, want, axis in zip(at, (north_m, east_m, -down_m), "NEU", strict=True):
+        near(got, want, 0.1, f"{axis} (m) at setpoint {setpoint[:3]}")
+    if down_m < 0:  # in the air: on the ground the mock, like PX4, holds the heading
+        near(_turned_deg(await _yaw_deg(r), yaw_deg), 0.0, 0.5, "yaw off the setpoint's")
+
+
+async def offboard_velocity_ned(r: Run) -> None:
+    off = r.drone.offboard
+    zero = VelocityNedYaw(0.0, 0.0, 0.0, 0.0)
+    if r.px4:
+        await _offboard_start(r, off.set_velocity_ned(zero))
+    else:
+        await _ardupilot_start(r, off.set_velocity_ned(zero))
+    async with printing(r.drone.telemetry.flight_mode()) as modes:
+        await _fly_velocity_ned(r)
+    _stayed_offboard(modes)
+    await off.stop()
+
+
+async def _fly_velocity_ned(r: Run) -> None:
+    off = r.drone.offboard
+    start = await r.ned()
+    await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -2.0, 0.0))
+    climb, _ = await r.midway(4, lambda: first(r.drone.telemetry.velocity_ned()))
+    near(climb.down_m_s, -2.0, 0.2, "climb rate (m/s down)")
+    await off.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 90.0))
+    north, flown_s = await r.midway(4, r.ned)
+    near(north[0] - start[0], 2.0 * flown_s, 0.5, f"north flown in {flown_s:.2f} s at 2 m/s (m)")
+    near(north[2] - start[2], 8.0, 0.5, "height climbed at 2 m/s for 4 s (m)")
+    for north_m_s, east_m_s, yaw_deg in ((-2.0, 0.0, 270.0), (0.0, -2.0, 90.0), (0.0, 2.0, 90.0)):
+        await off.set_velocity_ned(VelocityNedYaw(north_m_s, east_m_s, 0.0, yaw_deg))
+        await r.sleep(4)
+    await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 180.0))
+    await r.sleep(2)
+    # Each 4 s leg is a 0.4 s wall sleep at 10x, begun when a gRPC call reaches the mock: 10 ms
+    # late is 0.2 m at 2 m/s.
+    back = await r.ned()
+    away_m = math.dist(back[:2], start[:2])
+    check(away_m < 2.0, f"back {away_m:.2f} m from where the climb began, not within 2 m")
+    await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 1.0, 0.0))
+    await r.sleep(4)
+
+
+async def offboard_position_velocity_ned(r: Run) -> None:
+    off = r.drone.offboard
+    await _offboard_start(r, off.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
+    async with printing(r.drone.telemetry.position_velocity_ned()) as odometry:
+        await off.set_position_velocity_ned(
+            PositionNedYaw(0.0, 0.0, -10.0, 0.0), VelocityNedYaw(0.0, 0.0, -1.0, 0.0)
+        )
+        await r.sleep(10)
+        near((await r.ned())[2], 10.0, 0.1, "height (m) at the first setpoint")
+        await off.set_position_velocity_ned(
+            PositionNedYaw(50.0, 0.0, -10.0, 0.0), VelocityNedYaw(1.0, 0.0, 0.0, 0.0)
+        )
+        await r.sleep(20)
+        north_m, east_m, _ = await r.ned()
+        near(north_m, 50.0, 0.1, "north (m) at the second setpoint")
+        near(east_m, 0.0, 0.1, "east (m) at the second setpoint")
+        await r.drone.action.land()
+        await off.stop()
+    check(bool(odometry), "print_z_velocity printed nothing")
+    # As on PX4: stop() switches to Hold, which ends the landing just begun.
+    await r.mode_becomes(FlightMode.HOLD)
+    check(await first(r.drone.telemetry.in_air()), "landed although Hold ended the landing")
+
+
+async def offboard_velocity_body(r: Run) -> None:
+    off = r.drone.offboard
+    zero = VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)
+    if r.px4:
+        await _offboard_start(r, off.set_velocity_body(zero))
+    else:
+        await _ardupilot_start(r, off.set_velocity_body(zero))
+    async with printing(r.drone.telemetry.flight_mode()) as modes:
+        await _fly_velocity_body(r)
+    _stayed_offboard(modes)
+    await off.stop()
+
+
+async def _fly_velocity_body(r: Run) -> None:
+    off = r.drone.offboard
+    zero = VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)
+    start, start_yaw_deg = await r.ned(), await _yaw_deg(r)
+    await off.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, -1.0, 60.0))
+    await r.sleep(5)
+    await off.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, -60.0))
+    await r.sleep(5)
+    await off.set_velocity_body(zero)
+    await r.sleep(2)
+    centre = await r.ned()
+    near(centre[2] - start[2], 5.0, 0.5, "height climbed at 1 m/s for 5 s (m)")
+    # A turn's length in simulated time is the wall sleep's jitter times ``speed``: 10 ms at
+    # 60 deg/s and 10x is 6 degrees.
+    turned_deg = _turned_deg(await _yaw_deg(r), start_yaw_deg)
+    near(turned_deg, 0.0, 15.0, "yaw after turning +300° and -300°")
+    # 5 m/s turning at 30 deg/s is a circle of 9.5 m radius; 15 s is 450°, a chord of 13.5 m.
+    await off.set_velocity_body(VelocityBodyYawspeed(5.0, 0.0, 0.0, 30.0))
+    await r.sleep(15)
+    await off.set_velocity_body(zero)
+    await r.sleep(5)
+    away = await r.ned()
+    near(math.dist(away[:2], centre[:2]), 13.5, 2.0, "chord flown forward (m)")
+    await off.set_velocity_body(VelocityBodyYawspeed(0.0, -5.0, 0.0, 30.0))
+    await r.sleep(15)
+    await off.set_velocity_body(zero)
+    await r.sleep(8)
+    back = await r.ned()
+    near(math.dist(back[:2], away[:2]), 13.5, 2.0, "chord flown to the left (m)")
