@@ -173,9 +173,11 @@ class Run:
         )
 
     async def landed_and_disarmed(self, timeout_s: float = 10.0) -> None:
+        """Both read at once: each comes about once a wall second (EXTENDED_SYS_STATE, HEARTBEAT)."""
         tel = self.drone.telemetry
-        await until("landed", tel.in_air(), lambda in_air: not in_air, timeout_s)
-        await until("disarmed", tel.armed(), lambda armed: not armed, timeout_s)
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(until("landed", tel.in_air(), lambda in_air: not in_air, timeout_s))
+            tg.create_task(until("disarmed", tel.armed(), lambda armed: not armed, timeout_s))
 
     async def mode_becomes(self, mode: Any, timeout_s: float = 10.0) -> None:
         await until(
