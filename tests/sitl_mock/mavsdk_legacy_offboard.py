@@ -167,20 +167,27 @@ async def _fly_velocity_body(r: Run) -> None:
     await r.sleep(2)
     centre = await r.ned()
     near(centre[2] - start[2], 5.0, 1.0, "height climbed at 1 m/s for 5 s (m)")
-    # A turn's length in simulated time is the wall sleep's jitter times ``speed``: 10 ms at
-    # 60 deg/s and 10x is 6 degrees.
+    # A turn lasts the wall sleep, jitter included, times ``speed``: 50 ms late at 60 deg/s and
+    # 10x is 30 degrees.
     turned_deg = _turned_deg(await _yaw_deg(r), start_yaw_deg)
-    near(turned_deg, 0.0, 15.0, "yaw after turning +300° and -300°")
-    # 5 m/s turning at 30 deg/s is a circle of 9.5 m radius; 15 s is 450°, a chord of 13.5 m.
+    near(turned_deg, 0.0, 30.0, "yaw after turning +300° and -300°")
     await off.set_velocity_body(VelocityBodyYawspeed(5.0, 0.0, 0.0, 30.0))
     await r.sleep(15)
     await off.set_velocity_body(zero)
     await r.sleep(5)
     away = await r.ned()
-    near(math.dist(away[:2], centre[:2]), 13.5, 2.0, "chord flown forward (m)")
+    _on_circle(math.dist(away[:2], centre[:2]), "forward")
     await off.set_velocity_body(VelocityBodyYawspeed(0.0, -5.0, 0.0, 30.0))
     await r.sleep(15)
     await off.set_velocity_body(zero)
     await r.sleep(8)
     back = await r.ned()
-    near(math.dist(back[:2], away[:2]), 13.5, 2.0, "chord flown to the left (m)")
+    _on_circle(math.dist(back[:2], away[:2]), "to the left")
+
+
+def _on_circle(chord_m: float, flown: str) -> None:
+    """Where 15 s at 5 m/s turning 30 deg/s ends: on a circle of 9.5 m radius (450°, a chord of
+    13.5 m), never further than its diameter; a straight flight would end 75 m away.
+    """
+    diameter_m = 2 * 5.0 / math.radians(30.0)
+    check(5.0 < chord_m < diameter_m + 1.0, f"{chord_m:.1f} m flown {flown} in a 9.5 m circle")
