@@ -97,7 +97,8 @@ async def telemetry_takeoff_and_land(r: Run) -> None:
         await d.action.land()
         await within("landed", termination)
     check(FlightMode.LAND in modes, f"never in LAND (flight modes seen: {set(modes)})")
-    check(max(round(p.relative_altitude_m) for p in altitudes) == 10, "never printed altitude 10")
+    printed = {round(p.relative_altitude_m) for p in altitudes}
+    check(10 in printed, f"never printed altitude 10, only {sorted(printed)}")
     await r.landed_and_disarmed()
 
 
@@ -111,12 +112,12 @@ async def telemetry_flight_mode(r: Run) -> None:
 async def telemetry_is_armed_is_in_air(r: Run) -> None:
     telemetry = r.drone.telemetry
     async with printing(telemetry.armed()) as armed, printing(telemetry.in_air()) as in_air:
-        await poll("both printed", lambda: _true(armed and in_air))
+
+        async def printed() -> bool:
+            return bool(armed and in_air)
+
+        await poll("is_armed and is_in_air printed", printed)
     check(armed[0] is False and in_air[0] is False, f"armed {armed[0]}, in air {in_air[0]}")
-
-
-async def _true(value: object) -> bool:
-    return bool(value)
 
 
 async def all_params(r: Run) -> None:

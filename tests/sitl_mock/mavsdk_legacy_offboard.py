@@ -19,6 +19,11 @@ with warnings.catch_warnings():  # the rename notice, see mavsdk_legacy_drone
     from mavsdk.telemetry import FlightMode, LandedState
 
 
+#: How far off a quantity that grows with a phase's length may be: at 10x a 4 s phase is a 0.4 s
+#: wall sleep, which 50 ms late makes an eighth longer and a mock clock at 9x a tenth shorter.
+TIMED_TOLERANCE = 0.25
+
+
 async def _offboard_start(r: Run, setpoint: Awaitable[None]) -> None:
     """Connect, arm, one setpoint, start offboard: what every offboard example does first."""
     await r.connected()
@@ -103,17 +108,17 @@ async def _fly_velocity_ned(r: Run) -> None:
     # How far depends on how fast the mock's clock ran meanwhile; 2 s at 2 m/s is 4 m.
     north_m = north[0] - start[0]
     check(north_m > 2.0, f"{north_m:.2f} m north after {flown_s:.1f} s of 2 m/s north")
-    near(north[2] - start[2], 8.0, 1.0, "height climbed at 2 m/s for 4 s (m)")
+    near(north[2] - start[2], 8.0, TIMED_TOLERANCE * 8.0, "height climbed at 2 m/s for 4 s (m)")
     for north_m_s, east_m_s, yaw_deg in ((-2.0, 0.0, 270.0), (0.0, -2.0, 90.0), (0.0, 2.0, 90.0)):
         await off.set_velocity_ned(VelocityNedYaw(north_m_s, east_m_s, 0.0, yaw_deg))
         await r.sleep(4)
     await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 180.0))
     await r.sleep(2)
-    # Each 4 s leg is a 0.4 s wall sleep at 10x, begun when a gRPC call reaches the mock: 10 ms
-    # late is 0.2 m at 2 m/s (the climb's 1 m tolerance too).
+    # Four 8 m legs that cancel out (each begun when a gRPC call reaches the mock).
     back = await r.ned()
     away_m = math.dist(back[:2], start[:2])
-    check(away_m < 2.0, f"back {away_m:.2f} m from where the climb began, not within 2 m")
+    limit_m = TIMED_TOLERANCE * 8.0 * 2
+    check(away_m < limit_m, f"back {away_m:.2f} m from where the climb began, not {limit_m} m")
     await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 1.0, 0.0))
     await r.sleep(4)
 
@@ -160,34 +165,32 @@ async def _fly_velocity_body(r: Run) -> None:
     zero = VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)
     start, start_yaw_deg = await r.ned(), await _yaw_deg(r)
     await off.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, -1.0, 60.0))
-    await r.sleep(5)
+    yaw_deg, turned_s = await r.midway(5, lambda: _yaw_deg(r))
+    turned_deg = _turned_deg(yaw_deg, start_yaw_deg)  # 150 to 210° at 60 deg/s: ±180° wrapped
+    check(abs(turned_deg) > 60.0, f"turned {turned_deg:.0f}° in {turned_s:.1f} s at 60 deg/s")
     await off.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, -60.0))
     await r.sleep(5)
     await off.set_velocity_body(zero)
     await r.sleep(2)
     centre = await r.ned()
-    near(centre[2] - start[2], 5.0, 1.0, "height climbed at 1 m/s for 5 s (m)")
-    # A turn lasts the wall sleep, jitter included, times ``speed``: 50 ms late at 60 deg/s and
-    # 10x is 30 degrees.
-    turned_deg = _turned_deg(await _yaw_deg(r), start_yaw_deg)
-    near(turned_deg, 0.0, 30.0, "yaw after turning +300° and -300°")
+    near(centre[2] - start[2], 5.0, TIMED_TOLERANCE * 5.0, "height climbed at 1 m/s for 5 s (m)")
     await off.set_velocity_body(VelocityBodyYawspeed(5.0, 0.0, 0.0, 30.0))
-    await r.sleep(15)
+    halfway, _ = await r.midway(15, r.ned)
+    _half_circle(math.dist(halfway[:2], centre[:2]), "forward")
     await off.set_velocity_body(zero)
     await r.sleep(5)
     away = await r.ned()
-    _on_circle(math.dist(away[:2], centre[:2]), "forward")
     await off.set_velocity_body(VelocityBodyYawspeed(0.0, -5.0, 0.0, 30.0))
-    await r.sleep(15)
+    halfway, _ = await r.midway(15, r.ned)
+    _half_circle(math.dist(halfway[:2], away[:2]), "to the left")
     await off.set_velocity_body(zero)
     await r.sleep(8)
-    back = await r.ned()
-    _on_circle(math.dist(back[:2], away[:2]), "to the left")
 
 
-def _on_circle(chord_m: float, flown: str) -> None:
-    """Where 15 s at 5 m/s turning 30 deg/s ends: on a circle of 9.5 m radius (450°, a chord of
-    13.5 m), never further than its diameter; a straight flight would end 75 m away.
+def _half_circle(chord_m: float, flown: str) -> None:
+    """5 m/s turning at 30 deg/s is a circle of 9.5 m radius: 7.5 to 8.5 s of it (225 to 255°,
+    as ``midway`` reads it) ends 15 to 18 m away, never further than the diameter, where a
+    straight flight would be 40 m away.
     """
     diameter_m = 2 * 5.0 / math.radians(30.0)
-    check(5.0 < chord_m < diameter_m + 1.0, f"{chord_m:.1f} m flown {flown} in a 9.5 m circle")
+    check(12.0 < chord_m < diameter_m + 1.0, f"{chord_m:.1f} m flown {flown} in a 9.5 m circle")

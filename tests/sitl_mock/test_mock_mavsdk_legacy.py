@@ -62,13 +62,11 @@ AUTOPILOT_PARAMS = {
     Flavour.ARDUPILOT: (("GUID_TIMEOUT", 10.0),),
 }
 
+FLIGHTS: list[tuple[Flavour, str]] = [(Flavour.PX4, name) for name in MAVSDK_EXAMPLES] + [
+    (Flavour.ARDUPILOT, name) for name in MAVSDK_ARDUPILOT_EXAMPLES
+]
 #: The longest examples (10 to 15 s each) start first, so the short ones fill the lanes at the end.
 LONGEST = ("do_orbit", "offboard_position_ned", "offboard_velocity_body", "mission")
-FLIGHTS: list[tuple[Flavour, str]] = sorted(
-    [(Flavour.PX4, name) for name in MAVSDK_EXAMPLES]
-    + [(Flavour.ARDUPILOT, name) for name in MAVSDK_ARDUPILOT_EXAMPLES],
-    key=lambda flight: flight[1] not in LONGEST,
-)
 CASES = [pytest.param(flavour, name, id=f"{flavour}-{name}") for flavour, name in FLIGHTS]
 
 
@@ -139,6 +137,7 @@ async def _fly(flavour: Flavour, example: str, out_dir: Path, lanes: asyncio.Sem
 
 async def _fly_all(cases: list[tuple[Flavour, str]], out_dir: Path) -> dict[str, Outcome]:
     lanes = asyncio.Semaphore(LANES)
+    cases = sorted(cases, key=lambda case: case[1] not in LONGEST)
     async with asyncio.TaskGroup() as tg:
         tasks = {
             f"{flavour}-{example}": tg.create_task(
