@@ -1,7 +1,8 @@
 """The lockstep simulator: the world and one ``Pursuer`` per tracker, in one process.
 
-Each step: every tracker senses (72 rays against the true map), the trackers share what they
-sensed (as they would over MQTT's ``map/obstacles``), each ``Pursuer.tick`` decides on the
+Each step: every tracker senses (72 rays against the true map), the trackers share the obstacles
+they sensed (as they would over MQTT's ``map/obstacles``) and each keeps the cells its own rays
+saw free (as a live companion does), each ``Pursuer.tick`` decides on the
 positions at the start of the step, then the world advances one tick. Planning compute is charged
 as a deterministic expansion budget per tick (``planners.expansions_per_tick``); a planner that
 has not finished keeps its vehicle on the previous path. Same mission and seed → the same
@@ -28,7 +29,7 @@ from companion.core.outcome import Outcome
 from companion.core.pursuer import Pursuer
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings
-from companion.core.sensing import cells_from_rays
+from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.core.vtbt import VtAssignment
 from sitl_mock.world import World
 
@@ -84,6 +85,7 @@ def run_lockstep(
     pursuers = {s: Pursuer(mission, s, maps=world.maps) for s in sysids}
     width, height = mission.map.width, mission.map.height
     tick_s = mission.mission.tick_s
+    sensor_range = mission.pursuers.sensor_range_cells
     max_steps = mission.mission.max_steps
 
     recorder = RunRecorder(mission, sysids, mode="lockstep")
@@ -107,12 +109,17 @@ def run_lockstep(
     while step < max_steps:
         # Sense, then share: every tracker learns what any tracker saw (map/obstacles).
         sensed_now: set[Cell] = set()
+        seen_free: dict[int, tuple[Cell, ...]] = {}
         for s in sysids:
             v = world.vehicles[s]
             if v.crashed:
                 continue
             distances = world.obstacle_distances(s)
             sensed_now |= cells_from_rays(v.x, v.y, distances, width=width, height=height)
+            free = free_cells_from_rays(
+                v.x, v.y, distances, sensor_range, width=width, height=height
+            )
+            seen_free[s] = tuple(sorted(free))
         new_cells = tuple(sorted(sensed_now - sensed_all))
         sensed_all |= sensed_now
 
@@ -143,6 +150,7 @@ def run_lockstep(
                 peers=tuple(p for q, p in peers_all.items() if q != s),
                 sensed_cells=new_cells,
                 vt_assignment=assignment,
+                free_cells=seen_free[s],
             )
             decision = pursuers[s].tick(observation)
             decisions[s] = decision

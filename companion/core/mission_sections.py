@@ -21,6 +21,8 @@ FIRST_DEFAULT_SYSID = 2
 AreaKind = Literal["open", "known", "unknown"]
 PlannerName = Literal["astar", "mtdstar", "iara", "straight"]
 Method = Literal["bt-opp", "opp"]
+#: How a planned path is flown (``companion.core.path_following``).
+PathFollowing = Literal["any_angle", "cell_centres"]
 
 
 class FrozenModel(BaseModel):
@@ -146,7 +148,7 @@ class PlannersSection(FrozenModel):
     wall_budget_s: Annotated[float, _float(hi=10.0, gt=0.0)] = 0.2
     iara_epsilon_start: Annotated[float, _float(1.0, 10.0)] = 2.0
     iara_epsilon_step: Annotated[float, _float(hi=10.0, gt=0.0)] = 0.5
-    #: Beyond the paper: fly every planner's path with line-of-sight shortcuts. Off, a grid path
-    #: is flown cell centre to cell centre, as the paper's planners do; Straight's line always
-    #: is flown straight.
-    shortcut_paths: StrictBool = False
+    #: ``any_angle``: every planner's path is flown with line-of-sight shortcuts through cells
+    #: the tracker knows to be free; ``cell_centres``: a grid planner's path is flown cell centre
+    #: to cell centre, as the paper's planners move (Straight's line is flown straight in both).
+    path_following: PathFollowing = "any_angle"

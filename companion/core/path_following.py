@@ -3,20 +3,39 @@
 A planner's path is a chain of cells; vehicles fly straight between waypoints. ``PathFollower``
 remembers the last complete path so that a tick whose planner has not finished (or failed, or
 lost the target) keeps flying it, cut before any move the belief no longer allows, and turns a
-path into the next few waypoints, with line-of-sight shortcuts where they are allowed.
+path into the next few waypoints.
+
+How a path is flown (``planners.path_following``):
+
+* ``any_angle`` (default): from the current point, jump to the furthest of the next path cells
+  whose centre is in sight, and repeat. In sight means that every cell within
+  ``SHORTCUT_CLEARANCE_CELLS`` of the segment is *known* free (``companion.core.known_free``):
+  the belief's unsensed cells are free for planning, never for cutting a corner through them.
+  With nothing in sight the next cell centre is flown to, as a cell-by-cell flight would, but
+  only when that move, too, touches known-free cells alone: any-angle flight never enters a
+  cell its tracker has not seen (or been told is) free. Where its knowledge ends it stops, and
+  with no move left it waits in its own cell's centre, from where its sensor sees the next
+  cells.
+* ``cell_centres``: a grid planner's path is flown cell centre to cell centre (the paper's
+  planners move on the grid), whether or not its tracker has seen those cells. Straight's line
+  stands for a straight segment, so it is flown with the same shortcuts in both modes.
 """
 
 from __future__ import annotations
 
 import math
+from typing import get_args
 
 from companion.core.geometry import Point, cell_centre
 from companion.core.grid import Cell, Grid
-from companion.core.line_of_sight import shortcut
+from companion.core.known_free import KnownFree
+from companion.core.mission_sections import PathFollowing
 
-__all__ = ["PathFollower", "hold_point"]
+__all__ = ["PATH_FOLLOWING_MODES", "PathFollower", "hold_point"]
 
-#: How far ahead (in path cells) a shortcut may look, when shortcuts are allowed.
+PATH_FOLLOWING_MODES: tuple[PathFollowing, ...] = get_args(PathFollowing)
+
+#: How far ahead (in path cells) a shortcut may look.
 _SHORTCUT_LOOKAHEAD_CELLS = 40
 #: The waypoints returned cover at least this many cells of travel (the next tick replans).
 _MIN_HORIZON_CELLS = 4.0
@@ -29,11 +48,28 @@ class PathFollower:
 
     Args:
         belief: the pursuer's belief grid (shared, updated by sensing).
+        known_free: the pursuer's known-free record over that belief.
         speed_cells_per_step: the vehicle's speed, which sets how far ahead waypoints reach.
+        mode: ``"any_angle"`` or ``"cell_centres"`` (module docstring).
+
+    Raises:
+        ValueError: an unknown mode.
     """
 
-    def __init__(self, belief: Grid, speed_cells_per_step: float) -> None:
+    def __init__(
+        self,
+        belief: Grid,
+        known_free: KnownFree,
+        speed_cells_per_step: float,
+        mode: PathFollowing = "any_angle",
+    ) -> None:
+        if mode not in PATH_FOLLOWING_MODES:
+            raise ValueError(
+                f"unknown path following {mode!r}, expected one of {PATH_FOLLOWING_MODES}"
+            )
         self._belief = belief
+        self._known_free = known_free
+        self.mode = mode
         self._horizon_cells = max(_MIN_HORIZON_CELLS, _HORIZON_STEPS * speed_cells_per_step)
         self._last_path: tuple[Cell, ...] = ()
 
@@ -59,33 +95,59 @@ class PathFollower:
         return tuple(rest) if len(rest) > 1 else ()
 
     def waypoints(
-        self, path: tuple[Cell, ...], own_cell: Cell, own: Point, *, shortcut_allowed: bool
+        self, path: tuple[Cell, ...], own_cell: Cell, own: Point, *, straight_line: bool
     ) -> tuple[Point, ...]:
-        """The polyline to fly: path cell centres, optionally with line-of-sight shortcuts.
+        """The polyline to fly along ``path``: its next few ticks of travel.
 
-        Vehicles fly straight between waypoints. Straight's cell line stands for a straight
-        segment, so it is flown as one (the shortcuts, on the belief grid, never cut a known or
-        sensed obstacle); a grid planner's path is flown cell centre to cell centre, as in the
-        paper, unless ``planners.shortcut_paths`` is on. Only the first few ticks of travel are
-        returned: the next tick replans anyway.
+        Args:
+            path: the path, starting at the cell planned from.
+            own_cell: the cell the vehicle is in.
+            own: the vehicle's position.
+            straight_line: the path is Straight's line (shortcuts in every mode).
+
+        Only the first few ticks of travel are returned: the next tick replans anyway.
         """
-        lookahead = _SHORTCUT_LOOKAHEAD_CELLS if shortcut_allowed else 0
-        if path[0] == own_cell:
-            points = shortcut(self._belief, own, path, lookahead)
-        else:  # displaced off the path's start (e.g. own cell blocked): go there first
-            first = cell_centre(path[0])
-            points = [first, *shortcut(self._belief, first, path, lookahead)]
-        if not points:  # already in the goal cell: settle on its centre
-            return (cell_centre(path[-1]),)
+        any_angle = self.mode == "any_angle"
+        lookahead = _SHORTCUT_LOOKAHEAD_CELLS if straight_line or any_angle else 0
+        known = self._known_free
+        centres = [cell_centre(c) for c in path[1:]]
         out: list[Point] = []
-        here, flown = own, 0.0
-        for point in points:
+        here = own
+        if path[0] != own_cell:  # displaced off the path's start (e.g. own cell blocked)
+            here = cell_centre(path[0])
+            out.append(here)
+        if not centres:  # already in the goal cell: settle on its centre
+            return (out[0],) if out else (cell_centre(path[-1]),)
+        flown = math.hypot(here[0] - own[0], here[1] - own[1])
+        i = 0
+        while i < len(centres) and flown < self._horizon_cells:
+            best = self._furthest_in_sight(here, path, centres, i, lookahead)
+            if best is None:
+                # the next centre, a legal move on the belief; any-angle flight takes it only
+                # through cells known free, and otherwise stops where its knowledge ends
+                if any_angle and not known.corridor_clear(here, centres[i], 0.0):
+                    break
+                best = i
+            point = centres[best]
             out.append(point)
             flown += math.hypot(point[0] - here[0], point[1] - here[1])
             here = point
-            if flown >= self._horizon_cells:
-                break
+            i = best + 1
+        if not out:  # the next move enters a cell not seen yet: wait in the own cell's centre
+            return (cell_centre(own_cell),)
         return tuple(out)
+
+    def _furthest_in_sight(
+        self, here: Point, path: tuple[Cell, ...], centres: list[Point], i: int, lookahead: int
+    ) -> int | None:
+        """Index of the furthest centre after ``i`` (up to ``lookahead`` on) in sight of
+        ``here``, None when none is."""
+        known = self._known_free
+        for j in range(min(len(centres) - 1, i + lookahead), i, -1):
+            # a centre in a cell not known free cannot be in sight: skip the corridor test
+            if known.is_known_free(path[j + 1]) and known.corridor_clear(here, centres[j]):
+                return j
+        return None
 
 
 def hold_point(x: float, y: float, width: int, height: int) -> Point:

@@ -6,16 +6,20 @@ live companion call exactly this, once per step. A tick:
 1. adds the sensed obstacle cells to the belief grid, clears the peers' reported cells its own
    sensor saw free, adds the reported cells that pass ``companion.core.hearsay``'s rules, and
    queues the cells that changed for *every* planner slot (a planner that is not ticked now
-   still learns of them later);
+   still learns of them later); the cells its own sensor saw free join its known-free record
+   (``companion.core.known_free``), blocked ones leave it;
 2. writes the observation and the start cell to the blackboard and ticks the behaviour tree
    (BT-OPP, paper Fig. 2, or the OPP baseline) once; its get-target-position action asks the
    pursuer's ``GoalSelector`` for the goal: the target itself, or a VTB-T virtual target;
 3. turns the tree's outcome into a decision: the new path when a planner finished, else the
-   rest of the previous path (planner unfinished or failed, target lost), else hold. A belief
-   with no free cell at all is no error: the planners answer no_path and the tracker holds.
+   rest of the previous path (planner unfinished or failed, target lost), else hold, flown as
+   ``planners.path_following`` says (``companion.core.path_following``). A belief with no free
+   cell at all is no error: the planners answer no_path and the tracker holds.
 
-The belief of BT-OPP starts from the known-area obstacles the mission gives a real drone; the
-OPP baseline (paper §5.1) starts with no map at all, every cell free until sensed.
+The belief of BT-OPP starts from the known-area obstacles the mission gives a real drone, and
+its known-free record from the open and known areas' free cells; the OPP baseline (paper §5.1)
+starts with no map at all, every cell free until sensed, and knows no cell free until it sees
+it.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from companion.core.decision import (
 from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
 from companion.core.hearsay import HearsayLedger
+from companion.core.known_free import KnownFree
 from companion.core.mission import AreaKind, Mission
 from companion.core.mission_maps import MissionMaps, area_kinds, build_maps
 from companion.core.observation import Observation
@@ -115,8 +120,17 @@ class Pursuer:
         self.belief = Grid.from_array(known) if self.method == "bt-opp" else Grid(width, height)
         self.hearsay = HearsayLedger(self.belief)
         self.goals = GoalSelector(mission, sysid, self.belief)
+        if self.method == "bt-opp":
+            prior_areas = np.array([kind != "unknown" for kind in self._area_kinds], dtype=bool)
+            prior_free: NDArray[np.bool_] | None = prior_areas[np.newaxis, :] & ~known
+        else:
+            prior_free = None
+        self.known_free = KnownFree(self.belief, prior_free)
         self._follower = PathFollower(
-            self.belief, mission.pursuers.speed_ratio * mission.target.speed_cells_per_step
+            self.belief,
+            self.known_free,
+            mission.pursuers.speed_ratio * mission.target.speed_cells_per_step,
+            mission.planners.path_following,
         )
 
         planners = mission.planners
@@ -229,10 +243,7 @@ class Pursuer:
                 last is not None and last.planner == "straight" and path_from is PathFrom.NEW
             )
             waypoints = self._follower.waypoints(
-                path,
-                own_cell,
-                (own.x, own.y),
-                shortcut_allowed=straight_line or self.mission.planners.shortcut_paths,
+                path, own_cell, (own.x, own.y), straight_line=straight_line
             )
         else:
             path = (own_cell,) if self.belief.in_bounds(own_cell) else (start,)
@@ -274,8 +285,10 @@ class Pursuer:
         sensed = [c for c in observation.sensed_cells if belief.in_bounds(c)]
         changed = belief.apply_sensed(sensed)
         hearsay.own_blocked(sensed)
+        self.known_free.forget(sensed)
         if observation.free_cells:
             changed += hearsay.own_free(observation.free_cells)
+            self.known_free.mark_seen_free(observation.free_cells)
         start = find_free_cell(belief, own_cell)
         if observation.reported_cells and start is not None:
             target = observation.target
