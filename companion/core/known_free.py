@@ -108,18 +108,17 @@ class KnownFree:
     ) -> bool:
         """Whether every cell within ``clearance_cells`` of the closed segment a–b is known free.
 
-        Conservative: the corridor tested is the segment swept by a square of half-side
-        ``clearance_cells`` (which holds the round one), and a cell counts when its closed
-        square touches it. Column by column, the cells are those meeting the y-range of the
-        segment's points whose x lies within the clearance of the column.
+        A cell counts when its closed square comes within the clearance (touching it at an edge
+        or a corner counts). Column by column, the candidates are the cells meeting the y-range
+        of the segment's points whose x lies within the clearance of the column (the segment
+        swept by a square, which holds the round corridor); a candidate not known free is then
+        measured exactly, so only cells really within the clearance refuse the segment.
         """
         (x0, y0), (x1, y1) = (a, b) if a[0] <= b[0] else (b, a)
         c = clearance_cells + _TOUCH_CELLS
         belief, free = self._belief, self._free
         blocked, stride = belief.blocked, belief.stride
         first_col, last_col = math.floor(x0 - c), math.floor(x1 + c)
-        if first_col < 0 or last_col >= belief.width:
-            return False
         dx, dy = x1 - x0, y1 - y0
         for cx in range(first_col, last_col + 1):
             if dx <= 1e-12:
@@ -130,12 +129,56 @@ class KnownFree:
                 ya = y0 + (xa - x0) * dy / dx
                 yb = y0 + (xb - x0) * dy / dx
                 lo, hi = min(ya, yb), max(ya, yb)
-            first_row, last_row = math.floor(lo - c), math.floor(hi + c)
-            if first_row < 0 or last_row >= belief.height:
-                return False
-            base = cx + 1
-            for cy in range(first_row, last_row + 1):
-                i = (cy + 1) * stride + base
-                if not free[i] or blocked[i]:
+            for cy in range(math.floor(lo - c), math.floor(hi + c) + 1):
+                on_map = 0 <= cx < belief.width and 0 <= cy < belief.height
+                i = (cy + 1) * stride + cx + 1
+                if on_map and free[i] and not blocked[i]:
+                    continue
+                if _segment_square_distance(x0, y0, x1, y1, cx, cy) <= c:
                     return False
         return True
+
+
+def _segment_square_distance(x0: float, y0: float, x1: float, y1: float, cx: int, cy: int) -> float:
+    """Euclidean distance between the segment and cell (cx, cy)'s closed unit square."""
+    if _segment_meets_square(x0, y0, x1, y1, cx, cy):
+        return 0.0
+    # Disjoint convex sets: the closest pair has an endpoint of the segment or a square corner.
+    best = min(_point_square_distance(x0, y0, cx, cy), _point_square_distance(x1, y1, cx, cy))
+    for px, py in ((cx, cy), (cx + 1, cy), (cx, cy + 1), (cx + 1, cy + 1)):
+        best = min(best, _point_segment_distance(px, py, x0, y0, x1, y1))
+    return best
+
+
+def _segment_meets_square(x0: float, y0: float, x1: float, y1: float, cx: int, cy: int) -> bool:
+    """Liang–Barsky: whether some point of the segment lies in the closed square."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = x1 - x0, y1 - y0
+    for p, q in ((-dx, x0 - cx), (dx, cx + 1 - x0), (-dy, y0 - cy), (dy, cy + 1 - y0)):
+        if p == 0.0:
+            if q < 0.0:
+                return False
+            continue
+        t = q / p
+        if p < 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return False
+    return True
+
+
+def _point_square_distance(x: float, y: float, cx: int, cy: int) -> float:
+    ex = max(cx - x, 0.0, x - (cx + 1))
+    ey = max(cy - y, 0.0, y - (cy + 1))
+    return math.hypot(ex, ey)
+
+
+def _point_segment_distance(
+    px: float, py: float, x0: float, y0: float, x1: float, y1: float
+) -> float:
+    dx, dy = x1 - x0, y1 - y0
+    length2 = dx * dx + dy * dy
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - x0) * dx + (py - y0) * dy) / length2))
+    return math.hypot(px - (x0 + t * dx), py - (y0 + t * dy))

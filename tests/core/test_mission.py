@@ -112,6 +112,20 @@ def test_readme_documents_every_key() -> None:
             id="unknown-key",
         ),
         pytest.param('name = "t"', 'name = "has space"', "mission.name", "pattern", id="bad-name"),
+        pytest.param(
+            "[pursuers]",
+            '[planners]\npath_following = "smooth"\n[pursuers]',
+            "planners.path_following",
+            "'any_angle' or 'cell_centres'",
+            id="bad-path-following",
+        ),
+        pytest.param(
+            "[pursuers]",
+            "[planners]\nshortcut_paths = true\n[pursuers]",
+            "planners.shortcut_paths",
+            "unknown key",
+            id="retired-shortcut-paths",
+        ),
     ],
 )
 def test_errors_name_file_and_dotted_key(old: str, new: str, key: str, reason: str) -> None:

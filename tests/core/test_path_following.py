@@ -1,20 +1,33 @@
-"""The kept path and the polyline flown: cut at new obstacles, waypoint horizon, hold point."""
+"""The kept path and the polyline flown: cut at new obstacles, waypoint horizon, hold point, and
+the two ways of flying a path (any-angle through known-free cells, cell centres)."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from companion.core.geometry import Point
 from companion.core.grid import Cell, Grid
+from companion.core.known_free import SHORTCUT_CLEARANCE_CELLS, KnownFree
+from companion.core.mission_sections import PathFollowing
 from companion.core.path_following import PathFollower, hold_point
 
 ROW: tuple[Cell, ...] = tuple((x, 2) for x in range(10))
 
 
-def follower(grid: Grid, speed_cells_per_step: float = 1.0) -> PathFollower:
-    out = PathFollower(grid, speed_cells_per_step)
+def all_free(grid: Grid) -> KnownFree:
+    return KnownFree(grid, np.ones((grid.height, grid.width), dtype=bool))
+
+
+def follower(
+    grid: Grid,
+    speed_cells_per_step: float = 1.0,
+    mode: PathFollowing = "any_angle",
+    known: KnownFree | None = None,
+) -> PathFollower:
+    out = PathFollower(grid, known or all_free(grid), speed_cells_per_step, mode)
     out.follow(ROW)
     return out
 
@@ -42,6 +55,12 @@ def test_following_nothing_forgets_the_path() -> None:
     assert follower_.remaining((3, 2)) == ()
 
 
+def test_an_unknown_mode_is_refused() -> None:
+    grid = Grid(12, 5)
+    with pytest.raises(ValueError, match="path following 'smooth'"):
+        PathFollower(grid, all_free(grid), 1.0, "smooth")  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize(
     ("speed", "expected_count"),
     [
@@ -49,29 +68,124 @@ def test_following_nothing_forgets_the_path() -> None:
         pytest.param(2.0, 6, id="three-steps-of-travel"),
     ],
 )
-def test_waypoints_reach_only_a_few_steps_ahead(speed: float, expected_count: int) -> None:
-    waypoints = follower(Grid(12, 5), speed).waypoints(
-        ROW, (0, 2), (0.5, 2.5), shortcut_allowed=False
+def test_cell_centres_reach_only_a_few_steps_ahead(speed: float, expected_count: int) -> None:
+    waypoints = follower(Grid(12, 5), speed, "cell_centres").waypoints(
+        ROW, (0, 2), (0.5, 2.5), straight_line=False
     )
     assert waypoints == tuple((x + 0.5, 2.5) for x in range(1, 1 + expected_count))
 
 
-def test_shortcuts_fly_a_clear_line_as_one_segment() -> None:
-    waypoints = follower(Grid(12, 5), 10.0).waypoints(
-        ROW, (0, 2), (0.5, 2.5), shortcut_allowed=True
+@pytest.mark.parametrize("mode", ["any_angle", "cell_centres"])
+def test_straight_line_is_flown_as_one_segment_in_both_modes(mode: PathFollowing) -> None:
+    waypoints = follower(Grid(12, 5), 10.0, mode).waypoints(
+        ROW, (0, 2), (0.5, 2.5), straight_line=True
     )
     assert waypoints == ((9.5, 2.5),)
 
 
+def test_any_angle_cuts_a_staircase_through_known_free_cells() -> None:
+    grid = Grid(20, 20)
+    path = tuple((i, i // 2) for i in range(11))
+    waypoints = follower(grid, 10.0).waypoints(path, (0, 0), (0.5, 0.5), straight_line=False)
+    assert waypoints == ((10.5, 5.5),)
+
+
+def test_cell_centres_fly_a_staircase_cell_by_cell() -> None:
+    grid = Grid(20, 20)
+    path = tuple((i, i // 2) for i in range(11))
+    waypoints = follower(grid, 10.0, "cell_centres").waypoints(
+        path, (0, 0), (0.5, 0.5), straight_line=False
+    )
+    assert waypoints == tuple((x + 0.5, x // 2 + 0.5) for x in range(1, 11))
+
+
 def test_in_the_goal_cell_the_waypoint_is_its_centre() -> None:
-    assert follower(Grid(12, 5)).waypoints(
-        ((4, 2),), (4, 2), (4.1, 2.9), shortcut_allowed=False
-    ) == ((4.5, 2.5),)
+    assert follower(Grid(12, 5)).waypoints(((4, 2),), (4, 2), (4.1, 2.9), straight_line=False) == (
+        (4.5, 2.5),
+    )
 
 
-def test_displaced_off_the_path_start_flies_to_it_first() -> None:
-    waypoints = follower(Grid(12, 5)).waypoints(ROW[2:], (2, 3), (2.5, 3.5), shortcut_allowed=False)
-    assert waypoints[:2] == ((2.5, 2.5), (3.5, 2.5))
+@pytest.mark.parametrize("mode", ["any_angle", "cell_centres"])
+def test_displaced_off_the_path_start_flies_to_it_first(mode: PathFollowing) -> None:
+    waypoints = follower(Grid(12, 5), mode=mode).waypoints(
+        ROW[2:], (2, 3), (2.5, 3.5), straight_line=False
+    )
+    assert waypoints[:2] == ((2.5, 2.5), (3.5, 2.5) if mode == "cell_centres" else (9.5, 2.5))
+
+
+# A tracker at (1.5, 1.5) beside an obstacle, its path going round it by (2, 4); the belief has no
+# obstacle (unsensed cells are free), and the tracker has seen every cell but one.
+CORNER_PATH: tuple[Cell, ...] = ((1, 1), (2, 2), (2, 3), (2, 4), (3, 4), (4, 4), (5, 4), (6, 4))
+
+
+def seen_all_but(unseen: Cell) -> tuple[Grid, KnownFree]:
+    grid = Grid(8, 6)
+    known = KnownFree(grid)
+    known.mark_seen_free([(x, y) for x in range(8) for y in range(6) if (x, y) != unseen])
+    return grid, known
+
+
+def test_any_angle_never_crosses_a_cell_it_has_not_seen() -> None:
+    # (1.5, 1.5) -> (6.5, 4.5) crosses the unseen (3, 2), -> (4.5, 4.5) touches its corner
+    # (3, 3); -> (3.5, 4.5) passes 0.416 from it, outside the clearance.
+    grid, known = seen_all_but((3, 2))
+    waypoints = PathFollower(grid, known, 10.0).waypoints(
+        CORNER_PATH, (1, 1), (1.5, 1.5), straight_line=False
+    )
+    assert waypoints == ((3.5, 4.5), (6.5, 4.5))
+
+
+def test_any_angle_keeps_its_clearance_from_unseen_cells() -> None:
+    # (2.5, 2.5) -> (6.5, 4.5) misses the unseen (4, 2) by 0.224 (its corner (4, 3)): inside the
+    # clearance. (2.5, 2.5) -> (5.5, 4.5) misses it by 0.416: outside.
+    grid, known = seen_all_but((4, 2))
+    assert known.corridor_clear((2.5, 2.5), (6.5, 4.5), 0.2)
+    assert not known.corridor_clear((2.5, 2.5), (6.5, 4.5), 0.23)
+    assert 0.224 < SHORTCUT_CLEARANCE_CELLS < 0.416
+    waypoints = PathFollower(grid, known, 10.0).waypoints(
+        CORNER_PATH[1:], (2, 2), (2.5, 2.5), straight_line=False
+    )
+    assert waypoints == ((5.5, 4.5), (6.5, 4.5))
+
+
+def test_any_angle_stops_where_its_knowledge_ends() -> None:
+    seen = [(x, 2) for x in range(5)]  # the row up to x = 4; (5, 2) was never seen
+    grid = Grid(12, 5)
+    known = KnownFree(grid)
+    known.mark_seen_free(seen)
+    waypoints = follower(grid, 10.0, known=known).waypoints(
+        ROW, (0, 2), (0.5, 2.5), straight_line=False
+    )
+    assert waypoints == ((4.5, 2.5),)
+
+
+def test_any_angle_waits_in_its_cell_when_the_next_cell_is_unseen() -> None:
+    grid = Grid(12, 5)
+    known = KnownFree(grid)
+    known.mark_seen_free([(0, 2)])
+    waypoints = follower(grid, known=known).waypoints(ROW, (0, 2), (0.9, 2.2), straight_line=False)
+    assert waypoints == ((0.5, 2.5),)
+
+
+def test_cell_centres_fly_on_into_unseen_cells() -> None:
+    grid = Grid(12, 5)
+    known = KnownFree(grid)
+    known.mark_seen_free([(0, 2)])
+    waypoints = follower(grid, mode="cell_centres", known=known).waypoints(
+        ROW, (0, 2), (0.5, 2.5), straight_line=False
+    )
+    assert waypoints == tuple((x + 0.5, 2.5) for x in range(1, 5))
+
+
+def test_a_cell_blocked_in_the_belief_is_never_known_free() -> None:
+    grid = Grid(12, 5)
+    known = all_free(grid)
+    grid.set_blocked([(5, 2)])
+    waypoints = follower(grid, 10.0, known=known).waypoints(
+        ROW[:5], (0, 2), (0.5, 2.5), straight_line=False
+    )
+    assert waypoints == ((4.5, 2.5),)
+    assert not known.is_known_free((5, 2))
 
 
 @pytest.mark.parametrize(

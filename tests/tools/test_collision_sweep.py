@@ -1,0 +1,62 @@
+"""The collision sweep's random maps: the default follower never hits a hidden obstacle.
+
+The test flies the first ``SEEDS`` maps of ``tools/collision_sweep.py`` (about 10 s on a loaded
+2-core box; seeds 31, 47, 59, 76 and 88 among them crashed with shortcuts over the belief grid);
+the tool itself runs 1000 and more.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SEEDS = 100
+
+
+def _load_tool(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # the process pool pickles functions by module name
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def sweep_tool() -> ModuleType:
+    return _load_tool("collision_sweep")
+
+
+def test_random_maps_are_seeded_and_have_an_unknown_area(sweep_tool: ModuleType) -> None:
+    a, b = sweep_tool.random_mission(5), sweep_tool.random_mission(5)
+    assert a == b
+    assert a != sweep_tool.random_mission(6)
+    assert a.map.areas[-1].kind == "unknown"
+    assert a.map.areas[-1].generator is not None
+
+
+def test_the_default_follower_never_collides_on_random_maps(sweep_tool: ModuleType) -> None:
+    rows = sweep_tool.sweep(range(SEEDS), ("any_angle",), workers=1)
+    assert len(rows) == SEEDS
+    crashed = [(r.seed, r.crash) for r in rows if r.collisions]
+    assert crashed == []
+    # the maps are chases, not walkovers: most are caught, some are not
+    caught = sum(r.caught_step is not None for r in rows)
+    assert SEEDS // 2 < caught < SEEDS
+
+
+def test_the_table_has_a_line_per_mode_and_method(
+    sweep_tool: ModuleType, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert sweep_tool.main(["--runs", "2", "--seed", "31"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0].split()[:3] == ["mode", "method", "runs"]
+    assert any(line.split()[:3] == ["any_angle", "all", "2"] for line in lines)
+    assert any(line.split()[:3] == ["cell_centres", "all", "2"] for line in lines)
