@@ -13,9 +13,8 @@ How a path is flown (``planners.path_following``):
   the belief's unsensed cells are free for planning, never for cutting a corner through them.
   With nothing in sight the next cell centre is flown to, as a cell-by-cell flight would, but
   only when that move, too, touches known-free cells alone: any-angle flight never enters a
-  cell its tracker has not seen (or been told is) free. Where its knowledge ends it stops, and
-  with no move left it waits in its own cell's centre, from where its sensor sees the next
-  cells.
+  cell its tracker has not seen (or been told is) free. Where its knowledge ends it stops, just
+  short of the first cell it has not seen, so that its sensor sees into it on the next tick.
 * ``cell_centres``: a grid planner's path is flown cell centre to cell centre (the paper's
   planners move on the grid), whether or not its tracker has seen those cells. Straight's line
   stands for a straight segment, so it is flown with the same shortcuts in both modes.
@@ -37,6 +36,11 @@ PATH_FOLLOWING_MODES: tuple[PathFollowing, ...] = get_args(PathFollowing)
 
 #: How far ahead (in path cells) a shortcut may look.
 _SHORTCUT_LOOKAHEAD_CELLS = 40
+#: Where any-angle flight reaches a cell it has not seen, it stops this far short of it (cells):
+#: close enough for the shortest sensor to see into that cell on the next tick.
+_EDGE_MARGIN_CELLS = 0.05
+#: Bisection steps that find the edge of the known-free cells along a leg.
+_EDGE_BISECTIONS = 24
 #: The waypoints returned cover at least this many cells of travel (the next tick replans).
 _MIN_HORIZON_CELLS = 4.0
 #: ... and at least this many steps of travel at the vehicle's speed.
@@ -124,8 +128,11 @@ class PathFollower:
             best = self._furthest_in_sight(here, path, centres, i, lookahead)
             if best is None:
                 # the next centre, a legal move on the belief; any-angle flight takes it only
-                # through cells known free, and otherwise stops where its knowledge ends
+                # through cells known free, and otherwise flies up to where its knowledge ends
                 if any_angle and not known.corridor_clear(here, centres[i], 0.0):
+                    edge = self._edge_of_knowledge(here, centres[i])
+                    if edge is not None:
+                        out.append(edge)
                     break
                 best = i
             point = centres[best]
@@ -133,9 +140,28 @@ class PathFollower:
             flown += math.hypot(point[0] - here[0], point[1] - here[1])
             here = point
             i = best + 1
-        if not out:  # the next move enters a cell not seen yet: wait in the own cell's centre
-            return (cell_centre(own_cell),)
+        if not out:  # at the edge of what it knows already: hold until the sensor sees on
+            return (own,)
         return tuple(out)
+
+    def _edge_of_knowledge(self, here: Point, target: Point) -> Point | None:
+        """The furthest point toward ``target`` that keeps the leg from ``here`` on known-free
+        cells, ``_EDGE_MARGIN_CELLS`` short of the first cell that is not; None when that is
+        not beyond ``here``. A prefix of a clear leg is clear, so bisection finds it."""
+        known = self._known_free
+        length = math.hypot(target[0] - here[0], target[1] - here[1])
+        lo, hi = 0.0, 1.0
+        for _ in range(_EDGE_BISECTIONS):
+            mid = (lo + hi) / 2
+            point = (here[0] + mid * (target[0] - here[0]), here[1] + mid * (target[1] - here[1]))
+            if known.corridor_clear(here, point, 0.0):
+                lo = mid
+            else:
+                hi = mid
+        stop = lo - _EDGE_MARGIN_CELLS / length
+        if stop <= 0.0:
+            return None
+        return (here[0] + stop * (target[0] - here[0]), here[1] + stop * (target[1] - here[1]))
 
     def _furthest_in_sight(
         self, here: Point, path: tuple[Cell, ...], centres: list[Point], i: int, lookahead: int

@@ -148,7 +148,7 @@ def test_any_angle_keeps_its_clearance_from_unseen_cells() -> None:
     assert waypoints == ((5.5, 4.5), (6.5, 4.5))
 
 
-def test_any_angle_stops_where_its_knowledge_ends() -> None:
+def test_any_angle_stops_just_short_of_a_cell_it_has_not_seen() -> None:
     seen = [(x, 2) for x in range(5)]  # the row up to x = 4; (5, 2) was never seen
     grid = Grid(12, 5)
     known = KnownFree(grid)
@@ -156,15 +156,25 @@ def test_any_angle_stops_where_its_knowledge_ends() -> None:
     waypoints = follower(grid, 10.0, known=known).waypoints(
         ROW, (0, 2), (0.5, 2.5), straight_line=False
     )
-    assert waypoints == ((4.5, 2.5),)
+    assert waypoints[0] == (4.5, 2.5)
+    assert waypoints[1] == pytest.approx((4.95, 2.5))
+    assert len(waypoints) == 2
 
 
-def test_any_angle_waits_in_its_cell_when_the_next_cell_is_unseen() -> None:
+@pytest.mark.parametrize(
+    ("own", "expected"),
+    [
+        pytest.param((0.5, 2.5), pytest.approx((0.95, 2.5)), id="to-the-edge-of-its-cell"),
+        pytest.param((0.97, 2.5), (0.97, 2.5), id="already-there-holds"),
+    ],
+)
+def test_any_angle_with_only_its_own_cell_seen(own: Point, expected: object) -> None:
     grid = Grid(12, 5)
     known = KnownFree(grid)
     known.mark_seen_free([(0, 2)])
-    waypoints = follower(grid, known=known).waypoints(ROW, (0, 2), (0.9, 2.2), straight_line=False)
-    assert waypoints == ((0.5, 2.5),)
+    waypoints = follower(grid, known=known).waypoints(ROW, (0, 2), own, straight_line=False)
+    assert len(waypoints) == 1
+    assert waypoints[0] == expected
 
 
 def test_cell_centres_fly_on_into_unseen_cells() -> None:

@@ -95,13 +95,14 @@ def test_own_free_cells_join_the_record_and_sensed_obstacles_leave_it(
 
 
 @pytest.mark.parametrize("method", ["bt-opp", "opp"])
-def test_any_angle_waits_at_the_edge_of_what_it_has_seen(
+def test_any_angle_stops_at_the_edge_of_what_it_has_seen(
     made: list[Pursuer], method: Method
 ) -> None:
-    # Nothing seen yet in the unknown area: the path east starts in an unseen cell.
+    # Only the own cell seen in the unknown area: the path east enters an unseen cell.
     decision = _pursuer(made, method).tick(_obs(0, free=((9, 2),)))
     assert decision.path[:2] == ((9, 2), (10, 2))
-    assert decision.waypoints == ((9.5, 2.5),)
+    assert len(decision.waypoints) == 1
+    assert decision.waypoints[0] == pytest.approx((9.95, 2.5))
 
 
 def test_any_angle_flies_straight_across_what_it_has_seen(made: list[Pursuer]) -> None:

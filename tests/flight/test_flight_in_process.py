@@ -194,9 +194,12 @@ starts = [[4, 5]]
 speed_ratio = 6.0
 method = "bt-opp"
 vtbt = false
-# A sensor that sees 0.2 cells ahead, on a tracker flying 1.2 cells per scan: it finds the
-# hidden wall by flying into it.
+# A sensor that sees 0.2 cells ahead, on a tracker flying 1.2 cells per scan: flying cell by
+# cell into cells it has not seen, it finds the hidden wall by flying into it (any-angle flight
+# would wait for its sensor to see the next cell).
 sensor_range_cells = 0.2
+[planners]
+path_following = "cell_centres"
 """
 
 
