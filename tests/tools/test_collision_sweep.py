@@ -1,8 +1,8 @@
 """The collision sweep's random maps: the default follower never hits a hidden obstacle.
 
-The test flies the first ``SEEDS`` maps of ``tools/collision_sweep.py`` (about 10 s on a loaded
-2-core box; seeds 31, 47, 59, 76 and 88 among them crashed with shortcuts over the belief grid);
-the tool itself runs 1000 and more.
+The test flies the first ``SEEDS`` maps of ``tools/collision_sweep.py`` (about 10 s on an idle
+2-core box, twice that when it is loaded). Seeds 31, 47, 59, 76 and 88 among them crashed with
+shortcuts over the belief grid; the tool itself runs 1000 and more.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from types import ModuleType
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SEEDS = 100
+SEEDS = 200
 
 
 def _load_tool(name: str) -> ModuleType:
