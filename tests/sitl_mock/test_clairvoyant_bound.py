@@ -97,9 +97,10 @@ def _runs() -> list[tuple[str, Mission]]:
                 pursuers={"starts": ((45, 41),), "speed_ratio": 2.0},
             ),
         ),
-        # Any-angle flight (shortcut_paths) among the obstacles beat the old bound (max of the
-        # straight line and grid distance / 1.0824): caught at step 14 with old bound 15 (new
-        # bound 12), and caught at step 7 with old bound 8 (new bound 7: as early as possible).
+        # Any-angle flight among the obstacles. With the unsafe shortcuts of before, these two
+        # beat the old bound (max of the straight line and grid distance / 1.0824): caught at
+        # 14 and 7 against 15 and 8. The safe follower catches at 15 and 8; the new bound says
+        # 12 and 7. (tests/core/test_distance.py pins the old formula's error on small maps.)
         _shortcut_run(seed=2, start=(50, 36), target=(57, 30), speed_ratio=1.5),
         _shortcut_run(seed=6, start=(84, 24), target=(98, 30), speed_ratio=3.0),
     ]
@@ -117,7 +118,7 @@ def _shortcut_run(
             "route": {"kind": "planned", "waypoints": (), "exit_y": target[1]},
         },
         pursuers={"starts": (start,), "speed_ratio": speed_ratio},
-        planners={"shortcut_paths": True},
+        planners={"path_following": "any_angle"},
     )
 
 
