@@ -126,6 +126,8 @@ class PeerTable:
     assignment_as_of_s: float | None = None
     pending_obstacles: dict[int, set[Cell]] = field(default_factory=dict)
     ended: tuple[str, int | None] | None = None
+    #: the step the announcer said the chase ended at (its own count), if it said one
+    ended_step: int | None = None
     max_pending_obstacles: int = MAX_PENDING_OBSTACLES
     obstacles_dropped: int = 0
 
@@ -202,10 +204,11 @@ class PeerTable:
         self.pending_obstacles.clear()
         return reports
 
-    def mark_ended(self, outcome: str, sysid: int | None) -> None:
-        """A peer announced the end of the chase (caught/escaped/aborted)."""
+    def mark_ended(self, outcome: str, sysid: int | None, step: int | None = None) -> None:
+        """A peer announced the end of the chase (caught/escaped/aborted), at ``step``."""
         if self.ended is None:
             self.ended = (outcome, sysid)
+            self.ended_step = step
 
     # -- queries ------------------------------------------------------------------------------
 

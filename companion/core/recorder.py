@@ -112,11 +112,16 @@ class RunRecorder:
         """A tracker hit an obstacle."""
         self.collisions[sysid] += 1
 
-    def finish(self, outcome: Outcome, *, caught_by: int | None = None) -> None:
-        """The run ended at the last step recorded; a capture holds at that step.
+    def finish(
+        self, outcome: Outcome, *, caught_by: int | None = None, caught_step: int | None = None
+    ) -> None:
+        """The run ended at the last step recorded; a capture holds at that step, or at
+        ``caught_step`` (a tracker told of a capture by its catcher heard it a step or two
+        after it happened, and flew on meanwhile).
 
         Raises:
-            ValueError: nothing recorded yet, finished twice, or a capture without a catcher.
+            ValueError: nothing recorded yet, finished twice, a capture without a catcher, or
+                a ``caught_step`` outside 0..steps or without a capture.
         """
         outcome = Outcome(outcome)
         if self.steps < 0:
@@ -125,9 +130,13 @@ class RunRecorder:
             raise ValueError(f"the run already finished ({self.outcome})")
         if (outcome is Outcome.CAUGHT) != (caught_by is not None):
             raise ValueError("caught_by is given exactly when the outcome is caught")
+        if caught_step is not None and (
+            outcome is not Outcome.CAUGHT or not 0 <= caught_step <= self.steps
+        ):
+            raise ValueError(f"caught_step {caught_step} with {outcome} after {self.steps} steps")
         self.outcome = outcome
         if outcome is Outcome.CAUGHT:
-            self.caught_step = self.steps
+            self.caught_step = self.steps if caught_step is None else caught_step
             self.caught_by = caught_by
 
     def final_distance_cells(self) -> float:

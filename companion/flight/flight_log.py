@@ -79,8 +79,17 @@ class FlightLog:
             followed_vt=decision.goal_notes.vt_source is VtSource.RECEIVED,
         )
 
-    def end(self, outcome: Outcome, step: int, reason: str, own: Point | None = None) -> None:
-        """The flight is over at ``step`` (recorded now with ``own`` if not decided on)."""
+    def end(
+        self,
+        outcome: Outcome,
+        step: int,
+        reason: str,
+        own: Point | None = None,
+        *,
+        caught_step: int | None = None,
+    ) -> None:
+        """The flight is over at ``step`` (recorded now with ``own`` if not decided on); a
+        capture at ``caught_step`` if a peer caught the target earlier than we heard it."""
         if self._ended:
             return
         self._ended = True
@@ -91,7 +100,7 @@ class FlightLog:
         if self.recorder.steps < 0:
             return  # never tracked: nothing to finish, result.json says so
         caught_by = (self.caught_by or self.sysid) if outcome is Outcome.CAUGHT else None
-        self.recorder.finish(outcome, caught_by=caught_by)
+        self.recorder.finish(outcome, caught_by=caught_by, caught_step=caught_step)
 
     def final_distance_cells(self) -> float:
         """Own distance to the target at the end (0 when caught)."""

@@ -163,7 +163,9 @@ class PeerExchange:
         else:
             verdict = self.claims.judge_escape(m.sysid, as_of_s, now_s, target)
         if verdict.accepted:
-            self.table.mark_ended(m.event, claimer)
+            step = m.details.get("step")
+            said = step if isinstance(step, int) and not isinstance(step, bool) else None
+            self.table.mark_ended(m.event, claimer, said)
         else:
             log.warning(
                 "uav %d: %s claim by UAV %d rejected (%s)",
@@ -244,6 +246,11 @@ class PeerExchange:
     def ended(self) -> tuple[str, int | None] | None:
         """``(outcome, by)`` once a peer announced the end of the chase, else None."""
         return self.table.ended
+
+    @property
+    def ended_step(self) -> int | None:
+        """The step the announcer said the chase ended at, if it said one (unchecked)."""
+        return self.table.ended_step
 
     # -- outbound ------------------------------------------------------------------------------
 

@@ -45,6 +45,19 @@ log = logging.getLogger(__name__)
 JOIN_WINDOW_STEPS = 3
 MAX_JOIN_LEAD_STEPS = 30
 
+#: A capture a peer announces is recorded at the step it says, if that is at most this many
+#: steps before ours (the announcement's flight time plus a tick of each side's loop); a step
+#: claimed earlier than that, or later than ours, is not believed and ours is kept.
+MAX_RELAY_STEPS = 3
+
+
+def relayed_capture_step(outcome: str, said: int | None, own_step: int) -> int | None:
+    """The capture step to record for a capture we heard of at ``own_step`` (None: ours)."""
+    if outcome != Outcome.CAUGHT.value or said is None:
+        return None
+    return said if own_step - MAX_RELAY_STEPS <= said <= own_step else None
+
+
 #: How long (ticks of wall time) a step waits for the autopilot's clock to reach it before the
 #: failsafe rules run anyway: telemetry that stops is the link rules' business, not a hang.
 STEP_WAIT_TICKS = 1.5
@@ -186,7 +199,13 @@ class TrackingLoop:
             if announced is not None:
                 outcome, by = announced
                 self.log.caught_by = by
-                self.log.end(Outcome(outcome), step, f"announced by UAV {by}", self._own(state))
+                self.log.end(
+                    Outcome(outcome),
+                    step,
+                    f"announced by UAV {by}",
+                    self._own(state),
+                    caught_step=relayed_capture_step(outcome, self.exchange.ended_step, step),
+                )
                 return
             if step >= max_steps:
                 self.log.end(Outcome.TIMEOUT, step, "max_steps reached", self._own(state))

@@ -338,6 +338,7 @@ async def test_a_capture_claim_ends_the_chase_only_when_plausible(
         await f.peer_bus.publish_event("caught", details)
         await settle()
         assert f.us.ended == ended
+        assert f.us.ended_step == (9 if ended else None)  # the step the catcher said
         assert f.us.claims.drops == ({} if refused is None else {refused: 1})
 
 
