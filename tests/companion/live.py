@@ -74,8 +74,24 @@ class Served:
 
 
 @contextmanager
-def serve(mission: Path, base_port: int, out: Path, speed: float, *extra: str) -> Iterator[Served]:
-    """``sitl-mock serve`` as a child process, returned once it printed its start line."""
+def serve(
+    mission: Path,
+    base_port: int,
+    out: Path,
+    speed: float,
+    *extra: str,
+    offboard_loss_wall_s: float | None = 1.0,
+) -> Iterator[Served]:
+    """``sitl-mock serve`` as a child process, returned once it printed its start line.
+
+    ``offboard_loss_wall_s``: PX4's ``COM_OF_LOSS_T`` counts simulated time, so at ``speed``
+    8 its 1 s is 125 ms of wall time, which a loaded CI box (five processes on two cores)
+    misses now and then. Scaled, it stays the second of wall time PX4 gives a companion at
+    1x: these flights test the chase, not PX4's timer. None keeps PX4's own (the offboard-loss
+    tests).
+    """
+    if offboard_loss_wall_s is not None:
+        extra = (*extra, f"--param=COM_OF_LOSS_T={offboard_loss_wall_s * speed:g}")
     proc = subprocess.Popen(
         [
             sys.executable,

@@ -494,7 +494,7 @@ def test_a_stalled_companion_takes_offboard_back(tmp_path: Path) -> None:
     out = tmp_path / "run"
     with (
         broker("amqtt", tmp_path) as url,
-        serve(mission, base, tmp_path / "mock", 8.0),
+        serve(mission, base, tmp_path / "mock", 8.0, offboard_loss_wall_s=None),
         start_companion(mission, 2, base, url, out, 8.0) as proc,
     ):
         wait_for_progress(proc, "tracking with")

@@ -114,6 +114,7 @@ def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
     proc = subprocess.run(
         [
             sys.executable, "-m", "sitl_mock", "run", "three_areas_3uav", "--speed", "8",
+            "--param=COM_OF_LOSS_T=8",  # 1 s of wall time, as tests/companion/live.py says
             "--signing-key-file", str(key_file), "--no-plot", "--out", str(out),
         ],
         capture_output=True, text=True, timeout=150, check=False, cwd=tmp_path,
