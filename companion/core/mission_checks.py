@@ -3,7 +3,8 @@
 ``mission_problems`` yields ``(dotted key, reason)`` for each broken rule of an already
 field-validated mission, cheapest and most fundamental first: the map's size against the memory
 budget, the areas tiling the map, the generators' work, every start and waypoint on the map, the
-trackers' sysids and start cells, and no start on an explicit obstacle. Generated obstacles never cover a start (the
+trackers' sysids and start cells, no start on an explicit obstacle, and changing obstacles
+only where an unknown area can hold them. Generated obstacles never cover a start (the
 generator keeps clear of them), so no rule here needs the built map, nor numpy.
 """
 
@@ -12,11 +13,20 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Protocol
 
-from companion.core.mission_sections import AreaSpec, MapSection, PursuersSection, TargetSection
+from companion.core.mission_sections import (
+    AreaSpec,
+    MapSection,
+    MissionSection,
+    PursuersSection,
+    TargetSection,
+)
 
 
 class Mission(Protocol):
     """The sections the rules read (``companion.core.mission.Mission`` has them)."""
+
+    @property
+    def mission(self) -> MissionSection: ...
 
     @property
     def map(self) -> MapSection: ...
@@ -43,6 +53,10 @@ MAX_MAP_CELLS = MAP_MEMORY_BUDGET_MIB * 2**20 // MAP_BYTES_PER_CELL
 #: before it connects. 1x1 rectangles at density 0.6 over 890 000 cells took 21 s.
 MAX_GENERATED_RECTANGLES = 50_000
 
+#: Most obstacle changes a schedule may draw (``companion.core.map_changes``): the world draws
+#: its schedule when it is built, a few microseconds per change.
+MAX_SCHEDULED_CHANGES = 100_000
+
 Problem = tuple[str, str]
 
 
@@ -60,6 +74,7 @@ def mission_problems(m: Mission) -> Iterator[Problem]:
     yield from _route_problems(m)
     yield from _pursuer_problems(m)
     yield from _obstacle_problems(m)
+    yield from _change_problems(m)
 
 
 def _in_map(cell: tuple[int, int], width: int, height: int) -> bool:
@@ -200,3 +215,25 @@ def _obstacle_problems(m: Mission) -> Iterator[Problem]:
     for key, cell in starts:
         if cell in blocked:
             yield key, f"cell {list(cell)} is an obstacle"
+
+
+def _change_problems(m: Mission) -> Iterator[Problem]:
+    changes = m.map.changes
+    if changes.min_duration_steps > changes.max_duration_steps:
+        yield (
+            "map.changes.min_duration_steps",
+            f"{changes.min_duration_steps} must be <= max_duration_steps "
+            f"{changes.max_duration_steps}",
+        )
+    if not changes.enabled:
+        return
+    if not any(area.kind == "unknown" for area in m.map.areas):
+        yield "map.changes.enabled", "obstacles change only in unknown areas, and the map has none"
+    rounds = max(0, m.mission.max_steps - changes.first_step) // changes.period_steps + 1
+    drawn = rounds * changes.cells_per_change
+    if drawn > MAX_SCHEDULED_CHANGES:
+        yield (
+            "map.changes",
+            f"{rounds} rounds of cells_per_change {changes.cells_per_change} is {drawn} changes; "
+            f"at most {MAX_SCHEDULED_CHANGES} (raise period_steps or lower cells_per_change)",
+        )

@@ -1,5 +1,5 @@
-"""The sections of a mission file as pydantic models: ``[mission]``, ``[map]`` and its areas,
-``[target]``, ``[pursuers]``, ``[planners]``.
+"""The sections of a mission file as pydantic models: ``[mission]``, ``[map]`` with its areas and
+its changing obstacles, ``[target]``, ``[pursuers]``, ``[planners]``.
 
 Standard library and pydantic only (validation stays fast and light); every number and boolean
 is strict, so ``altitude_m = "12"`` is an error, not a coercion. The cross-field checks are in
@@ -84,8 +84,27 @@ class AreaSpec(FrozenModel):
     generator: RectangleGenerator | None = None
 
 
+class MapChanges(FrozenModel):
+    """``[map.changes]``: obstacles that appear in the unknown areas and disappear again.
+
+    A seeded schedule (``companion.core.map_changes``): every ``period_steps`` steps from
+    ``first_step`` on, up to ``cells_per_change`` free cells of the unknown areas become blocked
+    for ``min_duration_steps`` to ``max_duration_steps`` steps, at most ``max_active`` at once.
+    """
+
+    enabled: StrictBool = False
+    first_step: Annotated[int, _int(1, 100_000)] = 10
+    period_steps: Annotated[int, _int(1, 100_000)] = 10
+    cells_per_change: Annotated[int, _int(1, 256)] = 4
+    min_duration_steps: Annotated[int, _int(1, 100_000)] = 10
+    max_duration_steps: Annotated[int, _int(1, 100_000)] = 40
+    max_active: Annotated[int, _int(1, 4096)] = 32
+    seed: Seed | None = None
+
+
 class MapSection(FrozenModel):
-    """``[map]``: size, scale, geodetic origin, flight altitude and the areas left to right."""
+    """``[map]``: size, scale, geodetic origin, flight altitude, the areas left to right, and
+    the obstacles that change during the run."""
 
     width: Annotated[int, _int(2, 4096)]
     height: Annotated[int, _int(1, 4096)]
@@ -93,6 +112,7 @@ class MapSection(FrozenModel):
     altitude_m: Annotated[float, _float(1.0, 500.0)] = 20.0
     origin: Origin = Origin()
     areas: Annotated[tuple[AreaSpec, ...], Field(min_length=1, max_length=4096)]
+    changes: MapChanges = MapChanges()
 
 
 class RouteSpec(FrozenModel):
