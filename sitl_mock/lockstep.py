@@ -1,6 +1,7 @@
 """The lockstep simulator: the world and one ``Pursuer`` per tracker, in one process.
 
-Each step: every tracker senses (72 rays against the true map), the trackers share the obstacles
+Each step: the world has played the step's obstacle changes (``[map.changes]``), every
+tracker senses (72 rays against the true map), the trackers share the obstacles
 they sensed (as they would over MQTT's ``map/obstacles``) and each keeps the cells its own rays
 saw free (as a live companion does), each ``Pursuer.tick`` decides on the
 positions at the start of the step, then the world advances one tick. Planning compute is charged
@@ -31,6 +32,7 @@ from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings
 from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.core.vtbt import VtAssignment
+from sitl_mock.run_folder import change_layers
 from sitl_mock.world import World
 
 ProgressCallback = Callable[[int, int], None]
@@ -87,6 +89,7 @@ def run_lockstep(
     tick_s = mission.mission.tick_s
     sensor_range = mission.pursuers.sensor_range_cells
     max_steps = mission.mission.max_steps
+    changing = bool(world.changes)
 
     recorder = RunRecorder(mission, sysids, mode="lockstep")
 
@@ -120,7 +123,10 @@ def run_lockstep(
                 v.x, v.y, distances, sensor_range, width=width, height=height
             )
             seen_free[s] = tuple(sorted(free))
-        new_cells = tuple(sorted(sensed_now - sensed_all))
+        # Obstacles that change (``[map.changes]``) may clear and come back: then every cell
+        # sensed now is news, not only those never sensed before.
+        fresh = sensed_now if changing else sensed_now - sensed_all
+        new_cells = tuple(sorted(fresh))
         sensed_all |= sensed_now
 
         target_xy = (world.target.x, world.target.y)
@@ -203,7 +209,8 @@ def run_lockstep(
 
     recorder.finish(outcome, caught_by=caught_by)
     result = recorder.build(
-        grid=world.grid,
+        # the static map: the obstacles that change only ever add to it, so the bound holds
+        grid=world.maps.truth_grid(),
         route=target_route_preview(mission, max_steps),
         options={
             "speed_ratio": mission.pursuers.speed_ratio,
@@ -211,6 +218,7 @@ def run_lockstep(
             "assignment": mission.pursuers.assignment,
             "expansions_per_tick": mission.planners.expansions_per_tick,
             "trackers": len(sysids),
+            **_change_counts(world),
         },
     )
     wall_time_s = round(time.perf_counter() - wall_start, 3)
@@ -222,6 +230,20 @@ def run_lockstep(
         ticks=ticks,
         wall_time_s=wall_time_s,
     )
+
+
+def _change_counts(world: World) -> dict[str, object]:
+    """How many obstacle changes the run scheduled and played (nothing without changes)."""
+    if not world.changes:
+        return {}
+    kinds = [e.kind for e in world.events]
+    return {
+        "obstacle_changes": {
+            "scheduled": len(world.changes),
+            "appeared": kinds.count("obstacle_appeared"),
+            "cleared": kinds.count("obstacle_cleared"),
+        }
+    }
 
 
 def write_run(run: LockstepRun, out_dir: Path, plot: bool = True) -> Path:
@@ -241,6 +263,7 @@ def write_run(run: LockstepRun, out_dir: Path, plot: bool = True) -> Path:
         known=maps.known,
         sensed=sensed & maps.truth,
         area_kinds=np.array(maps.area_kinds),
+        **change_layers(run.world),
     )
     if run.ticks:
         with (out_dir / "ticks.jsonl").open("w", encoding="utf-8") as fh:

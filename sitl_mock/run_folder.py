@@ -3,8 +3,10 @@
 ``truth.jsonl``   one ``{"type": "snapshot", ...World.snapshot()}`` line per step (with that
                   step's events), then one ``{"type": "summary", ...}`` line.
 ``autopilot.jsonl`` one line per autopilot effect (mode change, arming, STATUSTEXT).
-``world.npz``     ``truth`` and ``known`` ``(height, width)`` bool ``[y, x]``,
-                  ``area_kinds`` per column.
+``world.npz``     ``truth`` and ``known`` ``(height, width)`` bool ``[y, x]`` (the static map),
+                  ``area_kinds`` per column; with ``[map.changes]`` also ``changes_scheduled``
+                  (``change_layers``). The played changes are the ``obstacle_*`` events
+                  of the truth log.
 ``serve_stats.json`` loop rate, effective speed and per-vehicle link counters (rewritten
                   every second and at the end).
 """
@@ -13,11 +15,13 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import math
 from dataclasses import asdict
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sitl_mock.effects import Effect
 from sitl_mock.world import World
@@ -71,4 +75,23 @@ def write_world_npz(world: World, out_dir: Path) -> None:
         truth=maps.truth,
         known=maps.known,
         area_kinds=np.array(maps.area_kinds),
+        **change_layers(world),
     )
+
+
+def change_layers(world: World) -> dict[str, NDArray[np.int64]]:
+    """``[map.changes]``'s record for world.npz: ``changes_scheduled`` (rows of x, y, on_step,
+    off_step: the pure schedule) and ``changes_played`` (rows of step, x, y, blocked 1/0: what
+    the world applied so far). Nothing without changes, so a static world's file is as before."""
+    if not world.changes:
+        return {}
+    scheduled = [(c.cell[0], c.cell[1], c.on_step, c.off_step) for c in world.changes]
+    played = [
+        (e.step, math.floor(e.x), math.floor(e.y), int(e.kind == "obstacle_appeared"))
+        for e in world.events
+        if e.kind in ("obstacle_appeared", "obstacle_cleared")
+    ]
+    return {
+        "changes_scheduled": np.array(scheduled, dtype=np.int64).reshape(-1, 4),
+        "changes_played": np.array(played, dtype=np.int64).reshape(-1, 4),
+    }

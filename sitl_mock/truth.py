@@ -13,21 +13,26 @@ from typing import Literal
 from companion.core.geometry import Point
 from companion.core.grid import Cell
 
-EventKind = Literal["caught", "escaped", "collision", "failure"]
+EventKind = Literal[
+    "caught", "escaped", "collision", "failure", "obstacle_appeared", "obstacle_cleared"
+]
 
 
 @dataclass(frozen=True, slots=True)
 class WorldEvent:
-    """Something that ended a chase or a vehicle.
+    """Something that ended a chase or a vehicle, or changed the map.
 
     Attributes:
         step: the step during which it happened: step ``k`` covers times ``(k-1, k]`` (an event at
             exactly time 0 is step 0), so a lockstep ``advance(1.0)`` from step k-1 reports k.
         time_s: simulated seconds since the world started.
-        kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None), ``collision``, or
-            ``failure`` (the autopilot brought the vehicle down, e.g. an injected motor failure).
+        kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None), ``collision``,
+            ``failure`` (the autopilot brought the vehicle down, e.g. an injected motor failure),
+            or ``obstacle_appeared`` / ``obstacle_cleared`` (``[map.changes]``: the cell at x, y
+            became blocked / free; sysid None).
         sysid: the tracker involved, if any.
-        x: position in cells, East (the target's for caught/escaped, the vehicle's for a collision).
+        x: position in cells, East (the target's for caught/escaped, the vehicle's for a collision,
+            the cell's centre for an obstacle change).
         y: position in cells, North.
     """
 

@@ -14,6 +14,12 @@ moving piecewise linearly (``sitl_mock.tracks``), is within ``capture_radius_cel
 escapes when it reaches the end of its route. The advance is evaluated exactly in continuous
 time, so a fast tracker cannot tunnel through an obstacle or fly past the target between two
 ticks unnoticed.
+
+With ``[map.changes]`` on, obstacles appear and clear on the true grid as the chase reaches
+their steps (``companion.core.map_changes``): collisions and sensing see the grid as it is
+then. The changes of step k are played at the end of the advance that reaches k, so callers
+that advance in pieces ending on whole steps (the lockstep, ``serve``) get them on the step;
+each one is an ``obstacle_appeared`` / ``obstacle_cleared`` event.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Any, Literal
 
 from companion.core.geometry import Point
 from companion.core.grid import Grid
+from companion.core.map_changes import ChangePlayer, ObstacleChange, change_schedule
 from companion.core.mission import Mission
 from companion.core.mission_maps import MissionMaps, build_maps
 from companion.core.outcome import Outcome
@@ -43,8 +50,10 @@ class World:
 
     Attributes:
         mission: the mission (with the seed override applied).
-        maps: its map layers (truth, known mask, area kinds).
-        grid: the true occupancy as a planning ``Grid``.
+        maps: its map layers (truth, known mask, area kinds): the static map.
+        grid: the true occupancy now as a planning ``Grid`` (the static map plus the obstacle
+            changes in force).
+        changes: the mission's schedule of obstacle changes (empty unless ``[map.changes]``).
         target: the target's state.
         vehicles: trackers by sysid (iteration in ascending sysid order).
         time_steps: simulated time in steps (fractional).
@@ -72,6 +81,14 @@ class World:
             route=target_route(mission, self.grid),
         )
         speed = mission.pursuers.speed_ratio * t.speed_cells_per_step
+        self.changes: tuple[ObstacleChange, ...] = change_schedule(
+            mission, self.maps.truth, self.maps.area_kinds, self.target.route
+        )
+        self._changes: ChangePlayer | None = None
+        if self.changes:
+            self._changes = ChangePlayer(
+                self.changes, self.grid, mission.pursuers.sensor_range_cells
+            )
         self.vehicles: dict[int, VehicleTruth] = {}
         for sysid, cell in sorted(
             zip(mission.pursuers.sysid_list(), mission.pursuers.starts, strict=True)
@@ -260,9 +277,26 @@ class World:
             # The chase ended during step k (times (k-1, k]): it is reported as step k, which is
             # also the step its event carries.
             self.step_index = max(0, math.ceil(self.time_steps - 1e-9))
+        elif self._changes is not None:
+            new_events += self._play_changes()
         new_events.sort(key=lambda e: e.time_s)
         self.events.extend(new_events)
         return new_events
+
+    def _play_changes(self) -> list[WorldEvent]:
+        assert self._changes is not None
+        trackers = [(v.x, v.y) for v in self.vehicles.values()]
+        return [
+            WorldEvent(
+                k,
+                k * self.tick_s,
+                "obstacle_appeared" if blocked else "obstacle_cleared",
+                None,
+                cell[0] + 0.5,
+                cell[1] + 0.5,
+            )
+            for k, cell, blocked in self._changes.play_through(self.step_index, trackers)
+        ]
 
     def fly_vehicles(self, dt_steps: float) -> list[WorldEvent]:
         """Move only the vehicles (collisions still count); the clock and the target stay.

@@ -7,7 +7,10 @@ live companion call exactly this, once per step. A tick:
    sensor saw free, adds the reported cells that pass ``companion.core.hearsay``'s rules, and
    queues the cells that changed for *every* planner slot (a planner that is not ticked now
    still learns of them later); the cells its own sensor saw free join its known-free record
-   (``companion.core.known_free``), blocked ones leave it;
+   (``companion.core.known_free``), blocked ones leave it. With ``[map.changes]`` on
+   (``companion.core.map_changes``), its own sensor seeing a cell free also clears an obstacle
+   sensed there before (obstacles go as well as come; the prior map's stay), and an unknown
+   area's cell stays known free only while the latest scan sees it free;
 2. writes the observation and the start cell to the blackboard and ticks the behaviour tree
    (BT-OPP, paper Fig. 2, or the OPP baseline) once; its get-target-position action asks the
    pursuer's ``GoalSelector`` for the goal: the target itself, or a VTB-T virtual target;
@@ -126,6 +129,12 @@ class Pursuer:
         else:
             prior_free = None
         self.known_free = KnownFree(self.belief, prior_free)
+        # With [map.changes], obstacles come and go in the unknown areas: what our own sensor
+        # sees free there is believed over any obstacle we sensed, and stays known free only
+        # while the sensor still sees it (a cell seen free earlier may hold an obstacle now).
+        self._changing = mission.map.changes.enabled
+        self._prior_blocked = known
+        self._fresh_free: set[Cell] = set()
         self._follower = PathFollower(
             self.belief,
             self.known_free,
@@ -288,7 +297,11 @@ class Pursuer:
         self.known_free.forget(sensed)
         if observation.free_cells:
             changed += hearsay.own_free(observation.free_cells)
+            if self._changing:
+                changed += self._clear_seen_free(observation.free_cells, set(sensed))
             self.known_free.mark_seen_free(observation.free_cells)
+        if self._changing:
+            self._forget_unseen_free(observation.free_cells)
         start = find_free_cell(belief, own_cell)
         if observation.reported_cells and start is not None:
             target = observation.target
@@ -305,6 +318,27 @@ class Pursuer:
             for slot in self._slots.values():
                 slot.notify(changed)
         return changed, start if start is not None else clamp_cell(belief, own_cell)
+
+    def _clear_seen_free(self, cells: tuple[Cell, ...], sensed: set[Cell]) -> list[Cell]:
+        """Unblock the cells our sensor sees free that the belief holds blocked on sensing (an
+        obstacle that has gone). The prior map's obstacles never change, and a cell this very
+        observation also senses blocked stays blocked (the safe reading of a disagreement)."""
+        belief, prior = self.belief, self._prior_blocked
+        gone = [
+            c
+            for c in cells
+            if belief.in_bounds(c)
+            and belief.is_blocked(c)
+            and not prior[c[1], c[0]]
+            and c not in sensed
+        ]
+        return belief.set_blocked(gone, blocked=False)
+
+    def _forget_unseen_free(self, cells: tuple[Cell, ...]) -> None:
+        """Keep the unknown areas' cells known free only while this tick's scan sees them."""
+        fresh = {c for c in cells if self.area_at(c[0]) == "unknown"}
+        self.known_free.forget(self._fresh_free - fresh)
+        self._fresh_free = fresh
 
     def _on_map(self, x: float, y: float) -> bool:
         return 0.0 <= x < self._width and 0.0 <= y < self._height
