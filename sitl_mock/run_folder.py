@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from sitl_mock.effects import Effect
 from sitl_mock.world import World
@@ -79,7 +78,7 @@ def write_world_npz(world: World, out_dir: Path) -> None:
     )
 
 
-def change_layers(world: World) -> dict[str, NDArray[np.int64]]:
+def change_layers(world: World) -> dict[str, Any]:
     """``[map.changes]``'s record for world.npz: ``changes_scheduled`` (rows of x, y, on_step,
     off_step: the pure schedule) and ``changes_played`` (rows of step, x, y, blocked 1/0: what
     the world applied so far). Nothing without changes, so a static world's file is as before."""

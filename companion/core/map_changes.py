@@ -25,6 +25,7 @@ The disappearance of a skipped appearance is skipped too.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -103,7 +104,7 @@ def protected_cells(mission: Mission, route: Sequence[Point]) -> set[Cell]:
     points = list(route)
     for p in points:
         cells.add((math.floor(p[0]), math.floor(p[1])))
-    for (ax, ay), (bx, by) in zip(points, points[1:], strict=False):
+    for (ax, ay), (bx, by) in itertools.pairwise(points):
         samples = max(1, math.ceil(math.hypot(bx - ax, by - ay) / _ROUTE_SAMPLE_CELLS))
         for i in range(samples + 1):
             f = i / samples

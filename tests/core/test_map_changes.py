@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import random
 from collections import deque
 from typing import Any
@@ -90,10 +91,7 @@ def _components(grid: Grid) -> dict[Cell, int]:
 def _same_partition(a: dict[Cell, int], b: dict[Cell, int]) -> bool:
     """Whether two cells joined in ``a`` are joined in ``b`` (over the cells ``b`` labels)."""
     first: dict[int, int] = {}
-    for cell, label in b.items():
-        if first.setdefault(a[cell], label) != label:
-            return False
-    return True
+    return all(first.setdefault(a[cell], label) == label for cell, label in b.items())
 
 
 @pytest.mark.parametrize("seed", range(25))
@@ -130,7 +128,7 @@ def test_every_change_keeps_the_rules(seed: int) -> None:
     for change in schedule:
         per_cell.setdefault(change.cell, []).append(change)
     for changes in per_cell.values():
-        for a, b in zip(changes, changes[1:], strict=False):
+        for a, b in itertools.pairwise(changes):
             assert a.off_step <= b.on_step, "one cell, two changes at once"
     static = _components(Grid.from_array(maps.truth))
     # the blocked cells only change on the steps of the schedule
@@ -155,7 +153,8 @@ def test_the_target_route_and_the_starts_stay_clear() -> None:
     y = mission.target.start[1]
     assert {(x, y) for x in range(1, mission.map.width)} <= cells
     assert {(x, y + 1) for x in range(1, mission.map.width)} <= cells
-    assert (0, 0) in cells and (1, 1) in cells  # the tracker's start and its neighbours
+    assert (0, 0) in cells, "the tracker's start"
+    assert (1, 1) in cells, "a neighbour of the tracker's start"
 
 
 @pytest.mark.parametrize("seed", range(30))
@@ -189,7 +188,8 @@ def test_the_player_applies_clears_and_skips_near_a_tracker() -> None:
     )
     player = ChangePlayer(schedule, grid, clear_range_cells=3.0)
     assert player.play_through(1, [(2.5, 2.5)]) == [(1, (15, 2), True)]
-    assert grid.is_blocked((15, 2)) and grid.is_free((3, 2))
+    assert grid.is_blocked((15, 2))
+    assert grid.is_free((3, 2))
     assert player.play_through(2, [(2.5, 2.5)]) == [], "the skipped cell has nothing to clear"
     assert player.play_through(4, [(2.5, 2.5)]) == [(3, (15, 2), False), (3, (15, 2), True)]
     assert player.active == {(15, 2)}

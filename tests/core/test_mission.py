@@ -40,6 +40,7 @@ def test_readme_documents_every_key() -> None:
         keys(m.MissionSection, "mission.")
         + keys(m.MapSection, "map.")
         + keys(m.Origin, "map.origin.")
+        + keys(m.MapChanges, "map.changes.")
         + keys(m.AreaSpec, "map.areas[].")
         + keys(m.RectangleGenerator, "map.areas[].generator.")
         + keys(m.TargetSection, "target.")

@@ -126,7 +126,8 @@ def test_a_tracker_flying_into_an_appeared_obstacle_collides_and_sensing_sees_it
     world.set_waypoints(2, [(cell[0] + 0.5, cell[1] + 0.5)])
     events = _fly(world, 10, 1)
     crash = next(e for e in events if e.kind == "collision")
-    assert crash.x <= cell[0] + 1e-9 and vehicle.crashed
+    assert crash.x <= cell[0] + 1e-9
+    assert vehicle.crashed
 
 
 def test_without_changes_the_world_is_static() -> None:
