@@ -3,6 +3,7 @@ trackers' sight, with collisions and sensing on the map as it is then."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 from companion.core.mission import Mission, parse_mission_dict
-from sitl_mock.run_folder import write_world_npz
+from sitl_mock.run_folder import RunLog, write_world_npz
 from sitl_mock.truth import WorldEvent
 from sitl_mock.world import World
 
@@ -147,3 +148,30 @@ def test_world_npz_holds_the_schedule_only_with_changes(tmp_path: Path, enabled:
             return
         rows = npz["changes_scheduled"].tolist()
     assert rows == [[c.cell[0], c.cell[1], c.on_step, c.off_step] for c in world.changes]
+
+
+def test_the_truth_log_carries_each_change_on_its_step(tmp_path: Path) -> None:
+    world = World(_mission())
+    log = RunLog(tmp_path)
+    log.snapshot(world)
+    played = _fly_logged(world, log, 12)
+    log.close()
+    lines = [json.loads(x) for x in (tmp_path / "truth.jsonl").read_text().splitlines()]
+    logged = [
+        (line["step"], e["kind"], e["x"], e["y"])
+        for line in lines
+        for e in line["events"]
+        if e["kind"] in CHANGE_KINDS
+    ]
+    assert logged == _changes(played)
+    assert logged, "some changes were played in 12 steps"
+
+
+def _fly_logged(world: World, log: RunLog, steps: int) -> list[WorldEvent]:
+    """Advance as ``serve`` does: small pieces ending on whole steps, a snapshot per step."""
+    events: list[WorldEvent] = []
+    for _ in range(steps):
+        for _piece in range(5):
+            events += world.advance(0.2 if _piece < 4 else world.step_index + 1 - world.time_steps)
+        log.snapshot(world)
+    return events
