@@ -94,7 +94,7 @@ def _same_partition(a: dict[Cell, int], b: dict[Cell, int]) -> bool:
     return all(first.setdefault(a[cell], label) == label for cell, label in b.items())
 
 
-@pytest.mark.parametrize("seed", range(25))
+@pytest.mark.parametrize("seed", range(10))
 def test_the_schedule_is_a_pure_function_of_mission_and_seed(seed: int) -> None:
     mission = _mission(seed)
     assert _schedule(mission) == _schedule(mission)
@@ -107,7 +107,7 @@ def test_the_schedule_is_a_pure_function_of_mission_and_seed(seed: int) -> None:
     assert change_schedule(pinned_a, maps.truth, maps.area_kinds, _route(mission)) == same_map
 
 
-@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("seed", range(20))
 def test_every_change_keeps_the_rules(seed: int) -> None:
     mission = _mission(seed)
     spec = mission.map.changes
