@@ -140,3 +140,20 @@ def test_a_cell_sensed_blocked_leaves_the_known_free_record(made: list[Pursuer])
     pursuer.tick(_obs(0, free=(CELL,)))
     pursuer.tick(_obs(1, free=(CELL,), sensed=(CELL,)))
     assert not pursuer.known_free.is_known_free(CELL)
+
+
+@pytest.mark.parametrize("changing", [True, False], ids=["changing", "static"])
+def test_any_angle_flight_stops_where_the_latest_scan_ends(
+    made: list[Pursuer], changing: bool
+) -> None:
+    pursuer = _pursuer(made, changing=changing)
+    everything = tuple((x, y) for x in range(8, 20) for y in range(5))
+    assert pursuer.tick(_obs(0, free=everything)).waypoints == ((18.5, 2.5),)
+    # The next scan reaches only x <= 11 (the rest hidden from it): an obstacle may have
+    # appeared beyond, so with changes the flight stops short of what it no longer sees.
+    near = tuple(c for c in everything if c[0] <= 11)
+    waypoints = pursuer.tick(_obs(1, free=near)).waypoints
+    if changing:
+        assert max(x for x, _ in waypoints) < 12.0
+    else:
+        assert waypoints == ((18.5, 2.5),)
