@@ -1,6 +1,6 @@
 """Outsiders attack a flying fleet over real brokers: nothing they send changes the chase.
 
-The fleet is ``sitl-mock run three_areas_3uav`` (three companion processes, signed by default)
+The fleet is ``sitl-mock run open_3uav`` (three companion processes, signed by default)
 on a broker the test starts: the embedded amqtt broker open to anyone (the worst case: only the
 signatures protect the fleet), and mosquitto with the shipped ``docs/mosquitto/`` config, where
 the attacker holds uav3's stolen broker password but not its signing key. While the fleet flies,
@@ -35,7 +35,7 @@ from tests.adapters.conftest import MosquittoBroker, shipped_fleet_config
 pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[2]
-MISSION = "three_areas_3uav"
+MISSION = "open_3uav"
 FLEET = (2, 3, 4)
 SPEED = 8.0
 #: The companions stream setpoints at 20 Hz of wall time, 2.5 Hz of simulated time at 8x: with

@@ -239,7 +239,7 @@ def test_one_companion_agrees_with_the_mock_truth_and_its_tlog_replays(tmp_path:
 
 @pytest.mark.parametrize("broker_kind", BROKERS)
 def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_kind: str) -> None:
-    mission = MISSIONS / "three_areas_3uav.toml"
+    mission = MISSIONS / "open_3uav.toml"
     base = free_udp_base(5)
     speed = 8.0
     with (
@@ -290,7 +290,7 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
     """docs/architecture.md §9 (T2): SIGSTOP the main hunter for 5 s, then SIGCONT. Meanwhile the
     others elect a new main; the vehicle of the frozen one fails safe into Hold. Woken up, it
     takes OFFBOARD back, does not claim the main role from its stale view, and all catch."""
-    mission = MISSIONS / "three_areas_3uav.toml"
+    mission = MISSIONS / "open_3uav.toml"
     base = free_udp_base(5)
     speed = 1.5
     sysids = (2, 3, 4)
@@ -325,7 +325,7 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
 def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> None:
     """docs/architecture.md §9 (T1): kill -9 one companion mid-chase. The others stop counting on it
     (no slot is assigned to it again, a main hunter among them decides) and still catch."""
-    mission = MISSIONS / "three_areas_3uav.toml"
+    mission = MISSIONS / "open_3uav.toml"
     base = free_udp_base(5)
     speed = 8.0
     victim = 3

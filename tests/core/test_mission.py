@@ -22,7 +22,7 @@ MISSIONS = sorted((ROOT / "mission_configs").glob("*.toml"))
 
 def test_at_least_the_documented_missions_ship() -> None:
     names = {p.stem for p in MISSIONS}
-    assert {"three_areas", "three_areas_3uav", "open_field"} <= names
+    assert {"three_areas", "three_areas_3uav", "open_3uav", "open_field"} <= names
 
 
 def test_readme_documents_every_key() -> None:

@@ -95,8 +95,8 @@ CASES = {
     ),
     "map-width-over-4096": bad("width = 120", "width = 5000", "map.width", "5000", "4096"),
     "sysid-of-the-target": bad(
-        "[target]\nstart = [14, 30]",
-        "[target]\nsysid = 3\nstart = [14, 30]",
+        "[target]\nstart = [30, 30]",
+        "[target]\nsysid = 3\nstart = [30, 30]",
         "pursuers.sysids[1]",
         "sysid 3 is the target's",
         "target.sysid",
@@ -228,12 +228,12 @@ CASES = {
         "7 must be <= max_size 6",
     ),
     "target-start-off-map": bad(
-        "start = [14, 30]", "start = [140, 30]", "target.start", "[140, 30]", "outside the 120x60"
+        "start = [30, 30]", "start = [140, 30]", "target.start", "[140, 30]", "outside the 120x60"
     ),
     "target-start-on-obstacle": Bad(
         (
             (KNOWN_AREA, f'{KNOWN_AREA}\nrows = ["#"]\nrows_origin = [45, 30]'),
-            ("start = [14, 30]", "start = [45, 30]"),
+            ("start = [30, 30]", "start = [45, 30]"),
         ),
         "target.start",
         ("cell [45, 30] is an obstacle",),

@@ -59,7 +59,7 @@ def test_the_demo_mission_is_caught_at_the_truths_step(tmp_path: Path) -> None:
 
 
 def test_three_trackers_round_up_the_target_and_agree_with_the_truth(tmp_path: Path) -> None:
-    fleet = InProcessFleet(MISSIONS / "three_areas_3uav.toml", tmp_path)
+    fleet = InProcessFleet(MISSIONS / "open_3uav.toml", tmp_path)
     in_virtual_time(fleet.fly())
     assert not fleet.errors, fleet.errors
     truth = truth_summary(tmp_path / "mock")
@@ -287,7 +287,7 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
     """docs/architecture.md §9 (T14): the main hunter's broker path stalls for 4 s (a partition:
     its session stays up). The others elect a main among themselves; after the heal one main is
     left, and the target is still caught."""
-    fleet = InProcessFleet(MISSIONS / "three_areas_3uav.toml", tmp_path)
+    fleet = InProcessFleet(MISSIONS / "open_3uav.toml", tmp_path)
     marks: dict[str, float] = {}
 
     async def partition(f: InProcessFleet) -> None:

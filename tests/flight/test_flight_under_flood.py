@@ -23,7 +23,7 @@ from companion.protocol.peer_auth import sign
 from tests.companion.live import truth_summary
 from tests.flight.kit import InProcessFleet, in_virtual_time
 
-MISSION = shipped_missions_dir() / "three_areas_3uav.toml"
+MISSION = shipped_missions_dir() / "open_3uav.toml"
 #: Forgeries per second of flight, and for how long.
 FLOOD_HZ = 1000
 FLOOD_S = 3.0
@@ -35,7 +35,7 @@ REFUSED = ("missing_signature", "bad_signature", "verify_rate_limited", "invalid
 def _forgery(rng: random.Random, k: int, outsider: Ed25519PrivateKey) -> tuple[str, bytes]:
     """Every third unsigned, signed by an outsider, or not even JSON; all in uav3's subtree."""
     leaf = ("obstacles", "target", "state", "events")[k % 4]
-    topic = f"uavtrack/three_areas_3uav/uav/3/{leaf}"
+    topic = f"uavtrack/open_3uav/uav/3/{leaf}"
     body = json.dumps(
         {"v": 1, "sysid": 3, "epoch": 1, "seq": k + 1, "t": time.time(), "type": "obstacles",
          "cells": [[rng.randrange(-1000, 1000), rng.randrange(-1000, 1000)]]}

@@ -145,7 +145,7 @@ def test_no_plot_drops_only_the_plot_from_the_manifest(lockstep_folder: Path) ->
 
 @pytest.fixture(scope="module")
 def fleet_run() -> LockstepRun:
-    return run_lockstep(load_mission("three_areas_3uav"))
+    return run_lockstep(load_mission("open_3uav"))
 
 
 def _write_harness(run: LockstepRun, out: Path) -> RunResult:

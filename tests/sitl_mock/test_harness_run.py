@@ -113,7 +113,7 @@ def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.run(
         [
-            sys.executable, "-m", "sitl_mock", "run", "three_areas_3uav", "--speed", "8",
+            sys.executable, "-m", "sitl_mock", "run", "open_3uav", "--speed", "8",
             "--signing-key-file", str(key_file), "--no-plot", "--out", str(out),
         ],
         capture_output=True, text=True, timeout=150, check=False, cwd=tmp_path,

@@ -83,7 +83,7 @@ def dijkstra_cost(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> 
 
 
 @pytest.mark.parametrize(
-    "name", ["three_areas", "three_areas_3uav", "open_field"], ids=lambda n: str(n)
+    "name", ["three_areas", "three_areas_3uav", "open_3uav", "open_field"], ids=lambda n: str(n)
 )
 def test_planned_route_is_a_shortest_legal_path_through_cell_centres(name: str) -> None:
     m = load_mission(MISSIONS / f"{name}.toml")
