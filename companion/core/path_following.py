@@ -30,7 +30,7 @@ from companion.core.grid import Cell, Grid
 from companion.core.known_free import KnownFree
 from companion.core.mission_sections import PathFollowing
 
-__all__ = ["PATH_FOLLOWING_MODES", "PathFollower", "hold_point"]
+__all__ = ["PATH_FOLLOWING_MODES", "PathFollower", "from_where_it_sensed", "hold_point"]
 
 PATH_FOLLOWING_MODES: tuple[PathFollowing, ...] = get_args(PathFollowing)
 
@@ -174,6 +174,22 @@ class PathFollower:
             if known.is_known_free(path[j + 1]) and known.corridor_clear(here, centres[j]):
                 return j
         return None
+
+
+def from_where_it_sensed(own: Point, waypoints: tuple[Point, ...]) -> tuple[Point, ...]:
+    """The waypoints a live vehicle is given: first back toward ``own``, where it was when it
+    sensed and the decision was made, then the decision's waypoints.
+
+    Every leg was checked from ``own``, but a real vehicle has flown on by the time the setpoint
+    arrives (a tick's latency, more on a loaded machine), and a straight line from where it is
+    now may cut a corner the checked leg did not. The waypoint follower passes ``own`` as soon
+    as the vehicle is within its acceptance radius of it, so with a small lag this costs
+    nothing, and with a large one the vehicle flies back over ground it has just covered
+    instead of into a cell nobody checked. (The lockstep's vehicles are exactly at ``own``.)
+    """
+    if not waypoints or waypoints[0] == own:
+        return waypoints
+    return (own, *waypoints)
 
 
 def hold_point(x: float, y: float, width: int, height: int) -> Point:

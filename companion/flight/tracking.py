@@ -22,6 +22,7 @@ from companion.core.grid import Cell
 from companion.core.mission import Mission
 from companion.core.observation import Observation, VehicleObs
 from companion.core.outcome import Outcome
+from companion.core.path_following import from_where_it_sensed
 from companion.core.pursuer import Pursuer
 from companion.errors import LinkLost
 from companion.flight.end_watch import EscapeWatch
@@ -250,7 +251,7 @@ class TrackingLoop:
         )
         decision = self.pursuer.tick(observation)
         if decision.waypoints:
-            self.streamer.set_waypoints(decision.waypoints)
+            self.streamer.set_waypoints(from_where_it_sensed(own, decision.waypoints))
         target = observation.target
         self.log.record(step, own, decision, None if target is None else (target.x, target.y))
         if decision.caught:

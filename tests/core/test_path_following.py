@@ -12,7 +12,7 @@ from companion.core.geometry import Point
 from companion.core.grid import Cell, Grid
 from companion.core.known_free import SHORTCUT_CLEARANCE_CELLS, KnownFree
 from companion.core.mission_sections import PathFollowing
-from companion.core.path_following import PathFollower, hold_point
+from companion.core.path_following import PathFollower, from_where_it_sensed, hold_point
 
 ROW: tuple[Cell, ...] = tuple((x, 2) for x in range(10))
 
@@ -208,3 +208,19 @@ def test_a_cell_blocked_in_the_belief_is_never_known_free() -> None:
 )
 def test_hold_point_is_never_off_the_map(own: Point, expected: Point) -> None:
     assert hold_point(*own, width=12, height=5) == expected
+
+
+@pytest.mark.parametrize(
+    ("waypoints", "given"),
+    [
+        pytest.param(
+            ((3.5, 2.5), (6.5, 2.5)), ((1.2, 2.4), (3.5, 2.5), (6.5, 2.5)), id="back-first"
+        ),
+        pytest.param(((1.2, 2.4),), ((1.2, 2.4),), id="holding-where-it-is"),
+        pytest.param((), (), id="nothing"),
+    ],
+)
+def test_a_live_vehicle_is_sent_back_toward_where_it_sensed_first(
+    waypoints: tuple[Point, ...], given: tuple[Point, ...]
+) -> None:
+    assert from_where_it_sensed((1.2, 2.4), waypoints) == given
