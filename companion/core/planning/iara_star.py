@@ -1,4 +1,4 @@
-"""I-ARA*: anytime moving-target search that reuses its search tree (known, static maps)."""
+"""I-ARA*: anytime moving-target search that reuses its search tree, also across map changes."""
 
 from __future__ import annotations
 
@@ -57,15 +57,23 @@ class IARAStar:
     already satisfies ImprovePath's stopping rule for the new goal, else it restarts at
     ``epsilon_start`` (step 4). A tracker on a cell never expanded restarts the search.
 
-    Known maps only, as in the paper: a call with non-empty ``changed_cells`` restarts from
-    scratch (use MT-D* Lite where obstacles appear in flight).
+    Changed cells (beyond the paper, which assumes a static map) are repaired, not restarted
+    from (``_repair``): every reached state that is now blocked or whose back-pointer edge is no
+    longer a legal move has its subtree deleted as in step 2, and the deleted states and the
+    neighbourhoods of the changed cells take their ``g`` from their expanded predecessors as in
+    step 3. That restores the invariants ARA*'s bound rests on (``g(s) = v(bp(s)) + c`` over a
+    legal edge and ``g(s) <= v(p) + c(p, s)`` for every predecessor, ``v >= g``, every
+    over-consistent state on OPEN ∪ INCONS), so step 4 and the ε′ bound hold unchanged; only a
+    change that blocks the root restarts the search.
     """
 
     name = "iara"
 
-    #: Mutation switches for the tests only: ε′ from raw g (no offset), or cost = g[goal].
+    #: Mutation switches for the tests only: ε′ from raw g (no offset), or cost = g[goal], or a
+    #: repair that deletes only the states whose own edge broke, not their subtrees.
     _skip_offset_in_bound = False
     _skip_offset_in_cost = False
+    _shallow_repair = False
 
     def __init__(self, grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> None:
         if not (math.isfinite(epsilon_start) and epsilon_start >= 1.0):
@@ -79,6 +87,8 @@ class IARAStar:
         self._moves = moves_with_offsets(grid)
         self._deltas = [move[0] for move in self._moves]
         self._grid_moves = grid.moves
+        # The corner cells of the move ``delta``, as offsets from its source.
+        self._corners = {delta: (ca, cb) for delta, _, ca, cb in grid.moves}
         self._straight_moves = [
             (d, mdx, mdy) for d, cost, _, _, mdx, mdy in self._moves if cost == STRAIGHT_COST
         ]
@@ -112,6 +122,8 @@ class IARAStar:
         self.published: list[tuple[int, float]] = []
         #: States removed by the last re-rooting (diagnostics for benchmarks).
         self.last_deleted = 0
+        #: States removed by the last repair of changed cells (diagnostics for benchmarks).
+        self.last_repaired = 0
 
     def reset(self) -> None:
         """Forget all search state (the next call starts a fresh search)."""
@@ -213,6 +225,69 @@ class IARAStar:
                 open_set.add(d)
         self._root = start
         self.last_deleted = len(deleted)
+
+    def _repair(self, changed_cells: Sequence[Cell]) -> int:
+        """Make the tree valid on the changed grid; returns the states it deleted.
+
+        Every changed edge has both ends in ``{x} ∪ N8(x)`` of a flipped cell ``x``, so only
+        states there can hold an illegal back-pointer edge or gain a cheaper predecessor.
+        """
+        grid = self.grid
+        g, v, bp = self.g, self.v, self.bp
+        open_set, incons = self.open_set, self.incons
+        blocked = grid.blocked
+        deltas = self._deltas
+        moves = self._grid_moves
+        root = self._root
+        touched: set[int] = set()
+        for cell in changed_cells:
+            x = checked_index(grid, cell, "changed cell")
+            touched.add(x)
+            touched.update(x + delta for delta in deltas)
+        touched.discard(root)
+        corners = self._corners
+        deleted: list[int] = []
+        for s in touched:
+            if g[s] >= INF:
+                continue
+            p = bp[s]
+            ca, cb = corners[s - p]
+            if not (blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]):
+                continue
+            # Step 2 from s: its bp-subtree (s itself included) loses its support.
+            i = len(deleted)
+            deleted.append(s)
+            # The list grows while it is read; each state joins once, from its parent.
+            while i < len(deleted):
+                u = deleted[i]
+                i += 1
+                if v[u] < INF and not self._shallow_repair:
+                    for delta in deltas:
+                        w = u + delta
+                        if bp[w] == u:
+                            deleted.append(w)
+                g[u] = v[u] = INF
+                bp[u] = -1
+        if deleted:
+            open_set.difference_update(deleted)
+            incons.difference_update(deleted)
+        # Step 3 for the deleted states and the changed neighbourhoods: the best legal move
+        # from an expanded state. A kept state's bp edge is still legal, so its g only falls.
+        for d in (*deleted, *touched):
+            if blocked[d] or d == root:
+                continue
+            best, best_p = g[d], -1
+            for delta, cost, ca, cb in moves:
+                value = v[d + delta] + cost
+                if value < best and not (blocked[d + delta] or blocked[d + ca] or blocked[d + cb]):
+                    best, best_p = value, d + delta
+            if best_p >= 0:
+                g[d] = best
+                bp[d] = best_p
+                if v[d] > best:
+                    incons.discard(d)
+                    open_set.add(d)
+        return len(deleted)
 
     def _begin_episode(self, goal: int) -> None:
         """Tree reuse step 4: new goal, INCONS into OPEN, choose ε, re-key OPEN.
@@ -410,7 +485,7 @@ class IARAStar:
             p = bp[u]
             if p < 0 or len(ids) > self._size:
                 raise RuntimeError("I-ARA* invariant broken: back-pointers miss the root")
-            # Every bp edge was a legal move when it was set, and the map is static.
+            # Every bp edge is a legal move: _repair deletes the states whose edge is not.
             cost += STRAIGHT_COST if u - p in straight_deltas else DIAGONAL_COST
             ids.append(p)
             u = p
@@ -446,24 +521,24 @@ class IARAStar:
         grid = self.grid
         s = checked_index(grid, start, "start")
         t = checked_index(grid, goal, "goal")
-        if changed_cells:
-            # I-ARA* assumes a static graph; anything else invalidates the kept tree.
-            self.reset()
         if s == t or grid.blocked[s] or grid.blocked[t]:
-            # No search: this call's episode publishes nothing; the tree stays for later calls.
+            # No search: this call's episode publishes nothing; the tree stays for later calls
+            # (rare enough that changes here are not worth repairing).
+            if changed_cells:
+                self.reset()
             self._new_episode_record()
             if s == t:
                 return Plan(PlanStatus.OK, (grid.cell(s),), 0, 0, 1.0, self.name)
             return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
-        if self._root < 0:
+        if self._root < 0 or (s != self._root and self.v[s] >= INF):
             self._initialize(s, t)
-        elif s != self._root or t != self._goal:
-            if s != self._root and self.v[s] >= INF:
-                self._initialize(s, t)
-            else:
-                if s != self._root:
-                    self._reroot(s)
-                self._begin_episode(t)
+        elif s != self._root or t != self._goal or changed_cells:
+            if s != self._root:
+                self._reroot(s)
+            if changed_cells:
+                # The root is the tracker's cell, free (tested above), so it stays valid.
+                self.last_repaired = self._repair(changed_cells)
+            self._begin_episode(t)
         return self._anytime(budget)
 
     def _anytime(self, budget: Budget) -> Plan:

@@ -34,6 +34,10 @@ class NoOffsetInCost(IARAStar):
     _skip_offset_in_cost = True
 
 
+class ShallowRepair(IARAStar):
+    _shallow_repair = True
+
+
 @pytest.mark.parametrize(("epsilon_start", "epsilon_step"), SCHEDULES)
 @pytest.mark.parametrize("seed", range(60))
 def test_every_published_path_meets_its_bound(
@@ -65,6 +69,11 @@ def test_tracker_displaced_off_its_path(seed: int) -> None:
 )
 def test_oracle_harness_catches_the_mutant(mutant: type[IARAStar]) -> None:
     caught = [seed for seed in range(60) if episode_failures(mutant, seed, exact=False)]
+    assert caught, "the property test no longer detects this known-bad variant"
+
+
+def test_oracle_harness_catches_a_repair_that_keeps_stale_subtrees() -> None:
+    caught = [seed for seed in range(40) if episode_failures(ShallowRepair, seed, flips=True)]
     assert caught, "the property test no longer detects this known-bad variant"
 
 
@@ -125,16 +134,48 @@ def test_moving_tracker_reuses_the_tree() -> None:
     assert reused_cost < fresh_cost
 
 
-def test_changed_cells_restart_from_scratch() -> None:
+def test_changed_cells_are_repaired_not_restarted() -> None:
     grid = Grid(12, 6)
     planner = IARAStar(grid)
     planner.replan((0, 0), (11, 0))
     changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)])
     plan = planner.replan((1, 0), (11, 0), changed)
-    # A restart: the new start is the root at value 0, nothing of the old tree is left.
-    assert planner.g[grid.index(1, 0)] == 0
+    # The new root keeps its old value (the tree was re-rooted, not rebuilt) and only the part
+    # of the tree behind the wall was deleted.
+    assert planner.g[grid.index(1, 0)] == 10000
+    assert 0 < planner.last_repaired < 12 * 6
     assert plan.cost == optimal_cost(grid, (1, 0), (11, 0))
-    assert plan.expansions == IARAStar(grid).replan((1, 0), (11, 0)).expansions
+    assert path_problems(grid, plan.path, (1, 0), (11, 0)) == []
+    assert plan.expansions < IARAStar(grid).replan((1, 0), (11, 0)).expansions
+    # Opening the wall again makes the straight line available again.
+    changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)], blocked=False)
+    assert planner.replan((1, 0), (11, 0), changed).cost == 100000
+
+
+def test_change_with_the_tracker_on_a_blocked_cell_then_recovers() -> None:
+    grid = Grid(10, 4)
+    planner = IARAStar(grid)
+    planner.replan((0, 0), (9, 0))
+    changed = grid.set_blocked([(1, 0)])
+    assert planner.replan((1, 0), (9, 0), changed).status is PlanStatus.NO_PATH
+    changed = grid.set_blocked([(1, 0)], blocked=False)
+    plan = planner.replan((1, 0), (9, 3), changed)
+    assert plan.cost == optimal_cost(grid, (1, 0), (9, 3))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_obstacle_flips_end_optimal(seed: int) -> None:
+    assert episode_failures(IARAStar, seed, flips=True) == []
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_obstacle_flips_with_budgets_meet_their_bounds(seed: int) -> None:
+    assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True) == []
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_obstacle_flips_with_the_tracker_displaced(seed: int) -> None:
+    assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True, jumps=True) == []
 
 
 def test_options_are_checked() -> None:
