@@ -7,9 +7,13 @@ crosses the map left to right at one cell per tick along a shortest route on the
 tracker re-plans every tick and moves one cell along its plan. ``near`` starts the tracker on
 the target's side, ``far`` at the opposite edge. After a planner's run, repeated A* (a fresh
 search every tick) is replayed in the same process on exactly the same trace: same starts,
-goals and grid changes; the ratios compare the two on that trace.
+goals and grid changes; the ratios compare the two on that trace, and ``cost≠A*`` counts the
+ticks whose path cost differs from A*'s (0: the same optimal costs). Every trace is timed
+``--repeats`` times per planner and each tick keeps its fastest call, so load from other
+processes on a shared machine disturbs the ratios less.
 
-Usage: ``python tools/bench_planners.py [--quick] [--sizes paper,256,1024] [--ticks N]``
+Usage: ``python tools/bench_planners.py [--quick] [--sizes paper,256,1024] [--ticks N]
+[--repeats N]``
 """
 
 from __future__ import annotations
@@ -62,6 +66,7 @@ class Run:
     seconds: list[float] = field(default_factory=list)
     expansions: list[int] = field(default_factory=list)
     trace: list[tuple[Cell, Cell, tuple[Cell, ...]]] = field(default_factory=list)
+    costs: list[int | None] = field(default_factory=list)
     outcome: str = "timeout"
 
 
@@ -209,6 +214,7 @@ def run_pursuit(
         plan = planner.replan(tracker, target, changed)
         run.seconds.append(clock() - begin)
         run.expansions.append(plan.expansions)
+        run.costs.append(plan.cost)
         run.trace.append((tracker, target, tuple(changed)))
         if plan.ok and len(plan.path) > 1:
             tracker = plan.path[1]
@@ -235,18 +241,39 @@ def replay_astar(
     clock: Callable[[], float] = time.perf_counter,
 ) -> Run:
     """Repeated A* on exactly the trace ``run`` produced (same starts, goals, grid changes)."""
+    # A fresh search every tick: the changes only tell it not to resume anything.
+    return replay("astar", workload, run, clock)
+
+
+def replay(
+    planner_name: str,
+    workload: Workload,
+    run: Run,
+    clock: Callable[[], float] = time.perf_counter,
+) -> Run:
+    """A planner on exactly the trace ``run`` produced (same starts, goals, grid changes)."""
     belief = workload.known.copy()
-    planner = AStar(belief)
-    replay = Run("astar", workload.name, outcome=run.outcome)
+    planner = make_planner(planner_name, belief)
+    result = Run(planner_name, workload.name, outcome=run.outcome)
     gc.collect()
     for tracker, target, changed in run.trace:
         belief.apply_sensed(changed)
         begin = clock()
-        # A fresh search every tick: the changes only tell it not to resume anything.
         plan = planner.replan(tracker, target, changed)
-        replay.seconds.append(clock() - begin)
-        replay.expansions.append(plan.expansions)
-    return replay
+        result.seconds.append(clock() - begin)
+        result.expansions.append(plan.expansions)
+        result.costs.append(plan.cost)
+    return result
+
+
+def fastest(runs: Sequence[Run]) -> Run:
+    """Per tick, the shortest of several timings of the same calls (the least disturbed one)."""
+    best = runs[0]
+    for other in runs[1:]:
+        if other.expansions != best.expansions:
+            raise RuntimeError(f"{best.planner} is not deterministic on {best.workload}")
+        best.seconds = [min(a, b) for a, b in zip(best.seconds, other.seconds, strict=True)]
+    return best
 
 
 # -- report -----------------------------------------------------------------------------------
@@ -270,6 +297,7 @@ class Row:
     mean_expansions: float
     expansion_ratio: float
     time_ratio: float
+    cost_mismatches: int
 
 
 def summarise(run: Run, baseline: Run) -> Row:
@@ -277,6 +305,7 @@ def summarise(run: Run, baseline: Run) -> Row:
     base_expansions = sum(baseline.expansions)
     base_seconds = sum(baseline.seconds)
     return Row(
+        cost_mismatches=sum(a != b for a, b in zip(run.costs, baseline.costs, strict=True)),
         planner=run.planner,
         workload=run.workload,
         ticks=len(run.seconds),
@@ -291,7 +320,7 @@ def summarise(run: Run, baseline: Run) -> Row:
 
 HEADER = (
     f"{'planner':<8} {'workload':<18} {'ticks':>5} {'outcome':<8} {'med ms':>8} {'p95 ms':>8} "
-    f"{'exp/tick':>9} {'exp/A*':>7} {'time/A*':>7}"
+    f"{'exp/tick':>9} {'exp/A*':>7} {'time/A*':>7} {'cost≠A*':>7}"
 )
 
 
@@ -300,7 +329,7 @@ def format_row(row: Row) -> str:
     return (
         f"{row.planner:<8} {row.workload:<18} {row.ticks:>5} {row.outcome:<8} "
         f"{row.median_ms:>8.2f} {row.p95_ms:>8.2f} {row.mean_expansions:>9.0f} "
-        f"{row.expansion_ratio:>7.3f} {row.time_ratio:>7.3f}"
+        f"{row.expansion_ratio:>7.3f} {row.time_ratio:>7.3f} {row.cost_mismatches:>7}"
     )
 
 
@@ -358,8 +387,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--ticks", type=int, default=None, help="ticks per episode (cap)")
     parser.add_argument("--seed", type=int, default=1, help="map generator seed")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="time every trace this often per planner and keep each tick's fastest call",
+    )
     parser.add_argument("--no-networkx", action="store_true", help="skip the networkx comparison")
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
     if args.sizes is not None:
         sizes = [s.strip() for s in args.sizes.split(",") if s.strip()]
     else:
@@ -373,11 +410,14 @@ def main(argv: list[str] | None = None) -> int:
     for size in sizes:
         ticks = args.ticks or (QUICK_TICKS if args.quick else DEFAULT_TICKS[size])
         for workload in make_workloads(size, ticks, args.seed):
-            # I-ARA* is a known-map planner; on sensed maps it would restart on every change.
-            planners = ["astar", "mtdstar"] + ([] if workload.sensed else ["iara"])
-            for name in planners:
-                run = run_pursuit(name, workload)
-                baseline = run if name == "astar" else replay_astar(workload, run)
+            for name in ("astar", "mtdstar", "iara"):
+                first = run_pursuit(name, workload)
+                extra = [replay(name, workload, first) for _ in range(args.repeats - 1)]
+                run = fastest([first, *extra])
+                if name == "astar":
+                    baseline = run
+                else:
+                    baseline = fastest([replay_astar(workload, first) for _ in range(args.repeats)])
                 row = summarise(run, baseline)
                 rows.append(row)
                 print(format_row(row), flush=True)

@@ -48,14 +48,17 @@ class IARAStar:
     offset ``g - c0`` where ``c0 = g[root]`` and clamped to ``[1, ε]``. A call whose budget
     runs out after the first iteration still returns ``ok`` with the bound reached so far;
     ``budget_exhausted`` means the first iteration of the episode has not finished yet (the
-    next call continues it).
+    next call continues it). A search (re)started by a call with an unlimited budget starts at
+    ε = 1: such a call returns only its last iteration's path, the optimal one, so iterations
+    at ε > 1 would be work nobody sees; the schedule is for calls a budget can cut short.
 
     Tree reuse: when the tracker moves to a cell it has expanded, that cell becomes
     the root keeping its value (step 1), the old tree outside its subtree is deleted (step 2),
     the deleted states next to kept expanded states form the new fringe (step 3), and INCONS
     joins OPEN under the new goal's heuristic; ε stays where the schedule was if the kept tree
-    already satisfies ImprovePath's stopping rule for the new goal, else it restarts at
-    ``epsilon_start`` (step 4). A tracker on a cell never expanded restarts the search.
+    already satisfies ImprovePath's stopping rule for the new goal, else it restarts (at
+    ``epsilon_start``, or 1 without a budget) (step 4). A tracker on a cell never expanded
+    restarts the search.
 
     Changed cells (beyond the paper, which assumes a static map) are repaired, not restarted
     from (``_repair``): every reached state that is now blocked or whose back-pointer edge is no
@@ -160,12 +163,12 @@ class IARAStar:
         self._hval = [0] * size
         self._clean = True
 
-    def _initialize(self, start: int, goal: int) -> None:
+    def _initialize(self, start: int, goal: int, epsilon: float) -> None:
         if not self._clean:
             self._allocate()
         self._clean = False
         self.iteration = 1
-        self.epsilon = self.epsilon_start
+        self.epsilon = epsilon
         self._root = start
         self._set_goal(goal)
         self.g[start] = 0
@@ -289,7 +292,7 @@ class IARAStar:
                     open_set.add(d)
         return len(deleted)
 
-    def _begin_episode(self, goal: int) -> None:
+    def _begin_episode(self, goal: int, restart_epsilon: float) -> None:
         """Tree reuse step 4: new goal, INCONS into OPEN, choose ε, re-key OPEN.
 
         The heap holds only entries keyed below ``g[goal]``: ImprovePath stops once the
@@ -310,7 +313,7 @@ class IARAStar:
         if g_goal >= INF:
             # The goal is not reached yet, so the kept tree proves nothing for it: the
             # schedule restarts, and every key goes on the heap.
-            epsilon = self.epsilon = self.epsilon_start
+            epsilon = self.epsilon = restart_epsilon
             for s in open_set:
                 row, col = divmod(s, stride)
                 dx, dy = ab[col - goal_col], ab[row - goal_row]
@@ -336,7 +339,7 @@ class IARAStar:
                 min_key = key
         if g_goal > min_key:
             # The kept tree does not already prove the current ε for this goal.
-            epsilon = self.epsilon = self.epsilon_start
+            epsilon = self.epsilon = restart_epsilon
         for s in below:
             gs = g[s]
             key = gs + epsilon * hval[s]
@@ -530,15 +533,17 @@ class IARAStar:
             if s == t:
                 return Plan(PlanStatus.OK, (grid.cell(s),), 0, 0, 1.0, self.name)
             return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
+        unlimited = budget.max_expansions is None and budget.time_s is None
+        restart_epsilon = 1.0 if unlimited else self.epsilon_start
         if self._root < 0 or (s != self._root and self.v[s] >= INF):
-            self._initialize(s, t)
+            self._initialize(s, t, restart_epsilon)
         elif s != self._root or t != self._goal or changed_cells:
             if s != self._root:
                 self._reroot(s)
             if changed_cells:
                 # The root is the tracker's cell, free (tested above), so it stays valid.
                 self.last_repaired = self._repair(changed_cells)
-            self._begin_episode(t)
+            self._begin_episode(t, restart_epsilon)
         return self._anytime(budget)
 
     def _anytime(self, budget: Budget) -> Plan:

@@ -10,6 +10,7 @@ import pytest
 
 from companion.core.grid import Grid
 from companion.core.planning import Budget, PlanStatus, make_planner
+from companion.core.planning.astar import AStar
 from companion.core.planning.iara_star import IARAStar
 from tests.core.planning.oracle import (
     episode_failures,
@@ -68,7 +69,10 @@ def test_tracker_displaced_off_its_path(seed: int) -> None:
     ],
 )
 def test_oracle_harness_catches_the_mutant(mutant: type[IARAStar]) -> None:
-    caught = [seed for seed in range(60) if episode_failures(mutant, seed, exact=False)]
+    # With budgets: an unlimited call runs at ε = 1 only, where ε′ is 1 whatever its offset.
+    caught = [
+        seed for seed in range(60) if episode_failures(mutant, seed, exact=False, budgets=True)
+    ]
     assert caught, "the property test no longer detects this known-bad variant"
 
 
@@ -176,6 +180,23 @@ def test_obstacle_flips_with_budgets_meet_their_bounds(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(40))
 def test_obstacle_flips_with_the_tracker_displaced(seed: int) -> None:
     assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True, jumps=True) == []
+
+
+def test_unlimited_call_runs_at_epsilon_one_and_a_budgeted_one_runs_the_schedule() -> None:
+    rng = random.Random(7)
+    grid = random_grid(rng, 30, 30, 0.25)
+    grid.set_blocked([(0, 0), (29, 29)], blocked=False)
+    optimum = optimal_cost(grid, (0, 0), (29, 29))
+    unlimited = IARAStar(grid)
+    plan = unlimited.replan((0, 0), (29, 29))
+    assert (plan.cost, plan.bound, unlimited.published) == (optimum, 1.0, [(optimum, 1.0)])
+    # At ε = 1 from scratch it is A*, tie-breaking included.
+    assert plan.expansions == AStar(grid).replan((0, 0), (29, 29)).expansions
+    budgeted = IARAStar(grid)
+    plan = budgeted.replan((0, 0), (29, 29), budget=Budget(max_expansions=10**6))
+    assert plan.cost == optimum
+    assert len(budgeted.published) > 1
+    assert budgeted.published[0][1] > 1.0
 
 
 def test_options_are_checked() -> None:
