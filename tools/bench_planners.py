@@ -390,8 +390,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--repeats",
         type=int,
-        default=3,
-        help="time every trace this often per planner and keep each tick's fastest call",
+        default=1,
+        help="time every trace this often per planner and keep each tick's fastest call "
+        "(3 or more on a loaded machine; each repeat adds a replay of every trace)",
     )
     parser.add_argument("--no-networkx", action="store_true", help="skip the networkx comparison")
     args = parser.parse_args(argv)
