@@ -49,7 +49,12 @@ class MTDStarLite:
       queued again. The root keeps its old ``rhs`` (the offset ``c0``), so a path costs
       ``rhs[goal] - rhs[start]``. A tracker outside the old tree re-initialises the search;
     - a cell that flipped (either way) has every changed edge inside ``{x} ∪ N8(x)``, so the
-      ``rhs`` and ``par`` of those nine states are recomputed from scratch.
+      ``rhs`` and ``par`` of those nine states are recomputed from scratch. Beyond the paper, a
+      state there whose ``par`` edge broke loses its whole par-subtree at once, as in optimized
+      deletion, instead of through rounds of under-consistent expansions: the tracker senses
+      changes next to itself, at the root of this forward search, where the subtree behind a
+      new obstacle is most of the tree and raising it state by state costs more than a fresh
+      search (the paper's repair stays behind ``_lazy_repair`` and passes the same tests).
 
     One deliberate change from the paper: k1 ties are broken toward larger g, as in A*, with
     under-consistent states first (``calculate_key`` gives the reason it stays exact); the
@@ -71,6 +76,7 @@ class MTDStarLite:
     _skip_km_update = False
     _skip_deletion = False
     _basic_deletion = False
+    _lazy_repair = False
 
     def __init__(self, grid: Grid) -> None:
         self.grid = grid
@@ -84,6 +90,8 @@ class MTDStarLite:
             (d, ca, cb, mdx, mdy) for d, cost, ca, cb, mdx, mdy in self._moves if ca
         ]
         self._grid_moves = grid.moves
+        # The corner cells of the move ``delta``, as offsets from its source.
+        self._corners = {delta: (ca, cb) for delta, _, ca, cb in grid.moves}
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
@@ -102,6 +110,8 @@ class MTDStarLite:
         self._goal_row = self._goal_col = 0
         #: States removed by the last optimized deletion (diagnostics for benchmarks).
         self.last_deleted = 0
+        #: States removed by the last repair of changed cells (diagnostics for benchmarks).
+        self.last_deleted_by_changes = 0
         # Stale entries the last search re-keyed one by one (chooses the next one's re-keying).
         self._rekeys = 0
 
@@ -284,23 +294,65 @@ class MTDStarLite:
         self.last_deleted = len(deleted)
 
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
-        """Recompute rhs/par of every state an edge change can touch: the flipped cell and its eight neighbours."""
+        """Delete the par-subtrees that hang off a broken edge, then recompute rhs/par of the
+        deleted states and of every state an edge change can touch (each flipped cell and its
+        eight neighbours)."""
         grid = self.grid
         start = self._start
-        rhs, par = self.rhs, self.par
+        g, rhs, par = self.g, self.rhs, self.par
         deltas = self._deltas
-        seen: set[int] = set()
+        touched: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            for v in (x, *(x + d for d in deltas)):
-                if v in seen or v == start:
+            touched.add(x)
+            touched.update(x + d for d in deltas)
+        touched.discard(start)
+        deleted: list[int] = []
+        blocked = grid.blocked
+        if not self._lazy_repair:
+            corners = self._corners
+            open_ = self._open
+            for s in touched:
+                p = par[s]
+                if p < 0:
                     continue
-                seen.add(v)
-                value, par[v] = self.best_pred(v)
-                if value != rhs[v]:
-                    # Same rhs, same g: v's consistency and OPEN membership stand as they are.
-                    rhs[v] = value
-                    self.update_state(v)
+                ca, cb = corners[s - p]
+                if not (blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]):
+                    continue
+                # As in optimized_deletion: the list grows while it is read, each state joins
+                # once (from its parent, whose par is cleared on visit), and only a state with
+                # a finite g can be a parent.
+                i = len(deleted)
+                deleted.append(s)
+                while i < len(deleted):
+                    u = deleted[i]
+                    i += 1
+                    par[u] = -1
+                    is_parent = g[u] < INF
+                    g[u] = rhs[u] = INF
+                    if u in open_:
+                        del open_[u]
+                    if is_parent:
+                        for delta in deltas:
+                            w = u + delta
+                            if par[w] == u:
+                                deleted.append(w)
+        moves = self._grid_moves
+        for v in (*deleted, *touched):
+            # best_pred(v), inlined (this loop runs for every state a change deletes).
+            value, best_p = INF, -1
+            if not blocked[v]:
+                for delta, cost, ca, cb in moves:
+                    q = v + delta
+                    candidate = g[q] + cost
+                    if candidate < value and not (blocked[q] or blocked[v + ca] or blocked[v + cb]):
+                        value, best_p = candidate, q
+            par[v] = best_p
+            if value != rhs[v]:
+                # Same rhs, same g: v's consistency and OPEN membership stand as they are.
+                rhs[v] = value
+                self.update_state(v)
+        self.last_deleted_by_changes = len(deleted)
 
     def _rekey_all(self) -> int:
         """Give every OPEN entry its current key and rebuild the heap (dead entries go too).

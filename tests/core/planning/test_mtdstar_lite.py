@@ -28,6 +28,10 @@ class PaperTieBreaking(MTDStarLite):
     _paper_tie_breaking = True
 
 
+class LazyRepair(MTDStarLite):
+    _lazy_repair = True
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_moving_target_static_map(seed: int) -> None:
     assert episode_failures(MTDStarLite, seed) == []
@@ -46,6 +50,28 @@ def test_tracker_displaced_off_its_path(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(60))
 def test_basic_deletion_variant_is_also_exact(seed: int) -> None:
     assert episode_failures(BasicDeletion, seed, flips=True) == []
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_paper_repair_variant_is_also_exact(seed: int) -> None:
+    assert episode_failures(LazyRepair, seed, flips=True, budgets=True, jumps=True) == []
+
+
+def test_a_broken_edge_deletes_its_subtree_at_once() -> None:
+    grid = Grid(12, 6)
+    planner = MTDStarLite(grid)
+    planner.replan((0, 0), (11, 0))
+    changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)])
+    plan = planner.replan((0, 0), (11, 0), changed)
+    assert plan.cost == optimal_cost(grid, (0, 0), (11, 0))
+    # The straight run behind the wall went at once; the paper's repair raises it state by
+    # state, each an expansion.
+    assert planner.last_deleted_by_changes >= 6
+    lazy = LazyRepair(Grid(12, 6))
+    lazy.replan((0, 0), (11, 0))
+    lazy_plan = lazy.replan((0, 0), (11, 0), lazy.grid.set_blocked([(5, 0), (5, 1), (5, 2)]))
+    assert lazy_plan.cost == plan.cost
+    assert plan.expansions < lazy_plan.expansions
 
 
 @pytest.mark.parametrize("seed", range(100))
