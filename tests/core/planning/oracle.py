@@ -134,7 +134,7 @@ def episode_failures(
             failures.append(f"{where}: cost {plan.cost} != path cost {grid.path_cost(plan.path)}")
         elif exact and plan.cost != optimum:
             failures.append(f"{where}: cost {plan.cost} != optimum {optimum}")
-        elif not exact and plan.cost > plan.bound * optimum * (1 + 1e-12):
+        elif not exact and plan.cost is not None and plan.cost > plan.bound * optimum * (1 + 1e-12):
             failures.append(f"{where}: cost {plan.cost} > bound {plan.bound} * {optimum}")
         elif not exact:
             failures += anytime_problems(where, getattr(planner, "published", ()), optimum)

@@ -9,7 +9,7 @@ import pytest
 
 from companion.core.grid import Grid, octile_cells
 from companion.core.planning import PlanStatus, make_planner
-from companion.core.planning.straight import line_cells, supercover
+from companion.core.planning.straight import Straight, line_cells, supercover
 from tests.core.planning.oracle import path_problems, random_free_cell, random_grid
 
 
@@ -67,6 +67,7 @@ def test_straight_agrees_with_the_brute_force_check(seed: int) -> None:
         assert path_problems(grid, plan.path, start, goal) == []
         assert plan.cost == grid.path_cost(plan.path)
         if start != goal:
+            assert plan.cost is not None
             assert plan.bound == pytest.approx(plan.cost / octile_cells(start, goal))
     else:
         assert plan.status is PlanStatus.NO_PATH
@@ -89,6 +90,7 @@ def test_grazing_a_blocked_corner_counts_as_crossing() -> None:
     assert (2, 1) in set(supercover((0, 0), (2, 2)))
     plan = planner.replan((0, 0), (2, 2))
     assert plan.status is PlanStatus.NO_PATH
+    assert isinstance(planner, Straight)
     assert planner.last_blocking_cell == (2, 1)
 
 
