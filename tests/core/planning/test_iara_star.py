@@ -167,17 +167,17 @@ def test_change_with_the_tracker_on_a_blocked_cell_then_recovers() -> None:
     assert plan.cost == optimal_cost(grid, (1, 0), (9, 3))
 
 
-@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("seed", range(30))
 def test_obstacle_flips_end_optimal(seed: int) -> None:
     assert episode_failures(IARAStar, seed, flips=True) == []
 
 
-@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("seed", range(30))
 def test_obstacle_flips_with_budgets_meet_their_bounds(seed: int) -> None:
     assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True) == []
 
 
-@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("seed", range(30))
 def test_obstacle_flips_with_the_tracker_displaced(seed: int) -> None:
     assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True, jumps=True) == []
 

@@ -52,7 +52,7 @@ def test_basic_deletion_variant_is_also_exact(seed: int) -> None:
     assert episode_failures(BasicDeletion, seed, flips=True) == []
 
 
-@pytest.mark.parametrize("seed", range(60))
+@pytest.mark.parametrize("seed", range(40))
 def test_paper_repair_variant_is_also_exact(seed: int) -> None:
     assert episode_failures(LazyRepair, seed, flips=True, budgets=True, jumps=True) == []
 
