@@ -25,7 +25,6 @@ FLIGHTS = (
     "tests/sitl_mock/test_harness_run.py",
     "tests/sitl_mock/test_mock_mavsdk_examples.py",
     "tests/sitl_mock/test_mock_mavsdk_legacy.py",
-    "tests/tools/",
 )
 
 
