@@ -46,6 +46,11 @@ MAX_QUEUED_INCOMING = 4096
 GOODBYE_TIMEOUT_S = 2.0
 
 
+#: Deliveries judged between two yields to the event loop (a flood costs the setpoint stream at
+#: most this many judgements, tens of microseconds each, per wait).
+YIELD_EVERY = 32
+
+
 class MqttBus(PeerBusBase):
     """The real peer bus over aiomqtt.
 
@@ -259,12 +264,18 @@ class MqttBus(PeerBusBase):
         log.info("bus %d: connected to %s", self.sysid, self.url)
 
     async def _read(self, client: aiomqtt.Client) -> None:
+        handled = 0
         async for message in client.messages:
             try:
                 self.receive(str(message.topic), _as_bytes(message.payload), message.retain)
             except Exception:  # one bad delivery must not take the bus down
                 log.exception("bus %d: failed to handle a message", self.sysid)
                 self.count_drop("handler_error")
+            handled += 1
+            if handled % YIELD_EVERY == 0:
+                # aiomqtt's queue hands over what is waiting without suspending: a flood's
+                # backlog would be judged in one go while the setpoint stream waits
+                await asyncio.sleep(0)
 
     async def _flush_outbox(self, client: aiomqtt.Client) -> None:
         while self._outbox:

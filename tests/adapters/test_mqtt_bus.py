@@ -609,3 +609,50 @@ async def test_forged_events_on_a_real_broker_are_all_counted_and_end_nothing(
         await genuine.publish_event("escaped")
         got = await _next_matching(us, _is(TopicKind.EVENT, 4), timeout_s=10)
         assert got.message.event == "escaped"  # type: ignore[union-attr]
+
+
+@pytest.mark.asyncio
+async def test_a_backlog_of_deliveries_is_judged_with_pauses_for_the_setpoint_stream() -> None:
+    """aiomqtt hands over a backlog without suspending; the bus yields every YIELD_EVERY
+    deliveries, so a flood's backlog cannot hold the event loop for its whole length."""
+    from companion.adapters import mqtt_bus
+
+    class Delivery:
+        topic = f"uavtrack/{MISSION}/uav/7/state"
+        payload = b"{}"
+        retain = False
+
+    class Backlog:
+        def __init__(self, n: int) -> None:
+            self.left = n
+
+        def __aiter__(self) -> Backlog:
+            return self
+
+        async def __anext__(self) -> Delivery:
+            if self.left == 0:
+                raise StopAsyncIteration
+            self.left -= 1
+            return Delivery()  # ready at once, as from aiomqtt's non-empty queue
+
+    class Client:
+        messages = Backlog(10 * mqtt_bus.YIELD_EVERY)
+
+    turns = 0
+
+    async def other_task() -> None:
+        nonlocal turns
+        while True:
+            await asyncio.sleep(0)
+            turns += 1
+
+    bus = MqttBus("mqtt://127.0.0.1:1", MISSION, 3, insecure=True)
+    async with asyncio.TaskGroup() as tg:
+        other = tg.create_task(other_task())
+        await asyncio.sleep(0)
+        before = turns
+        await bus._read(Client())  # type: ignore[arg-type]
+        during = turns - before
+        other.cancel()
+    assert during >= 9
+    assert bus.drops["invalid"] == 10 * mqtt_bus.YIELD_EVERY
