@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections import deque
 from collections.abc import Coroutine, Iterable, Sequence
 from types import TracebackType
 from typing import Any, Protocol, Self
@@ -42,6 +43,9 @@ class SetpointSink(Protocol):
 
 #: A gap between two sends this many stream periods long counts as a stall.
 STALL_PERIODS = 5
+#: Stalls kept for the failsafe rules, which look once per tick: a loaded process stalls in
+#: bursts, and a short gap must not hide the long one before it.
+RECENT_STALLS = 16
 
 
 class SetpointStreamer:
@@ -56,6 +60,7 @@ class SetpointStreamer:
     Attributes:
         sent: setpoints handed to the link and sent.
         last_choice: the follower's last decision.
+        recent_stalls: the last ``RECENT_STALLS`` stalls, oldest first, each as ``last_stall``.
     """
 
     def __init__(
@@ -78,6 +83,7 @@ class SetpointStreamer:
         #: ``(loop time it ended, wall seconds)`` of the last gap between sends over
         #: ``STALL_PERIODS`` periods: a stalled process, which PX4 may have timed out
         self.last_stall: tuple[float, float] | None = None
+        self.recent_stalls: deque[tuple[float, float]] = deque(maxlen=RECENT_STALLS)
         self._task: asyncio.Task[None] | None = None
 
     def set_waypoints(self, points: Iterable[Point]) -> None:
@@ -115,6 +121,7 @@ class SetpointStreamer:
             now = loop.time()
             if sent_at is not None and now - sent_at > STALL_PERIODS * self.period_s:
                 self.last_stall = (now, now - sent_at)
+                self.recent_stalls.append(self.last_stall)
             sent_at = now
             next_s += self.period_s
             delay_s = next_s - loop.time()

@@ -66,6 +66,11 @@ class Streamer(Protocol):
         """``(end time, wall seconds)`` of the stream's last stall."""
         ...
 
+    @property
+    def recent_stalls(self) -> Iterable[tuple[float, float]]:
+        """The stream's last few stalls, each as ``last_stall``."""
+        ...
+
     def hold(self) -> None:
         """Stop at the current position."""
         ...

@@ -11,7 +11,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from companion.errors import CompanionError
 from companion.flight.ports import Clock, Streamer, VehicleLink
@@ -21,7 +21,7 @@ from companion.mavlink_facts import Flavour, FlightMode, LandedState
 PROOF_OF_LIFE_SIM_S = 1.3
 
 
-@dataclass(frozen=True)
+@dataclass
 class Sequencer:
     """Runs the sequences for one vehicle.
 
@@ -32,6 +32,9 @@ class Sequencer:
         speed: simulation speed factor (1 on a real vehicle).
         altitude_m: the mission altitude.
         say: where progress lines go.
+
+    Attributes:
+        engaged_at_s: when OFFBOARD was last confirmed (the flight clock), None before take-off.
     """
 
     link: VehicleLink
@@ -40,6 +43,7 @@ class Sequencer:
     speed: float
     altitude_m: float
     say: Callable[[str], None]
+    engaged_at_s: float | None = field(default=None, init=False)
 
     @property
     def mode_timeout_s(self) -> float:
@@ -55,6 +59,7 @@ class Sequencer:
         await link.set_mode(FlightMode.OFFBOARD)
         state = await link.wait_for_mode(FlightMode.OFFBOARD, timeout_s=self.mode_timeout_s)
         engaged = state.custom_mode
+        self.engaged_at_s = self.clock.now()
         await link.arm()
         if flavour is Flavour.ARDUPILOT:
             await link.takeoff(self.altitude_m)
@@ -69,7 +74,9 @@ class Sequencer:
 
     async def reengage(self, engaged_mode: int) -> bool:
         """Take OFFBOARD back after an offboard-loss Hold: hold, prove the stream, switch."""
-        self.say(f"vehicle in {self.link.state.mode_name} after the outage: taking OFFBOARD back")
+        self.say(
+            f"vehicle in {self.link.state.mode_name} after an offboard loss: taking OFFBOARD back"
+        )
         self.streamer.hold()
         await self.clock.sleep(PROOF_OF_LIFE_SIM_S / self.speed)
         try:
@@ -82,6 +89,7 @@ class Sequencer:
             return False
         if state.custom_mode != engaged_mode:
             return False
+        self.engaged_at_s = self.clock.now()
         self.say("OFFBOARD again: tracking")
         return True
 

@@ -25,13 +25,25 @@ from companion.core.outcome import Outcome
 from companion.core.pursuer import Pursuer
 from companion.errors import LinkLost
 from companion.flight.end_watch import EscapeWatch
-from companion.flight.failsafe import Action, FailsafeMonitor, VehicleView
+from companion.flight.failsafe import (
+    Action,
+    FailsafeMonitor,
+    FailsafeText,
+    VehicleView,
+    is_offboard_loss_text,
+)
 from companion.flight.flight_log import FlightLog
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, EventLink, Streamer
 from companion.flight.sequence import Sequencer
 from companion.flight.steps import StepClock
-from companion.mavlink_facts import MAV_SEVERITY_CRITICAL, Flavour, FlightMode, custom_mode_for
+from companion.mavlink_facts import (
+    MAV_SEVERITY_CRITICAL,
+    MAV_SEVERITY_WARNING,
+    Flavour,
+    FlightMode,
+    custom_mode_for,
+)
 from companion.protocol.mavlink_session import LinkStatusChanged, StatusText
 from companion.protocol.sensing import ObstacleScan, TargetSighting
 from companion.protocol.source_lock import ForeignSetpoint
@@ -80,7 +92,13 @@ def vehicle_view(state: VehicleState) -> VehicleView:
 
 @dataclass
 class LinkEventPump:
-    """The link's sensing and status events, into the peer exchange and the flight log."""
+    """The link's sensing and status events, into the peer exchange and the flight log.
+
+    Attributes:
+        failsafe_text: the last STATUSTEXT (WARNING or worse) that reported an offboard-loss
+            failsafe, with its receive time: the failsafe rules' evidence that a Hold is the
+            autopilot's reaction to a starved stream, not a pilot's.
+    """
 
     exchange: PeerExchange
     log: FlightLog
@@ -88,6 +106,7 @@ class LinkEventPump:
     say: Callable[[str], None]
     own_sensed: set[Cell] = field(default_factory=set)
     own_free: set[Cell] = field(default_factory=set)
+    failsafe_text: FailsafeText | None = None
 
     async def run(self, link: EventLink) -> None:
         async for event in link.events():
@@ -103,8 +122,14 @@ class LinkEventPump:
                 self.say(f"autopilot link {'up' if event.alive else 'lost'}")
             elif isinstance(event, StatusText):
                 log.info("uav %d autopilot: %s", self.sysid, event.text)
+                offboard_loss = event.severity <= MAV_SEVERITY_WARNING and is_offboard_loss_text(
+                    event.text
+                )
+                if offboard_loss:
+                    self.failsafe_text = (event.time_s, event.text)
                 if event.severity <= MAV_SEVERITY_CRITICAL:
                     self.log.critical_text = event.text
+                if event.severity <= MAV_SEVERITY_CRITICAL or offboard_loss:
                     self.say(f"autopilot: {event.text}")
 
     def take_sensed(self) -> tuple[set[Cell], set[Cell]]:
@@ -156,7 +181,9 @@ class TrackingLoop:
         escape = EscapeWatch(self.mission.map.width)
         self.say(f"tracking with {self.mission.pursuers.method}, tick {self.tick_wall_s:.3g} s")
         state = self.link.state
-        self.monitor.begin(vehicle_view(state), self.streamer.last_stall)
+        self.monitor.begin(
+            vehicle_view(state), self.streamer.recent_stalls, self.sequencer.engaged_at_s
+        )
         steps = StepClock(self.mission.mission.tick_s, state.position_time_ms or 0)
         step = 0
         while True:
@@ -169,20 +196,22 @@ class TrackingLoop:
             verdict = self.monitor.assess(
                 self.clock.now(),
                 vehicle_view(state),
-                self.streamer.last_stall,
+                self.streamer.recent_stalls,
                 self.log.critical_text,
+                self.events.failsafe_text,
             )
             for notice in verdict.notices:
                 self.say(notice)
-            if verdict.action is Action.WAIT_FOR_LINK:
-                # Hold on: a radio link comes back more often than not. Meanwhile nothing is
+            if verdict.action in (Action.WAIT_FOR_LINK, Action.SETTLE):
+                # Hold on: a radio link comes back more often than not, and an autopilot that
+                # left OFFBOARD on its own says so within a heartbeat. Meanwhile nothing is
                 # published, so peers soon count this tracker out and re-plan without it.
                 self.streamer.hold()
                 await self.clock.sleep(self.tick_wall_s)
                 continue
             if verdict.action is Action.REENGAGE:
                 if await self.sequencer.reengage(self.monitor.engaged_mode):
-                    self.monitor.reengaged()
+                    self.monitor.reengaged(self.clock.now(), announced=verdict.announced)
                     self.log.reengagements = self.monitor.reengagements
                     continue
                 verdict = self.monitor.after_failed_reengage(
