@@ -172,10 +172,18 @@ class FailsafeMonitor:
         self._unexplained_since: float | None = None
 
     def begin(
-        self, view: VehicleView, stalls: Iterable[Stall], engaged_since_s: float | None = None
+        self,
+        view: VehicleView,
+        stalls: Iterable[Stall],
+        engaged_since_s: float | None = None,
+        *,
+        climb_reengagements: int = 0,
     ) -> None:
         """Start watching. Outages and stalls that ended before ``engaged_since_s`` (when
-        OFFBOARD was engaged; None: now, the latest of them) are not this flight's."""
+        OFFBOARD was engaged; None: now, the latest of them) are not this flight's; OFFBOARD
+        taken back during the climb (on the autopilot's word) counts against the bound."""
+        self.reengagements += climb_reengagements
+        self.failsafe_reengagements += climb_reengagements
         ends = [end for end, _ in stalls]
         if engaged_since_s is None:
             self._seen_outage_end = view.last_outage_end_s

@@ -14,8 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from companion.errors import CompanionError
+from companion.flight.failsafe import MAX_FAILSAFE_REENGAGEMENTS, is_offboard_loss_text
 from companion.flight.ports import Clock, Streamer, VehicleLink
-from companion.mavlink_facts import Flavour, FlightMode, LandedState
+from companion.mavlink_facts import Flavour, FlightMode, LandedState, custom_mode_for
+from companion.protocol.vehicle_state import VehicleState
 
 #: Setpoint stream proven before asking for OFFBOARD (simulated seconds; PX4 wants > 1 s).
 PROOF_OF_LIFE_SIM_S = 1.3
@@ -35,6 +37,7 @@ class Sequencer:
 
     Attributes:
         engaged_at_s: when OFFBOARD was last confirmed (the flight clock), None before take-off.
+        climb_reengagements: times OFFBOARD was taken back during the climb.
     """
 
     link: VehicleLink
@@ -44,6 +47,7 @@ class Sequencer:
     altitude_m: float
     say: Callable[[str], None]
     engaged_at_s: float | None = field(default=None, init=False)
+    climb_reengagements: int = field(default=0, init=False)
 
     @property
     def mode_timeout_s(self) -> float:
@@ -64,13 +68,38 @@ class Sequencer:
         if flavour is Flavour.ARDUPILOT:
             await link.takeoff(self.altitude_m)
         self.say(f"armed in {link.state.mode_name}, climbing to {self.altitude_m:g} m")
-        climb_timeout_s = 4.0 + 3.0 * self.altitude_m / self.speed
-        floor_m = 0.9 * self.altitude_m
-        async with asyncio.timeout(climb_timeout_s):
-            await link.wait_for_state(
-                lambda st: st.position_ned is not None and -st.position_ned.down_m >= floor_m
-            )
+        await self._climb(engaged, flavour)
         return engaged
+
+    async def _climb(self, engaged: int, flavour: Flavour) -> None:
+        """Up to 90 % of the mission altitude. A Hold the autopilot announced as its offboard-loss
+        failsafe (a stalled stream in the climb) is re-engaged, as in the chase, a bounded
+        number of times; any other mode change is left alone and the climb times out."""
+        floor_m = 0.9 * self.altitude_m
+        hold = None if flavour is Flavour.UNKNOWN else custom_mode_for(flavour, FlightMode.HOLD)
+
+        def reached(st: VehicleState) -> bool:
+            return st.position_ned is not None and -st.position_ned.down_m >= floor_m
+
+        def announced_hold(st: VehicleState) -> bool:
+            return (
+                st.armed
+                and hold is not None
+                and st.custom_mode == hold
+                and st.last_statustext is not None
+                and is_offboard_loss_text(st.last_statustext)
+            )
+
+        async with asyncio.timeout(4.0 + 3.0 * self.altitude_m / self.speed):
+            while True:
+                if self.climb_reengagements >= MAX_FAILSAFE_REENGAGEMENTS:
+                    await self.link.wait_for_state(reached)
+                    return
+                state = await self.link.wait_for_state(lambda st: reached(st) or announced_hold(st))
+                if reached(state):
+                    return
+                self.climb_reengagements += 1
+                await self.reengage(engaged)
 
     async def reengage(self, engaged_mode: int) -> bool:
         """Take OFFBOARD back after an offboard-loss Hold: hold, prove the stream, switch."""

@@ -182,8 +182,12 @@ class TrackingLoop:
         self.say(f"tracking with {self.mission.pursuers.method}, tick {self.tick_wall_s:.3g} s")
         state = self.link.state
         self.monitor.begin(
-            vehicle_view(state), self.streamer.recent_stalls, self.sequencer.engaged_at_s
+            vehicle_view(state),
+            self.streamer.recent_stalls,
+            self.sequencer.engaged_at_s,
+            climb_reengagements=self.sequencer.climb_reengagements,
         )
+        self.log.reengagements = self.monitor.reengagements
         steps = StepClock(self.mission.mission.tick_s, state.position_time_ms or 0)
         step = 0
         while True:
