@@ -24,7 +24,8 @@ The rules, in the order they are applied:
    "Failsafe: offboard signal lost, switching to Hold"), received since OFFBOARD was last
    engaged: the stream did not reach it in time, whoever was starved (this process, the radio,
    the autopilot's own input). Re-engaged at most ``max_failsafe_reengagements`` times, then the
-   flight ends. A pilot's or ground station's mode change comes with no such text: rule 8.
+   flight ends. A pilot's or ground station's mode change comes with no such text: rule 8
+   (what PX4 sends, and why: docs/architecture.md 6.5a).
 6. **Hold with no word yet**: the text may trail the heartbeat that shows the mode; hold for up
    to ``text_grace_sim_s`` (simulated) before rule 8 decides.
 7. **Disarmed in flight**: a crash, a kill switch, a failure; abort, quoting the autopilot.
