@@ -222,11 +222,11 @@ async def test_nobody_can_take_over_or_deafen_a_trackers_session(
         for who in (2, None):  # a fleet user, then an anonymous client
             with pytest.raises(aiomqtt.MqttError, match="Not authorized"):
                 async with client(who, identifier=guessed):
-                    pass
+                    raise AssertionError(f"the broker admitted {who} with a tracker's id")
         # uav2 with uav3's real id, had it learnt it: refused (no session takeover)
         with pytest.raises(aiomqtt.MqttError, match="Not authorized"):
             async with client(2, identifier=uav3.client_id):
-                pass
+                raise AssertionError("the broker let uav2 take over uav3's session")
         assert uav3.connected
         assert uav3.connects == 1
         # why the id must stay secret on amqtt 0.12: even that refused CONNECT deleted uav3's
