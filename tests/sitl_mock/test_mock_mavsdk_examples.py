@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import functools
 import math
 import time
@@ -51,15 +52,22 @@ from mavsdk.plugins.mission import MissionItem, MissionPlan
 from mavsdk.plugins.mission_raw import MissionItem as RawMissionItem
 from mavsdk.plugins.offboard import PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
 from mavsdk.plugins.telemetry import FixType, FlightMode, HomePosition, LandedState
-from sitl_mock_testkit import MISSIONS, free_udp_port, running_server
+from sitl_mock_testkit import (
+    MAVSDK_ARDUPILOT_EXAMPLES,
+    MAVSDK_EXAMPLES,
+    MAVSDK_EXAMPLES_SPEED,
+    free_udp_port,
+    mavsdk_example_config,
+    running_server,
+)
 
 from companion.mavlink_facts import MAV_FRAME_GLOBAL_INT, MAV_MISSION_TYPE_FENCE, Flavour
-from sitl_mock.serve import ServeConfig, Server
+from sitl_mock.serve import Server
 from sitl_mock.telemetry import TARGET_ICAO
 
 pytestmark = pytest.mark.integration
 
-SPEED = 10.0
+SPEED = MAVSDK_EXAMPLES_SPEED
 #: MAVSDK streams offboard/guided setpoints at 20 Hz of *wall* time, which at ``SPEED`` times
 #: real time is 2 Hz of simulated time: PX4's 1 s ``COM_OF_LOSS_T`` would then be 0.1 s of wall
 #: time, which a loaded machine misses. As on an accelerated PX4/ArduPilot SITL, the setpoint
@@ -182,14 +190,8 @@ class Flight:
 @contextlib.asynccontextmanager
 async def flying(tmp_path: Path, flavour: Flavour) -> AsyncIterator[Flight]:
     port = free_udp_port()
-    config = ServeConfig(
-        mission_path=MISSIONS / "single.toml",
-        speed=SPEED,
-        flavour=flavour,
-        base_port=port,  # sysid 1 sends to the base port, as PX4 SITL sends to 14540
-        out_dir=tmp_path / "run",
-        grace_s=0.2,
-        local_origin="home",  # as PX4's and ArduPilot's EKF put it: NED (0, 0, 0) is home
+    config = dataclasses.replace(
+        mavsdk_example_config(tmp_path / "run", flavour, port),
         autopilot_params=SETPOINT_LOSS_PARAMS[flavour],
     )
     async with running_server(config) as server:
@@ -645,20 +647,7 @@ EXAMPLES: dict[str, Callable[[Flight], Awaitable[None]]] = {
     )
 }
 #: The examples that apply to ArduCopter (or have an ArduPilot equivalent, see the docstring).
-ARDUPILOT_EXAMPLES = (
-    "takeoff_and_land",
-    "telemetry_takeoff_and_land",
-    "telemetry_flight_mode",
-    "telemetry_is_armed_is_in_air",
-    "all_params",
-    "firmware_version",
-    "offboard_velocity_ned",
-    "offboard_velocity_body",
-    "goto",
-    "mission",
-    "geofence",
-    "transponder",
-)
+ARDUPILOT_EXAMPLES = MAVSDK_ARDUPILOT_EXAMPLES
 CASES = [pytest.param(Flavour.PX4, name, id=f"px4-{name}") for name in EXAMPLES] + [
     pytest.param(Flavour.ARDUPILOT, name, id=f"ardupilot-{name}") for name in ARDUPILOT_EXAMPLES
 ]
@@ -669,3 +658,7 @@ CASES = [pytest.param(Flavour.PX4, name, id=f"px4-{name}") for name in EXAMPLES]
 async def test_mavsdk_example(tmp_path: Path, flavour: Flavour, example: str) -> None:
     async with flying(tmp_path, flavour) as flight:
         await EXAMPLES[example](flight)
+
+
+def test_the_native_and_the_legacy_api_fly_the_same_examples() -> None:
+    assert tuple(EXAMPLES) == MAVSDK_EXAMPLES
