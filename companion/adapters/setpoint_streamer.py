@@ -87,8 +87,12 @@ class SetpointStreamer:
         self._task: asyncio.Task[None] | None = None
 
     def set_waypoints(self, points: Iterable[Point]) -> None:
-        """Fly through these continuous grid points (cells), in order."""
+        """Fly through these continuous grid points (cells), in order; while streaming, the
+        first of them goes out now rather than at the next slot (up to a period later), so a
+        decision reaches the autopilot in the time it took to make."""
         self.follower.set_waypoints(points)
+        if self._task is not None:
+            self.step()
 
     def set_path(self, cells: Sequence[Cell]) -> None:
         """Fly through the centres of these path cells."""

@@ -32,6 +32,7 @@ class FlightLog:
         critical_text: the last CRITICAL-or-worse STATUSTEXT, the autopilot's own word.
         link_outages: autopilot link outages survived mid-chase.
         reengagements: times OFFBOARD was taken back after an offboard-loss Hold.
+        redecisions: decisions made between steps on news (``companion/flight/reaction.py``).
     """
 
     mission: Mission
@@ -47,6 +48,7 @@ class FlightLog:
     critical_text: str | None = None
     link_outages: int = 0
     reengagements: int = 0
+    redecisions: int = 0
     _ended: bool = False
 
     def __post_init__(self) -> None:

@@ -23,6 +23,7 @@ seconds: sender and receiver fly at the same speed.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import Callable, Iterable
 
@@ -71,6 +72,9 @@ class PeerExchange:
 
     Attributes:
         table: what this tracker knows of the others.
+        updated: set whenever a sighting (ours or an accepted peer's) or an assignment changed
+            the table; the tracking loop waits on it to re-decide at once
+            (``companion/flight/reaction.py``) and clears it.
     """
 
     def __init__(
@@ -100,6 +104,7 @@ class PeerExchange:
         self._own_sighting: TargetSighting | None = None
         self._sensed_since_publish: set[Cell] = set()
         self._published_obstacles: set[Cell] = set()
+        self.updated = asyncio.Event()
 
     def now_s(self) -> float:
         """Now in simulated seconds, the table's time."""
@@ -138,9 +143,11 @@ class PeerExchange:
             ).accepted:
                 sighting = self._sighting(point, velocity, m.source_sysid, as_of_s)
                 self.table.update_sighting(sighting, now_s)
+                self.updated.set()
         elif isinstance(m, VtAssignmentMsg):
             # who may assign us a slot (the main hunter we elect) is the pursuer's to judge
             self.table.update_assignment(m.to_core(), now_s, age_s=transit_s)
+            self.updated.set()
         elif isinstance(m, ObstaclesMsg):
             reporter = self._dated_peer(m.sysid)
             verdict = self.reports.judge(m.sysid, m.to_core(), now_s - transit_s, now_s, reporter)
@@ -215,6 +222,7 @@ class PeerExchange:
         own = self._sighting(sighting.position_cells, sighting.velocity_ned, self._sysid)
         self.gate.own(DatedPoint(own.x, own.y, own.as_of_s))
         self.table.update_sighting(own, self.now_s())
+        self.updated.set()
 
     def sensed(self, cells: Iterable[Cell]) -> None:
         """Obstacle cells our own sensor found; each is published once, at the next tick."""

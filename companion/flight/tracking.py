@@ -4,8 +4,10 @@ Each step of ``tick_s`` on the autopilot's clock (``companion/flight/steps.py``)
 ``FailsafeMonitor`` what this tick is for (track, wait for the link, take OFFBOARD back, or end),
 then run the same ``Pursuer.tick`` as the lockstep simulator on what the link and the peers
 reported, hand its waypoints to the setpoint stream, record the step, publish to the peers and
-check for the end of the chase. A step that passed while the link was down or the process was
-stalled is not replayed: the next decision is labelled with the step the autopilot's clock is in.
+check for the end of the chase. Between steps, a sighting in another cell or a new assignment
+is decided on at once (``companion/flight/reaction.py``). A step that passed while the link was
+down or the process was stalled is not replayed: the next decision is labelled with the step the
+autopilot's clock is in.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from companion.flight.failsafe import (
 from companion.flight.flight_log import FlightLog
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, EventLink, Streamer
+from companion.flight.reaction import DecisionInputs, Reaction, news_first
 from companion.flight.sequence import Sequencer
 from companion.flight.steps import StepClock
 from companion.mavlink_facts import (
@@ -174,6 +177,7 @@ class TrackingLoop:
     tick_wall_s: float
     say: Callable[[str], None]
     stop: asyncio.Event | None = None
+    reaction: Reaction = field(default_factory=Reaction)
     _joined: bool = False
 
     async def run(self) -> None:
@@ -251,7 +255,8 @@ class TrackingLoop:
             if ended is not None:
                 await self._announce()
                 return
-            await self._wait_for_step(steps, step + 1)
+            if await self._wait_for_step(steps, step + 1, escape) is not None:
+                return
 
     def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
         own = steps.step_at(time_ms)
@@ -264,7 +269,7 @@ class TrackingLoop:
             self.say(f"joined the fleet at step {fleet}")
 
     def _decide(
-        self, step: int, state: VehicleState, escape: EscapeWatch
+        self, step: int, state: VehicleState, escape: EscapeWatch, *, redecision: bool = False
     ) -> tuple[Decision, Outcome | None]:
         """One pursuit decision for ``step``, and the outcome if the chase ended on it."""
         assert state.position_ned is not None
@@ -283,6 +288,11 @@ class TrackingLoop:
             vt_assignment=self.exchange.assignment(step),
         )
         decision = self.pursuer.tick(observation)
+        inputs = DecisionInputs.of(observation.target, observation.vt_assignment)
+        if redecision:
+            self.reaction.redecided(step, inputs)
+        else:
+            self.reaction.decided(step, inputs)
         if decision.waypoints:
             self.streamer.set_waypoints(from_where_it_sensed(own, decision.waypoints))
         target = observation.target
@@ -299,7 +309,7 @@ class TrackingLoop:
         ):
             self.log.end(Outcome.ESCAPED, step, "")
             return decision, Outcome.ESCAPED
-        if step % 10 == 0:
+        if step % 10 == 0 and not redecision:
             tx, ty = self.log.last_target
             self.say(
                 f"step {step}: {decision.role} via {decision.planner or '-'}, target "
@@ -329,16 +339,45 @@ class TrackingLoop:
             details["by"] = self.log.caught_by
         await self.bus.publish_event(self.log.outcome.value, details)  # type: ignore[arg-type]
 
-    async def _wait_for_step(self, steps: StepClock, step: int) -> None:
-        """Until the autopilot's clock reaches ``step`` (or a tick and a half of wall time)."""
+    async def _wait_for_step(
+        self, steps: StepClock, step: int, escape: EscapeWatch
+    ) -> Outcome | None:
+        """Until the autopilot's clock reaches ``step`` (or a tick and a half of wall time),
+        deciding again for the step before it whenever news calls for it
+        (``companion/flight/reaction.py``); the outcome if the chase ended on such a decision."""
         boundary_ms = steps.boundary_ms(step)
         try:
             async with asyncio.timeout(STEP_WAIT_TICKS * self.tick_wall_s):
-                await self.link.wait_for_state(
-                    lambda st: (
-                        not st.link_alive
-                        or (st.position_time_ms is not None and st.position_time_ms >= boundary_ms)
+                while True:
+                    boundary = self.link.wait_for_state(
+                        lambda st: (
+                            not st.link_alive
+                            or (
+                                st.position_time_ms is not None
+                                and st.position_time_ms >= boundary_ms
+                            )
+                        )
                     )
-                )
+                    if not await news_first(boundary, self.exchange.updated):
+                        return None
+                    self.exchange.updated.clear()
+                    ended = await self._react(step - 1, escape)
+                    if ended is not None:
+                        return ended
         except TimeoutError:
-            return
+            return None
+
+    async def _react(self, step: int, escape: EscapeWatch) -> Outcome | None:
+        """Decide again for ``step`` if what changed since its decision calls for it."""
+        state = self.link.state
+        if not state.link_alive or state.position_ned is None:
+            return None  # the failsafe rules have the next word, at the step
+        inputs = DecisionInputs.of(self.exchange.target(), self.exchange.assignment(step))
+        if not self.reaction.worth_redeciding(step, inputs):
+            return None
+        decision, ended = self._decide(step, state, escape, redecision=True)
+        self.log.redecisions = self.reaction.redecisions
+        await self._publish(state, decision)
+        if ended is not None:
+            await self._announce()
+        return ended
