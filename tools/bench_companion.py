@@ -53,53 +53,54 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import ctypes
 import json
 import math
-import os
 import signal
-import statistics
-import struct
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterator
+from dataclasses import asdict
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion import processes
-from companion.adapters.fleet_keys import generate_fleet_keys
-from companion.core.geometry import GridFrame
-from companion.core.grid import Cell
-from companion.core.mission import Mission
-from companion.core.mission_loader import parse_mission
-from companion.protocol.sensing import target_sighting
+TOOLS = Path(__file__).resolve().parent
+if str(TOOLS) not in sys.path:  # the benchmark's own modules, beside it
+    sys.path.insert(0, str(TOOLS))
 
-REPO = Path(__file__).resolve().parents[1]
+from bench_companion_report import ConfigResult, render_table  # noqa: E402
+from bench_procs import (  # noqa: E402
+    BenchError,
+    Fleet,
+    cpu_seconds,
+    host_busy_seconds,
+    rss_mib,
+    wait_until,
+)
+from bench_tlog import (  # noqa: E402
+    COMPANION_COMPID,
+    SET_POSITION_TARGET_LOCAL_NED_ID,
+    TlogReader,
+    analyse_tlog,
+    setpoint_position,
+)
+
+from companion import processes  # noqa: E402
+from companion.adapters.fleet_keys import generate_fleet_keys  # noqa: E402
+from companion.core.mission import Mission  # noqa: E402
+from companion.core.mission_loader import parse_mission  # noqa: E402
+
 FIRST_SYSID = 2
 MAP_WIDTH, MAP_HEIGHT = 120, 60
 TARGET_START = (20, 30)
 ALTITUDE_M = 10.0  # low, so the climb (2.5 m/s in the mock) does not dominate start-up at K=1
 TICK_S = 1.0
-#: The companion's streaming rate in simulated Hz (SetpointStreamer's default).
-STREAM_SIM_HZ = 15.0
-
-SET_POSITION_TARGET_LOCAL_NED_ID = 84
-ADSB_VEHICLE_ID = 246
-VEHICLE_COMPID = 1
-COMPANION_COMPID = 191
-
 READY_TIMEOUT_S = 45.0
-STOP_TIMEOUT_S = 5.0
-RESIGNAL_AFTER_S = 2.5
 SAMPLE_PERIOD_S = 0.5
-CLK_TCK = os.sysconf("SC_CLK_TCK")
-PR_SET_PDEATHSIG = 1
 
 
 # -- the mission ----------------------------------------------------------------------------------
@@ -161,318 +162,7 @@ vtbt = true
     return text, parse_mission(text, source=f"<{name}>")  # ConfigError names the bad key
 
 
-# -- tlogs ----------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Record:
-    """One tlog record: stamp (UNIX s), message id, sender component and the raw packet."""
-
-    time_s: float
-    msgid: int
-    compid: int
-    packet: bytes
-
-
-class TlogReader:
-    """Reads the complete records appended to a tlog since the last call.
-
-    Our own splitter rather than ``mavutil.mavlink_connection``: it can tail a file that is still
-    being written (the companion flushes every 0.25 s, possibly mid-record) and it decodes only
-    the two message types we need, which keeps the analysis of 8 x 150 Hz logs quick.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._offset = 0
-        self._pending = b""
-
-    def read_new(self) -> list[Record]:
-        try:
-            with self.path.open("rb") as fh:
-                fh.seek(self._offset)
-                data = fh.read()
-        except FileNotFoundError:
-            return []
-        self._offset += len(data)
-        buf = self._pending + data
-        records: list[Record] = []
-        i = 0
-        while len(buf) - i >= 8 + 6:
-            p = i + 8
-            magic = buf[p]
-            if magic == 0xFD:  # MAVLink 2: 10-byte header, CRC, optional 13-byte signature
-                if len(buf) - p < 10:
-                    break
-                size = 12 + buf[p + 1] + (13 if buf[p + 2] & 0x01 else 0)
-                compid = buf[p + 6]
-                msgid = int.from_bytes(buf[p + 7 : p + 10], "little")
-            elif magic == 0xFE:  # MAVLink 1: 6-byte header, CRC
-                size = 8 + buf[p + 1]
-                compid = buf[p + 4]
-                msgid = buf[p + 5]
-            else:
-                i += 1  # not a record boundary (a torn file): resynchronise byte by byte
-                continue
-            if len(buf) - p < size:
-                break
-            (usec,) = struct.unpack_from(">Q", buf, i)
-            records.append(Record(usec / 1e6, msgid, compid, bytes(buf[p : p + size])))
-            i = p + size
-        self._pending = buf[i:]
-        return records
-
-
-def setpoint_position(codec: Any, packet: bytes) -> tuple[float, float, float] | None:
-    """(x, y, z) of a SET_POSITION_TARGET_LOCAL_NED packet, None if it does not decode."""
-    try:
-        msg = codec.decode(bytearray(packet))
-    except Exception:  # a corrupt packet is skipped, like pymavlink's robust parsing does
-        return None
-    return (float(msg.x), float(msg.y), float(msg.z))
-
-
-@dataclass
-class LinkStats:
-    """What one companion's tlog says about the window."""
-
-    setpoints: int = 0
-    changed_setpoints: int = 0
-    sightings: int = 0
-    latencies_s: list[float] = field(default_factory=list)
-    unresolved: int = 0
-    #: latencies from the first sighting of the target in a new cell (a decision must change)
-    new_cell_latencies_s: list[float] = field(default_factory=list)
-
-
-def sighting_cell(codec: Any, packet: bytes, frame: GridFrame) -> Cell | None:
-    """The target's cell in an ADSB_VEHICLE packet, None if it does not decode or is flagged."""
-    try:
-        msg = codec.decode(bytearray(packet))
-        return target_sighting(msg, frame, 0.0).cell
-    except Exception:  # corrupt, or coordinates flagged invalid: not a usable sighting
-        return None
-
-
-def analyse_tlog(
-    path: Path, window: tuple[float, float], horizon_s: float, frame: GridFrame
-) -> LinkStats:
-    """Count setpoints and measure sighting-to-new-setpoint latencies within ``window``."""
-    t0, t1 = window
-    codec = mavlink.MAVLink(None)
-    stats = LinkStats()
-    previous: tuple[float, float, float] | None = None
-    last_cell: Cell | None = None
-    # sampled sightings still waiting for a changed setpoint: (time, first in a new cell?)
-    pending: list[tuple[float, bool]] = []
-    for rec in TlogReader(path).read_new():
-        if rec.msgid == ADSB_VEHICLE_ID and rec.compid == VEHICLE_COMPID:
-            cell = sighting_cell(codec, rec.packet, frame)
-            new_cell = cell is not None and last_cell is not None and cell != last_cell
-            last_cell = cell if cell is not None else last_cell
-            if t0 <= rec.time_s <= t1 - horizon_s:
-                stats.sightings += 1
-                pending.append((rec.time_s, new_cell))
-        elif rec.msgid == SET_POSITION_TARGET_LOCAL_NED_ID and rec.compid == COMPANION_COMPID:
-            position = setpoint_position(codec, rec.packet)
-            if position is None:
-                continue
-            changed = previous is not None and position != previous
-            previous = position
-            if rec.time_s > t1:
-                break  # after the window: the shutdown hold would fake a decision
-            if rec.time_s < t0:
-                continue
-            stats.setpoints += 1
-            if not changed:
-                continue
-            stats.changed_setpoints += 1
-            for ts, new_cell in pending:
-                stats.latencies_s.append(rec.time_s - ts)
-                if new_cell:
-                    stats.new_cell_latencies_s.append(rec.time_s - ts)
-            pending = []
-    stats.unresolved = len(pending)
-    return stats
-
-
-# -- /proc ------------------------------------------------------------------------------------------
-
-
-def cpu_seconds(pid: int) -> float | None:
-    """utime + stime of a process in seconds (None once it is gone)."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    # The command name may hold spaces and parentheses: split after the last ")".
-    fields = text.rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
-
-
-def rss_mib(pid: int) -> float | None:
-    """VmRSS of a process in MiB (None once it is gone or a zombie)."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        return None
-    return None
-
-
-def host_busy_seconds() -> float:
-    """Busy CPU seconds of the whole machine, all cores summed (from /proc/stat)."""
-    first = Path("/proc/stat").read_text().splitlines()[0].split()
-    values = [int(v) for v in first[1:9]]  # user nice system idle iowait irq softirq steal
-    idle = values[3] + values[4]
-    return (sum(values) - idle) / CLK_TCK
-
-
-# -- processes --------------------------------------------------------------------------------------
-
-
-def _die_with_parent() -> None:
-    """In the child before exec: get SIGTERM if the benchmark dies, even by SIGKILL.
-
-    The ``finally`` cleanup covers Ctrl-C, SIGTERM and errors; this covers the one case it cannot
-    (the benchmark itself killed), so no companion or broker is ever left behind.
-    """
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
-class Fleet:
-    """The child processes of one configuration, each stopped by the pid we started.
-
-    Stop order: companions first (on SIGTERM they hold and tell the mock, which must still be
-    there), then the mock, then the broker; each tier gets SIGTERM, then SIGKILL after a timeout.
-    """
-
-    def __init__(self, workdir: Path) -> None:
-        self.workdir = workdir
-        self.procs: list[tuple[int, str, subprocess.Popen[bytes]]] = []
-        self.stop_s: dict[str, float] = {}
-        self.resignalled: set[str] = set()
-
-    def start(self, tier: int, name: str, cmd: list[str]) -> subprocess.Popen[bytes]:
-        out = (self.workdir / f"{name}.out").open("wb")
-        err = (self.workdir / f"{name}.err").open("wb")
-        try:
-            proc = subprocess.Popen(
-                cmd,
-                cwd=REPO,
-                stdin=subprocess.DEVNULL,
-                stdout=out,
-                stderr=err,
-                # Our own session: a Ctrl-C at the terminal reaches only us, and we stop the
-                # children in order instead of all at once.
-                start_new_session=True,
-                # the benchmark starts children from its one thread (preexec_fn is not thread-safe)
-                preexec_fn=_die_with_parent,
-            )
-        finally:
-            out.close()
-            err.close()
-        self.procs.append((tier, name, proc))
-        return proc
-
-    def stderr_tail(self, name: str, chars: int = 600) -> str:
-        with contextlib.suppress(OSError):
-            return (self.workdir / f"{name}.err").read_text(errors="replace")[-chars:].strip()
-        return ""
-
-    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> dict[str, int | None]:
-        """Stop everything still running; returns each process's exit code.
-
-        ``stop_s`` gets how long each one took to exit after its signal (SIGKILL after
-        ``timeout_s``; at once on a second Ctrl-C).
-        """
-        kill_now = False
-        for tier in sorted({t for t, _, _ in self.procs}):
-            waiting = {n: p for t, n, p in self.procs if t == tier and p.poll() is None}
-            signalled_s = time.monotonic()
-            for proc in waiting.values():
-                with contextlib.suppress(ProcessLookupError):
-                    proc.send_signal(signal.SIGKILL if kill_now else signal.SIGTERM)
-            # Poll rather than wait() one by one, so every exit time is measured.
-            while waiting and not kill_now and time.monotonic() - signalled_s < timeout_s:
-                try:
-                    for name, proc in list(waiting.items()):
-                        if proc.poll() is not None:
-                            self.stop_s[name] = time.monotonic() - signalled_s
-                            del waiting[name]
-                        elif (
-                            name not in self.resignalled
-                            and time.monotonic() - signalled_s > RESIGNAL_AFTER_S
-                        ):
-                            # The companions promise to exit within 2 s of SIGTERM. One that
-                            # has not gets a second SIGTERM: if that works, the first one was
-                            # lost (not a hang in its shutdown), which the table footer reports.
-                            self.resignalled.add(name)
-                            with contextlib.suppress(ProcessLookupError):
-                                proc.send_signal(signal.SIGTERM)
-                    time.sleep(0.02)
-                except KeyboardInterrupt:
-                    kill_now = True  # a second Ctrl-C: no more patience
-            for name, proc in waiting.items():
-                if proc.poll() is None:
-                    with contextlib.suppress(ProcessLookupError):
-                        proc.kill()
-                proc.wait()
-                self.stop_s[name] = time.monotonic() - signalled_s
-        return {name: proc.returncode for _, name, proc in self.procs}
-
-
-def wait_until(
-    check: Callable[[], bool], timeout_s: float, what: str, alive: Callable[[], str | None]
-) -> None:
-    """Poll ``check`` until true; ``alive`` returns a reason when a process died meanwhile."""
-    deadline = time.monotonic() + timeout_s
-    while not check():
-        dead = alive()
-        if dead is not None:
-            raise BenchError(f"{what}: {dead}")
-        if time.monotonic() > deadline:
-            raise BenchError(f"{what}: not within {timeout_s:g} s")
-        time.sleep(0.1)
-
-
-class BenchError(RuntimeError):
-    """A configuration could not be measured (named in the table instead of a row of numbers)."""
-
-
 # -- one configuration --------------------------------------------------------------------------------
-
-
-@dataclass
-class ConfigResult:
-    """The measured row of one configuration (``error`` set when it could not be measured)."""
-
-    count: int
-    speed: float
-    window_s: float = 0.0
-    target_speed: float = math.nan
-    startup_s: float = 0.0
-    companion_cpu: list[float] = field(default_factory=list)
-    companion_rss_mib: list[float] = field(default_factory=list)
-    setpoint_hz_wall: list[float] = field(default_factory=list)
-    changed_hz_sim: list[float] = field(default_factory=list)
-    latencies_ms: list[float] = field(default_factory=list)
-    new_cell_latencies_ms: list[float] = field(default_factory=list)
-    sightings: int = 0
-    unresolved: int = 0
-    mock_cpu: float = math.nan
-    broker_cpu: float = math.nan
-    host_cpu: float = math.nan
-    mock_rss_mib: float = math.nan
-    broker_rss_mib: float = math.nan
-    effective_speed: float = math.nan
-    exit_codes: dict[str, int | None] = field(default_factory=dict)
-    stop_s: dict[str, float] = field(default_factory=dict)
-    resignalled: list[str] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    error: str | None = None
 
 
 def read_json(path: Path) -> dict[str, Any] | None:
@@ -635,145 +325,6 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
             result.sightings += link.sightings
             result.unresolved += link.unresolved
     return result
-
-
-# -- the table --------------------------------------------------------------------------------------
-
-
-def percentile(values: Sequence[float], q: float) -> float:
-    """Linear-interpolation percentile (q in 0..100); NaN for no values."""
-    data = sorted(v for v in values if not math.isnan(v))
-    if not data:
-        return math.nan
-    pos = (len(data) - 1) * q / 100.0
-    lo = math.floor(pos)
-    hi = min(lo + 1, len(data) - 1)
-    return data[lo] + (data[hi] - data[lo]) * (pos - lo)
-
-
-def _f(value: float, digits: int = 1) -> str:
-    return "-" if math.isnan(value) else f"{value:.{digits}f}"
-
-
-def _finite(values: Sequence[float]) -> list[float]:
-    return [v for v in values if not math.isnan(v)]
-
-
-HEADERS = [
-    ("N", ""),
-    ("speed", ""),
-    ("cpu%", "mean"),
-    ("cpu%", "max"),
-    ("RSS MiB", "max"),
-    ("sp Hz wall", "min"),
-    ("sp Hz wall", "median"),
-    ("sp Hz sim", "min"),
-    ("sp Hz sim", "median"),
-    ("new sp/sim s", "median"),
-    ("latency ms", "p50"),
-    ("latency ms", "p95"),
-    ("new-cell ms", "p50"),
-    ("new-cell ms", "p95"),
-    ("mock", "cpu%"),
-    ("broker", "cpu%"),
-    ("host", "cpu%"),
-    ("sim speed", "achieved"),
-]
-
-
-def table_row(r: ConfigResult) -> list[str]:
-    head = [str(r.count), f"{r.speed:g}"]
-    if r.error is not None:
-        return [*head, *(["-"] * (len(HEADERS) - 2))]
-    cpu = _finite(r.companion_cpu)
-    rss = _finite(r.companion_rss_mib)
-    hz = r.setpoint_hz_wall
-    return [
-        *head,
-        _f(statistics.fmean(cpu)) if cpu else "-",
-        _f(max(cpu)) if cpu else "-",
-        _f(max(rss)) if rss else "-",
-        _f(min(hz)),
-        _f(statistics.median(hz)),
-        _f(min(hz) / r.speed),
-        _f(statistics.median(hz) / r.speed),
-        _f(statistics.median(r.changed_hz_sim), 2),
-        _f(percentile(r.latencies_ms, 50), 0),
-        _f(percentile(r.latencies_ms, 95), 0),
-        _f(percentile(r.new_cell_latencies_ms, 50), 0),
-        _f(percentile(r.new_cell_latencies_ms, 95), 0),
-        _f(r.mock_cpu),
-        _f(r.broker_cpu),
-        _f(r.host_cpu),
-        _f(r.effective_speed, 2),
-    ]
-
-
-def render_table(results: Sequence[ConfigResult], window_s: float) -> str:
-    rows = [table_row(r) for r in results]
-    widths = [
-        max(len(h[0]), len(h[1]), *(len(row[i]) for row in rows)) for i, h in enumerate(HEADERS)
-    ]
-    lines = [
-        "  ".join(h[0].rjust(w) for h, w in zip(HEADERS, widths, strict=True)),
-        "  ".join(h[1].rjust(w) for h, w in zip(HEADERS, widths, strict=True)),
-        "  ".join("-" * w for w in widths),
-    ]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in rows]
-    cores = os.cpu_count() or 1
-    expected = ", ".join(f"{STREAM_SIM_HZ * k:g} Hz wall at K={k:g}" for k in _speeds(results))
-    lines += [
-        "",
-        f"window {window_s:g} s wall per configuration after all companions track; CPU % is of "
-        f"one core ({cores} cores here: the machine is full at {100 * cores} %); cpu%/RSS are per "
-        "companion process; host = the whole machine, other users included.",
-        f"sp Hz = outgoing SET_POSITION_TARGET_LOCAL_NED per second from each companion's tlog "
-        f"(min/median over the fleet; sim = wall / K). The companion streams {STREAM_SIM_HZ:g} Hz "
-        f"simulated: {expected}.",
-        "new sp/sim s = setpoints whose position differs from the previous one, per simulated "
-        "second (median over the fleet). Setpoints are goal-cell centres, so this follows the "
-        "target's cell changes (about its speed in cells/step, given below), not the tick rate.",
-        "latency = from an incoming ADSB_VEHICLE (target sighting) to the first outgoing "
-        "setpoint after it whose position differs from the setpoint before it, both stamped in "
-        "the companion's own tlog (wall ms, pooled over the fleet). Setpoints are goal-cell "
-        "centres, so this includes the wait for the next behaviour-tree tick (tick_s / K wall s) "
-        "and for the target to enter another cell.",
-        "new-cell = the same latency, sampled only at the first sighting that puts the target in "
-        "a new cell (where the decision has to change): tick wait + processing + stream slot.",
-        "sim speed achieved = simulated seconds per wall second of the mock's world loop "
-        "(below K: the mock cannot keep up).",
-    ]
-    for r in results:
-        tag = f"N={r.count} K={r.speed:g}"
-        if r.error is not None:
-            lines.append(f"{tag}: not measured: {r.error}")
-            continue
-        extra = [f"target {r.target_speed:g} cells/step", *r.notes]
-        if r.unresolved:
-            extra.append(f"{r.unresolved} of {r.sightings} sampled sightings unresolved")
-        extra.append(
-            f"start-up {r.startup_s:.1f} s, {len(r.latencies_ms)} latency samples "
-            f"({len(r.new_cell_latencies_ms)} new-cell)"
-        )
-        stops = [v for k, v in r.stop_s.items() if k.startswith("uav")]
-        if stops:
-            extra.append(f"companions exited {max(stops):.1f} s after SIGTERM at the latest")
-        if r.resignalled:
-            extra.append(
-                f"still running {RESIGNAL_AFTER_S:g} s after SIGTERM, sent a second one: "
-                + ", ".join(
-                    f"{n} (exited {r.stop_s.get(n, math.nan):.1f} s)" for n in r.resignalled
-                )
-            )
-        bad = {k: v for k, v in r.exit_codes.items() if k.startswith("uav") and v != 130}
-        if bad:
-            extra.append(f"companion exit codes other than 130 (-9 = SIGKILLed): {bad}")
-        lines.append(f"{tag}: " + "; ".join(extra))
-    return "\n".join(lines)
-
-
-def _speeds(results: Sequence[ConfigResult]) -> list[float]:
-    return sorted({r.speed for r in results})
 
 
 # -- entry point -------------------------------------------------------------------------------------
