@@ -33,6 +33,7 @@ from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError
 from companion.flight.failsafe import FailsafeMonitor
 from companion.flight.flight_log import FlightLog
+from companion.flight.local_origin import DEFAULT_ORIGIN_TIMEOUT_S, learn_local_frame
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, LoopClock
 from companion.flight.sequence import Sequencer
@@ -66,6 +67,7 @@ class CompanionSettings:
         username, password: broker credentials, if any.
         autopilot_timeout_s: how long to wait for the first HEARTBEAT.
         broker_timeout_s: how long to wait for the first MQTT session.
+        origin_timeout_s: how long the vehicle has to report its local origin.
         link_loss_timeout_s: how long a lost autopilot link may stay lost mid-chase before the
             flight is given up (wall seconds); the companion holds and waits meanwhile.
         progress: called with one line of text per progress report (the CLI prints it).
@@ -87,6 +89,7 @@ class CompanionSettings:
     password: str | None = None
     autopilot_timeout_s: float = 15.0
     broker_timeout_s: float = 10.0
+    origin_timeout_s: float = DEFAULT_ORIGIN_TIMEOUT_S
     link_loss_timeout_s: float = 10.0
     progress: Callable[[str], None] | None = None
     stop: asyncio.Event | None = None
@@ -228,6 +231,11 @@ class Companion:
                     await link.set_message_interval(msgid, rate_hz)
             async with asyncio.timeout(s.autopilot_timeout_s):
                 await link.wait_for_state(lambda st: st.position_ned is not None)
+            sysids = self.mission.pursuers.sysid_list()
+            start = self.mission.pursuers.starts[sysids.index(s.sysid)]
+            await learn_local_frame(
+                link, self.mission, start, timeout_s=s.origin_timeout_s, say=self._say
+            )
             async with self.bus_factory(s, mqtt_log) as bus:
                 self._say(f"peer bus {s.broker_url}")
                 await self._with_bus(link, bus)
@@ -330,6 +338,12 @@ class Companion:
             area_kinds=np.array(maps.area_kinds),
         )
 
+    def _local_frame(self) -> dict[str, object] | None:
+        frame = self.link.local_frame if self.link is not None else None
+        if frame is None or frame.source == "map":
+            return None
+        return {"north_m": frame.north_m, "east_m": frame.east_m, "source": frame.source}
+
     def _write_result(self) -> Path:
         f, s, link = self.flight, self.settings, self.link
         result = f.result(
@@ -339,6 +353,7 @@ class Companion:
                 "connect": s.connect,
                 "broker": s.broker_url,
                 "flavour": f.flavour,
+                "local_frame": self._local_frame(),
                 "reason": f.reason,
                 "link_outages": f.link_outages,
                 "reengagements": f.reengagements,

@@ -12,7 +12,8 @@ autopilot it heard first (its ids and, on UDP, its address).
 
 Exit codes (``companion.exit_codes.ExitCode``): 0 caught, 1 escaped or timeout, 2 usage or
 configuration error, 3 autopilot unreachable or link failure, 4 broker unreachable, 5 aborted
-(mode taken away, link lost), 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
+(mode taken away, link lost), 6 the vehicle's local origin unknown or the vehicle not at its
+start, 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
 never a traceback.
 """
 
@@ -358,11 +359,22 @@ def _leaf(exc: BaseException) -> BaseException:
 
 def explain(exc: BaseException) -> tuple[ExitCode, str]:
     """The exit code and the one-line message for an error that ended the run."""
-    from companion.errors import BusError, CommandRejected, LinkError, LinkTimeout
+    from companion.errors import (
+        BusError,
+        CommandRejected,
+        FrameRefused,
+        LinkError,
+        LinkTimeout,
+        WrongSysid,
+    )
 
     exc = _leaf(exc)
     if isinstance(exc, ConfigError):
         return ExitCode.CONFIG, f"error: {exc}"
+    if isinstance(exc, WrongSysid):
+        return ExitCode.NO_AUTOPILOT, f"error: {exc}"
+    if isinstance(exc, FrameRefused):
+        return ExitCode.FRAME, f"error: refusing to fly: {exc}"
     if isinstance(exc, LinkTimeout):
         return ExitCode.NO_AUTOPILOT, f"error: autopilot unreachable: {exc}"
     if isinstance(exc, LinkError):

@@ -8,8 +8,10 @@
      └── CompanionError                                     anything else the companion raises
           ├── LinkError                                     the MAVLink link failed
           │    ├── LinkTimeout      (operation, timeout_s)  no answer in time (e.g. COMMAND_ACK)
+          │    │    └── WrongSysid  (sysid, heard, url)     only autopilots of other sysids heard
           │    └── LinkLost         (reason)                the autopilot went silent / socket died
           ├── CommandRejected      (command, result, reason) COMMAND_ACK with a non-ACCEPTED result
+          ├── FrameRefused         (kind, detail)          origin unknown / not at the start
           ├── BusError                                      the MQTT bus or broker failed
           └── ProtocolError                                 a peer or autopilot broke the wire format
 
@@ -30,11 +32,13 @@ __all__ = [
     "CommandRejected",
     "CompanionError",
     "ConfigError",
+    "FrameRefused",
     "LinkError",
     "LinkLost",
     "LinkTaskFailed",
     "LinkTimeout",
     "ProtocolError",
+    "WrongSysid",
 ]
 
 
@@ -58,6 +62,26 @@ class LinkTimeout(LinkError):
         self.operation = operation
         self.timeout_s = timeout_s
         super().__init__(f"{operation}: no answer within {timeout_s:.3g} s")
+
+
+class WrongSysid(LinkTimeout):
+    """No HEARTBEAT from our autopilot in time, but autopilots of other sysids were heard.
+
+    Attributes:
+        sysid: the sysid we wait for.
+        heard: the other autopilots' sysids, most heard first.
+        url: where we listened.
+    """
+
+    def __init__(self, sysid: int, heard: list[int], url: str, timeout_s: float) -> None:
+        super().__init__("HEARTBEAT", timeout_s)
+        self.sysid = sysid
+        self.heard = heard
+        self.url = url
+        names = ", ".join(str(s) for s in heard)
+        self.args = (
+            f"no autopilot with sysid {sysid} on {url}; heard sysid {names} — wrong --sysid?",
+        )
 
 
 class LinkLost(LinkError):
@@ -103,6 +127,21 @@ class CommandRejected(CompanionError):
         self.result = result
         self.reason = reason
         super().__init__(f"command {command} rejected: {reason} (MAV_RESULT {result})")
+
+
+class FrameRefused(CompanionError):
+    """The companion will not fly: the vehicle's local frame is unknown or contradictory, or
+    the vehicle is not where the mission puts it (``companion.core.local_frame``).
+
+    Attributes:
+        kind: ``origin_unknown``, ``inconsistent`` or ``not_at_start``.
+        detail: what was seen, in words.
+    """
+
+    def __init__(self, kind: str, detail: str) -> None:
+        self.kind = kind
+        self.detail = detail
+        super().__init__(detail)
 
 
 class BusError(CompanionError):

@@ -16,6 +16,7 @@ class ExitCode(IntEnum):
     NO_AUTOPILOT = 3  # no HEARTBEAT in time, or the link failed
     NO_BROKER = 4  # no MQTT session in time, or the broker refused the credentials
     ABORTED = 5  # mode taken away, disarmed in flight, link lost, a command refused
+    FRAME = 6  # the vehicle's local origin unknown or contradictory, or not at its start
     INTERRUPTED = 130  # SIGINT/SIGTERM (128 + SIGINT, the shell's convention)
 
 
@@ -35,6 +36,7 @@ SHORT_MEANING: dict[ExitCode, str] = {
     ExitCode.NO_AUTOPILOT: "autopilot unreachable",
     ExitCode.NO_BROKER: "broker unreachable",
     ExitCode.ABORTED: "aborted",
+    ExitCode.FRAME: "frame unknown/not at start",
     ExitCode.INTERRUPTED: "interrupted",
 }
 

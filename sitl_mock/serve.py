@@ -50,9 +50,10 @@ from sitl_mock.world import World
 MAX_LAG_S = 0.25
 STATS_INTERVAL_S = 1.0
 
-#: PX4 SITL's ports: the companion of sysid S listens on 14540+S-1, a GCS on 14550+S-1.
+#: PX4 SITL's ports: the companion (offboard API) of instance S listens on 14540+S-1; every
+#: instance sends to the one GCS port 14550, where QGroundControl tells them apart by sysid.
 COMPANION_BASE_PORT = 14540
-GCS_BASE_PORT = 14550
+GCS_PORT = 14550
 DEFAULT_RATE_HZ = 50.0
 DEFAULT_GRACE_S = 2.0
 #: With ``--target-starts altitude`` the chase starts when a tracker has climbed this share of
@@ -74,7 +75,7 @@ class ServeConfig:
     flavour: Flavour = Flavour.PX4
     gcs: bool = False
     base_port: int = COMPANION_BASE_PORT
-    gcs_base_port: int = GCS_BASE_PORT
+    gcs_port: int = GCS_PORT
     out_dir: Path | None = None
     seed: int | None = None
     rate_hz: float = DEFAULT_RATE_HZ
@@ -82,8 +83,9 @@ class ServeConfig:
     target_starts: TargetStart = "altitude"
     autopilot_params: tuple[tuple[str, float], ...] = ()
     signing_key: bytes | None = None
-    #: the vehicles' local NED origin: the map's south-west corner, or each vehicle's home
-    local_origin: LocalOrigin = "corner"
+    #: the vehicles' local NED origin: each vehicle's home (as PX4's and ArduPilot's EKF put it),
+    #: or the map's south-west corner
+    local_origin: LocalOrigin = "home"
 
     def __post_init__(self) -> None:
         for name in ("speed", "rate_hz"):
@@ -186,7 +188,7 @@ class Server:
                 clock=clock,
                 flavour=config.flavour,
                 target_port=config.base_port + sysid - 1,
-                gcs_port=config.gcs_base_port + sysid - 1 if config.gcs else None,
+                gcs_port=config.gcs_port if config.gcs else None,
                 autopilot_params=dict(config.autopilot_params),
                 on_effect=lambda s, e: log.effect(clock.sim_s, s, e),
                 link_factory=self._link_factory,

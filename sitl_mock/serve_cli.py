@@ -17,7 +17,7 @@ from sitl_mock.serve import (
     COMPANION_BASE_PORT,
     DEFAULT_GRACE_S,
     DEFAULT_RATE_HZ,
-    GCS_BASE_PORT,
+    GCS_PORT,
     ServeConfig,
     serve,
 )
@@ -49,8 +49,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "(see --target-starts). The bundled mission 'single' is one vehicle, sysid 1, at "
             "PX4 SITL's default home, sending to 14540 like a single PX4 SITL: MAVSDK's "
             "examples and other tools fly it with their port as written "
-            "(udpin://0.0.0.0:14540), e.g. 'sitl-mock serve single --local-origin home' (then "
-            "the local NED frame starts at home, as on PX4 SITL)."
+            "(udpin://0.0.0.0:14540), e.g. 'sitl-mock serve single' (the local NED frame starts "
+            "at home, as on PX4 SITL)."
         ),
     )
     parser.add_argument("mission", type=Path, help="mission TOML file, or a bundled name")
@@ -66,13 +66,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--gcs",
         action="store_true",
-        help=f"also send to the GCS port {GCS_BASE_PORT}+S-1 (QGC, MAVProxy)",
+        help=(
+            f"also send every vehicle to the one GCS port (default {GCS_PORT}, as PX4 SITL "
+            "does: QGroundControl and MAVProxy tell the vehicles apart by sysid)"
+        ),
     )
     parser.add_argument(
         "--base-port", type=int, default=COMPANION_BASE_PORT, help="companion port of sysid 1"
     )
     parser.add_argument(
-        "--gcs-base-port", type=int, default=GCS_BASE_PORT, help="GCS port of sysid 1"
+        "--gcs-port", type=int, default=GCS_PORT, help="the GCS port all vehicles send to"
     )
     parser.add_argument("--out", type=Path, help="run folder (default runs/<mission>-serve-<ts>)")
     parser.add_argument("--seed", type=int, help="override mission.seed")
@@ -109,11 +112,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--local-origin",
         choices=["corner", "home"],
-        default="corner",
+        default="home",
         help=(
-            "origin of LOCAL_POSITION_NED and of local setpoints: the map's south-west corner "
-            "(default: the frame the companion flies in) or each vehicle's home, as on PX4 SITL "
-            "(MAVSDK's offboard examples: set_position_ned(0, 0, -5) is 5 m above home)"
+            "origin of LOCAL_POSITION_NED and of local setpoints: each vehicle's home, as on "
+            "PX4 SITL (default; MAVSDK's offboard examples: set_position_ned(0, 0, -5) is 5 m "
+            "above home), or the map's south-west corner"
         ),
     )
     parser.add_argument(
@@ -133,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
         flavour=Flavour(args.flavour),
         gcs=args.gcs,
         base_port=args.base_port,
-        gcs_base_port=args.gcs_base_port,
+        gcs_port=args.gcs_port,
         out_dir=args.out,
         seed=args.seed,
         rate_hz=args.rate_hz,

@@ -42,12 +42,14 @@ from companion.adapters.tlog import Direction, TlogWriter
 from companion.adapters.transports import Receiver, Transport, transport_for
 from companion.adapters.vehicle_verbs import VehicleVerbs
 from companion.core.geometry import GridFrame, LocalNED
+from companion.core.local_frame import LocalFrame
 from companion.errors import (
     CommandRejected,
     ConfigError,
     LinkLost,
     LinkTaskFailed,
     LinkTimeout,
+    WrongSysid,
 )
 from companion.protocol.command_state import CommandDone, CommandKey, CommandPhase
 from companion.protocol.commands import (
@@ -265,13 +267,28 @@ class MavlinkLink(VehicleVerbs):
         """Wait for the autopilot's HEARTBEAT; the state then has its flavour.
 
         Raises:
+            WrongSysid: none within ``timeout_s``, but autopilots of other sysids spoke.
             LinkTimeout: none within ``timeout_s``.
         """
         try:
             async with asyncio.timeout(timeout_s):
                 return await self.wait_for_state(lambda s: s.heartbeats > 0 and s.link_alive)
         except TimeoutError:
+            heard = [sysid for sysid, _ in self._session.other_autopilots.most_common()]
+            if heard:
+                raise WrongSysid(self.sysid, heard, self.url, timeout_s) from None
             raise LinkTimeout("HEARTBEAT", timeout_s) from None
+
+    @property
+    def local_frame(self) -> LocalFrame:
+        """Where the vehicle's local origin lies in the map frame."""
+        return self._session.local_frame
+
+    def set_local_frame(self, frame: LocalFrame) -> None:
+        """Convert positions with ``frame`` from now on (``MavlinkSession.set_local_frame``)."""
+        self._session.set_local_frame(frame)
+        self._published = self._session.state
+        self._wake()
 
     def events(self) -> AsyncIterator[LinkEvent]:
         """Sensing and link events in arrival order (one consumer); ends when the link closes.

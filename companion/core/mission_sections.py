@@ -143,6 +143,8 @@ class PursuersSection(FrozenModel):
     count: Annotated[int, _int(1, 64)] = 1
     sysids: tuple[Annotated[int, _int(1, 255)], ...] | None = None
     starts: Annotated[tuple[CellSpec, ...], Field(max_length=64)]
+    #: A live companion refuses to fly a vehicle farther than this from its start cell's centre.
+    start_tolerance_m: Annotated[float, _float(hi=1000.0, gt=0.0)] = 10.0
     speed_ratio: Annotated[float, _float(hi=10.0, gt=0.0)] = 1.0
     method: Method = "bt-opp"
     vtbt: StrictBool = True

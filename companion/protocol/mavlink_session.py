@@ -17,7 +17,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from companion.core.geometry import GridFrame, LocalNED
+from companion.core.local_frame import LocalFrame
 from companion.errors import LinkLost
+from companion.mavlink_facts import MAV_AUTOPILOT_INVALID
 from companion.protocol.command_state import CommandDone, CommandKey, CommandTracker, SendCommand
 from companion.protocol.mavlink_codec import (
     AUTOPILOT_COMPID,
@@ -34,7 +36,7 @@ from companion.protocol.sensing import (
     target_sighting,
 )
 from companion.protocol.source_lock import ForeignSetpoint, SourceLock, WireAddress
-from companion.protocol.vehicle_state import VehicleState, check_link, fold
+from companion.protocol.vehicle_state import VehicleState, check_link, fold, reframe
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +87,10 @@ class MavlinkSession:
     counted in ``drops`` by reason, and steering traffic for our vehicle from anyone else comes
     out as one ``ForeignSetpoint`` event per sender.
 
+    Positions cross the link in the vehicle's local frame and are used in the mission's map
+    frame: the session converts both ways, in this one place, with the ``local_frame`` learned
+    at start (``set_local_frame``; until then the two frames are taken to be one).
+
     Args:
         sysid: the vehicle's system id S.
         frame: the mission frame; without it OBSTACLE_DISTANCE and ADSB_VEHICLE are only
@@ -99,6 +105,8 @@ class MavlinkSession:
         state: the latest folded vehicle state.
         latest_sighting: the most recent ADS-B target sighting.
         closed_reason: why the transport is gone, None while it is up.
+        other_autopilots: HEARTBEATs from autopilots of other sysids, by sysid (a companion
+            started with the wrong ``--sysid`` hears only those).
     """
 
     def __init__(
@@ -128,7 +136,17 @@ class MavlinkSession:
         self.state = VehicleState(sysid=sysid)
         self.latest_sighting: TargetSighting | None = None
         self.closed_reason: str | None = None
+        self.other_autopilots: Counter[int] = Counter()
         self._start_s = now_s
+
+    @property
+    def local_frame(self) -> LocalFrame:
+        """Where the vehicle's local origin lies in the map frame (the state's ``frame``)."""
+        return self.state.frame
+
+    def set_local_frame(self, frame: LocalFrame) -> None:
+        """From now on convert with ``frame``; the positions already known are converted too."""
+        self.state = reframe(self.state, frame)
 
     @property
     def drops(self) -> Counter[str]:
@@ -192,6 +210,8 @@ class MavlinkSession:
             admission = self._lock.admit(msg, source, now_s)
             if admission.drop is not None:
                 self.drops[admission.drop] += 1
+                if admission.drop == "wrong_sysid":
+                    self._note_other_autopilot(msg)
                 if admission.report is not None:
                     out.append(admission.report)  # the flight says it, once per sender
                 continue
@@ -202,6 +222,10 @@ class MavlinkSession:
                 log.exception("sysid %d: failed to handle %s", self.sysid, msg.get_type())
                 self.drops["handler_error"] += 1
         return out
+
+    def _note_other_autopilot(self, msg: MAVLinkMessage) -> None:
+        if msg.get_type() == "HEARTBEAT" and msg.autopilot != MAV_AUTOPILOT_INVALID:
+            self.other_autopilots[msg.get_srcSystem()] += 1
 
     def _dispatch(self, msg: MAVLinkMessage, now_s: float) -> list[SessionOutput]:
         kind = msg.get_type()
@@ -295,14 +319,18 @@ class MavlinkSession:
         """A position-only SET_POSITION_TARGET_LOCAL_NED, or None if refused (and counted).
 
         The last line of defence: a non-finite position, or one off the map when the session
-        has a frame, never reaches the wire (``drops["setpoint_refused"]``).
+        has a frame, never reaches the wire (``drops["setpoint_refused"]``). ``position`` is in
+        the map frame; it goes out in the vehicle's local frame.
         """
         if self.frame is not None and not self.frame.contains_ned(position):
             self.drops["setpoint_refused"] += 1
             return None
         try:
             packet = self._encoder.position_target_local_ned(
-                self.elapsed_ms(now_s), self.sysid, AUTOPILOT_COMPID, position
+                self.elapsed_ms(now_s),
+                self.sysid,
+                AUTOPILOT_COMPID,
+                self.state.frame.to_vehicle(position),
             )
         except ValueError:
             self.drops["setpoint_refused"] += 1

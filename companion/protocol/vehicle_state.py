@@ -1,6 +1,9 @@
 """The vehicle state fold: autopilot telemetry folded into one ``VehicleState``, latest wins.
 
-Pure: the caller passes each validated message with its receive time on its own monotonic clock.
+Pure: the caller passes each validated message with its receive time on its own monotonic clock,
+and the vehicle's ``LocalFrame``: positions are kept as the vehicle sent them (``*_local``) and,
+converted once here, in the mission's map frame (``position_ned``, ``home_ned``), which is the
+only frame the rest of the companion reads.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ import math
 from dataclasses import dataclass, replace
 
 from companion.core.geometry import GlobalPosition, LocalNED
+from companion.core.local_frame import MAP_FRAME, FrameEvidence, LocalFrame
 from companion.mavlink_facts import (
     MAV_AUTOPILOT_INVALID,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -50,7 +54,10 @@ class VehicleState:
     mode_name: str = "UNKNOWN"
     system_status: int = 0
     landed_state: LandedState = LandedState.UNDEFINED
+    #: LOCAL_POSITION_NED in the mission's map frame (``frame.to_map`` of ``position_local``)
     position_ned: LocalNED | None = None
+    #: LOCAL_POSITION_NED as sent, in the vehicle's own local frame
+    position_local: LocalNED | None = None
     velocity_ned: VelocityNED | None = None
     #: LOCAL_POSITION_NED.time_boot_ms of ``position_ned`` (the autopilot's clock).
     position_time_ms: int | None = None
@@ -58,7 +65,13 @@ class VehicleState:
     relative_alt_m: float | None = None
     heading_deg: float | None = None
     home: GlobalPosition | None = None
+    #: HOME_POSITION's x/y/z in the map frame, and as sent
     home_ned: LocalNED | None = None
+    home_local: LocalNED | None = None
+    #: GPS_GLOBAL_ORIGIN: the global position of the vehicle's local origin
+    gps_origin: GlobalPosition | None = None
+    #: the frame ``position_ned`` and ``home_ned`` were converted with
+    frame: LocalFrame = MAP_FRAME
     battery_voltage_v: float | None = None
     battery_remaining_pct: int | None = None
     last_statustext: str | None = None
@@ -77,6 +90,26 @@ class VehicleState:
     def in_air(self) -> bool:
         """Whether EXTENDED_SYS_STATE says the vehicle is flying (incl. taking off/landing)."""
         return self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
+
+    def frame_evidence(self) -> FrameEvidence:
+        """What the vehicle has said about its local frame so far."""
+        return FrameEvidence(
+            origin=self.gps_origin,
+            home=self.home,
+            home_local=self.home_local,
+            position_local=self.position_local,
+            position_global=self.global_position,
+        )
+
+
+def reframe(state: VehicleState, frame: LocalFrame) -> VehicleState:
+    """The state with its map-frame positions recomputed in ``frame``; pure."""
+    return replace(
+        state,
+        frame=frame,
+        position_ned=None if state.position_local is None else frame.to_map(state.position_local),
+        home_ned=None if state.home_local is None else frame.to_map(state.home_local),
+    )
 
 
 def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState:
@@ -113,9 +146,11 @@ def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState
             link_alive=True,
         )
     if kind == "LOCAL_POSITION_NED":
+        local = LocalNED(msg.x, msg.y, msg.z)
         return replace(
             state,
-            position_ned=LocalNED(msg.x, msg.y, msg.z),
+            position_ned=state.frame.to_map(local),
+            position_local=local,
             velocity_ned=VelocityNED(msg.vx, msg.vy, msg.vz),
             position_time_ms=msg.time_boot_ms,
         )
@@ -142,11 +177,16 @@ def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState
         remaining = None if msg.battery_remaining < 0 else int(msg.battery_remaining)
         return replace(state, battery_voltage_v=voltage, battery_remaining_pct=remaining)
     if kind == "HOME_POSITION":
+        home_local = LocalNED(msg.x, msg.y, msg.z)
         return replace(
             state,
             home=GlobalPosition(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0),
-            home_ned=LocalNED(msg.x, msg.y, msg.z),
+            home_ned=state.frame.to_map(home_local),
+            home_local=home_local,
         )
+    if kind == "GPS_GLOBAL_ORIGIN":
+        origin = GlobalPosition(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
+        return replace(state, gps_origin=origin)
     if kind == "STATUSTEXT":
         text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("utf-8", "replace")
         return replace(state, last_statustext=text.rstrip("\x00"))

@@ -33,7 +33,7 @@ def test_serve_starts_prints_ports_and_stops_on_sigterm(tmp_path: Path) -> None:
         "--speed",
         "2",
         "--gcs",
-        "--gcs-base-port",
+        "--gcs-port",
         port + 10,
     )
     with subprocess.Popen(
@@ -45,8 +45,9 @@ def test_serve_starts_prints_ports_and_stops_on_sigterm(tmp_path: Path) -> None:
             line = proc.stdout.readline()
             assert line.startswith("sitl-mock serve: mission small flavour px4 speed 2;"), line
             assert "sysid 2 127.0.0.1:" in line
-            assert f"-> {port} {port + 11}" in line
-            assert f"-> {port + 1} {port + 12}" in line
+            # one GCS port for every vehicle, as PX4 SITL
+            assert f"-> {port} {port + 10}" in line
+            assert f"-> {port + 1} {port + 10}" in line
             time.sleep(0.5)
             t0 = time.monotonic()
             proc.send_signal(signal.SIGTERM)
