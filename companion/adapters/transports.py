@@ -18,6 +18,7 @@ from typing import Protocol
 
 from companion.adapters.connection_url import Endpoint
 from companion.adapters.serial_port import SerialPort, termios_speed
+from companion.adapters.tcp_server import TcpServerTransport
 from companion.errors import ConfigError, LinkError
 from companion.protocol.source_lock import WireAddress
 
@@ -400,4 +401,6 @@ def transport_for(endpoint: Endpoint) -> Transport:
         return SerialTransport(endpoint.device, endpoint.baud)
     if endpoint.scheme == "tcp":
         return TcpTransport(endpoint.host, endpoint.port)
+    if endpoint.scheme == "tcpin":
+        return TcpServerTransport(endpoint.host, endpoint.port)
     return UdpTransport(endpoint.host, endpoint.port, listen=endpoint.scheme == "udpin")

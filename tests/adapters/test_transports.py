@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import pytest
 
 from companion.adapters.connection_url import parse_connection_url
+from companion.adapters.tcp_server import TcpServerTransport
 from companion.adapters.transports import (
     MemoryTransport,
     Receiver,
@@ -226,6 +227,8 @@ async def test_tcp_refused_is_a_link_error() -> None:
         pytest.param("udpin:127.0.0.1:14540", UdpTransport, "udpin:127.0.0.1:14540", id="udpin"),
         pytest.param("udpout:10.0.0.2:14550", UdpTransport, "udpout:10.0.0.2:14550", id="udpout"),
         pytest.param("tcp:127.0.0.1:5760", TcpTransport, "tcp:127.0.0.1:5760", id="tcp"),
+        pytest.param("tcpin:0.0.0.0:5760", TcpServerTransport, "tcpin:0.0.0.0:5760", id="tcpin"),
+        pytest.param("udp://:14540", UdpTransport, "udpin:0.0.0.0:14540", id="mavsdk-udp"),
         pytest.param(
             "/dev/ttyUSB0,57600", SerialTransport, "serial:/dev/ttyUSB0:57600", id="serial"
         ),
