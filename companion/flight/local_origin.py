@@ -49,8 +49,12 @@ class FrameLink(Protocol):
         ...
 
 
-def _ready(state: VehicleState) -> bool:
+def _complete(state: VehicleState) -> bool:
     return not state.frame_evidence().missing()
+
+
+def _with_origin(state: VehicleState) -> bool:
+    return _complete(state) and state.gps_origin is not None
 
 
 async def _ask(link: FrameLink, msgid: int) -> None:
@@ -73,16 +77,21 @@ async def learn_local_frame(
         FrameRefused: the frame is not reported within ``timeout_s``, the reports disagree, or
             the vehicle is farther than ``pursuers.start_tolerance_m`` from ``start_cell``.
     """
+    # GPS_GLOBAL_ORIGIN is preferred: HOME_POSITION alone is taken once a request period has
+    # passed without it (an autopilot may not have the message, or refuse the request)
+    home_will_do = False
     try:
         async with asyncio.timeout(timeout_s):
-            while not _ready(link.state):
+            while not (_with_origin(link.state) or (home_will_do and _complete(link.state))):
                 if link.state.gps_origin is None:
                     await _ask(link, MSG_ID_GPS_GLOBAL_ORIGIN)
                 if link.state.home is None:
                     await _ask(link, MSG_ID_HOME_POSITION)
-                with contextlib.suppress(TimeoutError):
+                try:
                     async with asyncio.timeout(REQUEST_PERIOD_S):
-                        await link.wait_for_state(_ready)
+                        await link.wait_for_state(_with_origin)
+                except TimeoutError:
+                    home_will_do = True
     except TimeoutError:
         missing = ", no ".join(link.state.frame_evidence().missing())
         raise FrameRefused(

@@ -30,7 +30,7 @@ from companion.core.mission import Mission
 from companion.core.mission_loader import load_mission
 from companion.flight.flight_log import FlightLog
 from sitl_mock.framing import Address, EndpointStats
-from sitl_mock.serve import COMPANION_BASE_PORT, ServeConfig, Server
+from sitl_mock.serve import COMPANION_BASE_PORT, LocalOrigin, ServeConfig, Server
 
 GCS: Address = ("gcs", 14550)
 
@@ -110,6 +110,10 @@ class InProcessFleet:
     speed: float = 1.0
     link_loss_timeout_s: float = 10.0
     sysids: tuple[int, ...] | None = None
+    #: the mock vehicles' local NED origin (``sitl-mock serve --local-origin``)
+    local_origin: LocalOrigin = "home"
+    #: called with the server once it is open, before the world runs (to break something)
+    prepare: Callable[[Server], None] | None = None
     hub: PartitionHub = field(default_factory=PartitionHub)
     radios: dict[int, Radio] = field(default_factory=dict)
     buses: dict[int, MemoryBus] = field(default_factory=dict)
@@ -192,11 +196,17 @@ class InProcessFleet:
         # The world keeps its vehicles flying after the chase ends until every companion has
         # landed (then ``stop``): a companion needs a few ticks to see that the target is gone.
         config = ServeConfig(
-            self.mission_path, speed=self.speed, out_dir=self.out / "mock", grace_s=60.0
+            self.mission_path,
+            speed=self.speed,
+            out_dir=self.out / "mock",
+            grace_s=60.0,
+            local_origin=self.local_origin,
         )
         server = Server(config, install_signal_handlers=False, link_factory=self._vehicle_link)
         self.server = server
         async with server, asyncio.timeout(timeout_s):
+            if self.prepare is not None:
+                self.prepare(server)
             world = asyncio.ensure_future(server.run())
             try:
                 async with asyncio.TaskGroup() as tg:
