@@ -56,6 +56,9 @@ if TYPE_CHECKING:
     from companion.adapters.fleet_keys import BusAuth
 
 DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
+#: Without --mission, --mock flies the first of these bundled missions that has the sysid:
+#: open_field for sysid 2, single (one vehicle, as one PX4 SITL) for sysid 1.
+MOCK_MISSIONS = (DEFAULT_MOCK_MISSION, shipped_missions_dir() / "single.toml")
 MOCK_START_TIMEOUT_S = 20.0
 #: The mock flushes its logs on SIGTERM; past this it is killed.
 MOCK_STOP_GRACE_S = 1.5
@@ -76,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--connect",
-        help="autopilot URL: udpin:H:P, udpout:H:P, tcp:H:P, serial:DEV:BAUD (default udpin:127.0.0.1:<14540+S-1>)",
+        help="autopilot URL as pymavlink/MAVProxy (udp:H:P, udpin:, udpout:, tcp:, tcpin:,"
+        " serial:DEV:BAUD, DEV,BAUD) or MAVSDK (udp://:P, udpin://, udpout://, tcp://, tcpin://,"
+        " tcpout://, serial://DEV:BAUD) spell it (default udpin:127.0.0.1:<14540+S-1>)",
     )
     parser.add_argument("--broker", help="MQTT broker mqtt://host:port (default 127.0.0.1:1883)")
     parser.add_argument("--username", default=os.environ.get("UAVTRACK_MQTT_USERNAME"))
@@ -178,6 +183,16 @@ async def _mock_autopilot(
         await stop_async(proc, MOCK_STOP_GRACE_S)
 
 
+def default_mock_mission(sysid: int) -> Path:
+    """The bundled mission ``--mock`` flies for ``sysid`` when none is given."""
+    from companion.core.mission_loader import load_mission
+
+    for path in MOCK_MISSIONS:
+        if sysid in load_mission(path).pursuers.sysid_list():
+            return path
+    return DEFAULT_MOCK_MISSION
+
+
 def _installed(module: str) -> bool:
     try:
         return importlib.util.find_spec(module) is not None
@@ -206,7 +221,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     if mission_path is None:
         if not args.mock:
             raise ConfigError("companion", "--mission", "required (or use --mock for the demo)")
-        mission_path = DEFAULT_MOCK_MISSION
+        mission_path = default_mock_mission(args.sysid)
     mission_path = resolve_mission_path(mission_path)
     # Validation first, before the heavy imports: a bad file fails in well under a second.
     sysid: int = args.sysid
