@@ -64,9 +64,11 @@ async def test_mavsdk_flies_the_mock(tmp_path: Path, flavour: Flavour) -> None:
 
             await wait_for("a position", position_valid)
             home = server.world.vehicles[SYSID]
+            # NED (0, 0, 0) is the vehicle's home, as on PX4 SITL: here, where it stands
+            origin = ep.telemetry.local_origin
             pos = await tel.position_velocity_ned()
-            assert pos.position.north_m == pytest.approx(home.y * 5.0, abs=0.01)
-            assert pos.position.east_m == pytest.approx(home.x * 5.0, abs=0.01)
+            assert pos.position.north_m == pytest.approx(home.y * 5.0 - origin.north_m, abs=0.01)
+            assert pos.position.east_m == pytest.approx(home.x * 5.0 - origin.east_m, abs=0.01)
             assert not await tel.armed()
             assert not await tel.in_air()
 
@@ -83,7 +85,8 @@ async def test_mavsdk_flies_the_mock(tmp_path: Path, flavour: Flavour) -> None:
                 return ep.autopilot.landed_state == 2  # IN_AIR: the take-off climb is over
 
             await wait_for("take-off complete", climbed)
-            goal_n, goal_e, goal_d = 4.5 * 5.0, 6.5 * 5.0, -8.0
+            # cell (6.5, 4.5) of the map, in the vehicle's local frame
+            goal_n, goal_e, goal_d = 4.5 * 5.0 - origin.north_m, 6.5 * 5.0 - origin.east_m, -8.0
             setpoint = PositionNedYaw(goal_n, goal_e, goal_d, 0.0)
             if flavour is Flavour.PX4:
                 with pytest.raises(OffboardError):
