@@ -45,6 +45,8 @@ async def vehicle(
         out_dir=tmp_path / "run",
         grace_s=0.1,
         target_starts="airborne",  # these vehicles only climb to MIS_TAKEOFF_ALT
+        # positions here are written in the map frame; test_local_origin covers home (default)
+        local_origin="corner",
     )
     async with MavClient.listening(port) as client, running_server(config) as server:
         await client.wait_for("HEARTBEAT")
