@@ -37,6 +37,7 @@ async def vehicle(tmp_path: Path, key: bytes | None) -> AsyncIterator[tuple[Serv
         grace_s=0.1,
         target_starts="airborne",
         signing_key=key,
+        local_origin="corner",  # setpoints here are written in the map frame
     )
     async with MavClient.listening(port) as client, running_server(config) as server:
         await client.wait_for("HEARTBEAT")
