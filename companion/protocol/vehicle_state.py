@@ -1,9 +1,9 @@
 """The vehicle state fold: autopilot telemetry folded into one ``VehicleState``, latest wins.
 
-Pure: the caller passes each validated message with its receive time on its own monotonic clock,
-and the vehicle's ``LocalFrame``: positions are kept as the vehicle sent them (``*_local``) and,
-converted once here, in the mission's map frame (``position_ned``, ``home_ned``), which is the
-only frame the rest of the companion reads.
+Pure: the caller passes each validated message with its receive time on its own monotonic clock.
+The state carries the vehicle's ``LocalFrame`` (``reframe`` sets it): positions are kept as the
+vehicle sent them (``*_local``) and, converted here, in the mission's map frame
+(``position_ned``, ``home_ned``), the only frame the rest of the companion reads.
 """
 
 from __future__ import annotations
