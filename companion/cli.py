@@ -12,7 +12,8 @@ autopilot it heard first (its ids and, on UDP, its address).
 
 Exit codes (``companion.exit_codes.ExitCode``): 0 caught, 1 escaped or timeout, 2 usage or
 configuration error, 3 autopilot unreachable or link failure, 4 broker unreachable, 5 aborted
-(mode taken away, link lost), 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
+(mode taken away, link lost), 6 the vehicle's local origin unknown or the vehicle not at its
+start, 130 interrupted (SIGINT/SIGTERM). Errors are one line on stderr,
 never a traceback.
 """
 
@@ -55,6 +56,9 @@ if TYPE_CHECKING:
     from companion.adapters.fleet_keys import BusAuth
 
 DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
+#: Without --mission, --mock flies the first of these bundled missions that has the sysid:
+#: open_field for sysid 2, single (one vehicle, as one PX4 SITL) for sysid 1.
+MOCK_MISSIONS = (DEFAULT_MOCK_MISSION, shipped_missions_dir() / "single.toml")
 MOCK_START_TIMEOUT_S = 20.0
 #: The mock flushes its logs on SIGTERM; past this it is killed.
 MOCK_STOP_GRACE_S = 1.5
@@ -75,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--connect",
-        help="autopilot URL: udpin:H:P, udpout:H:P, tcp:H:P, serial:DEV:BAUD (default udpin:127.0.0.1:<14540+S-1>)",
+        help="autopilot URL as pymavlink/MAVProxy (udp:H:P, udpin:, udpout:, tcp:, tcpin:,"
+        " serial:DEV:BAUD, DEV,BAUD) or MAVSDK (udp://:P, udpin://, udpout://, tcp://, tcpin://,"
+        " tcpout://, serial://DEV:BAUD) spell it (default udpin:127.0.0.1:<14540+S-1>)",
     )
     parser.add_argument("--broker", help="MQTT broker mqtt://host:port (default 127.0.0.1:1883)")
     parser.add_argument("--username", default=os.environ.get("UAVTRACK_MQTT_USERNAME"))
@@ -177,6 +183,16 @@ async def _mock_autopilot(
         await stop_async(proc, MOCK_STOP_GRACE_S)
 
 
+def default_mock_mission(sysid: int) -> Path:
+    """The bundled mission ``--mock`` flies for ``sysid`` when none is given."""
+    from companion.core.mission_loader import load_mission
+
+    for path in MOCK_MISSIONS:
+        if sysid in load_mission(path).pursuers.sysid_list():
+            return path
+    return DEFAULT_MOCK_MISSION
+
+
 def _installed(module: str) -> bool:
     try:
         return importlib.util.find_spec(module) is not None
@@ -205,7 +221,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     if mission_path is None:
         if not args.mock:
             raise ConfigError("companion", "--mission", "required (or use --mock for the demo)")
-        mission_path = DEFAULT_MOCK_MISSION
+        mission_path = default_mock_mission(args.sysid)
     mission_path = resolve_mission_path(mission_path)
     # Validation first, before the heavy imports: a bad file fails in well under a second.
     sysid: int = args.sysid
@@ -358,11 +374,22 @@ def _leaf(exc: BaseException) -> BaseException:
 
 def explain(exc: BaseException) -> tuple[ExitCode, str]:
     """The exit code and the one-line message for an error that ended the run."""
-    from companion.errors import BusError, CommandRejected, LinkError, LinkTimeout
+    from companion.errors import (
+        BusError,
+        CommandRejected,
+        FrameRefused,
+        LinkError,
+        LinkTimeout,
+        WrongSysid,
+    )
 
     exc = _leaf(exc)
     if isinstance(exc, ConfigError):
         return ExitCode.CONFIG, f"error: {exc}"
+    if isinstance(exc, WrongSysid):
+        return ExitCode.NO_AUTOPILOT, f"error: {exc}"
+    if isinstance(exc, FrameRefused):
+        return ExitCode.FRAME, f"error: refusing to fly: {exc}"
     if isinstance(exc, LinkTimeout):
         return ExitCode.NO_AUTOPILOT, f"error: autopilot unreachable: {exc}"
     if isinstance(exc, LinkError):
