@@ -25,6 +25,7 @@ from companion.adapters.fleet_keys import BusAuth
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
+from companion.adapters.run_manifest import write_run_description
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.mission import Mission
 from companion.core.mission_maps import build_maps
@@ -195,6 +196,7 @@ class Companion:
         finally:
             self._write_result()
             self._write_world()
+            self._write_description()
         return self.flight
 
     def _clear_previous_run(self) -> list[str]:
@@ -328,6 +330,20 @@ class Companion:
             known=maps.known,
             sensed=belief & ~maps.known,
             area_kinds=np.array(maps.area_kinds),
+        )
+
+    def _write_description(self) -> None:
+        """The mission, the decision log, versions and key fingerprints (docs/run-folders.md)."""
+        s, f = self.settings, self.flight
+        write_run_description(
+            s.out_dir,
+            mission=s.mission,
+            sysid=s.sysid,
+            signing_key=s.signing_key,
+            bus_auth=s.bus_auth,
+            decisions_header=f.decision_header(),
+            decisions=f.decisions,
+            decision_times=f.decision_times,
         )
 
     def _write_result(self) -> Path:

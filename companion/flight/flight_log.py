@@ -5,13 +5,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from companion.core.decision import Decision, VtSource
+from companion.core.decision_log import header, tick_record
 from companion.core.geometry import Point
 from companion.core.mission import Mission
+from companion.core.observation import Observation
 from companion.core.outcome import Outcome
+from companion.core.peers import PeerTable
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult
+from companion.protocol.vehicle_state import VehicleState
 
 
 @dataclass
@@ -32,6 +37,8 @@ class FlightLog:
         critical_text: the last CRITICAL-or-worse STATUSTEXT, the autopilot's own word.
         link_outages: autopilot link outages survived mid-chase.
         reengagements: times OFFBOARD was taken back after an offboard-loss Hold.
+        decisions: every pursuer tick, in order (``decisions.jsonl``, see
+            ``companion.core.decision_log``); ``decision_times`` the flight clock of each.
     """
 
     mission: Mission
@@ -47,6 +54,8 @@ class FlightLog:
     critical_text: str | None = None
     link_outages: int = 0
     reengagements: int = 0
+    decisions: list[dict[str, Any]] = field(default_factory=list)
+    decision_times: list[dict[str, Any]] = field(default_factory=list)
     _ended: bool = False
 
     def __post_init__(self) -> None:
@@ -77,6 +86,53 @@ class FlightLog:
             planner=decision.planner,
             role=decision.role,
             followed_vt=decision.goal_notes.vt_source is VtSource.RECEIVED,
+        )
+
+    def decided(
+        self,
+        observation: Observation,
+        decision: Decision,
+        state: VehicleState,
+        table: PeerTable,
+        clock_s: float,
+    ) -> None:
+        """One pursuer tick for the decision log: its observation and decision, and the inputs
+        behind them (the telemetry sample, the sighting and the peer reports the table held)."""
+        sighting = table.sighting
+        inputs = {
+            "position_time_ms": state.position_time_ms,
+            "sighting": None
+            if sighting is None
+            else {"source": sighting.source_sysid, "as_of_s": sighting.as_of_s},
+            "peers": [
+                {"sysid": p.sysid, "step": p.step, "as_of_s": p.as_of_s}
+                for _, p in sorted(table.peers.items())
+            ],
+            "assignment_as_of_s": table.assignment_as_of_s,
+        }
+        self.decisions.append(
+            tick_record(
+                tick=len(self.decisions),
+                observation=observation,
+                decision=decision,
+                frame=self.mission.frame(),
+                altitude_m=self.mission.map.altitude_m,
+                inputs=inputs,
+            )
+        )
+        self.decision_times.append(
+            {"tick": len(self.decision_times), "step": observation.step, "clock_s": clock_s}
+        )
+
+    def decision_header(self) -> dict[str, Any]:
+        """The first line of ``decisions.jsonl``."""
+        m = self.mission
+        return header(
+            sysid=self.sysid,
+            mission_name=m.mission.name,
+            method=m.pursuers.method,
+            tick_s=m.mission.tick_s,
+            planners=m.planners.model_dump(mode="json"),
         )
 
     def end(

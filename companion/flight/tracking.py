@@ -283,6 +283,7 @@ class TrackingLoop:
             vt_assignment=self.exchange.assignment(step),
         )
         decision = self.pursuer.tick(observation)
+        self.log.decided(observation, decision, state, self.exchange.table, self.clock.now())
         if decision.waypoints:
             self.streamer.set_waypoints(from_where_it_sensed(own, decision.waypoints))
         target = observation.target
