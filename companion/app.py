@@ -53,6 +53,11 @@ log = logging.getLogger(__name__)
 CAPTURE_MARGIN_CELLS = 0.3
 
 
+def capture_margin_cells(mission: Mission) -> float:
+    """How far inside the capture radius this companion declares a capture."""
+    return min(CAPTURE_MARGIN_CELLS, 0.5 * mission.mission.capture_radius_cells)
+
+
 @dataclass(frozen=True)
 class CompanionSettings:
     """Everything one companion process needs, validated by the CLI.
@@ -314,9 +319,7 @@ class Companion:
             planning,
             self.settings.sysid,
             clock=time.monotonic,
-            capture_margin_cells=min(
-                CAPTURE_MARGIN_CELLS, 0.5 * self.mission.mission.capture_radius_cells
-            ),
+            capture_margin_cells=capture_margin_cells(self.mission),
             peer_captures=False,
         )
 
@@ -341,7 +344,9 @@ class Companion:
             sysid=s.sysid,
             signing_key=s.signing_key,
             bus_auth=s.bus_auth,
-            decisions_header=f.decision_header(),
+            decisions_header=f.decision_header(
+                capture_margin_cells=capture_margin_cells(s.mission), peer_captures=False
+            ),
             decisions=f.decisions,
             decision_times=f.decision_times,
         )

@@ -8,16 +8,19 @@ The log has a byte budget per run (``max_bytes``, 64 MiB by default): a flood mu
 disk or keep a writer thread busy. Once the next line would exceed it, one last line
 ``{"dir": "log", "budget_exceeded": max_bytes, ...}`` is written and every later line is only
 counted in ``dropped_lines``.
+
+``read_traffic`` reads a log back, line by line, for the replay.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Literal, Self
+from typing import Any, Literal, Self
 
 from companion.adapters.log_file import AppendOnlyFile
 from companion.protocol.peer_wire import payload_for_log
@@ -108,3 +111,40 @@ class TrafficLog:
         if self._open:
             self._open = False
             await self._file.__aexit__(exc_type, exc, tb)
+
+
+@dataclass(frozen=True, slots=True)
+class TrafficEntry:
+    """One line of a traffic log (``line`` counts from 1)."""
+
+    line: int
+    wall_t: float
+    direction: str
+    topic: str
+    drop: str | None
+    payload: Any
+
+
+def read_traffic(path: str | Path) -> Iterator[TrafficEntry]:
+    """Every message line of the traffic log at ``path`` (the budget marker is skipped).
+
+    Raises:
+        ValueError: a line that is not a JSON object of this log, naming the line.
+    """
+    path = Path(path)
+    with path.open(encoding="utf-8") as f:
+        for number, text in enumerate(f, start=1):
+            try:
+                entry = json.loads(text)
+                if entry["dir"] == "log":
+                    continue
+                yield TrafficEntry(
+                    number,
+                    float(entry["wall_t"]),
+                    str(entry["dir"]),
+                    str(entry["topic"]),
+                    entry.get("drop"),
+                    entry.get("payload"),
+                )
+            except (ValueError, KeyError, TypeError) as exc:
+                raise ValueError(f"{path}:{number}: not a traffic-log line ({exc})") from exc

@@ -73,9 +73,16 @@ class Attempt:
 
 
 def header(
-    *, sysid: int, mission_name: str, method: str, tick_s: float, planners: Mapping[str, Any]
+    *,
+    sysid: int,
+    mission_name: str,
+    method: str,
+    tick_s: float,
+    planners: Mapping[str, Any],
+    pursuer: Mapping[str, Any],
 ) -> dict[str, Any]:
-    """The first line of ``decisions.jsonl``."""
+    """The first line of ``decisions.jsonl``; ``pursuer`` holds the ``Pursuer`` arguments a
+    replay must build it with (``capture_margin_cells``, ``peer_captures``)."""
     return {
         "schema": SCHEMA,
         "sysid": sysid,
@@ -83,6 +90,7 @@ def header(
         "method": method,
         "tick_s": tick_s,
         "planners": dict(planners),
+        "pursuer": dict(pursuer),
     }
 
 

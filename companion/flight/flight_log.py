@@ -124,8 +124,10 @@ class FlightLog:
             {"tick": len(self.decision_times), "step": observation.step, "clock_s": clock_s}
         )
 
-    def decision_header(self) -> dict[str, Any]:
-        """The first line of ``decisions.jsonl``."""
+    def decision_header(
+        self, *, capture_margin_cells: float, peer_captures: bool
+    ) -> dict[str, Any]:
+        """The first line of ``decisions.jsonl``: the mission and how the pursuer was built."""
         m = self.mission
         return header(
             sysid=self.sysid,
@@ -133,6 +135,7 @@ class FlightLog:
             method=m.pursuers.method,
             tick_s=m.mission.tick_s,
             planners=m.planners.model_dump(mode="json"),
+            pursuer={"capture_margin_cells": capture_margin_cells, "peer_captures": peer_captures},
         )
 
     def end(

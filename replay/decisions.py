@@ -1,0 +1,353 @@
+"""Decision replay: re-run the pure core on what a live companion recorded, tick by tick, and
+find the first decision that differs from the one it made live.
+
+What comes from where (see also docs/run-folders.md):
+
+- **own position**: rebuilt from the tlog (``replay.raw_inputs.telemetry``: the companion's own
+  ``MavlinkSession`` over the vehicle's packets), by the ``time_boot_ms`` the decision log names;
+  it replaces the recorded one, and any difference is an input divergence;
+- **own obstacle cells**: the tlog's scans, rebuilt the same way, must cover every cell the
+  decision log says the tick sensed (the recorded cells are used: which scan the live event
+  pump had handed over by the tick is a matter of scheduling, not of the logs);
+- **peers, target estimate, assignment, peers' obstacle reports, free cells**: from the
+  decision log's observation (the peer table's fusion of MQTT and ADS-B runs on the flight's
+  clock, which the raw logs do not carry); checked against the traffic log: every peer in an
+  observation was heard from (a kept state message), and the n-th state message this tracker
+  published carries the n-th decision's role and planner;
+- **planning work**: every planner call gets the expansions the live call made (the live
+  budget is wall-clock time), so an unchanged core reproduces every decision exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from companion.core import pursuer as pursuer_module
+from companion.core.decision_log import (
+    COMPARED,
+    SCHEMA,
+    Attempt,
+    attempts_of,
+    decision_fields,
+    observation_from_json,
+)
+from companion.core.grid import Cell
+from companion.core.mission import Mission
+from companion.core.planning import make_planner
+from companion.core.planning.base import UNLIMITED, Budget, Plan, Planner
+from replay.raw_inputs import Telemetry, Traffic, telemetry, traffic
+from replay.run_folder import CompanionFolder, RunFolderError, recorded_mission
+
+#: A time allowance no replayed call reaches (its clock stands still): a time budget keeps the
+#: planners on their budgeted code path (I-ARA*'s ε schedule), the expansion cap does the rest.
+_NEVER_S = 1e9
+
+
+def _still() -> float:
+    return 0.0
+
+
+class AttemptScript:
+    """The planner calls of the tick being replayed, handed out in order."""
+
+    def __init__(self) -> None:
+        self._attempts: list[Attempt] = []
+
+    def load(self, attempts: Sequence[Attempt]) -> None:
+        self._attempts = list(attempts)
+
+    def budget_for(self, planner: str) -> Budget:
+        """The next call's budget: the live call's expansions when it was the same planner."""
+        if self._attempts:
+            attempt = self._attempts.pop(0)
+            if attempt.planner == planner:
+                return Budget(
+                    max_expansions=max(1, attempt.expansions), time_s=_NEVER_S, clock=_still
+                )
+        return Budget(time_s=_NEVER_S, clock=_still)
+
+
+class ScriptedPlanner:
+    """A planner whose every call gets the budget the script says, whatever it is given."""
+
+    def __init__(self, inner: Planner, script: AttemptScript) -> None:
+        self.inner, self.script = inner, script
+        self.name = inner.name
+        self.grid = inner.grid
+
+    def replan(
+        self,
+        start: Cell,
+        goal: Cell,
+        changed_cells: Sequence[Cell] = (),
+        budget: Budget = UNLIMITED,
+    ) -> Plan:
+        return self.inner.replan(start, goal, changed_cells, self.script.budget_for(self.name))
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """The first replayed decision that differs from the recorded one."""
+
+    tick: int
+    step: int
+    field: str
+    recorded: Any
+    replayed: Any
+    inputs: Mapping[str, Any]
+
+    def text(self) -> str:
+        return (
+            f"first divergence at tick {self.tick} (step {self.step}), field {self.field}: "
+            f"recorded {json.dumps(self.recorded)}, replayed {json.dumps(self.replayed)}\n"
+            f"  inputs at that tick: {json.dumps(self.inputs)}"
+        )
+
+
+@dataclass
+class InputCheck:
+    """One check of the decision log against the raw logs."""
+
+    name: str
+    checked: int = 0
+    mismatches: int = 0
+    first: str | None = None
+
+    def miss(self, what: str) -> None:
+        self.mismatches += 1
+        if self.first is None:
+            self.first = what
+
+    def text(self) -> str:
+        verdict = (
+            "ok" if self.mismatches == 0 else f"{self.mismatches} MISMATCHES, first: {self.first}"
+        )
+        return f"  {self.name}: {self.checked} checked, {verdict}"
+
+
+@dataclass
+class ReplayReport:
+    """The replay of one companion's decisions."""
+
+    sysid: int
+    ticks: int = 0
+    divergence: Divergence | None = None
+    diverged_ticks: int = 0
+    checks: list[InputCheck] = field(default_factory=list)
+    messages: int = 0
+    seconds: float = 0.0
+    tlog_error: str | None = None
+
+    @property
+    def identical(self) -> bool:
+        return self.divergence is None and all(c.mismatches == 0 for c in self.checks)
+
+    def to_json(self) -> dict[str, Any]:
+        d = self.divergence
+        return {
+            "sysid": self.sysid,
+            "ticks": self.ticks,
+            "identical": self.identical,
+            "first_divergence": None
+            if d is None
+            else {
+                "tick": d.tick,
+                "step": d.step,
+                "field": d.field,
+                "recorded": d.recorded,
+                "replayed": d.replayed,
+                "inputs": d.inputs,
+            },
+            "diverged_ticks": self.diverged_ticks,
+            "input_checks": [
+                {"name": c.name, "checked": c.checked, "mismatches": c.mismatches, "first": c.first}
+                for c in self.checks
+            ],
+            "messages": self.messages,
+            "seconds": self.seconds,
+            "tlog_error": self.tlog_error,
+        }
+
+    def text(self) -> str:
+        head = f"uav {self.sysid}: {self.ticks} ticks replayed"
+        if self.divergence is None:
+            lines = [f"{head}: identical decisions"]
+        else:
+            lines = [f"{head}: {self.diverged_ticks} differ", self.divergence.text()]
+        lines += [c.text() for c in self.checks]
+        if self.tlog_error is not None:
+            lines.append(f"  tlog: {self.tlog_error}")
+        rate = self.messages / self.seconds if self.seconds > 0 else 0.0
+        lines.append(f"  {self.messages} log messages in {self.seconds:.2f} s ({rate:.0f}/s)")
+        return "\n".join(lines)
+
+
+def read_decisions(folder: CompanionFolder) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The decision log's header and ticks.
+
+    Raises:
+        RunFolderError: no decision log, or one of another schema.
+    """
+    if not folder.decisions.is_file():
+        raise RunFolderError(f"{folder.path}: no decision log (decisions.jsonl)")
+    lines = folder.decisions.read_text(encoding="utf-8").splitlines()
+    head = json.loads(lines[0]) if lines else {}
+    if head.get("schema") != SCHEMA:
+        raise RunFolderError(f"{folder.decisions}: not a {SCHEMA} log")
+    return head, [json.loads(line) for line in lines[1:]]
+
+
+def _first_difference(recorded: Mapping[str, Any], replayed: Mapping[str, Any]) -> str | None:
+    for name in COMPARED:
+        if recorded.get(name) != replayed.get(name):
+            return name
+    return None
+
+
+def _inputs_at(record: Mapping[str, Any]) -> dict[str, Any]:
+    o = record["observation"]
+    return {
+        **record["inputs"],
+        "own": o["own"][1:3],
+        "target": o["target"],
+        "peers": o["peers"],
+        "sensed_cells": len(o["sensed_cells"]),
+        "reported_cells": sum(len(r[1]) for r in o["reported_cells"]),
+    }
+
+
+class _Checks:
+    def __init__(self, tele: Telemetry, peers: Traffic) -> None:
+        self.tele, self.peers = tele, peers
+        self.position = InputCheck("own position from the tlog")
+        self.sensed = InputCheck("sensed cells covered by the tlog's scans")
+        self.heard = InputCheck("peers heard in the traffic log")
+        self.published = InputCheck("published role/planner in the traffic log")
+        self._sensed_so_far: set[Cell] = set()
+
+    def all(self) -> list[InputCheck]:
+        return [self.position, self.sensed, self.heard, self.published]
+
+    def own(self, tick: int, time_ms: int | None, x: float, y: float) -> tuple[float, float]:
+        rebuilt = self.tele.positions.get(time_ms) if time_ms is not None else None
+        self.position.checked += 1
+        if rebuilt is None:
+            self.position.miss(f"tick {tick}: no LOCAL_POSITION_NED at {time_ms} ms in the tlog")
+            return x, y
+        if rebuilt != (x, y):
+            self.position.miss(f"tick {tick}: recorded {(x, y)}, tlog {rebuilt}")
+        return rebuilt
+
+    def sensing(self, tick: int, cells: Sequence[Cell], next_time_ms: int | None) -> None:
+        self._sensed_so_far.update(cells)
+        self.sensed.checked += 1
+        missing = self._sensed_so_far - self.tele.sensed_before(next_time_ms)
+        if missing:
+            self.sensed.miss(f"tick {tick}: {len(missing)} cells, e.g. {min(missing)}")
+
+    def peers_of(self, tick: int, peers: Sequence[Sequence[Any]]) -> None:
+        for peer in peers:
+            self.heard.checked += 1
+            if int(peer[0]) not in self.peers.heard_from:
+                self.heard.miss(f"tick {tick}: peer {peer[0]} never heard")
+
+    def publication(self, tick: int, fields: Mapping[str, Any]) -> None:
+        if tick >= len(self.peers.published):
+            return  # the last decision's state may not have gone out (the chase ended on it)
+        out = self.peers.published[tick]
+        self.published.checked += 1
+        planner = fields["planner"] or "-"
+        if (out.role, out.planner) != (fields["role"], planner):
+            self.published.miss(
+                f"tick {tick}: decided {fields['role']}/{planner}, published "
+                f"{out.role}/{out.planner} (line {out.line})"
+            )
+
+
+def replay_companion(
+    folder: CompanionFolder,
+    *,
+    mission: Mission | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    stop_at_first: bool = False,
+    clock: Callable[[], float] = time.perf_counter,
+) -> ReplayReport:
+    """Replay one companion's decisions (see the module docstring for what comes from where).
+
+    Args:
+        mission: fly this mission instead of the recorded ``mission.json``.
+        overrides: mission keys to change, by section (``{"planners": {"open": "astar"}}``).
+        stop_at_first: stop at the first divergence instead of counting them all.
+        clock: times the replay (for the messages-per-second figure only).
+
+    Raises:
+        RunFolderError: no decision log or no mission.
+    """
+    started = clock()
+    head, records = read_decisions(folder)
+    flown = mission if mission is not None else recorded_mission(folder)
+    if overrides:
+        flown = flown.with_overrides(**{k: dict(v) for k, v in overrides.items()})
+    frame = flown.frame()
+    tele = telemetry(folder, frame)
+    checks = _Checks(tele, traffic(folder))
+    report = ReplayReport(sysid=folder.sysid, checks=checks.all())
+    if tele.corrupt is not None:
+        report.tlog_error = str(tele.corrupt)
+    script = AttemptScript()
+
+    def factory(name: str, grid: Any, **options: Any) -> Planner:
+        return ScriptedPlanner(make_planner(name, grid, **options), script)
+
+    settings = head.get("pursuer", {})
+    core = pursuer_module.Pursuer(
+        flown,
+        folder.sysid,
+        clock=_still,
+        planner_factory=factory,
+        capture_margin_cells=float(settings.get("capture_margin_cells", 0.0)),
+        peer_captures=bool(settings.get("peer_captures", True)),
+    )
+    try:
+        for i, record in enumerate(records):
+            observation = observation_from_json(record["observation"])
+            inputs = record["inputs"]
+            x, y = checks.own(i, inputs["position_time_ms"], observation.own.x, observation.own.y)
+            observation = replace(observation, own=replace(observation.own, x=x, y=y))
+            following = (
+                records[i + 1]["inputs"]["position_time_ms"] if i + 1 < len(records) else None
+            )
+            checks.sensing(i, observation.sensed_cells, following)
+            checks.peers_of(i, record["observation"]["peers"])
+            checks.publication(i, record["decision"])
+            script.load(attempts_of(record))
+            decision = core.tick(observation)
+            replayed = decision_fields(observation, decision, frame, flown.map.altitude_m)
+            report.ticks += 1
+            name = _first_difference(record["decision"], replayed)
+            if name is None:
+                continue
+            report.diverged_ticks += 1
+            if report.divergence is None:
+                report.divergence = Divergence(
+                    i,
+                    int(record["step"]),
+                    name,
+                    record["decision"][name],
+                    replayed[name],
+                    _inputs_at(record),
+                )
+                if stop_at_first:
+                    break
+    finally:
+        core.close()
+    report.messages = tele.records + checks.peers.lines
+    report.seconds = clock() - started
+    return report
