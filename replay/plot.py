@@ -70,7 +70,9 @@ def _world(run_dir: Path, mission: Mission) -> dict[str, Any]:
 
 def plot_from_tlogs(run_dir: Path, out: Path | None = None) -> tuple[Path, Tracks]:
     """Render ``trajectories-from-tlogs.png`` (or ``out``) for a run folder from its tlogs."""
-    from sitl_mock.plot import draw_tracks, draw_world, plt
+    import matplotlib.pyplot as plt
+
+    from sitl_mock.plot import draw_tracks, draw_world  # selects the headless backend first
 
     folders = companion_folders(run_dir)
     mission = recorded_mission(folders[0])
