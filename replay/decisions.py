@@ -51,6 +51,19 @@ def _still() -> float:
     return 0.0
 
 
+class _SpentClock:
+    """A budget clock that is past its deadline from the second read on: the first read sets
+    the deadline, so the call stops at its first check, before any expansion (as a live call
+    whose time ran out at once)."""
+
+    def __init__(self) -> None:
+        self._reads = 0
+
+    def __call__(self) -> float:
+        self._reads += 1
+        return 0.0 if self._reads == 1 else _NEVER_S * 2
+
+
 class AttemptScript:
     """The planner calls of the tick being replayed, handed out in order."""
 
@@ -64,10 +77,10 @@ class AttemptScript:
         """The next call's budget: the live call's expansions when it was the same planner."""
         if self._attempts:
             attempt = self._attempts.pop(0)
+            if attempt.planner == planner and attempt.expansions == 0:
+                return Budget(time_s=1.0, clock=_SpentClock())
             if attempt.planner == planner:
-                return Budget(
-                    max_expansions=max(1, attempt.expansions), time_s=_NEVER_S, clock=_still
-                )
+                return Budget(max_expansions=attempt.expansions, time_s=_NEVER_S, clock=_still)
         return Budget(time_s=_NEVER_S, clock=_still)
 
 
