@@ -5,6 +5,9 @@
   imports the flight; ``companion.mavlink_facts`` imports nothing of the project.
 - ``companion`` never imports ``sitl_mock``; ``sitl_mock`` imports only ``companion.core``,
   ``companion.mavlink_facts`` and ``companion.processes``.
+- ``replay`` reads logs with the companion's own code (core, protocol, the log adapters) but
+  never flies (no flight, app or cli) and draws with ``sitl_mock.plot`` only; neither
+  ``companion`` nor ``sitl_mock`` imports ``replay``.
 - ``tools`` and ``tests`` never import each other (the tools' own tests aside).
 """
 
@@ -108,6 +111,29 @@ def _companion_imports_outside(package: str, allowed: tuple[str, ...]) -> list[s
 def test_sitl_mock_uses_only_the_core_the_mavlink_facts_and_the_process_helpers() -> None:
     # the mock speaks MAVLink with its own code, so the wire between them is really tested
     assert _companion_imports_outside("sitl_mock", SITL_MOCK_MAY_IMPORT) == []
+
+
+#: What replay may use: the companion's pure and sans-I/O layers and its log readers, so a log is
+#: decoded exactly as the live link decoded it, and the mock's drawing for the plot.
+REPLAY_MAY_IMPORT = (
+    "companion.core",
+    "companion.protocol",
+    "companion.mavlink_facts",
+    "companion.adapters.tlog",
+    "companion.adapters.traffic_log",
+    "companion.adapters.run_manifest",
+)
+
+
+def test_replay_uses_the_companions_readers_but_never_its_flight() -> None:
+    assert _companion_imports_outside("replay", REPLAY_MAY_IMPORT) == []
+    drawing = [v for v in _violations("replay", {"sitl_mock"}) if "sitl_mock.plot" not in v]
+    assert drawing == []
+
+
+def test_nothing_of_the_product_imports_replay() -> None:
+    assert _violations("companion", {"replay"}) == []
+    assert _violations("sitl_mock", {"replay"}) == []
 
 
 def test_the_protocol_layer_does_no_io() -> None:

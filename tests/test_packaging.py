@@ -45,7 +45,7 @@ def test_every_package_of_the_tree_is_listed() -> None:
     listed = set(_setuptools()["packages"])  # type: ignore[call-overload]
     found = {
         ".".join(init.parent.relative_to(ROOT).parts)
-        for top in ("companion", "sitl_mock")
+        for top in ("companion", "replay", "sitl_mock")
         for init in (ROOT / top).rglob("__init__.py")
     }
     assert listed == found | {"companion.missions"}
