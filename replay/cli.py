@@ -69,8 +69,12 @@ def parse_override(text: str) -> tuple[str, str, Any]:
 
 
 def _play(args: argparse.Namespace) -> int:
-    paths = tlog_paths(args.source)
     sink = Sink(args.connect)
+    try:
+        paths = tlog_paths(args.source)
+    except RunFolderError:
+        sink.close()
+        raise
     try:
         stats = play(
             paths,
