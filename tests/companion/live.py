@@ -341,3 +341,14 @@ def wait_all_exit_0(
     for s, p in procs.items():
         p.wait(timeout=timeout_s)
         assert p.returncode == 0, "".join(logs[s].lines[-20:])
+
+
+def assert_replays_identically(run_dir: Path) -> None:
+    """Every companion folder in ``run_dir`` replays its decisions with zero divergences
+    (``uavtrack replay``: the pure core re-run on what the companion recorded)."""
+    from replay.decisions import replay_companion
+    from replay.run_folder import companion_folders
+
+    for folder in companion_folders(run_dir):
+        report = replay_companion(folder, stop_at_first=True)
+        assert report.identical, report.text()

@@ -23,6 +23,7 @@ import pytest
 from sitl_mock.check import check_run
 from tests.companion.live import (
     MISSIONS,
+    assert_replays_identically,
     broker,
     companion_cmd,
     free_tcp_port,
@@ -58,9 +59,10 @@ def _result(folder: Path) -> dict[str, Any]:
 
 
 def _assert_folder_valid(folder: Path) -> None:
-    """``sitl-mock check`` finds nothing wrong with a run folder."""
+    """``sitl-mock check`` finds nothing wrong with a run folder; its decisions replay."""
     failed = [c for c in check_run(folder).checks if c.status == "FAIL"]
     assert not failed, failed
+    assert_replays_identically(folder)
 
 
 def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
