@@ -230,7 +230,7 @@ def _inputs_at(record: Mapping[str, Any]) -> dict[str, Any]:
         **record["inputs"],
         "own": o["own"][1:3],
         "target": o["target"],
-        "peers": o["peers"],
+        "peer_positions": o["peers"],
         "sensed_cells": len(o["sensed_cells"]),
         "reported_cells": sum(len(r[1]) for r in o["reported_cells"]),
     }
