@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -146,3 +147,22 @@ def test_the_json_report_names_the_first_divergence(fleet_run: Path) -> None:
     json.dumps(data)
     assert data["identical"] is False
     assert data["first_divergence"]["field"] == "planner"
+
+
+def test_a_truncated_tlog_replays_up_to_the_damage_and_names_its_offset(
+    fleet_run: Path, tmp_path: Path
+) -> None:
+    source = fleet_run / "uav3"
+    folder = tmp_path / "uav3"
+    shutil.copytree(source, folder)
+    data = (source / "uav3.tlog").read_bytes()
+    (folder / "uav3.tlog").write_bytes(data[: len(data) // 2 + 5])
+    report = replay_companion(companion_folders(tmp_path)[0])
+    assert report.tlog_error is not None
+    assert "corrupt record at byte offset" in report.tlog_error
+    position = report.checks[0]
+    # the ticks before the damage are rebuilt from the tlog, the later ones are reported
+    assert 0 < position.mismatches < report.ticks
+    assert position.first is not None
+    assert position.first.startswith(f"tick {report.ticks - position.mismatches}:")
+    assert report.divergence is None

@@ -191,3 +191,23 @@ async def test_mavsdk_sees_the_recorded_vehicle_move(fleet_run: Path) -> None:
             sink.close()
     assert len(set(seen)) >= 5
     assert set(seen) <= recorded
+
+
+def test_a_tcp_endpoint_receives_the_packets_whole(foreign: Path) -> None:
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        port = server.getsockname()[1]
+        sink_box: list[Sink] = []
+        thread = threading.Thread(target=lambda: sink_box.append(Sink(f"tcp:127.0.0.1:{port}")))
+        thread.start()
+        conn, _ = server.accept()
+        thread.join()
+        sink = sink_box[0]
+        stats = play([foreign], sink.send, speed=1e6)
+        sink.close()
+        data = b""
+        with conn:
+            while chunk := conn.recv(65536):
+                data += chunk
+    mav = mavlink.MAVLink(None)
+    messages = mav.parse_buffer(data) or []
+    assert len(messages) == stats.packets == 222
