@@ -1,7 +1,7 @@
 """``uavtrack``: MAVLink log replay of run folders.
 
     uavtrack play RUN_DIR|FILE.tlog [--connect udpout:127.0.0.1:14550] [--speed K]
-                  [--from S] [--to S] [--sysid S ...]
+                  [--from S] [--to S] [--sysid S ...] [--pause-at-events S]
     uavtrack replay RUN_DIR [--mission M.toml] [--set planners.open=astar ...] [--json]
     uavtrack plot RUN_DIR [--out PNG]
 
@@ -36,6 +36,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="from_s", type=float, default=0.0, help="start, s into the log")
     p.add_argument("--to", dest="to_s", type=float, default=None, help="end, s into the log")
     p.add_argument("--sysid", type=int, action="append", help="only this vehicle (repeatable)")
+    p.add_argument(
+        "--pause-at-events",
+        dest="pause_s",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="hold S wall seconds at every mode change and STATUSTEXT (0)",
+    )
     r = sub.add_parser("replay", help="re-run the recorded decisions; report the first divergence")
     r.add_argument("run_dir", type=Path)
     r.add_argument("--mission", type=Path, help="fly this mission file instead of mission.json")
@@ -83,6 +91,8 @@ def _play(args: argparse.Namespace) -> int:
             from_s=args.from_s,
             to_s=args.to_s,
             sysids=frozenset(args.sysid) if args.sysid else None,
+            pause_s=args.pause_s,
+            on_event=print,
         )
     finally:
         sink.close()

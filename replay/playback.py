@@ -3,7 +3,8 @@
 Only what a vehicle sent is played (a GCS must not see our setpoints as if they came from the
 air): in our own logs the direction our writer stored (``companion.adapters.tlog``), in any
 tlog the sender (a GCS's sysid 255, a mission planner's or an onboard computer's component
-ids are left out). Messages the common dialect does not know are skipped and counted. Several
+ids are left out). Messages the common dialect does not know are skipped and counted. A
+playback can hold at every mode change and STATUSTEXT (``pause_s``). Several
 tlogs (a fleet) are merged by timestamp. A damaged tlog plays up to the damage; the error names
 its byte offset.
 """
@@ -20,7 +21,12 @@ from pathlib import Path
 
 from companion.adapters.run_manifest import MANIFEST_FILE
 from companion.adapters.tlog import Direction, TlogCorrupt, TlogRecord, read_tlog
-from companion.mavlink_facts import MAV_COMP_ID_ONBOARD_COMPUTER
+from companion.mavlink_facts import (
+    MAV_COMP_ID_ONBOARD_COMPUTER,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    flavour_of,
+    mode_name,
+)
 
 #: A ground station's usual sysid, and the component ids that are not a vehicle's.
 GCS_SYSID = 255
@@ -41,6 +47,7 @@ class PlaybackStats:
         sent: packets sent, by message type.
         skipped: records not played, by reason.
         errors: damaged tlogs (each played up to its damage).
+        events: the events played (``EventWatch``), in order.
         first_s, last_s: the tlog times of the first and last packet sent.
         wall_s: how long the sending took.
     """
@@ -48,6 +55,7 @@ class PlaybackStats:
     sent: Counter[str] = field(default_factory=Counter)
     skipped: Counter[str] = field(default_factory=Counter)
     errors: list[TlogCorrupt] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
     first_s: float | None = None
     last_s: float | None = None
     wall_s: float = 0.0
@@ -129,6 +137,36 @@ class Sink:
         self.socket.close()
 
 
+class EventWatch:
+    """Spots the events a playback pauses at: a vehicle's mode or arming changes (HEARTBEAT
+    ``base_mode``/``custom_mode``, the first heartbeat excepted) and every STATUSTEXT."""
+
+    def __init__(self) -> None:
+        self._modes: dict[int, tuple[int, int]] = {}
+
+    def event(self, record: TlogRecord) -> str | None:
+        m = record.message
+        if m is None:
+            return None
+        kind = m.get_type()
+        if kind == "STATUSTEXT":
+            return f"uav {m.get_srcSystem()}: {m.text}"
+        if kind != "HEARTBEAT" or m.get_srcComponent() != 1:
+            return None
+        mode = (m.base_mode, m.custom_mode)
+        before = self._modes.get(m.get_srcSystem())
+        self._modes[m.get_srcSystem()] = mode
+        if before is None or before == mode:
+            return None
+        flavour = flavour_of(m.autopilot)
+
+        def shown(base_mode: int, custom_mode: int) -> str:
+            armed = " armed" if base_mode & MAV_MODE_FLAG_SAFETY_ARMED else ""
+            return f"{mode_name(flavour, custom_mode)}{armed}"
+
+        return f"uav {m.get_srcSystem()}: {shown(*before)} -> {shown(*mode)}"
+
+
 def play(
     paths: Sequence[Path],
     send: Callable[[bytes], None],
@@ -137,6 +175,8 @@ def play(
     from_s: float = 0.0,
     to_s: float | None = None,
     sysids: frozenset[int] | None = None,
+    pause_s: float = 0.0,
+    on_event: Callable[[str], None] | None = None,
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
 ) -> PlaybackStats:
@@ -145,12 +185,17 @@ def play(
     Args:
         from_s, to_s: the window to play, seconds after the first record of the merged logs.
         sysids: only these vehicles (all when None).
+        pause_s: wall seconds to hold after each event (``EventWatch``), so a watcher sees it.
+        on_event: told each event played (a line of text).
 
     Raises:
         PlaybackError: a speed that is not positive.
     """
     if not speed > 0:
         raise PlaybackError(f"--speed must be > 0, got {speed}")
+    if not pause_s >= 0:
+        raise PlaybackError(f"--pause-at-events must be >= 0, got {pause_s}")
+    events = EventWatch()
     stats = PlaybackStats()
     start_usec: int | None = None
     wall0 = 0.0
@@ -171,6 +216,14 @@ def play(
         if wait > 0:
             sleep(wait)
         send(record.packet)
+        event = events.event(record)
+        if event is not None:
+            stats.events.append(event)
+            if on_event is not None:
+                on_event(event)
+            if pause_s > 0:
+                sleep(pause_s)
+                wall0 += pause_s  # the rest of the log keeps its pace after the pause
         assert record.message is not None
         stats.sent[record.message.get_type()] += 1
         stats.first_s = stats.first_s if stats.first_s is not None else record.time_s

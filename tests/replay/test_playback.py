@@ -211,3 +211,40 @@ def test_a_tcp_endpoint_receives_the_packets_whole(foreign: Path) -> None:
     mav = mavlink.MAVLink(None)
     messages = mav.parse_buffer(data) or []
     assert len(messages) == stats.packets == 222
+
+
+class VirtualTime:
+    """A clock that only sleeping moves: playback pacing without waiting."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += seconds
+
+
+@pytest.mark.parametrize("pause_s", [0.0, 5.0], ids=["no-pause", "pause-5s"])
+def test_playback_holds_at_every_mode_change_and_statustext(
+    fleet_run: Path, pause_s: float
+) -> None:
+    vt = VirtualTime()
+    lines: list[str] = []
+    stats = play(
+        [fleet_run / "uav2" / "uav2.tlog"],
+        lambda _packet: None,
+        speed=10.0,
+        pause_s=pause_s,
+        on_event=lines.append,
+        clock=vt.now,
+        sleep=vt.sleep,
+    )
+    assert lines == stats.events
+    assert any("-> OFFBOARD" in e for e in stats.events)
+    assert any("AUTO.LAND" in e for e in stats.events)
+    assert stats.first_s is not None
+    assert stats.last_s is not None
+    logged_s = (stats.last_s - stats.first_s) / 10.0
+    assert vt.t == pytest.approx(logged_s + pause_s * len(stats.events), abs=1e-3)
