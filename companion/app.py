@@ -34,6 +34,7 @@ from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError
 from companion.flight.failsafe import FailsafeMonitor
 from companion.flight.flight_log import FlightLog
+from companion.flight.input_trail import InputTrail, RecordingClock
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, LoopClock
 from companion.flight.sequence import Sequencer
@@ -267,8 +268,9 @@ class Companion:
     ) -> None:
         s, clock = self.settings, self.clock
         self.bus = bus
+        trail = self.flight.trail = InputTrail(RecordingClock(clock.now))
         exchange = self.exchange = PeerExchange(
-            bus, self.mission, self.mission.frame(), clock=clock.now, speed=s.speed
+            bus, self.mission, self.mission.frame(), clock=trail.clock, speed=s.speed
         )
         events = LinkEventPump(exchange, self.flight, s.sysid, self._say)
         pursuer = self.pursuer = self._pursuer()
@@ -295,7 +297,7 @@ class Companion:
             async with asyncio.TaskGroup() as tg:
                 pumps = [
                     tg.create_task(events.run(link), name="link events"),
-                    tg.create_task(exchange.run(), name="bus messages"),
+                    tg.create_task(trail.pump(bus, exchange), name="bus messages"),
                 ]
                 try:
                     await loop.run()
@@ -345,10 +347,13 @@ class Companion:
             signing_key=s.signing_key,
             bus_auth=s.bus_auth,
             decisions_header=f.decision_header(
-                capture_margin_cells=capture_margin_cells(s.mission), peer_captures=False
+                capture_margin_cells=capture_margin_cells(s.mission),
+                peer_captures=False,
+                speed=s.speed,
             ),
             decisions=f.decisions,
             decision_times=f.decision_times,
+            decision_inputs=f.trail.entries if f.trail is not None else (),
         )
 
     def _write_result(self) -> Path:

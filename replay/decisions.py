@@ -3,17 +3,17 @@ find the first decision that differs from the one it made live.
 
 What comes from where (see also docs/run-folders.md):
 
-- **own position**: rebuilt from the tlog (``replay.raw_inputs.telemetry``: the companion's own
-  ``MavlinkSession`` over the vehicle's packets), by the ``time_boot_ms`` the decision log names;
-  it replaces the recorded one, and any difference is an input divergence;
-- **own obstacle cells**: the tlog's scans, rebuilt the same way, must cover every cell the
-  decision log says the tick sensed (the recorded cells are used: which scan the live event
-  pump had handed over by the tick is a matter of scheduling, not of the logs);
-- **peers, target estimate, assignment, peers' obstacle reports, free cells**: from the
-  decision log's observation (the peer table's fusion of MQTT and ADS-B runs on the flight's
-  clock, which the raw logs do not carry); checked against the traffic log: every peer in an
-  observation was heard from (a kept state message), and the n-th state message this tracker
-  published carries the n-th decision's role and planner;
+- **the observation**, rebuilt from the raw logs (``replay.observations``): the own position is
+  the tlog's LOCAL_POSITION_NED the decision log names by ``time_boot_ms``, read through the
+  companion's own ``MavlinkSession``; obstacle scans and ADS-B sightings are the session's, and
+  the peer messages are the traffic log's, fed to a live ``PeerExchange`` in the order and at
+  the clock reads of the decision's input trail (``decision-inputs.jsonl``). A rebuilt
+  observation that differs from the recorded one is an input mismatch; where the trail and the
+  logs disagree, or a folder has no trail, the recorded observation is used from there on (with
+  the tlog's own position);
+- **checks of the decision log against the raw logs**: the tlog's scans cover every cell a tick
+  sensed, every peer in an observation was heard (a kept state message), and the n-th state
+  message this tracker published carries the n-th decision's role and planner;
 - **planning work**: every planner call gets the expansions the live call made (the live
   budget is wall-clock time), so an unchanged core reproduces every decision exactly.
 """
@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from companion.adapters.run_manifest import DECISION_INPUTS_FILE
 from companion.core import pursuer as pursuer_module
 from companion.core.decision_log import (
     COMPARED,
@@ -34,11 +35,13 @@ from companion.core.decision_log import (
     attempts_of,
     decision_fields,
     observation_from_json,
+    observation_to_json,
 )
 from companion.core.grid import Cell
 from companion.core.mission import Mission
 from companion.core.planning import make_planner
 from companion.core.planning.base import UNLIMITED, Budget, Plan, Planner
+from replay.observations import ObservationRebuilder, TrailMismatch
 from replay.raw_inputs import Telemetry, Traffic, telemetry, traffic
 from replay.run_folder import CompanionFolder, RunFolderError, recorded_mission
 
@@ -202,6 +205,14 @@ class ReplayReport:
         return "\n".join(lines)
 
 
+def read_trail(folder: CompanionFolder) -> list[dict[str, Any]] | None:
+    """The decision input trail, None when the folder has none."""
+    path = folder.path / DECISION_INPUTS_FILE
+    if not path.is_file():
+        return None
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()]
+
+
 def read_decisions(folder: CompanionFolder) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The decision log's header and ticks.
 
@@ -243,10 +254,23 @@ class _Checks:
         self.sensed = InputCheck("sensed cells covered by the tlog's scans")
         self.heard = InputCheck("peers heard in the traffic log")
         self.published = InputCheck("published role/planner in the traffic log")
+        self.rebuilt = InputCheck("observation rebuilt from the raw logs")
         self._sensed_so_far: set[Cell] = set()
 
     def all(self) -> list[InputCheck]:
-        return [self.position, self.sensed, self.heard, self.published]
+        return [self.rebuilt, self.position, self.sensed, self.heard, self.published]
+
+    def observation(
+        self, tick: int, recorded: Mapping[str, Any], rebuilt: Mapping[str, Any]
+    ) -> None:
+        self.rebuilt.checked += 1
+        for key, value in recorded.items():
+            if rebuilt.get(key) != value:
+                self.rebuilt.miss(
+                    f"tick {tick}: {key} recorded {json.dumps(value)[:200]}, "
+                    f"rebuilt {json.dumps(rebuilt.get(key))[:200]}"
+                )
+                return
 
     def own(self, tick: int, time_ms: int | None, x: float, y: float) -> tuple[float, float]:
         rebuilt = self.tele.positions.get(time_ms) if time_ms is not None else None
@@ -319,6 +343,16 @@ def replay_companion(
     def factory(name: str, grid: Any, **options: Any) -> Planner:
         return ScriptedPlanner(make_planner(name, grid, **options), script)
 
+    trail = read_trail(folder)
+    rebuilder = (
+        None
+        if trail is None
+        else ObservationRebuilder(
+            flown, folder.sysid, float(head.get("speed", 1.0)), tele, checks.peers, trail
+        )
+    )
+    if rebuilder is None:
+        checks.rebuilt.miss("no input trail (decision-inputs.jsonl): recorded observations used")
     settings = head.get("pursuer", {})
     core = pursuer_module.Pursuer(
         flown,
@@ -334,6 +368,15 @@ def replay_companion(
             inputs = record["inputs"]
             x, y = checks.own(i, inputs["position_time_ms"], observation.own.x, observation.own.y)
             observation = replace(observation, own=replace(observation.own, x=x, y=y))
+            if rebuilder is not None:
+                try:
+                    rebuilt = rebuilder.observe(record, (x, y))
+                except (TrailMismatch, KeyError) as exc:
+                    checks.rebuilt.miss(f"tick {i}: {exc}; recorded observations from here on")
+                    rebuilder = None
+                else:
+                    checks.observation(i, record["observation"], observation_to_json(rebuilt))
+                    observation = rebuilt
             following = (
                 records[i + 1]["inputs"]["position_time_ms"] if i + 1 < len(records) else None
             )

@@ -16,7 +16,7 @@ from companion.adapters.traffic_log import TrafficEntry, read_traffic
 from companion.core.geometry import GridFrame, Point
 from companion.core.grid import Cell
 from companion.protocol.mavlink_session import MavlinkSession
-from companion.protocol.sensing import ObstacleScan
+from companion.protocol.sensing import ObstacleScan, TargetSighting
 from replay.run_folder import CompanionFolder
 
 
@@ -29,6 +29,7 @@ class Telemetry:
         position_order: the index, among ``scans`` boundaries, of each position sample: the
             number of scans received before it.
         scans: the obstacle scans, in receive order.
+        sightings: the ADS-B target sightings, in receive order.
         records: tlog records read (both directions).
         corrupt: the error that stopped the reading, if the tlog is damaged.
     """
@@ -36,6 +37,7 @@ class Telemetry:
     positions: dict[int, Point] = field(default_factory=dict)
     position_order: dict[int, int] = field(default_factory=dict)
     scans: list[ObstacleScan] = field(default_factory=list)
+    sightings: list[TargetSighting] = field(default_factory=list)
     records: int = 0
     corrupt: TlogCorrupt | None = None
 
@@ -63,6 +65,8 @@ def telemetry(folder: CompanionFolder, frame: GridFrame) -> Telemetry:
             for out in session.receive(record.packet, record.time_s, datagram=True):
                 if isinstance(out, ObstacleScan):
                     found.scans.append(out)
+                elif isinstance(out, TargetSighting):
+                    found.sightings.append(out)
             state = session.state
             t = state.position_time_ms
             if t is not None and state.position_ned is not None and t not in found.positions:
@@ -90,21 +94,14 @@ class Traffic:
     Attributes:
         published: its own state messages, one per decision, in order.
         heard_from: the peers whose state messages it kept, with the first line of each.
+        inbound: every kept inbound payload by ``(topic, sysid, epoch, seq)``.
         lines: lines read.
     """
 
     published: list[Published] = field(default_factory=list)
     heard_from: dict[int, int] = field(default_factory=dict)
+    inbound: dict[tuple[str, int, int, int], dict[str, object]] = field(default_factory=dict)
     lines: int = 0
-
-
-def _state_entries(
-    entries: Iterator[TrafficEntry],
-) -> Iterator[tuple[TrafficEntry, dict[str, object]]]:
-    for entry in entries:
-        payload = entry.payload
-        if entry.topic.endswith("/state") and isinstance(payload, dict):
-            yield entry, payload
 
 
 def traffic(folder: CompanionFolder) -> Traffic:
@@ -118,7 +115,19 @@ def traffic(folder: CompanionFolder) -> Traffic:
             found.lines += 1
             yield entry
 
-    for entry, payload in _state_entries(counted()):
+    for entry in counted():
+        payload = entry.payload
+        if not isinstance(payload, dict):
+            continue
+        key = (entry.topic, payload.get("sysid"), payload.get("epoch"), payload.get("seq"))
+        if (
+            entry.direction == "in"
+            and entry.drop is None
+            and all(isinstance(k, int) for k in key[1:])
+        ):
+            found.inbound.setdefault(key, payload)  # type: ignore[arg-type]
+        if not entry.topic.endswith("/state"):
+            continue
         sysid = payload.get("sysid")
         if entry.direction == "out":
             step = payload.get("step")

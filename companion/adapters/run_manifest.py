@@ -29,6 +29,7 @@ MISSION_FILE = "mission.json"
 MANIFEST_FILE = "manifest.json"
 DECISIONS_FILE = "decisions.jsonl"
 DECISION_TIMINGS_FILE = "decision-timings.jsonl"
+DECISION_INPUTS_FILE = "decision-inputs.jsonl"
 
 
 def fingerprint(material: bytes) -> str:
@@ -81,13 +82,16 @@ def write_run_description(
     decisions_header: Mapping[str, Any],
     decisions: Iterable[Mapping[str, Any]],
     decision_times: Iterable[Mapping[str, Any]],
+    decision_inputs: Iterable[Mapping[str, Any]] = (),
 ) -> None:
-    """Write ``mission.json``, ``manifest.json``, ``decisions.jsonl`` and its timings."""
+    """Write ``mission.json``, ``manifest.json``, ``decisions.jsonl``, its timings and its input
+    trail."""
     (out_dir / MISSION_FILE).write_text(
         json.dumps(mission.model_dump(mode="json"), indent=1) + "\n", encoding="utf-8"
     )
     write_jsonl(out_dir / DECISIONS_FILE, [decisions_header, *decisions])
     write_jsonl(out_dir / DECISION_TIMINGS_FILE, decision_times)
+    write_jsonl(out_dir / DECISION_INPUTS_FILE, decision_inputs)
     manifest = {
         "schema": MANIFEST_SCHEMA,
         "sysid": sysid,
@@ -99,6 +103,7 @@ def write_run_description(
             "traffic": f"mqtt-uav{sysid}.jsonl",
             "decisions": DECISIONS_FILE,
             "decision_timings": DECISION_TIMINGS_FILE,
+            "decision_inputs": DECISION_INPUTS_FILE,
         },
     }
     (out_dir / MANIFEST_FILE).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")

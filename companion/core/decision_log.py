@@ -80,9 +80,11 @@ def header(
     tick_s: float,
     planners: Mapping[str, Any],
     pursuer: Mapping[str, Any],
+    speed: float,
 ) -> dict[str, Any]:
     """The first line of ``decisions.jsonl``; ``pursuer`` holds the ``Pursuer`` arguments a
-    replay must build it with (``capture_margin_cells``, ``peer_captures``)."""
+    replay must build it with (``capture_margin_cells``, ``peer_captures``), ``speed`` the
+    flight's ``--speed`` (simulated seconds per wall second of its clock)."""
     return {
         "schema": SCHEMA,
         "sysid": sysid,
@@ -91,6 +93,7 @@ def header(
         "tick_s": tick_s,
         "planners": dict(planners),
         "pursuer": dict(pursuer),
+        "speed": speed,
     }
 
 

@@ -16,6 +16,7 @@ from companion.core.outcome import Outcome
 from companion.core.peers import PeerTable
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult
+from companion.flight.input_trail import InputTrail
 from companion.protocol.vehicle_state import VehicleState
 
 
@@ -39,6 +40,8 @@ class FlightLog:
         reengagements: times OFFBOARD was taken back after an offboard-loss Hold.
         decisions: every pursuer tick, in order (``decisions.jsonl``, see
             ``companion.core.decision_log``); ``decision_times`` the flight clock of each.
+        trail: the input trail behind the decisions (``companion.flight.input_trail``), when
+            the flight keeps one.
     """
 
     mission: Mission
@@ -56,6 +59,7 @@ class FlightLog:
     reengagements: int = 0
     decisions: list[dict[str, Any]] = field(default_factory=list)
     decision_times: list[dict[str, Any]] = field(default_factory=list)
+    trail: InputTrail | None = None
     _ended: bool = False
 
     def __post_init__(self) -> None:
@@ -110,6 +114,8 @@ class FlightLog:
             ],
             "assignment_as_of_s": table.assignment_as_of_s,
         }
+        if self.trail is not None:
+            inputs.update(self.trail.observation())
         self.decisions.append(
             tick_record(
                 tick=len(self.decisions),
@@ -124,8 +130,13 @@ class FlightLog:
             {"tick": len(self.decision_times), "step": observation.step, "clock_s": clock_s}
         )
 
+    def heard(self, event: object) -> None:
+        """A link event the flight has taken in (for the input trail)."""
+        if self.trail is not None:
+            self.trail.link_event(event)
+
     def decision_header(
-        self, *, capture_margin_cells: float, peer_captures: bool
+        self, *, capture_margin_cells: float, peer_captures: bool, speed: float
     ) -> dict[str, Any]:
         """The first line of ``decisions.jsonl``: the mission and how the pursuer was built."""
         m = self.mission
@@ -136,6 +147,7 @@ class FlightLog:
             tick_s=m.mission.tick_s,
             planners=m.planners.model_dump(mode="json"),
             pursuer={"capture_margin_cells": capture_margin_cells, "peer_captures": peer_captures},
+            speed=speed,
         )
 
     def end(

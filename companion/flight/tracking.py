@@ -132,6 +132,7 @@ class LinkEventPump:
                     self.log.critical_text = event.text
                 if event.severity <= MAV_SEVERITY_CRITICAL or offboard_loss:
                     self.say(f"autopilot: {event.text}")
+            self.log.heard(event)
 
     def take_sensed(self) -> tuple[set[Cell], set[Cell]]:
         """Our own sensor's obstacle cells and free cells since the last call."""
