@@ -160,9 +160,44 @@ def test_a_truncated_tlog_replays_up_to_the_damage_and_names_its_offset(
     report = replay_companion(companion_folders(tmp_path)[0])
     assert report.tlog_error is not None
     assert "corrupt record at byte offset" in report.tlog_error
-    position = report.checks[0]
+    checks = {c.name: c for c in report.checks}
+    position = checks["own position from the tlog"]
+    rebuilt = checks["observation rebuilt from the raw logs"]
+    assert rebuilt.first is not None
+    assert "is not in the tlog as recorded" in rebuilt.first
     # the ticks before the damage are rebuilt from the tlog, the later ones are reported
     assert 0 < position.mismatches < report.ticks
     assert position.first is not None
     assert position.first.startswith(f"tick {report.ticks - position.mismatches}:")
     assert report.divergence is None
+
+
+def test_a_peer_message_missing_from_the_traffic_log_stops_the_rebuild(
+    fleet_run: Path, tmp_path: Path
+) -> None:
+    folder = tmp_path / "uav2"
+    shutil.copytree(fleet_run / "uav2", folder)
+    log = folder / "mqtt-uav2.jsonl"
+    lines = log.read_text().splitlines()
+    kept_state = next(
+        i
+        for i, line in enumerate(lines)
+        if '"dir":"in"' in line and '"drop":null' in line and "/state" in line
+    )
+    log.write_text("\n".join(lines[:kept_state] + lines[kept_state + 1 :]) + "\n")
+    report = replay_companion(companion_folders(tmp_path)[0])
+    rebuilt = next(c for c in report.checks if c.name == "observation rebuilt from the raw logs")
+    assert rebuilt.mismatches == 1
+    assert rebuilt.first is not None
+    assert "is not in the traffic log" in rebuilt.first
+    assert not report.identical
+
+
+def test_every_observation_is_rebuilt_from_the_raw_logs(fleet_run: Path) -> None:
+    for folder in companion_folders(fleet_run):
+        report = replay_companion(folder)
+        rebuilt = next(
+            c for c in report.checks if c.name == "observation rebuilt from the raw logs"
+        )
+        assert rebuilt.checked == report.ticks
+        assert rebuilt.mismatches == 0, rebuilt.first
