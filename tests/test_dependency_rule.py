@@ -5,8 +5,8 @@
   imports the flight; ``companion.mavlink_facts`` imports nothing of the project.
 - ``companion`` never imports ``sitl_mock``; ``sitl_mock`` imports only ``companion.core``,
   ``companion.mavlink_facts`` and ``companion.processes``.
-- ``replay`` reads logs with the companion's own code (core, protocol, the log adapters) but
-  never flies (no flight, app or cli) and draws with ``sitl_mock.plot`` only; neither
+- ``replay`` reads logs with the companion's own code (core, protocol, the log adapters, the
+  peer exchange) but never flies (no tracking loop, sequences, app or cli) and draws with ``sitl_mock.plot`` only; neither
   ``companion`` nor ``sitl_mock`` imports ``replay``.
 - ``tools`` and ``tests`` never import each other (the tools' own tests aside).
 """
@@ -113,8 +113,9 @@ def test_sitl_mock_uses_only_the_core_the_mavlink_facts_and_the_process_helpers(
     assert _companion_imports_outside("sitl_mock", SITL_MOCK_MAY_IMPORT) == []
 
 
-#: What replay may use: the companion's pure and sans-I/O layers and its log readers, so a log is
-#: decoded exactly as the live link decoded it, and the mock's drawing for the plot.
+#: What replay may use: the companion's pure and sans-I/O layers, its log readers and its peer
+#: exchange, so a log is decoded and fused exactly as the live flight did it, and the mock's
+#: drawing for the plot; never the flight itself (tracking, sequences, app, cli).
 REPLAY_MAY_IMPORT = (
     "companion.core",
     "companion.protocol",
@@ -122,6 +123,8 @@ REPLAY_MAY_IMPORT = (
     "companion.adapters.tlog",
     "companion.adapters.traffic_log",
     "companion.adapters.run_manifest",
+    "companion.adapters.bus_api",
+    "companion.flight.peer_exchange",
 )
 
 
