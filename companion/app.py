@@ -25,6 +25,7 @@ from companion.adapters.fleet_keys import BusAuth
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
+from companion.adapters.run_manifest import write_run_description
 from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.mission import Mission
 from companion.core.mission_maps import build_maps
@@ -33,6 +34,7 @@ from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError
 from companion.flight.failsafe import FailsafeMonitor
 from companion.flight.flight_log import FlightLog
+from companion.flight.input_trail import InputTrail, RecordingClock
 from companion.flight.local_origin import DEFAULT_ORIGIN_TIMEOUT_S, learn_local_frame
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, LoopClock
@@ -51,6 +53,11 @@ log = logging.getLogger(__name__)
 #: position estimates (telemetry a message period old, the target extrapolated), so the world
 #: has really seen the capture by the time the companion stops chasing.
 CAPTURE_MARGIN_CELLS = 0.3
+
+
+def capture_margin_cells(mission: Mission) -> float:
+    """How far inside the capture radius this companion declares a capture."""
+    return min(CAPTURE_MARGIN_CELLS, 0.5 * mission.mission.capture_radius_cells)
 
 
 @dataclass(frozen=True)
@@ -198,6 +205,7 @@ class Companion:
         finally:
             self._write_result()
             self._write_world()
+            self._write_description()
         return self.flight
 
     def _clear_previous_run(self) -> list[str]:
@@ -268,8 +276,9 @@ class Companion:
     ) -> None:
         s, clock = self.settings, self.clock
         self.bus = bus
+        trail = self.flight.trail = InputTrail(RecordingClock(clock.now))
         exchange = self.exchange = PeerExchange(
-            bus, self.mission, self.mission.frame(), clock=clock.now, speed=s.speed
+            bus, self.mission, self.mission.frame(), clock=trail.clock, speed=s.speed
         )
         events = LinkEventPump(exchange, self.flight, s.sysid, self._say)
         pursuer = self.pursuer = self._pursuer()
@@ -296,7 +305,7 @@ class Companion:
             async with asyncio.TaskGroup() as tg:
                 pumps = [
                     tg.create_task(events.run(link), name="link events"),
-                    tg.create_task(exchange.run(), name="bus messages"),
+                    tg.create_task(trail.pump(bus, exchange), name="bus messages"),
                 ]
                 try:
                     await loop.run()
@@ -320,9 +329,7 @@ class Companion:
             planning,
             self.settings.sysid,
             clock=time.monotonic,
-            capture_margin_cells=min(
-                CAPTURE_MARGIN_CELLS, 0.5 * self.mission.mission.capture_radius_cells
-            ),
+            capture_margin_cells=capture_margin_cells(self.mission),
             peer_captures=False,
         )
 
@@ -343,6 +350,25 @@ class Companion:
         if frame is None or frame.source == "map":
             return None
         return {"north_m": frame.north_m, "east_m": frame.east_m, "source": frame.source}
+
+    def _write_description(self) -> None:
+        """The mission, the decision log, versions and key fingerprints (docs/run-folders.md)."""
+        s, f = self.settings, self.flight
+        write_run_description(
+            s.out_dir,
+            mission=s.mission,
+            sysid=s.sysid,
+            signing_key=s.signing_key,
+            bus_auth=s.bus_auth,
+            decisions_header=f.decision_header(
+                capture_margin_cells=capture_margin_cells(s.mission),
+                peer_captures=False,
+                speed=s.speed,
+            ),
+            decisions=f.decisions,
+            decision_times=f.decision_times,
+            decision_inputs=f.trail.entries if f.trail is not None else (),
+        )
 
     def _write_result(self) -> Path:
         f, s, link = self.flight, self.settings, self.link

@@ -135,6 +135,7 @@ class LinkEventPump:
                     self.log.critical_text = event.text
                 if event.severity <= MAV_SEVERITY_CRITICAL or offboard_loss:
                     self.say(f"autopilot: {event.text}")
+            self.log.heard(event)
 
     def take_sensed(self) -> tuple[set[Cell], set[Cell]]:
         """Our own sensor's obstacle cells and free cells since the last call."""
@@ -293,6 +294,7 @@ class TrackingLoop:
             self.reaction.redecided(step, inputs)
         else:
             self.reaction.decided(step, inputs)
+        self.log.decided(observation, decision, state, self.exchange.table, self.clock.now())
         if decision.waypoints:
             self.streamer.set_waypoints(from_where_it_sensed(own, decision.waypoints))
         target = observation.target
