@@ -31,7 +31,9 @@ from companion.core.pursuer import Pursuer
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings
 from companion.core.sensing import cells_from_rays, free_cells_from_rays
+from companion.core.separation import SeparationGuard
 from companion.core.vtbt import VtAssignment
+from sitl_mock.proximity import neighbours
 from sitl_mock.run_folder import change_layers
 from sitl_mock.world import World
 
@@ -75,8 +77,13 @@ def run_lockstep(
     seed: int | None = None,
     progress: ProgressCallback | None = None,
     record_ticks: bool = False,
+    separation_guard: bool = True,
 ) -> LockstepRun:
-    """Fly a mission to its end (caught, escaped or timeout) and return the run."""
+    """Fly a mission to its end (caught, escaped or timeout) and return the run.
+
+    ``separation_guard=False`` sends the pursuers' waypoints to the world unguarded (a baseline
+    for ``tools/separation_sweep.py``; a companion always guards them).
+    """
     wall_start = time.perf_counter()
     if seed is not None and seed != mission.mission.seed:
         mission = mission.with_overrides(mission={"seed": seed})
@@ -92,6 +99,8 @@ def run_lockstep(
     changing = bool(world.changes)
 
     recorder = RunRecorder(mission, sysids, mode="lockstep")
+    guard = SeparationGuard.for_mission(mission) if separation_guard else None
+    guard_actions: dict[str, int] = {}
 
     def record_positions(step: int) -> None:
         recorder.record_step(
@@ -162,8 +171,21 @@ def run_lockstep(
             decisions[s] = decision
             if decision.vt_assignment is not None:
                 next_assignment = decision.vt_assignment
-            if decision.waypoints:
-                world.set_waypoints(s, list(decision.waypoints))
+            waypoints = decision.waypoints
+            if guard is not None:
+                # the same guard as the live tracking loop, between the decision and the world
+                verdict = guard.apply(
+                    s,
+                    (v.x, v.y),
+                    waypoints,
+                    neighbours(world.vehicles.values(), s),
+                    None if target_obs is None else target_xy,
+                    pursuers[s].known_free.corridor_clear,
+                )
+                waypoints = verdict.waypoints
+                guard_actions[verdict.action] = guard_actions.get(verdict.action, 0) + 1
+            if waypoints:
+                world.set_waypoints(s, list(waypoints))
             recorder.record_decision(s, planner=decision.planner, role=decision.role)
         assignment = next_assignment
         if record_ticks:
@@ -219,6 +241,8 @@ def run_lockstep(
             "expansions_per_tick": mission.planners.expansions_per_tick,
             "trackers": len(sysids),
             **_change_counts(world),
+            "proximity": world.proximity.figures(),
+            "separation_guard": dict(sorted(guard_actions.items())) if guard else "off",
         },
     )
     wall_time_s = round(time.perf_counter() - wall_start, 3)

@@ -14,7 +14,15 @@ from companion.core.geometry import Point
 from companion.core.grid import Cell
 
 EventKind = Literal[
-    "caught", "escaped", "collision", "failure", "obstacle_appeared", "obstacle_cleared"
+    "caught",
+    "escaped",
+    "collision",
+    "failure",
+    "obstacle_appeared",
+    "obstacle_cleared",
+    "near_miss",
+    "uav_collision",
+    "fence_breach",
 ]
 
 
@@ -29,11 +37,14 @@ class WorldEvent:
         kind: ``caught`` (sysid = the catcher), ``escaped`` (sysid None), ``collision``,
             ``failure`` (the autopilot brought the vehicle down, e.g. an injected motor failure),
             or ``obstacle_appeared`` / ``obstacle_cleared`` (``[map.changes]``: the cell at x, y
-            became blocked / free; sysid None).
+            became blocked / free; sysid None), or from ``sitl_mock.proximity``: ``near_miss`` and
+            ``uav_collision`` (two trackers closer than the separation / touching: sysid and
+            other) and ``fence_breach`` (a tracker left the fence).
         sysid: the tracker involved, if any.
         x: position in cells, East (the target's for caught/escaped, the vehicle's for a collision,
             the cell's centre for an obstacle change).
         y: position in cells, North.
+        other: the second tracker of a pair event, else None.
     """
 
     step: int
@@ -42,6 +53,7 @@ class WorldEvent:
     sysid: int | None
     x: float
     y: float
+    other: int | None = None
 
     @property
     def position(self) -> Point:

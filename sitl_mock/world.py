@@ -37,6 +37,7 @@ from companion.core.mission_maps import MissionMaps, build_maps
 from companion.core.outcome import Outcome
 from companion.core.sensing import cast_rays
 from sitl_mock.kinematics import fly, track_target, track_vehicle
+from sitl_mock.proximity import ProximityWatch
 from sitl_mock.target_route import centre, target_route
 from sitl_mock.tracks import EPS_CELLS, Track, at, first_within, index_at, velocity_at
 from sitl_mock.truth import EventKind, TargetTruth, VehicleTruth, WorldEvent
@@ -59,6 +60,7 @@ class World:
         time_steps: simulated time in steps (fractional).
         step_index: whole steps elapsed (once the chase has ended: the step it ended in).
         events: every event so far, in time order.
+        proximity: the trackers' near misses, collisions and fence breaches so far.
     """
 
     def __init__(self, mission: Mission, *, seed: int | None = None) -> None:
@@ -98,6 +100,7 @@ class World:
                 sysid=sysid, x=cx, y=cy, speed_cells_per_step=speed, waypoints=[]
             )
         self._outcome: Literal[Outcome.CAUGHT, Outcome.ESCAPED] | None = None
+        self.proximity = ProximityWatch.for_mission(mission)
 
     # -- set-up -------------------------------------------------------------------------------
 
@@ -221,6 +224,8 @@ class World:
                 tracks[sysid] = track
                 if crashed_at is not None:
                     crash_s[sysid] = crashed_at
+        for sysid, touch_s in self.proximity.contacts(tracks, crash_s).items():
+            crash_s[sysid] = min(crash_s.get(sysid, touch_s), touch_s)  # two trackers touched
         # The earliest capture decides; ties go to the lowest sysid (dict order is sorted).
         capture: tuple[float, int] | None = None
         for sysid, track in tracks.items():
@@ -250,6 +255,10 @@ class World:
             x, y = fly(v, track, reached[sysid], stop_s, dt_steps, crashed)
             if crashed:
                 event(crash_s[sysid], "collision", sysid, (x, y))
+        stops = {sysid: min(end_s, crash_s.get(sysid, end_s)) for sysid in tracks}
+        new_events += self.proximity.observe(
+            tracks, stops, t0_steps=t0, dt_steps=dt_steps, tick_s=self.tick_s
+        )
         for v in self.vehicles.values():
             if v.sysid not in tracks:
                 v.vx_cells_per_step = v.vy_cells_per_step = 0.0

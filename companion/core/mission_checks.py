@@ -3,13 +3,16 @@
 ``mission_problems`` yields ``(dotted key, reason)`` for each broken rule of an already
 field-validated mission, cheapest and most fundamental first: the map's size against the memory
 budget, the areas tiling the map, the generators' work, every start and waypoint on the map, the
-trackers' sysids and start cells, no start on an explicit obstacle, and changing obstacles
-only where an unknown area can hold them. Generated obstacles never cover a start (the
-generator keeps clear of them), so no rule here needs the built map, nor numpy.
+trackers' sysids and start cells, no start on an explicit obstacle, changing obstacles
+only where an unknown area can hold them, and trackers that start apart and inside the fence.
+``live_flight_problems`` adds what only a flight next to real traffic needs. Generated
+obstacles never cover a start (the generator keeps clear of them), so no rule here needs the
+built map, nor numpy.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import Protocol
 
@@ -75,6 +78,7 @@ def mission_problems(m: Mission) -> Iterator[Problem]:
     yield from _pursuer_problems(m)
     yield from _obstacle_problems(m)
     yield from _change_problems(m)
+    yield from _separation_problems(m)
 
 
 def _in_map(cell: tuple[int, int], width: int, height: int) -> bool:
@@ -236,4 +240,63 @@ def _change_problems(m: Mission) -> Iterator[Problem]:
             "map.changes",
             f"{rounds} rounds of cells_per_change {changes.cells_per_change} is {drawn} changes; "
             f"at most {MAX_SCHEDULED_CHANGES} (raise period_steps or lower cells_per_change)",
+        )
+
+
+def _separation_problems(m: Mission) -> Iterator[Problem]:
+    cell_m = m.map.cell_m
+    margin_cells = m.map.fence_margin_cells()
+    width, height = m.map.width, m.map.height
+    if m.map.fence_margin_m is not None:
+        smaller_m = min(width, height) * cell_m
+        if 2 * m.map.fence_margin_m > smaller_m:
+            yield (
+                "map.fence_margin_m",
+                f"{m.map.fence_margin_m:g} m on both sides is more than the map's "
+                f"{smaller_m:g} m: no room is left inside the fence",
+            )
+            return
+        # A target over an edge cell is half a cell from the edge; from the fence a tracker
+        # must still come within the capture radius of it.
+        reach_cells = m.mission.capture_radius_cells + 0.5
+        if margin_cells >= reach_cells:
+            yield (
+                "map.fence_margin_m",
+                f"{m.map.fence_margin_m:g} m keeps trackers out of reach of a target over an "
+                f"edge cell: it must be < (capture_radius_cells + 0.5) x cell_m = "
+                f"{reach_cells * cell_m:g} m",
+            )
+    separation_cells = m.pursuers.separation_m / cell_m
+    centres = [(x + 0.5, y + 0.5) for x, y in m.pursuers.starts]
+    for j, (x, y) in enumerate(centres):
+        edge_cells = min(x, y, width - x, height - y)
+        if _in_map(m.pursuers.starts[j], width, height) and edge_cells < margin_cells - 1e-9:
+            yield (
+                f"pursuers.starts[{j}]",
+                f"cell {list(m.pursuers.starts[j])} is {edge_cells * cell_m:g} m from the map's "
+                f"edge, outside the fence (map.fence_margin_m = {margin_cells * cell_m:g} m)",
+            )
+        for i in range(j):
+            apart_cells = math.hypot(x - centres[i][0], y - centres[i][1])
+            if apart_cells < separation_cells - 1e-9:
+                yield (
+                    f"pursuers.starts[{j}]",
+                    f"cell {list(m.pursuers.starts[j])} is {apart_cells * cell_m:g} m from "
+                    f"pursuers.starts[{i}]; trackers start at least pursuers.separation_m = "
+                    f"{m.pursuers.separation_m:g} m apart",
+                )
+
+
+def live_flight_problems(m: Mission) -> Iterator[Problem]:
+    """What a companion about to fly a real vehicle needs beyond a valid mission.
+
+    Without ``target.icao_address`` every ADS-B aircraft in range would be taken for the
+    target, so a live flight is refused rather than left to chase passing traffic; there is
+    no opt-out, because the mock transmits the mission's address like any transponder would.
+    """
+    if m.target.icao_address is None:
+        yield (
+            "target.icao_address",
+            "required to fly: without the target's 24-bit ICAO address every ADS-B aircraft "
+            "in range would be taken for the target (e.g. icao_address = 0xA1B2C3)",
         )

@@ -18,6 +18,7 @@ import tomllib
 from pathlib import Path
 
 from companion.core.mission import ConfigError, Mission, parse_mission_dict
+from companion.core.mission_checks import live_flight_problems
 from companion.core.mission_toml import key_at, structure_problem
 
 #: Largest mission file read. The shipped ones are under 2 KiB; this leaves room for an ASCII map
@@ -68,7 +69,8 @@ def validate_mission_file(path: str | Path, sysid: int | None = None) -> Mission
 
     Args:
         path: a mission file, or the name of a bundled mission.
-        sysid: when given, the vehicle this process flies: it must be one of the trackers.
+        sysid: when given, the vehicle this process flies: it must be one of the trackers, and
+            the mission must be fit to fly (``mission_checks.live_flight_problems``).
 
     Raises:
         ConfigError: the file is missing, too large, not UTF-8, not TOML, fails validation, or
@@ -82,6 +84,9 @@ def validate_mission_file(path: str | Path, sysid: int | None = None) -> Mission
             "pursuers.sysids",
             f"--sysid {sysid} is not a tracker of this mission {list(trackers)}",
         )
+    live = next(iter(live_flight_problems(mission)), None) if sysid is not None else None
+    if live is not None:
+        raise ConfigError(str(resolve_mission_path(path)), *live)
     return mission
 
 

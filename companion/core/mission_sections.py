@@ -18,6 +18,14 @@ MAX_SEED = 2**32 - 1
 #: PX4 SITL convention) or a cooperative target (``target.sysid``).
 FIRST_DEFAULT_SYSID = 2
 
+#: ICAO addresses are 24 bits.
+MAX_ICAO_ADDRESS = 2**24 - 1
+#: Most decoy aircraft the mock may fly.
+MAX_DECOYS = 16
+#: Trackers keep at least this far apart by default: one default cell, so trackers may still
+#: start on neighbouring cells of a 5 m grid.
+DEFAULT_SEPARATION_M = 5.0
+
 AreaKind = Literal["open", "known", "unknown"]
 PlannerName = Literal["astar", "mtdstar", "iara", "straight"]
 Method = Literal["bt-opp", "opp"]
@@ -113,6 +121,13 @@ class MapSection(FrozenModel):
     origin: Origin = Origin()
     areas: Annotated[tuple[AreaSpec, ...], Field(min_length=1, max_length=4096)]
     changes: MapChanges = MapChanges()
+    #: How far inside the map's edge every tracker setpoint stays (``companion.core.separation``);
+    #: None: half a cell, so every cell centre is still a legal setpoint.
+    fence_margin_m: Annotated[float, _float(0.0, 1000.0)] | None = None
+
+    def fence_margin_cells(self) -> float:
+        """The fence margin in cells (``fence_margin_m``, or half a cell by default)."""
+        return 0.5 if self.fence_margin_m is None else self.fence_margin_m / self.cell_m
 
 
 class RouteSpec(FrozenModel):
@@ -135,6 +150,15 @@ class TargetSection(FrozenModel):
     #: The target's own MAVLink system id when it is on the fleet's network (a cooperative
     #: target drone); no tracker may use it. None: the target is only seen, never heard.
     sysid: Annotated[int, _int(1, 255)] | None = None
+    #: The 24-bit ICAO address of the target's ADS-B transponder: only ADSB_VEHICLE with this
+    #: address is the target, all other traffic is ignored and counted. A live companion refuses
+    #: to fly without it (``companion.core.mission_checks.live_flight_problems``).
+    icao_address: Annotated[int, _int(1, MAX_ICAO_ADDRESS)] | None = None
+    #: The target's ADS-B callsign; when given, a report must carry it too.
+    callsign: Annotated[str, Field(strict=True, pattern=r"^[A-Z0-9]{1,8}$")] | None = None
+    #: The mock only: this many other ADS-B aircraft in the air (``sitl_mock.decoys``), some
+    #: shadowing the target a few cells away, the others crossing the map.
+    decoys: Annotated[int, _int(0, MAX_DECOYS)] = 0
 
 
 class PursuersSection(FrozenModel):
@@ -150,6 +174,9 @@ class PursuersSection(FrozenModel):
     sensor_range_cells: Annotated[float, _float(hi=64.0, gt=0.0)] = 6.0
     prediction: StrictBool = False
     assignment: Literal["paper", "hungarian"] = "paper"
+    #: The least distance between two trackers (``companion.core.separation``); starts closer
+    #: than this are refused.
+    separation_m: Annotated[float, _float(0.0, 1000.0)] = DEFAULT_SEPARATION_M
 
     def sysid_list(self) -> tuple[int, ...]:
         """The trackers' MAVLink system ids (default 2, 3, ...)."""
