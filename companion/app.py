@@ -234,7 +234,11 @@ class Companion:
 
     async def _with_bus(self, link: MavlinkLink, bus: PeerBusBase) -> None:
         s, clock = self.settings, self.clock
-        follower = WaypointFollower(self.mission.frame(), self.mission.map.altitude_m)
+        follower = WaypointFollower(
+            self.mission.frame(),
+            self.mission.map.altitude_m,
+            fence_margin_cells=self.mission.map.fence_margin_cells(),
+        )
         async with SetpointStreamer(link, follower, speed=s.speed) as streamer:
             sequencer = Sequencer(
                 link, streamer, clock, s.speed, self.mission.map.altitude_m, self._say

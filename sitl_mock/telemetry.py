@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.geometry import LocalNED
 from companion.mavlink_facts import GPS_FIX_TYPE_3D_FIX, GPS_FIX_TYPE_NO_FIX, Flavour
+from sitl_mock.decoys import AdsbReport, DecoyTraffic, target_identity
 from sitl_mock.mav_numbers import MAV_AUTOPILOT_BY_FLAVOUR
 from sitl_mock.streams import LOCAL_POSITION_ID, StreamSchedule
 
@@ -23,9 +24,6 @@ if TYPE_CHECKING:
     from sitl_mock.clock import Clock
     from sitl_mock.world import World
 
-#: ADS-B identity of the target UAV.
-TARGET_ICAO = 0xA1B2C3
-TARGET_CALLSIGN = b"TARGET"
 ADSB_FLAGS: int = (
     mavlink.ADSB_FLAGS_VALID_COORDS
     | mavlink.ADSB_FLAGS_VALID_ALTITUDE
@@ -118,6 +116,7 @@ class Telemetry:
         #: where LOCAL_POSITION_NED's origin is, in the mission frame (the map's SW corner: 0)
         self.local_origin = local_origin or LocalNED(0.0, 0.0, 0.0)
         self._frame = world.mission.frame()
+        self._decoys = DecoyTraffic(world.mission)
         self._last_altitude_m = 0.0
         self._last_sim_s = clock.sim_s
         self._local_position_sent_sim_s: float | None = None
@@ -348,29 +347,37 @@ class Telemetry:
         )
 
     def send_adsb_target(self) -> None:
+        """The ADS-B traffic this vehicle's receiver hears: the target with the mission's
+        address (``target.icao_address``), then any decoys (``sitl_mock.decoys``)."""
         world = self._world
         target = world.target
-        if target.finished or not world.target_visible_to(self._sysid):
-            return
-        altitude = world.mission.map.altitude_m
-        pos = self._frame.ned_to_global(self._frame.point_to_ned(target.x, target.y, altitude))
+        detection = world.mission.target.detection_range_cells
+        me = world.vehicles[self._sysid]
+        if not target.finished and world.target_visible_to(self._sysid):
+            icao, callsign = target_identity(world.mission)
+            v = (target.vx_cells_per_step, target.vy_cells_per_step)
+            self._send_adsb(AdsbReport(icao, callsign, target.x, target.y, *v), target.heading_deg)
+        for decoy in self._decoys.reports(target, world.time_steps):
+            if detection is None or math.hypot(decoy.x - me.x, decoy.y - me.y) <= detection:
+                self._send_adsb(decoy, math.degrees(math.atan2(decoy.vx, decoy.vy)) % 360)
+
+    def _send_adsb(self, report: AdsbReport, heading_deg: float) -> None:
+        altitude = self._world.mission.map.altitude_m
+        pos = self._frame.ned_to_global(self._frame.point_to_ned(report.x, report.y, altitude))
         speed_cms = (
-            math.hypot(target.vx_cells_per_step, target.vy_cells_per_step)
-            * self._frame.cell_m
-            / world.tick_s
-            * _CM_PER_M
+            math.hypot(report.vx, report.vy) * self._frame.cell_m / self._world.tick_s * _CM_PER_M
         )
         self._send(
             self._mav.adsb_vehicle_encode(
-                TARGET_ICAO,
+                report.icao_address,
                 round(pos.lat_deg * _DEG_E7),
                 round(pos.lon_deg * _DEG_E7),
                 mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC,
                 round(pos.alt_m * _MM_PER_M),
-                round(target.heading_deg * _CDEG_PER_DEG) % _CDEG_FULL_TURN,
+                round(heading_deg * _CDEG_PER_DEG) % _CDEG_FULL_TURN,
                 min(_UINT16_MAX, round(speed_cms)),
                 0,
-                TARGET_CALLSIGN,
+                report.callsign.encode("ascii"),
                 mavlink.ADSB_EMITTER_TYPE_UAV,
                 0,
                 ADSB_FLAGS,

@@ -256,16 +256,6 @@ def _separation_problems(m: Mission) -> Iterator[Problem]:
                 f"{smaller_m:g} m: no room is left inside the fence",
             )
             return
-        # A target over an edge cell is half a cell from the edge; from the fence a tracker
-        # must still come within the capture radius of it.
-        reach_cells = m.mission.capture_radius_cells + 0.5
-        if margin_cells >= reach_cells:
-            yield (
-                "map.fence_margin_m",
-                f"{m.map.fence_margin_m:g} m keeps trackers out of reach of a target over an "
-                f"edge cell: it must be < (capture_radius_cells + 0.5) x cell_m = "
-                f"{reach_cells * cell_m:g} m",
-            )
     separation_cells = m.pursuers.separation_m / cell_m
     centres = [(x + 0.5, y + 0.5) for x, y in m.pursuers.starts]
     for j, (x, y) in enumerate(centres):

@@ -34,7 +34,6 @@ Pure and deterministic: no clock, no I/O; positions in cells, velocities in cell
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -51,6 +50,11 @@ HORIZON_STEPS = 1.5
 #: Extra room (cells) on top of the separation: a peer's projection is its velocity of up to a
 #: tick ago, and it may have turned since.
 BUFFER_CELLS = 0.5
+#: How fast (a fraction of the tracker speed, per step ahead) a peer may stray from its
+#: projection: it turns, or starts again after holding. Its cone grows by this much.
+CONE_RATE = 0.5
+#: Points per horizon at which a motion is compared with a peer's cone.
+CONE_SAMPLES = 24
 #: Distances to the target within one bucket count as equal for the right of way (then the
 #: lower sysid goes first): two trackers that see each other a little differently still agree.
 RANK_BUCKET_CELLS = 0.5
@@ -260,13 +264,22 @@ class SeparationGuard:
         return motion
 
     def _margin(self, motion: Motion, peer: Neighbour, threshold: float) -> float:
-        """How far the closest approach stays outside the threshold (negative: inside).
+        """How far this motion stays outside the peer's cone (negative: inside).
 
-        A pair already inside the threshold is held to not closing any further.
+        The cone is the threshold around the peer's projected position, widened by
+        ``CONE_RATE`` of this tracker's speed per step ahead (the peer may turn or speed up);
+        a pair already inside the threshold is held to not closing any further.
         """
         now = math.hypot(motion[0][1] - peer.x, motion[0][2] - peer.y)
-        required = min(threshold, now)
-        return _closest_approach(motion, peer) - required
+        base = min(threshold, now)
+        rate = CONE_RATE * self.speed_cells_per_step
+        best = math.inf
+        for k in range(CONE_SAMPLES + 1):
+            t = HORIZON_STEPS * k / CONE_SAMPLES
+            x, y = _position_at(motion, t)
+            d = math.hypot(peer.x + peer.vx * t - x, peer.y + peer.vy * t - y)
+            best = min(best, d - base - rate * t)
+        return best
 
 
 def _position_at(motion: Motion, t: float) -> Point:
@@ -278,25 +291,3 @@ def _position_at(motion: Motion, t: float) -> Point:
             return (prev[1] + (cur[1] - prev[1]) * f, prev[2] + (cur[2] - prev[2]) * f)
         prev = cur
     return (prev[1], prev[2])
-
-
-def _closest_approach(motion: Motion, peer: Neighbour) -> float:
-    """The least distance over ``[0, HORIZON_STEPS]`` between a piecewise-linear motion and a
-    peer flying straight on at its velocity."""
-    times = [t for t, _, _ in motion if t < HORIZON_STEPS] + [HORIZON_STEPS]
-    best = math.inf
-    for t0, t1 in itertools.pairwise(times):
-        ax, ay = _position_at(motion, t0)
-        bx, by = _position_at(motion, t1)
-        span = t1 - t0
-        # relative position peer - own at t0, and its rate over the piece
-        rx, ry = peer.x + peer.vx * t0 - ax, peer.y + peer.vy * t0 - ay
-        if span <= 0:
-            best = min(best, math.hypot(rx, ry))
-            continue
-        dvx = peer.vx - (bx - ax) / span
-        dvy = peer.vy - (by - ay) / span
-        speed2 = dvx * dvx + dvy * dvy
-        u = 0.0 if speed2 <= 0 else min(span, max(0.0, -(rx * dvx + ry * dvy) / speed2))
-        best = min(best, math.hypot(rx + dvx * u, ry + dvy * u))
-    return best

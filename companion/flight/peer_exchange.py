@@ -37,6 +37,7 @@ from companion.core.plausibility.capture_claims import CaptureClaims
 from companion.core.plausibility.limits import DatedPoint, FleetLimits
 from companion.core.plausibility.obstacle_reports import ObstacleReports
 from companion.core.plausibility.sightings import SightingGate
+from companion.core.separation import Neighbour
 from companion.core.vtbt import VtAssignment
 from companion.protocol.peer_wire import (
     EventMsg,
@@ -46,7 +47,7 @@ from companion.protocol.peer_wire import (
     UavStatusMsg,
     VtAssignmentMsg,
 )
-from companion.protocol.sensing import TargetSighting
+from companion.protocol.sensing import TargetIdentity, TargetSighting
 from companion.protocol.vehicle_state import VelocityNED
 
 log = logging.getLogger(__name__)
@@ -98,6 +99,9 @@ class PeerExchange:
         self.reports = ObstacleReports(limits, bus.sysid)
         self._own_position: DatedPoint | None = None
         self._own_sighting: TargetSighting | None = None
+        self.identity = TargetIdentity(mission.target.icao_address, mission.target.callsign)
+        #: ADS-B reports of aircraft that are not the target (other traffic, ignored)
+        self.other_traffic = 0
         self._sensed_since_publish: set[Cell] = set()
         self._published_obstacles: set[Cell] = set()
 
@@ -207,10 +211,15 @@ class PeerExchange:
             "obstacle_reports": dict(self.reports.drops),
             "obstacle_cells": dict(self.reports.cell_drops),
             "claims": dict(self.claims.drops),
+            "adsb": {"other_traffic": self.other_traffic} if self.other_traffic else {},
         }
 
     def own_sighting(self, sighting: TargetSighting) -> None:
-        """Our ADS-B receiver saw the target: into the table now, onto the bus next tick."""
+        """Our ADS-B receiver saw an aircraft: the target goes into the table now and onto the
+        bus next tick; any other traffic is only counted."""
+        if not self.identity.matches(sighting):
+            self.other_traffic += 1
+            return
         self._own_sighting = sighting
         own = self._sighting(sighting.position_cells, sighting.velocity_ned, self._sysid)
         self.gate.own(DatedPoint(own.x, own.y, own.as_of_s))
@@ -233,6 +242,17 @@ class PeerExchange:
     def peers(self) -> tuple[PeerObs, ...]:
         """The fresh peers, moved on to now."""
         return self.table.live_peers(self.now_s())
+
+    def neighbours(self) -> tuple[Neighbour, ...]:
+        """The fresh peers as the separation guard sees them: moved on to now, with the
+        velocity they reported (cells per step)."""
+        now_s, tick_s = self.now_s(), self._tick_s
+        return tuple(
+            Neighbour(p.sysid, p.x + p.vx * steps, p.y + p.vy * steps, p.vx, p.vy)
+            for p in sorted(self.table.peers.values(), key=lambda p: p.sysid)
+            if now_s - p.as_of_s <= self.table.freshness.live_s
+            for steps in (max(0.0, now_s - p.as_of_s) / tick_s,)
+        )
 
     def assignment(self, step: int) -> VtAssignment | None:
         """The main hunter's assignment if still fresh, stamped with ``step``."""

@@ -24,6 +24,7 @@ from companion.core.observation import Observation, VehicleObs
 from companion.core.outcome import Outcome
 from companion.core.path_following import from_where_it_sensed
 from companion.core.pursuer import Pursuer
+from companion.core.separation import SeparationGuard
 from companion.errors import LinkLost
 from companion.flight.end_watch import EscapeWatch
 from companion.flight.failsafe import (
@@ -283,9 +284,19 @@ class TrackingLoop:
             vt_assignment=self.exchange.assignment(step),
         )
         decision = self.pursuer.tick(observation)
-        if decision.waypoints:
-            self.streamer.set_waypoints(from_where_it_sensed(own, decision.waypoints))
         target = observation.target
+        # the same guard as the lockstep's, between the decision and the wire
+        verdict = SeparationGuard.for_mission(self.mission).apply(
+            self.sysid,
+            own,
+            decision.waypoints,
+            self.exchange.neighbours(),
+            None if target is None else (target.x, target.y),
+            self.pursuer.known_free.corridor_clear,
+        )
+        waypoints = verdict.waypoints
+        if waypoints:
+            self.streamer.set_waypoints(from_where_it_sensed(own, waypoints))
         self.log.record(step, own, decision, None if target is None else (target.x, target.y))
         if decision.caught:
             self.log.caught_by = (

@@ -175,6 +175,26 @@ class TargetSighting:
     time_s: float
 
 
+@dataclass(frozen=True, slots=True)
+class TargetIdentity:
+    """Which ADS-B aircraft is the target: its ICAO address and, if given, its callsign.
+
+    Attributes:
+        icao_address: the 24-bit transponder address; None takes every aircraft (only a
+            lockstep or a bench without traffic may: a live flight is refused without one).
+        callsign: when set, a report must carry this callsign too.
+    """
+
+    icao_address: int | None
+    callsign: str | None = None
+
+    def matches(self, sighting: TargetSighting) -> bool:
+        """Whether ``sighting`` is of the target rather than other traffic."""
+        if self.icao_address is not None and sighting.icao_address != self.icao_address:
+            return False
+        return self.callsign is None or sighting.callsign.upper() == self.callsign.upper()
+
+
 def target_sighting(msg: MAVLinkMessage, frame: GridFrame, now_s: float) -> TargetSighting:
     """Convert ADSB_VEHICLE into a sighting in grid/NED terms.
 

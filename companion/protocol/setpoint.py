@@ -48,12 +48,21 @@ class WaypointFollower:
         altitude_m: flight altitude above the NED origin; every setpoint uses it.
         acceptance_radius_cells: distance at which a waypoint counts as reached.
 
+        fence_margin_cells: an on-map setpoint closer than this to the map's edge is moved
+            inward to it (``map.fence_margin_m``; the separation guard keeps waypoints there
+            already, so this only catches what bypassed it, e.g. a hold at the edge).
+
     Attributes:
         dropped_invalid: setpoints refused by the guard (non-finite or off the map).
+        fenced: setpoints moved inside the fence margin.
     """
 
     def __init__(
-        self, frame: GridFrame, altitude_m: float, acceptance_radius_cells: float = 0.35
+        self,
+        frame: GridFrame,
+        altitude_m: float,
+        acceptance_radius_cells: float = 0.35,
+        fence_margin_cells: float = 0.0,
     ) -> None:
         if not (math.isfinite(altitude_m) and altitude_m > 0):
             raise ValueError(f"altitude_m must be finite and > 0, got {altitude_m}")
@@ -63,6 +72,8 @@ class WaypointFollower:
         self.altitude_m = altitude_m
         self.acceptance_radius_cells = acceptance_radius_cells
         self.dropped_invalid = 0
+        self.fence_margin_cells = fence_margin_cells
+        self.fenced = 0
         self._queue: deque[Point] = deque()
         self._passed = 0
         self._hold: LocalNED | None = None
@@ -97,7 +108,19 @@ class WaypointFollower:
         self._hold = None
 
     def _to_ned(self, point: Point) -> LocalNED:
-        return self.frame.point_to_ned(point[0], point[1], self.altitude_m)
+        return self._fence(self.frame.point_to_ned(point[0], point[1], self.altitude_m))
+
+    def _fence(self, ned: LocalNED) -> LocalNED:
+        """An on-map setpoint moved inside the fence margin; anything else as it is."""
+        m, frame = self.fence_margin_cells, self.frame
+        if m <= 0 or not frame.contains_ned(ned):
+            return ned
+        x, y = frame.ned_to_point(ned)
+        fx, fy = min(max(x, m), frame.width - m), min(max(y, m), frame.height - m)
+        if (fx, fy) == (x, y):
+            return ned
+        self.fenced += 1
+        return frame.point_to_ned(fx, fy, -ned.down_m)
 
     def _valid(self, ned: LocalNED | None) -> bool:
         return ned is not None and self.frame.contains_ned(ned)
@@ -131,7 +154,7 @@ class WaypointFollower:
                 self._holding = self._last_valid is None
         if self._holding:
             if self._hold is None and vehicle is not None:
-                candidate = LocalNED(vehicle.north_m, vehicle.east_m, -self.altitude_m)
+                candidate = self._fence(LocalNED(vehicle.north_m, vehicle.east_m, -self.altitude_m))
                 if self._valid(candidate):
                     self._hold = candidate
                 else:

@@ -62,8 +62,8 @@ from sitl_mock_testkit import (
 )
 
 from companion.mavlink_facts import MAV_FRAME_GLOBAL_INT, MAV_MISSION_TYPE_FENCE, Flavour
+from sitl_mock.decoys import DEFAULT_TARGET_ICAO as TARGET_ICAO
 from sitl_mock.serve import Server
-from sitl_mock.telemetry import TARGET_ICAO
 
 pytestmark = pytest.mark.integration
 

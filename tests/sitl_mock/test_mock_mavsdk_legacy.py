@@ -33,7 +33,7 @@ from sitl_mock_testkit import (
 )
 
 from companion.mavlink_facts import Flavour
-from sitl_mock.telemetry import TARGET_ICAO
+from sitl_mock.decoys import DEFAULT_TARGET_ICAO as TARGET_ICAO
 
 PYTHON_VAR = "UAVTRACK_MAVSDK3_PYTHON"
 PYTHON = os.environ.get(PYTHON_VAR, "")
