@@ -140,9 +140,15 @@ async def publish(exchange: PeerExchange, cells: tuple[float, float], d: Decisio
     )
 
 
-def sighting(clock: ManualClock, x: float, age_s: float = 0.0) -> TargetSighting:
+#: open_field's target transponder (``target.icao_address``)
+TARGET_ICAO = 0xA1B2C3
+
+
+def sighting(
+    clock: ManualClock, x: float, age_s: float = 0.0, icao_address: int = TARGET_ICAO
+) -> TargetSighting:
     return TargetSighting(
-        icao_address=0xABC,
+        icao_address=icao_address,
         callsign="TARGET",
         cell=(int(x), 5),
         position_cells=(x, 5.5),
@@ -226,6 +232,23 @@ async def test_an_older_relayed_sighting_does_not_displace_our_own(mission: Miss
         own = f.us.fresh_sighting()
         assert own is not None
         assert (own.source_sysid, own.x) == (US, 12.0)
+
+
+@pytest.mark.asyncio
+async def test_other_adsb_traffic_is_counted_and_never_taken_for_the_target(
+    mission: Mission,
+) -> None:
+    async with fleet(mission) as f:
+        f.us.own_sighting(sighting(f.clock, 10.0))
+        for decoy in (0xA1B2C4, 0x123456):
+            f.us.own_sighting(sighting(f.clock, 20.0, icao_address=decoy))
+        target = f.us.target()
+        assert target is not None
+        assert target.x == pytest.approx(10.0)
+        assert f.us.drops()["adsb"] == {"other_traffic": 2}
+        await publish(f.us, (0.0, 0.0), decision())
+        await settle()
+        assert f.us_bus.sent["target"] == 1  # only the target is relayed
 
 
 @pytest.mark.asyncio
