@@ -11,6 +11,7 @@ otherwise, 2 on a usage error.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 from collections.abc import Callable, Iterable
@@ -25,6 +26,7 @@ from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_cells
 from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
+from sitl_mock.proximity import CONTACT_M
 from sitl_mock.run import TRUTH_SOURCE
 
 Kind = Literal["lockstep", "harness", "companion"]
@@ -125,6 +127,7 @@ def check_run(run_dir: Path, *, mission: Mission | None = None, plot: bool = Tru
     )
     _check_capture(report, result, kind, flying)
     _check_figures(report, result, kind)
+    _check_separation(report, result, kind)
     _check_map(report, result, run_dir / "world.npz")
     chosen = mission or _bundled_mission(result)
     if chosen is None:
@@ -231,6 +234,42 @@ def _check_figures(report: Report, result: RunResult, kind: Kind) -> None:
         if decided == 0 and result.steps > 0 and result.outcome != "aborted":
             problems.append(f"UAV {s} made no decision in {result.steps} steps (roles empty)")
     report.verdict("figures", problems, "final distance, path lengths and decision counts agree")
+
+
+def _check_separation(report: Report, result: RunResult, kind: Kind) -> None:
+    """No two trackers touched (``sitl_mock.proximity``): a folder with a UAV-UAV collision
+    fails, whatever else it proves."""
+    if kind == "companion":
+        report.skip("separation", "a companion's folder holds no truth of the others")
+        return
+    figures = result.options.get("proximity")
+    if not isinstance(figures, dict):
+        report.skip("separation", "no options.proximity in result.json (an older writer)")
+        return
+    problems: list[str] = []
+    collisions = figures.get("uav_collisions", 0)
+    if collisions:
+        problems.append(f"{collisions} UAV-UAV collision(s): trackers closer than {CONTACT_M:g} m")
+    tracks = list(result.uavs.values())
+    # a collision stops both where they touched: beyond that, every step must be in the clear
+    if not collisions:
+        for k in range(result.steps + 1):
+            close = [
+                (a, b)
+                for (a, ua), (b, ub) in itertools.combinations(result.uavs.items(), 2)
+                if _distance(ua.track[k], ub.track[k]) <= TRUTH_TOLERANCE_CELLS
+            ]
+            if close:
+                problems.append(f"UAVs {close[0][0]} and {close[0][1]} on one spot at step {k}")
+                break
+    near = figures.get("near_misses", 0)
+    least = figures.get("min_distance_m")
+    shown = f", least distance {least} m" if least is not None else ""
+    report.verdict(
+        "separation",
+        problems,
+        f"no UAV-UAV collision among {len(tracks)} trackers ({near} near misses{shown})",
+    )
 
 
 def _check_map(report: Report, result: RunResult, path: Path) -> None:

@@ -10,7 +10,8 @@ PURE, like the world: over each advance of the chase, the vehicles' piecewise-li
 * **Near miss** — closer than ``pursuers.separation_m``: a ``near_miss`` event when the pair
   comes that close, and none again until it has been apart once more.
 * **Fence breach** — a vehicle outside the map less ``map.fence_margin_m``
-  (``companion.core.separation.Fence``): a ``fence_breach`` event when it leaves the fence.
+  (``companion.core.separation.Fence``): a ``fence_breach`` event where it is first seen
+  outside (at the end of a straight piece of its track), and none again until it is back.
 
 The figures (counts, the least distance between two trackers and the least distance inside
 the fence) go to ``result.json`` as ``options.proximity`` (``ProximityWatch.figures``).
@@ -112,13 +113,14 @@ class ProximityWatch:
             limit = min(stop_s[a], stop_s[b])
             closest = closest_approach(tracks[a], tracks[b], limit)
             self.min_distance_cells = min(self.min_distance_cells, closest)
-            contact = first_within(tracks[a], tracks[b], self.contact_cells, limit)
+            # slack: a contact stops both there, so it lies exactly at the end of their tracks
+            contact = first_within(tracks[a], tracks[b], self.contact_cells + SLACK_CELLS, limit)
             if contact is not None:
                 self.collisions += 1
                 event(contact, "uav_collision", a, at(tracks[a], contact), b)
             pair = (a, b)
             if pair not in self._near:
-                s = first_within(tracks[a], tracks[b], self.separation_cells, limit)
+                s = first_within(tracks[a], tracks[b], self.separation_cells - SLACK_CELLS, limit)
                 if s is not None:
                     self.near_misses += 1
                     self._near.add(pair)

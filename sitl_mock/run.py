@@ -53,6 +53,7 @@ from companion.processes import (
     read_ready_line,
     stop,
 )
+from sitl_mock.proximity import proximity_counts
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
 _SLACK_S = 60.0
@@ -143,7 +144,9 @@ def result_from_truth(
     with np.load(mock_dir / "world.npz") as world:
         grid = Grid.from_array(world["truth"])
     result = recorder.build(
-        grid=grid, route=recorder.target_track, options={"source": TRUTH_SOURCE}
+        grid=grid,
+        route=recorder.target_track,
+        options={"source": TRUTH_SOURCE, "proximity": proximity_counts(summary.get("events", []))},
     )
     for s, uav in result.uavs.items():
         known = (companions or {}).get(int(s))

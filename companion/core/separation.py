@@ -28,6 +28,10 @@ fence and, when the caller gives one, along a corridor it knows to be free; of t
 the separation it takes the one ending nearest where the decided path would have taken it.
 If none does (a peer already too close, cornered against a wall), it takes the move that leaves
 the most room. A pair already closer than the threshold is only required not to close further.
+The peer's projection is widened into a cone growing by ``CONE_RATE`` of the speed per step
+ahead: a peer that was holding may start again, one that flew straight may turn. So a yielding
+tracker stops about the separation plus a tick of flight from a peer with the right of way; a
+goal closer than that to such a peer is approached only that far, until the order changes.
 
 Pure and deterministic: no clock, no I/O; positions in cells, velocities in cells per step.
 """

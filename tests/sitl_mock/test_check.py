@@ -214,7 +214,10 @@ def test_the_harness_result_merges_what_the_companions_knew(
     fleet_run: LockstepRun, tmp_path: Path
 ) -> None:
     result = _write_harness(fleet_run, tmp_path / "run")
-    assert result.options == {"source": "sitl-mock truth.jsonl"}
+    assert result.options == {
+        "source": "sitl-mock truth.jsonl",
+        "proximity": {"near_misses": 0, "uav_collisions": 0, "fence_breaches": 0},
+    }
     for s, uav in result.uavs.items():
         assert uav.planner_ticks == fleet_run.result.uavs[s].planner_ticks != {}
         assert uav.roles == fleet_run.result.uavs[s].roles
