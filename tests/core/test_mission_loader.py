@@ -238,6 +238,50 @@ CASES = {
         "target.start",
         ("cell [45, 30] is an obstacle",),
     ),
+    "starts-closer-than-the-separation": bad(
+        "[pursuers]",
+        "[pursuers]\nseparation_m = 60.0",
+        "pursuers.starts[1]",
+        "cell [2, 30] is 50 m from pursuers.starts[0]",
+        "at least pursuers.separation_m = 60 m apart",
+    ),
+    "start-outside-the-fence": bad(
+        "altitude_m = 20.0",
+        "altitude_m = 20.0\nfence_margin_m = 15.0",
+        "pursuers.starts[0]",
+        "cell [2, 20] is 12.5 m from the map's edge, outside the fence",
+    ),
+    "fence-leaves-no-room": bad(
+        "altitude_m = 20.0",
+        "altitude_m = 20.0\nfence_margin_m = 160.0",
+        "map.fence_margin_m",
+        "no room is left inside the fence",
+    ),
+    "icao-address-over-24-bits": bad(
+        "icao_address = 0xA1B2C3",
+        "icao_address = 0x1000000",
+        "target.icao_address",
+        "got 16777216",
+        "less than or equal to 16777215",
+    ),
+    "icao-address-as-a-string": bad(
+        "icao_address = 0xA1B2C3",
+        'icao_address = "A1B2C3"',
+        "target.icao_address",
+        "(a string)",
+    ),
+    "callsign-not-upper-case": bad(
+        "icao_address = 0xA1B2C3",
+        'icao_address = 0xA1B2C3\ncallsign = "tgt 1"',
+        "target.callsign",
+        "should match pattern",
+    ),
+    "too-many-decoys": bad(
+        "icao_address = 0xA1B2C3",
+        "icao_address = 0xA1B2C3\ndecoys = 17",
+        "target.decoys",
+        "less than or equal to 16",
+    ),
     "unknown-key": bad(
         "[pursuers]", "[pursuers]\ncolour = 'red'", "pursuers.colour", "unknown key"
     ),
@@ -290,6 +334,16 @@ def test_validate_rejects_a_sysid_that_is_not_a_tracker() -> None:
     assert info.value.key == "pursuers.sysids"
     assert info.value.reason == "--sysid 5 is not a tracker of this mission [2, 3, 4]"
     assert info.value.source.endswith("three_areas_3uav.toml")
+
+
+def test_flying_needs_the_targets_icao_address(tmp_path: Path) -> None:
+    path = tmp_path / "anonymous.toml"
+    path.write_text(BASE.replace("icao_address = 0xA1B2C3\n", ""), encoding="utf-8")
+    assert validate_mission_file(path).target.icao_address is None  # the lockstep needs none
+    with pytest.raises(ConfigError) as info:
+        validate_mission_file(path, sysid=2)
+    assert (info.value.source, info.value.key) == (str(path), "target.icao_address")
+    assert "every ADS-B aircraft in range would be taken for the target" in info.value.reason
 
 
 PROBE = """
