@@ -149,6 +149,7 @@ x = [0, {MAP_WIDTH}]
 start = {list(TARGET_START)}
 speed_cells_per_step = {target_speed(speed, window_s)}
 route = {{ kind = "waypoints", waypoints = [[{MAP_WIDTH - 1}, {TARGET_START[1]}]] }}
+icao_address = 0xA1B2C3
 
 [pursuers]
 count = {count}

@@ -328,7 +328,7 @@ def test_a_companion_folder_passes_with_its_own_view_checked_loosely(
     report = check_run(companion_folder)
     assert report.passed, _lines(report)
     skipped = {c.name for c in report.checks if c.status == "SKIP"}
-    assert skipped == {"no earlier capture"}
+    assert skipped == {"no earlier capture", "separation"}  # it knows only its own truth
 
 
 def _steps_points(data: dict[str, Any]) -> None:
