@@ -169,6 +169,21 @@ async def test_a_peer_state_is_a_live_peer_moved_on_to_now(mission: Mission) -> 
     assert (peer.x, peer.y) == pytest.approx((4.5, 2.0))  # half a step at one cell per step
 
 
+@pytest.mark.asyncio
+async def test_the_separation_guard_sees_a_peer_moved_on_with_its_velocity(
+    mission: Mission,
+) -> None:
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        f.clock.t += 0.5
+        (peer,) = f.us.neighbours()
+        f.clock.t += 10.0  # stale: no longer a neighbour
+        assert f.us.neighbours() == ()
+    assert peer.sysid == PEER
+    assert (peer.x, peer.y, peer.vx, peer.vy) == pytest.approx((4.5, 2.0, 1.0, 0.0))
+
+
 @pytest.mark.parametrize("speed", [1.0, 10.0], ids=["real-time", "speed-10"])
 @pytest.mark.asyncio
 async def test_a_state_is_dropped_by_the_one_rule_once_stale(
