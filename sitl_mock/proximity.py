@@ -82,7 +82,10 @@ class ProximityWatch:
         """The fraction of this advance at which each vehicle touches another, if it does
         (before it hits an obstacle): the world crashes it then."""
         out: dict[int, float] = {}
+        reach = {s: _reach(t) for s, t in tracks.items()}
         for a, b in itertools.combinations(sorted(tracks), 2):
+            if _apart(tracks[a], tracks[b], reach[a] + reach[b]) > self.contact_cells:
+                continue
             limit = min(crash_s.get(a, 1.0), crash_s.get(b, 1.0))
             s = first_within(tracks[a], tracks[b], self.contact_cells, limit)
             if s is not None:
@@ -109,17 +112,27 @@ class ProximityWatch:
             step = max(0, math.ceil(t_steps - 1e-9))
             events.append(WorldEvent(step, t_steps * tick_s, kind, sysid, p[0], p[1], other))
 
+        reach = {s: _reach(t) for s, t in tracks.items()}
         for a, b in itertools.combinations(sorted(tracks), 2):
+            pair = (a, b)
+            # a pair too far apart to come near, or nearer than ever, costs one distance
+            bound = _apart(tracks[a], tracks[b], reach[a] + reach[b])
+            if bound > self.separation_cells and bound >= self.min_distance_cells:
+                self._near.discard(pair)  # apart for the whole advance
+                continue
             limit = min(stop_s[a], stop_s[b])
             closest = closest_approach(tracks[a], tracks[b], limit)
             self.min_distance_cells = min(self.min_distance_cells, closest)
             # slack: a contact stops both there, so it lies exactly at the end of their tracks
-            contact = first_within(tracks[a], tracks[b], self.contact_cells + SLACK_CELLS, limit)
+            contact = None
+            if closest <= self.contact_cells + SLACK_CELLS:
+                contact = first_within(
+                    tracks[a], tracks[b], self.contact_cells + SLACK_CELLS, limit
+                )
             if contact is not None:
                 self.collisions += 1
                 event(contact, "uav_collision", a, at(tracks[a], contact), b)
-            pair = (a, b)
-            if pair not in self._near:
+            if pair not in self._near and closest < self.separation_cells:
                 s = first_within(tracks[a], tracks[b], self.separation_cells - SLACK_CELLS, limit)
                 if s is not None:
                     self.near_misses += 1
@@ -157,6 +170,18 @@ class ProximityWatch:
             "min_distance_m": _metres(self.min_distance_cells, self.cell_m),
             "min_fence_m": _metres(self.min_fence_cells, self.cell_m),
         }
+
+
+def _reach(track: Track) -> float:
+    """How far a track ever gets from its start: at most its length."""
+    return sum(
+        math.hypot(x1 - x0, y1 - y0) for (_, x0, y0), (_, x1, y1) in itertools.pairwise(track)
+    )
+
+
+def _apart(a: Track, b: Track, reach: float) -> float:
+    """A lower bound on the distance between two tracks: their starts less both reaches."""
+    return math.hypot(a[0][1] - b[0][1], a[0][2] - b[0][2]) - reach
 
 
 def _metres(cells: float, cell_m: float) -> float | None:
