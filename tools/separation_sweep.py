@@ -5,15 +5,16 @@ separation and fence guard and without it, and print how close they came.
 
 Every run is a seeded mission (``sweep_mission``) built from one template: an open map, three
 trackers on the West edge and two on the East edge (rows drawn at random, never closer than
-the separation), the target starting in between and flying through random waypoints, one of
-them on an edge cell, so the trackers meet head-on around it and are drawn toward the edge.
+the separation), the target starting in between, flying first to a random edge cell and then
+back inside, so the trackers meet head-on around it and are drawn toward the map's edge.
 Every other seed flies without VTB-T, so all five head for the target itself. Each mission is
 flown in the lockstep simulator twice: with the guard (``companion.core.separation``, as a
 companion flies) and without it, the baseline. The table gives, per variant: runs; the least
 distance between two trackers in a run (the smallest over the runs and the median); the runs
 with a near miss (closer than the separation) and the near misses in all; UAV collisions;
 fence breaches; captures and the median capture step. Seeds where the guard was breached
-follow, so a run can be replayed with ``sweep_mission(seed)``.
+follow, so a run can be replayed with ``sweep_mission(seed)``; the exit status is 1 if there
+are any.
 """
 
 from __future__ import annotations
