@@ -140,9 +140,15 @@ async def publish(exchange: PeerExchange, cells: tuple[float, float], d: Decisio
     )
 
 
-def sighting(clock: ManualClock, x: float, age_s: float = 0.0) -> TargetSighting:
+#: open_field's target transponder (``target.icao_address``)
+TARGET_ICAO = 0xA1B2C3
+
+
+def sighting(
+    clock: ManualClock, x: float, age_s: float = 0.0, icao_address: int = TARGET_ICAO
+) -> TargetSighting:
     return TargetSighting(
-        icao_address=0xABC,
+        icao_address=icao_address,
         callsign="TARGET",
         cell=(int(x), 5),
         position_cells=(x, 5.5),
@@ -161,6 +167,21 @@ async def test_a_peer_state_is_a_live_peer_moved_on_to_now(mission: Mission) -> 
         (peer,) = f.us.peers()
     assert (peer.sysid, peer.role) == (PEER, "support")
     assert (peer.x, peer.y) == pytest.approx((4.5, 2.0))  # half a step at one cell per step
+
+
+@pytest.mark.asyncio
+async def test_the_separation_guard_sees_a_peer_moved_on_with_its_velocity(
+    mission: Mission,
+) -> None:
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        f.clock.t += 0.5
+        (peer,) = f.us.neighbours()
+        f.clock.t += 10.0  # stale: no longer a neighbour
+        assert f.us.neighbours() == ()
+    assert peer.sysid == PEER
+    assert (peer.x, peer.y, peer.vx, peer.vy) == pytest.approx((4.5, 2.0, 1.0, 0.0))
 
 
 @pytest.mark.parametrize("speed", [1.0, 10.0], ids=["real-time", "speed-10"])
@@ -226,6 +247,23 @@ async def test_an_older_relayed_sighting_does_not_displace_our_own(mission: Miss
         own = f.us.fresh_sighting()
         assert own is not None
         assert (own.source_sysid, own.x) == (US, 12.0)
+
+
+@pytest.mark.asyncio
+async def test_other_adsb_traffic_is_counted_and_never_taken_for_the_target(
+    mission: Mission,
+) -> None:
+    async with fleet(mission) as f:
+        f.us.own_sighting(sighting(f.clock, 10.0))
+        for decoy in (0xA1B2C4, 0x123456):
+            f.us.own_sighting(sighting(f.clock, 20.0, icao_address=decoy))
+        target = f.us.target()
+        assert target is not None
+        assert target.x == pytest.approx(10.0)
+        assert f.us.drops()["adsb"] == {"other_traffic": 2}
+        await publish(f.us, (0.0, 0.0), decision())
+        await settle()
+        assert f.us_bus.sent["target"] == 1  # only the target is relayed
 
 
 @pytest.mark.asyncio
