@@ -1,4 +1,4 @@
-"""Benchmark live companions: CPU, memory, setpoint rate and decision latency per fleet size.
+"""Benchmark live companions: CPU, memory, setpoint rate and reaction time per fleet size.
 
 For every configuration (N companions, speed K) the tool starts, as separate OS processes bound
 to 127.0.0.1 on free ports, the embedded MQTT broker (``python -m companion.adapters.broker``),
@@ -24,24 +24,18 @@ What is measured, per configuration:
   within the window, per wall second (min and median over the fleet) and per simulated second
   (wall / K). The companion streams at 15 Hz of simulated time, so 15 Hz wall at K=1 and 150 Hz
   wall at K=10 is the target.
-* New-setpoint rate: setpoints whose position differs from the previous setpoint (a new
-  decision, or a waypoint passed), per simulated second, median over the fleet. The setpoint is
-  the centre of the goal cell, so this follows the target's cell changes (about the target's
-  speed in cells per step when no change is missed), not the tick rate.
-* Decision latency: for every incoming ``ADSB_VEHICLE`` (a target sighting) recorded in a
-  companion's tlog during the window, the wall time until the first outgoing
-  ``SET_POSITION_TARGET_LOCAL_NED`` after it whose position differs from the setpoint sent just
-  before it (p50 and p95, pooled over the fleet). Both stamps come from the companion's own tlog
-  (receive time and send time in one clock), so this is the companion's sighting-to-new-command
-  time. The companion decides once per behaviour-tree tick (every ``tick_s / K`` wall s) and its
-  setpoints are the centres of goal cells, so most sightings wait for the next tick *and* for
-  the target to cross into another cell; this latency therefore grows when the target is slow
-  in cells per wall second. ``new-cell`` is the same measurement sampled only at the first
-  sighting that reports the target in a new cell, where a decision must change: it is the
-  tick wait + processing + the next streaming slot, the companion's own reaction time.
-  Sightings closer than a horizon (2 ticks + 0.2 s) to the end of the window are not sampled,
-  so the window's end does not censor long latencies; a sampled sighting that no changed
-  setpoint follows within the window counts as unresolved (named in the footer).
+* Decisions per simulated second: each step's decision and the re-decisions made between
+  steps on news (a sighting in a new cell, a new assignment), median over the fleet.
+* Reaction time (``tools/bench_decisions.py``): for every own ADS-B sighting that arrived in
+  the window, the time from its arrival to the first decision that saw it, both stamps on the
+  companion's flight clock, from its input trail and decision log (p50 and p95, pooled over the
+  fleet). The decision's setpoint goes out in the same call. ``new-cell`` samples only the
+  sightings that put the target in a new cell, where the decision must change: the companion's
+  reaction time. The setpoint itself is a carrot a little ahead along the path, so every
+  setpoint differs from the one before and the tlog can no longer say which one a decision
+  made. Sightings closer than a horizon (2 ticks + 0.2 s) to the end of the window are not
+  sampled, so the window's end does not censor long waits; a sampled sighting that no decision
+  saw counts as unresolved (named in the footer).
 
 Usage::
 
@@ -73,6 +67,7 @@ if str(TOOLS) not in sys.path:  # the benchmark's own modules, beside it
     sys.path.insert(0, str(TOOLS))
 
 from bench_companion_report import ConfigResult, render_table  # noqa: E402
+from bench_decisions import reaction_stats  # noqa: E402
 from bench_procs import (  # noqa: E402
     BenchError,
     Fleet,
@@ -313,18 +308,15 @@ def run_config(count: int, speed: float, window_s: float, workdir: Path) -> Conf
     if result.error is None:
         horizon_s = 2 * TICK_S / speed + 0.2
         for sysid in sysids:
-            link = analyse_tlog(
-                workdir / f"uav{sysid}" / f"uav{sysid}.tlog",
-                (unix0, unix1),
-                horizon_s,
-                parsed.frame(),
-            )
+            folder = workdir / f"uav{sysid}"
+            link = analyse_tlog(folder / f"uav{sysid}.tlog", (unix0, unix1))
             result.setpoint_hz_wall.append(link.setpoints / window)
-            result.changed_hz_sim.append(link.changed_setpoints / window / speed)
-            result.latencies_ms.extend(1000.0 * v for v in link.latencies_s)
-            result.new_cell_latencies_ms.extend(1000.0 * v for v in link.new_cell_latencies_s)
-            result.sightings += link.sightings
-            result.unresolved += link.unresolved
+            reaction = reaction_stats(folder, (wall0, wall1), horizon_s)
+            result.decisions_hz_sim.append(reaction.decisions / window / speed)
+            result.latencies_ms.extend(1000.0 * v for v in reaction.latencies_s)
+            result.new_cell_latencies_ms.extend(1000.0 * v for v in reaction.new_cell_latencies_s)
+            result.sightings += reaction.sightings
+            result.unresolved += reaction.unresolved
     return result
 
 

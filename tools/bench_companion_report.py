@@ -26,7 +26,7 @@ class ConfigResult:
     companion_cpu: list[float] = field(default_factory=list)
     companion_rss_mib: list[float] = field(default_factory=list)
     setpoint_hz_wall: list[float] = field(default_factory=list)
-    changed_hz_sim: list[float] = field(default_factory=list)
+    decisions_hz_sim: list[float] = field(default_factory=list)
     latencies_ms: list[float] = field(default_factory=list)
     new_cell_latencies_ms: list[float] = field(default_factory=list)
     sightings: int = 0
@@ -73,9 +73,9 @@ HEADERS = [
     ("sp Hz wall", "median"),
     ("sp Hz sim", "min"),
     ("sp Hz sim", "median"),
-    ("new sp/sim s", "median"),
-    ("latency ms", "p50"),
-    ("latency ms", "p95"),
+    ("decisions/sim s", "median"),
+    ("sighting ms", "p50"),
+    ("sighting ms", "p95"),
     ("new-cell ms", "p50"),
     ("new-cell ms", "p95"),
     ("mock", "cpu%"),
@@ -101,7 +101,7 @@ def table_row(r: ConfigResult) -> list[str]:
         _f(statistics.median(hz)),
         _f(min(hz) / r.speed),
         _f(statistics.median(hz) / r.speed),
-        _f(statistics.median(r.changed_hz_sim), 2),
+        _f(statistics.median(r.decisions_hz_sim), 2),
         _f(percentile(r.latencies_ms, 50), 0),
         _f(percentile(r.latencies_ms, 95), 0),
         _f(percentile(r.new_cell_latencies_ms, 50), 0),
@@ -134,16 +134,13 @@ def render_table(results: Sequence[ConfigResult], window_s: float) -> str:
         f"sp Hz = outgoing SET_POSITION_TARGET_LOCAL_NED per second from each companion's tlog "
         f"(min/median over the fleet; sim = wall / K). The companion streams {STREAM_SIM_HZ:g} Hz "
         f"simulated: {expected}.",
-        "new sp/sim s = setpoints whose position differs from the previous one, per simulated "
-        "second (median over the fleet). Setpoints are goal-cell centres, so this follows the "
-        "target's cell changes (about its speed in cells/step, given below), not the tick rate.",
-        "latency = from an incoming ADSB_VEHICLE (target sighting) to the first outgoing "
-        "setpoint after it whose position differs from the setpoint before it, both stamped in "
-        "the companion's own tlog (wall ms, pooled over the fleet). Setpoints are goal-cell "
-        "centres, so this includes the wait for the next behaviour-tree tick (tick_s / K wall s) "
-        "and for the target to enter another cell.",
-        "new-cell = the same latency, sampled only at the first sighting that puts the target in "
-        "a new cell (where the decision has to change): tick wait + processing + stream slot.",
+        "decisions/sim s = the companion's decisions (each step's, and the re-decisions on "
+        "news between steps) per simulated second, median over the fleet.",
+        "sighting ms = from an own ADS-B sighting's arrival to the first decision that saw it, "
+        "both on the companion's flight clock, from its input trail and decision log (pooled "
+        "over the fleet); the decision's setpoint goes out in the same call. new-cell = the "
+        "same, for the sightings that put the target in a new cell: the companion's reaction "
+        "time (goal: p95 < 50 ms at 1x with 8 companions).",
         "sim speed achieved = simulated seconds per wall second of the mock's world loop "
         "(below K: the mock cannot keep up).",
     ]
@@ -156,7 +153,7 @@ def render_table(results: Sequence[ConfigResult], window_s: float) -> str:
         if r.unresolved:
             extra.append(f"{r.unresolved} of {r.sightings} sampled sightings unresolved")
         extra.append(
-            f"start-up {r.startup_s:.1f} s, {len(r.latencies_ms)} latency samples "
+            f"start-up {r.startup_s:.1f} s, {len(r.latencies_ms)} sighting samples "
             f"({len(r.new_cell_latencies_ms)} new-cell)"
         )
         stops = [v for k, v in r.stop_s.items() if k.startswith("uav")]

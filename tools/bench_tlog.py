@@ -1,22 +1,16 @@
 """Reading a live companion's tlog for the companion benchmark (``tools/bench_companion.py``).
 
-Setpoint counts and the sighting-to-new-setpoint latency, from the companion's own tlog: the
-receive and the send stamps come from one clock. The measurement itself is described in
-``tools/bench_companion.py``'s docstring.
+Setpoint counts from the companion's own tlog, and the tail-reading that tells when each
+companion began to track. The reaction time comes from the decision log instead
+(``tools/bench_decisions.py``).
 """
 
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-from pymavlink.dialects.v20 import common as mavlink
-
-from companion.core.geometry import GridFrame
-from companion.core.grid import Cell
-from companion.protocol.sensing import target_sighting
 
 SET_POSITION_TARGET_LOCAL_NED_ID = 84
 ADSB_VEHICLE_ID = 246
@@ -94,63 +88,20 @@ def setpoint_position(codec: Any, packet: bytes) -> tuple[float, float, float] |
 
 @dataclass
 class LinkStats:
-    """What one companion's tlog says about the window."""
+    """What one companion's tlog says about the window: outgoing setpoints."""
 
     setpoints: int = 0
-    changed_setpoints: int = 0
-    sightings: int = 0
-    latencies_s: list[float] = field(default_factory=list)
-    unresolved: int = 0
-    #: latencies from the first sighting of the target in a new cell (a decision must change)
-    new_cell_latencies_s: list[float] = field(default_factory=list)
 
 
-def sighting_cell(codec: Any, packet: bytes, frame: GridFrame) -> Cell | None:
-    """The target's cell in an ADSB_VEHICLE packet, None if it does not decode or is flagged."""
-    try:
-        msg = codec.decode(bytearray(packet))
-        return target_sighting(msg, frame, 0.0).cell
-    except Exception:  # corrupt, or coordinates flagged invalid: not a usable sighting
-        return None
-
-
-def analyse_tlog(
-    path: Path, window: tuple[float, float], horizon_s: float, frame: GridFrame
-) -> LinkStats:
-    """Count setpoints and measure sighting-to-new-setpoint latencies within ``window``."""
+def analyse_tlog(path: Path, window: tuple[float, float]) -> LinkStats:
+    """Count the setpoints the companion sent within ``window`` (UNIX seconds)."""
     t0, t1 = window
-    codec = mavlink.MAVLink(None)
     stats = LinkStats()
-    previous: tuple[float, float, float] | None = None
-    last_cell: Cell | None = None
-    # sampled sightings still waiting for a changed setpoint: (time, first in a new cell?)
-    pending: list[tuple[float, bool]] = []
     for rec in TlogReader(path).read_new():
-        if rec.msgid == ADSB_VEHICLE_ID and rec.compid == VEHICLE_COMPID:
-            cell = sighting_cell(codec, rec.packet, frame)
-            new_cell = cell is not None and last_cell is not None and cell != last_cell
-            last_cell = cell if cell is not None else last_cell
-            if t0 <= rec.time_s <= t1 - horizon_s:
-                stats.sightings += 1
-                pending.append((rec.time_s, new_cell))
-        elif rec.msgid == SET_POSITION_TARGET_LOCAL_NED_ID and rec.compid == COMPANION_COMPID:
-            position = setpoint_position(codec, rec.packet)
-            if position is None:
-                continue
-            changed = previous is not None and position != previous
-            previous = position
-            if rec.time_s > t1:
-                break  # after the window: the shutdown hold would fake a decision
-            if rec.time_s < t0:
-                continue
+        if rec.msgid != SET_POSITION_TARGET_LOCAL_NED_ID or rec.compid != COMPANION_COMPID:
+            continue
+        if rec.time_s > t1:
+            break  # after the window: the shutdown hold
+        if rec.time_s >= t0:
             stats.setpoints += 1
-            if not changed:
-                continue
-            stats.changed_setpoints += 1
-            for ts, new_cell in pending:
-                stats.latencies_s.append(rec.time_s - ts)
-                if new_cell:
-                    stats.new_cell_latencies_s.append(rec.time_s - ts)
-            pending = []
-    stats.unresolved = len(pending)
     return stats

@@ -52,7 +52,7 @@ def test_quick_run_prints_a_row_per_configuration(
         for m in re.finditer(r"^\s*(\d+)\s+(\d+(?:\.\d+)?)\s+\d", out, re.MULTILINE)
     }
     assert rows == {(1, 10.0), (2, 10.0)}
-    assert "latency" in out
+    assert "new-cell ms" in out
     results = json.loads(raw.read_text())
     for r in results:
         assert r["error"] is None
