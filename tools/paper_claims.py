@@ -27,15 +27,23 @@ from paper_pairs import (
     select,
     step_text,
 )
-from paper_stats import ALPHA, bootstrap, verdict
+from paper_stats import ALPHA, Interval, PairedTest, Verdict, bootstrap, verdict
 
 PAIRED_RULE = (
-    f"paired test rejects at {ALPHA:.0%} in the claim's direction: agrees; the other way: "
+    f"paired test rejects at {ALPHA * 100:g} % in the claim's direction: agrees; the other way: "
     "disagrees; else no difference"
 )
 ALWAYS_RULE = "every run caught: agrees; any run not caught: disagrees"
+#: A claim of a *clear* difference in a ratio needs more than this relative effect.
+CLEAR_MARGIN = 0.05
+CLEAR_RULE = (
+    f"paired test rejects in the claim's direction and the ratio's interval lies below "
+    f"{1 - CLEAR_MARGIN:g}: agrees; the interval lies above {1 - CLEAR_MARGIN:g} (less than "
+    f"{CLEAR_MARGIN:.0%} shorter, whatever the test) or the test rejects the other way: "
+    "disagrees; else no difference"
+)
 NULL_RULE = (
-    f"paired test rejects at {ALPHA:.0%}: disagrees (it does change the outcome); "
+    f"paired test rejects at {ALPHA * 100:g} %: disagrees (it does change the outcome); "
     "else agrees (no difference shown)"
 )
 
@@ -110,11 +118,21 @@ def _fig4(rows: Sequence[Row]) -> list[Claim]:
             setting + ", flown length at the last step both runs reached",
             f"median length ratio BT-OPP / OPP {ratio.text(3)}",
             "Wilcoxon on the length difference: " + tally(lengths, "BT-OPP", "OPP"),
-            PAIRED_RULE,
-            verdict(lengths),
+            CLEAR_RULE,
+            clear_verdict(lengths, ratio),
         )
     )
     return out
+
+
+def clear_verdict(test: PairedTest, ratio: Interval) -> Verdict:
+    """``CLEAR_RULE``: A's value is clearly smaller than B's (``ratio`` = A / B)."""
+    tested = verdict(test)
+    if tested == "agrees" and ratio.high < 1 - CLEAR_MARGIN:
+        return "agrees"
+    if ratio.low > 1 - CLEAR_MARGIN or tested == "disagrees":
+        return "disagrees"
+    return "no difference"
 
 
 def _fig5(rows: Sequence[Row]) -> list[Claim]:
@@ -301,6 +319,8 @@ def claims_table(found: Sequence[Claim]) -> Table:
             + ALWAYS_RULE
             + "; claims of no effect — "
             + NULL_RULE
+            + '; claims of a "clear" difference — '
+            + CLEAR_RULE
             + ". Rates carry Wilson "
             "intervals, medians and means percentile-bootstrap intervals (2 000 resamples, "
             "seeded). Capture-step medians count uncaught runs as later than any capture. "

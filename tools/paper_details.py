@@ -20,6 +20,8 @@ from paper_pairs import (
 )
 from paper_stats import verdict
 
+_SIZES = {"paper": "120 × 60", "large": "240 × 120"}
+
 
 def catch_rate_table(rows: Sequence[Row]) -> Table:
     """Fig. 5's catch rate and median capture step per route, method and a."""
@@ -173,8 +175,14 @@ def budget_table(rows: Sequence[Row]) -> Table:
     """The budget axis: per map and expansions per tick, each variant's catch rate, median
     capture step, planning work and budget-exhausted decisions, and paired tests."""
     budget = select(rows, experiment="budget")
+    maps = ", ".join(
+        f"{len({r['seed'] for r in select(budget, map=m)})} maps on {_SIZES[m]}"
+        for m in ("paper", "large")
+        if select(budget, map=m)
+    )
+    shape = ", ".join(sorted({f"{a_text(r['speed_ratio'])}, d = {r['distance']}" for r in budget}))
     table = Table(
-        "Budget axis (1 tracker, a = 1, d = 36, weave route; 10 maps on 120 × 60, 5 on 240 × 120)",
+        f"Budget axis (1 tracker, {shape}, weave route; {maps})",
         (
             "map",
             "expansions / tick",
@@ -205,10 +213,9 @@ def budget_table(rows: Sequence[Row]) -> Table:
                 mean_exp = sum(float(r["mean_expansions"]) for r in sel) / len(sel)
                 max_exp = max(int(r["max_expansions"]) for r in sel)
                 share = sum(float(r["budget_exhausted_share"]) for r in sel) / len(sel)
-                size = "120 × 60" if map_name == "paper" else "240 × 120"
                 table.rows.append(
                     (
-                        size,
+                        _SIZES[map_name],
                         f"{b:,}".replace(",", " "),
                         sel[0]["method"] if planners == "paper" else f"{method}/{planners}",
                         catch_rate(sel).text(0, percent=True),

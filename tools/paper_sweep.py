@@ -34,12 +34,11 @@ SEEDS = tuple(range(1, 11))
 #: The Fig. 4 setting (the shipped mission, a = 1) is flown on more maps: its verdict is a
 #: paired test on this one configuration.
 FIG4_SEEDS = tuple(range(1, 31))
-#: The budget axis: expansions per tick, from where compute binds to the default. A decision
-#: here needs at most a few hundred expansions (the planners are told only what changed, and
-#: the target is never far), so the axis reaches down to where it binds.
-BUDGETS = (10, 30, 100, 300, 50_000)
-#: Maps per budget-axis cell: all ten on the paper's map, five on the larger one (its runs are
-#: several times longer).
+#: The budget axis: expansions per tick per map, from where compute binds to the default. A
+#: decision here needs at most a few hundred expansions (the planners are told only what
+#: changed, and the target is never far), so the axis reaches down to where it binds. All ten
+#: maps on the paper's map, five on the larger one (its runs are several times longer).
+BUDGETS = {"paper": (10, 30, 100, 300, 50_000), "large": (10, 30, 300, 50_000)}
 BUDGET_SEEDS = {"paper": SEEDS, "large": SEEDS[:5]}
 #: The budget axis's chase: equal speed from the farthest start, so that it crosses the known
 #: and unknown areas where the planners have work to do.
@@ -223,7 +222,7 @@ def sweep_configs(quick: bool) -> list[Config]:
     routes = ("weave",) if quick else ROUTES
     configs: list[Config] = []
     # Fig. 4: the shipped mission (d = 12, weave, a = 1) on many maps, both methods.
-    for method, seed in _grid(("bt-opp", "opp"), (1, 2) if quick else FIG4_SEEDS):
+    for method, seed in _grid(("bt-opp", "opp"), (1,) if quick else FIG4_SEEDS):
         configs.append(Config("fig4", method, 1.0, 12, 1, seed, vtbt=False))
     for route, method, a, d, seed in _grid(routes, ("bt-opp", "opp"), ratios, distances, seeds):
         configs.append(Config("fig5", method, a, d, 1, seed, vtbt=False, route=route))
@@ -248,15 +247,19 @@ def sweep_configs(quick: bool) -> list[Config]:
         configs.append(
             Config("beyond", "bt-opp", a, fig7_d, extra_n, seed, True, assignment="hungarian")
         )
-    budgets = (10,) if quick else BUDGETS
     variants = (("bt-opp", "paper"), ("opp", "paper"), ("bt-opp", "astar"))
-    for map_name, map_seeds in (("paper", (1,)),) if quick else BUDGET_SEEDS.items():
+    # --quick: one budget that binds, at a speed that catches soon
+    budget_axis = (
+        {"paper": ((10,), (1,))} if quick else {m: (BUDGETS[m], BUDGET_SEEDS[m]) for m in BUDGETS}
+    )
+    budget_a = 2.0 if quick else BUDGET_SPEED_RATIO
+    for map_name, (budgets, map_seeds) in budget_axis.items():
         for budget, (method, planners), seed in _grid(budgets, variants, map_seeds):
             configs.append(
                 Config(
                     "budget",
                     method,
-                    BUDGET_SPEED_RATIO,
+                    budget_a,
                     BUDGET_DISTANCE,
                     1,
                     seed,
