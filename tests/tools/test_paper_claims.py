@@ -13,8 +13,9 @@ import pytest
 # The tools import their sibling modules by name, as when run as scripts.
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 
-from paper_claims import claims
+from paper_claims import claims, clear_verdict
 from paper_pairs import head_to_head, pairs, score
+from paper_stats import Interval, PairedTest
 from paper_sweep import Config, _flight, sweep_configs
 
 
@@ -97,8 +98,9 @@ def test_fig4_one_favourable_map_is_not_agreement() -> None:
 
 def test_fig4_equal_flown_length_is_no_shorter_path() -> None:
     verdicts = _verdicts(_fig4([100] * 10, [140] * 10))
-    # Both fly one cell per step: to the last common step their paths are equally long.
-    assert verdicts["Fig. 4: BT-OPP's path is clearly shorter"] == "no difference"
+    # Both fly one cell per step: to the last common step their paths are equally long, so
+    # "clearly shorter" is refuted even though BT-OPP's whole run is shorter.
+    assert verdicts["Fig. 4: BT-OPP's path is clearly shorter"] == "disagrees"
     assert verdicts["Fig. 4: BT-OPP catches sooner"] == "agrees"
 
 
@@ -135,3 +137,20 @@ def test_every_comparison_of_methods_uses_the_same_follower() -> None:
     configs = sweep_configs(quick=False)
     for experiment in ("fig4", "fig5", "fig7", "fig7_independent", "beyond", "budget"):
         assert {c.following for c in configs if c.experiment == experiment} == {"any_angle"}
+
+
+@pytest.mark.parametrize(
+    ("test", "ratio", "expected"),
+    [
+        (PairedTest("wilcoxon", 25, 5, 0, 1e-5), Interval(0.85, 0.8, 0.9), "agrees"),
+        (PairedTest("wilcoxon", 25, 5, 0, 1e-5), Interval(0.998, 0.997, 0.999), "disagrees"),
+        (PairedTest("wilcoxon", 6, 4, 0, 0.6), Interval(0.9, 0.7, 1.1), "no difference"),
+        (PairedTest("wilcoxon", 2, 28, 0, 1e-6), Interval(1.2, 1.1, 1.3), "disagrees"),
+        (PairedTest("wilcoxon", 25, 5, 0, 1e-5), Interval(0.93, 0.9, 0.96), "no difference"),
+    ],
+    ids=["clearly-shorter", "significant-but-tiny", "unclear", "longer", "interval-spans-5-%"],
+)
+def test_a_clear_difference_needs_a_five_percent_effect(
+    test: PairedTest, ratio: Interval, expected: str
+) -> None:
+    assert clear_verdict(test, ratio) == expected
