@@ -10,6 +10,8 @@ run folders (docs/run-folders.md) with their trajectory plots.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,20 +48,29 @@ def _folder_summary(row: Row, folder: Path) -> dict[str, Any]:
     }
 
 
-def figure4(rows: Sequence[Row], out: Path) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Example:
+    """One figure's example pair: the rule, the map it picked, and the runs to fly there."""
+
+    figure: str
+    rule: str
+    seed: int
+    #: (name, configuration, run folder name) per run of the pair
+    runs: tuple[tuple[str, Config, str], ...]
+
+
+def figure4(rows: Sequence[Row]) -> Example:
     """Fig. 4: BT-OPP and OPP on the median map of the shipped mission at a = 1."""
     bt = select(rows, experiment="fig4", method="bt-opp")
     seed = median_seed(_steps_by_seed(bt))
-    runs: dict[str, Any] = {"rule": "median map by BT-OPP's capture step", "seed": seed}
+    runs = []
     for method in ("bt-opp", "opp"):
         (row,) = select(rows, experiment="fig4", method=method, seed=seed)
-        folder = out / f"fig4_{method}"
-        again = run_one(_config(row), keep_dir=str(folder))
-        runs[method] = _folder_summary(again, folder)
-    return runs
+        runs.append((method, _config(row), f"fig4_{method}"))
+    return Example("Fig. 4", "median map by BT-OPP's capture step", seed, tuple(runs))
 
 
-def figure6(rows: Sequence[Row], out: Path) -> dict[str, Any] | None:
+def figure6(rows: Sequence[Row]) -> Example | None:
     """Fig. 6: one tracker and a VTB-T team on the median map of the team's Fig. 7 runs."""
     fig7 = select(rows, experiment="fig7")
     ratio = (
@@ -72,13 +83,24 @@ def figure6(rows: Sequence[Row], out: Path) -> dict[str, Any] | None:
     if n == 1:
         return None
     seed = median_seed(_steps_by_seed(select(team, trackers=n)))
-    runs: dict[str, Any] = {
-        "rule": f"median map by the {n}-tracker VTB-T team's capture step, a = {ratio:g}",
-        "seed": seed,
-    }
+    runs = []
     for trackers in (1, n):
         (row,) = select(team, trackers=trackers, seed=seed)
-        folder = out / f"fig6_n{trackers}"
-        again = run_one(_config(row), keep_dir=str(folder))
-        runs[f"n{trackers}"] = _folder_summary(again, folder)
-    return runs
+        runs.append((f"n{trackers}", _config(row), f"fig6_n{trackers}"))
+    rule = f"median map by the {n}-tracker VTB-T team's capture step, a = {ratio:g}"
+    return Example("Fig. 6", rule, seed, tuple(runs))
+
+
+def fly_examples(examples: Sequence[Example], out: Path, workers: int) -> dict[str, Any]:
+    """Fly every example run again into its run folder under ``out``, on a process pool; the
+    summary of each figure's pair, by figure."""
+    import sitl_mock.plot  # noqa: F401  (imported once here, not in every forked worker)
+
+    jobs = [(ex, name, config, out / folder) for ex in examples for name, config, folder in ex.runs]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        done = list(pool.map(run_one, [j[2] for j in jobs], [str(j[3]) for j in jobs]))
+    summary: dict[str, Any] = {}
+    for (ex, name, _, folder), row in zip(jobs, done, strict=True):
+        entry = summary.setdefault(ex.figure, {"rule": ex.rule, "seed": ex.seed})
+        entry[name] = _folder_summary(row, folder)
+    return summary

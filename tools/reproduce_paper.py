@@ -44,7 +44,7 @@ from paper_details import (  # noqa: E402
     efficiency_table,
     fig7_table,
 )
-from paper_examples import figure4, figure6  # noqa: E402
+from paper_examples import figure4, figure6, fly_examples  # noqa: E402
 from paper_markdown import Table  # noqa: E402
 from paper_plots import heatmap_title, plot_budget, plot_fig5, plot_fig7  # noqa: E402
 from paper_sweep import CONFIG_KEYS, Config, build_mission, run_all, sweep_configs  # noqa: E402
@@ -183,8 +183,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_all(sweep_configs(args.quick), args.workers, args.quiet)
     sweep_s = time.perf_counter() - start
     write_csv(rows, out / "runs.csv")
-    examples = {"Fig. 4": figure4(rows, out), "Fig. 6": figure6(rows, out)}
+    # Plots first: the example runs' workers then fork with matplotlib already imported.
     plots = [*plot_fig5(rows, out), plot_fig7(rows, out), plot_budget(rows, out)]
+    picks = [ex for ex in (figure4(rows), figure6(rows)) if ex is not None]
+    examples = fly_examples(picks, out, args.workers)
     found = claims(rows)
     glance, table, differences, budget = (
         verdict_counts(found),
