@@ -1,11 +1,10 @@
-"""The paper's claims tested on the sweep's rows, and the tables that go beside them.
+"""The paper's claims (and the earlier doc's) tested on the sweep's rows.
 
-``claims(rows)`` returns one ``Claim`` per claim and stratum: the paper's claim (or one an
-earlier version of docs/paper-reproduction.md made), our figure with its 95 % interval, the
-test and its result, and the verdict by the stated rule (``paper_stats.verdict``). The other
-functions build the detail tables (catch rates, Fig. 7, beyond the paper, what makes a
-difference, the budget axis, efficiency). Each table is a ``Table`` the report renders as
-markdown and summary.json stores as lists.
+``claims(rows)`` returns one ``Claim`` per claim and stratum: the claim, our figure with its
+95 % interval, the test and its result, and the verdict by the stated rule
+(``paper_stats.verdict``, or ``ALWAYS_RULE``, ``NULL_RULE``, ``CLEAR_RULE`` here);
+``claims_table`` and ``verdict_counts`` turn them into ``paper_markdown.Table``s. The other
+tables are in ``paper_details``.
 """
 
 from __future__ import annotations
