@@ -94,9 +94,15 @@ def collision_check(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+#: Row fields runs.csv leaves out: the per-step path lengths (long), and the wall time (the one
+#: number that differs between two runs; the sweep's is in timings.json), so that the same code
+#: writes the same file.
+CSV_OMITS = ("cumulative_path", "wall_time_s")
+
+
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    """runs.csv: every row without the per-step path lengths."""
-    columns = [k for k in rows[0] if k != "cumulative_path"]
+    """runs.csv: every row without the fields in ``CSV_OMITS``."""
+    columns = [k for k in rows[0] if k not in CSV_OMITS]
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
