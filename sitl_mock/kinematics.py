@@ -2,9 +2,11 @@
 waypoints until it enters a blocked cell of the true map.
 
 A vehicle flies straight toward its first waypoint at up to its speed, then the next, and holds
-at the last one. Entering a blocked cell is a collision: the vehicle stops on the cell boundary
-and is marked crashed. The crossing is found by exact grid traversal, so a fast vehicle cannot
-tunnel through an obstacle between two ticks.
+at the last one. Without an acceleration limit it flies at its full speed from the first instant
+(the idealised grid move of the paper); with one, its speed along the same polyline changes as
+``sitl_mock.dynamics`` says. Entering a blocked cell is a collision: the vehicle stops on the
+cell boundary and is marked crashed. The crossing is found by exact grid traversal, so a fast
+vehicle cannot tunnel through an obstacle between two ticks.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import math
 from typing import TYPE_CHECKING
 
 from companion.core.grid import Grid
+from sitl_mock.dynamics import Flight, fly_accelerated
 from sitl_mock.tracks import EPS_CELLS, Track, at, index_at, length, velocity_at
 
 if TYPE_CHECKING:
@@ -45,11 +48,18 @@ def track_target(t: TargetTruth, dt_steps: float) -> tuple[Track, list[int], flo
     return track, legs, (total - budget) / total
 
 
-def track_vehicle(
+def track_vehicle(v: VehicleTruth, grid: Grid, dt_steps: float, tick_s: float = 1.0) -> Flight:
+    """A vehicle's flight over this advance: its breakpoints, how many waypoints it has reached
+    at each, and the fraction at which it crashes (None if it does not)."""
+    if v.accel_cells_per_step2 is not None:
+        return fly_accelerated(v, grid, dt_steps, tick_s, first_blocked)
+    track, reached, crash_s = _track_ideal(v, grid, dt_steps)
+    return Flight(track, reached, [], [], crash_s)
+
+
+def _track_ideal(
     v: VehicleTruth, grid: Grid, dt_steps: float
 ) -> tuple[Track, list[int], float | None]:
-    """A vehicle's breakpoints over this advance, how many waypoints it has reached at
-    each, and the fraction at which it crashes (None if it does not)."""
     track: Track = [(0.0, v.x, v.y)]
     reached = [0]
     total = v.speed_cells_per_step * dt_steps
@@ -79,21 +89,20 @@ def track_vehicle(
     return track, reached, None
 
 
-def fly(
-    v: VehicleTruth,
-    track: Track,
-    reached: list[int],
-    stop_s: float,
-    dt_steps: float,
-    crashed: bool,
-) -> Point:
+def fly(v: VehicleTruth, flight: Flight, stop_s: float, dt_steps: float, crashed: bool) -> Point:
     """Move a vehicle along its track to ``stop_s``; a crash stops it for good."""
+    track = flight.track
     x, y = at(track, stop_s)
     # Waypoints reached by stop_s are done; the last one stays (it is held).
-    done = reached[index_at(track, stop_s)]
+    k = index_at(track, stop_s)
+    done = flight.reached[k]
     del v.waypoints[: min(done, len(v.waypoints) - 1)]
     v.path_length_cells += length(track, stop_s)
-    v.vx_cells_per_step, v.vy_cells_per_step = velocity_at(track, stop_s, dt_steps)
+    if flight.speeds:
+        v.vx_cells_per_step, v.vy_cells_per_step = _velocity(flight, k, stop_s)
+        v.passed_last = flight.coasting and stop_s >= 1.0
+    else:
+        v.vx_cells_per_step, v.vy_cells_per_step = velocity_at(track, stop_s, dt_steps)
     v.x, v.y = x, y
     if crashed:
         v.vx_cells_per_step = v.vy_cells_per_step = 0.0
@@ -101,6 +110,19 @@ def fly(
         v.collisions += 1
         v.waypoints = []
     return (x, y)
+
+
+def _velocity(flight: Flight, k: int, stop_s: float) -> Point:
+    """The accelerated vehicle's velocity at ``stop_s``: its speed is linear in time within a
+    sub-step, its direction that of the piece being flown."""
+    track, speeds = flight.track, flight.speeds
+    if k + 1 < len(track) and track[k + 1][0] > track[k][0]:
+        f = (stop_s - track[k][0]) / (track[k + 1][0] - track[k][0])
+        speed = speeds[k] + (speeds[k + 1] - speeds[k]) * f
+        direction = flight.directions[k + 1]
+    else:
+        speed, direction = speeds[k], flight.directions[k]
+    return (speed * direction[0], speed * direction[1])
 
 
 def first_blocked(grid: Grid, x0: float, y0: float, x1: float, y1: float) -> float | None:

@@ -32,6 +32,7 @@ from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings
 from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.core.vtbt import VtAssignment
+from sitl_mock.dynamics import rendezvous_speed_cells
 from sitl_mock.run_folder import change_layers
 from sitl_mock.world import World
 
@@ -90,6 +91,7 @@ def run_lockstep(
     sensor_range = mission.pursuers.sensor_range_cells
     max_steps = mission.mission.max_steps
     changing = bool(world.changes)
+    meet = rendezvous_speed_cells(mission)
 
     recorder = RunRecorder(mission, sysids, mode="lockstep")
 
@@ -163,7 +165,7 @@ def run_lockstep(
             if decision.vt_assignment is not None:
                 next_assignment = decision.vt_assignment
             if decision.waypoints:
-                world.set_waypoints(s, list(decision.waypoints))
+                world.set_waypoints(s, list(decision.waypoints), end_speed_cells_per_step=meet)
             recorder.record_decision(s, planner=decision.planner, role=decision.role)
         assignment = next_assignment
         if record_ticks:

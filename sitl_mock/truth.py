@@ -89,6 +89,12 @@ class VehicleTruth:
         vx_cells_per_step, vy_cells_per_step: velocity at the end of the last advance.
         path_length_cells: distance flown so far.
         collisions: number of collisions (0 or 1: a crashed vehicle stays crashed).
+        accel_cells_per_step2: its acceleration limit; None = it changes speed at once (the
+            idealised grid move). With a limit it flies as ``sitl_mock.dynamics`` says.
+        end_speed_cells_per_step: the speed it keeps through its last waypoint (0 = it stops
+            there; > 0 = it passes it at that speed, then brakes along its course). With a
+            limit only.
+        passed_last: it passed its last waypoint with an end speed and is braking beyond it.
     """
 
     sysid: int
@@ -102,6 +108,9 @@ class VehicleTruth:
     vy_cells_per_step: float = 0.0
     path_length_cells: float = 0.0
     collisions: int = 0
+    accel_cells_per_step2: float | None = None
+    end_speed_cells_per_step: float = 0.0
+    passed_last: bool = False
 
     @property
     def cell(self) -> Cell:

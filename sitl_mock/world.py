@@ -36,6 +36,7 @@ from companion.core.mission import Mission
 from companion.core.mission_maps import MissionMaps, build_maps
 from companion.core.outcome import Outcome
 from companion.core.sensing import cast_rays
+from sitl_mock.dynamics import Flight, mission_acceleration_cells
 from sitl_mock.kinematics import fly, track_target, track_vehicle
 from sitl_mock.target_route import centre, target_route
 from sitl_mock.tracks import EPS_CELLS, Track, at, first_within, index_at, velocity_at
@@ -81,6 +82,7 @@ class World:
             route=target_route(mission, self.grid),
         )
         speed = mission.pursuers.speed_ratio * t.speed_cells_per_step
+        accel = mission_acceleration_cells(mission)
         self.changes: tuple[ObstacleChange, ...] = change_schedule(
             mission, self.maps.truth, self.maps.area_kinds, self.target.route
         )
@@ -95,7 +97,12 @@ class World:
         ):
             cx, cy = centre(cell)
             self.vehicles[sysid] = VehicleTruth(
-                sysid=sysid, x=cx, y=cy, speed_cells_per_step=speed, waypoints=[]
+                sysid=sysid,
+                x=cx,
+                y=cy,
+                speed_cells_per_step=speed,
+                waypoints=[],
+                accel_cells_per_step2=accel,
             )
         self._outcome: Literal[Outcome.CAUGHT, Outcome.ESCAPED] | None = None
 
@@ -103,10 +110,14 @@ class World:
 
     # -- commands -----------------------------------------------------------------------------
 
-    def set_waypoints(self, sysid: int, points: Sequence[Point]) -> None:
+    def set_waypoints(
+        self, sysid: int, points: Sequence[Point], *, end_speed_cells_per_step: float = 0.0
+    ) -> None:
         """Make a vehicle fly through ``points`` in order and hold at the last one.
 
-        An empty list makes it hold where it is.
+        An empty list makes it hold where it is. ``end_speed_cells_per_step`` > 0: an
+        accelerated vehicle flies on through the last point at that speed
+        (``sitl_mock.dynamics``).
 
         Raises:
             KeyError: unknown sysid.
@@ -124,6 +135,8 @@ class World:
                 )
             checked.append((x, y))
         vehicle.waypoints = checked
+        vehicle.end_speed_cells_per_step = max(0.0, end_speed_cells_per_step)
+        vehicle.passed_last = False
 
     # -- queries ------------------------------------------------------------------------------
 
@@ -213,14 +226,14 @@ class World:
         t0 = self.time_steps
         target_track, target_legs, escape_s = track_target(self.target, dt_steps)
         tracks: dict[int, Track] = {}
-        reached: dict[int, list[int]] = {}
+        flights: dict[int, Flight] = {}
         crash_s: dict[int, float] = {}
         for sysid, v in self.vehicles.items():
             if v.active and not v.crashed:
-                track, reached[sysid], crashed_at = track_vehicle(v, self.grid, dt_steps)
-                tracks[sysid] = track
-                if crashed_at is not None:
-                    crash_s[sysid] = crashed_at
+                flights[sysid] = flight = track_vehicle(v, self.grid, dt_steps, self.tick_s)
+                tracks[sysid] = flight.track
+                if flight.crash_s is not None:
+                    crash_s[sysid] = flight.crash_s
         # The earliest capture decides; ties go to the lowest sysid (dict order is sorted).
         capture: tuple[float, int] | None = None
         for sysid, track in tracks.items():
@@ -243,11 +256,11 @@ class World:
             )
 
         # Vehicles: move to where they are at end_s; a crash before end_s sticks.
-        for sysid, track in tracks.items():
+        for sysid in tracks:
             v = self.vehicles[sysid]
             stop_s = min(end_s, crash_s.get(sysid, math.inf))
             crashed = sysid in crash_s and crash_s[sysid] <= end_s
-            x, y = fly(v, track, reached[sysid], stop_s, dt_steps, crashed)
+            x, y = fly(v, flights[sysid], stop_s, dt_steps, crashed)
             if crashed:
                 event(crash_s[sysid], "collision", sysid, (x, y))
         for v in self.vehicles.values():
@@ -311,9 +324,10 @@ class World:
             if not v.active or v.crashed:
                 v.vx_cells_per_step = v.vy_cells_per_step = 0.0
                 continue
-            track, reached, crashed_at = track_vehicle(v, self.grid, dt_steps)
+            flight = track_vehicle(v, self.grid, dt_steps, self.tick_s)
+            crashed_at = flight.crash_s
             stop_s = 1.0 if crashed_at is None else crashed_at
-            x, y = fly(v, track, reached, stop_s, dt_steps, crashed_at is not None)
+            x, y = fly(v, flight, stop_s, dt_steps, crashed_at is not None)
             if crashed_at is not None:
                 events.append(WorldEvent(self.step_index, self.time_s, "collision", sysid, x, y))
         self.events.extend(events)

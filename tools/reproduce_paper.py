@@ -29,6 +29,8 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE_MISSION = ROOT / "mission_configs" / "three_areas.toml"
+#: The paper's trackers move a grid step per tick at full speed: no acceleration limit.
+PAPER_ACCELERATION = "unlimited"
 SPEED_RATIOS = (1.0, 1.25, 1.5, 1.75, 2.0)
 #: Initial tracker–target distances d: the trackers start at x = 2 and the target at x = 2 + d,
 #: always inside the open area (columns 0..39), as in the paper's set-up.
@@ -93,6 +95,7 @@ def build_mission(config: Config) -> Any:
             "vtbt": config.vtbt,
             "prediction": config.prediction,
             "assignment": config.assignment,
+            "acceleration_mps2": PAPER_ACCELERATION,
         },
     )
 
@@ -391,7 +394,11 @@ def figure4(out: Path) -> dict[str, Any]:
     results = {}
     for method in ("bt-opp", "opp"):
         mission = load_mission(BASE_MISSION).with_overrides(
-            pursuers={"method": method, "speed_ratio": 1.0}
+            pursuers={
+                "method": method,
+                "speed_ratio": 1.0,
+                "acceleration_mps2": PAPER_ACCELERATION,
+            }
         )
         run = run_lockstep(mission)
         folder = out / f"fig4_{method}"

@@ -150,6 +150,11 @@ class PursuersSection(FrozenModel):
     sensor_range_cells: Annotated[float, _float(hi=64.0, gt=0.0)] = 6.0
     prediction: StrictBool = False
     assignment: Literal["paper", "hungarian"] = "paper"
+    #: The trackers' horizontal acceleration limit (m/s²); None = the autopilot's default
+    #: (PX4's MPC_ACC_HOR, 3 m/s²); "unlimited" = full speed at once, the paper's grid move.
+    acceleration_mps2: Annotated[float, _float(hi=50.0, gt=0.0)] | Literal["unlimited"] | None = (
+        None
+    )
 
     def sysid_list(self) -> tuple[int, ...]:
         """The trackers' MAVLink system ids (default 2, 3, ...)."""

@@ -59,15 +59,32 @@ def test_both_methods_run_every_shipped_mission(path: Path, method: str) -> None
         assert result.final_distance_cells == 0.0
 
 
-def test_open_field_chase_at_twice_the_speed_is_caught_near_the_bound() -> None:
-    run = run_lockstep(parse_mission(OPEN_CHASE))
+@pytest.mark.parametrize(
+    ("acceleration", "slack_steps"),
+    [
+        # the paper's grid move: full speed at once, at most two steps over the bound
+        pytest.param("unlimited", 2, id="idealised"),
+        # PX4's 3 m/s²: about 1.7 steps to reach 10 m/s from rest, then the approach to a goal
+        # that trails the target by up to a cell costs the rest
+        pytest.param(None, 6, id="accelerated"),
+    ],
+)
+def test_open_field_chase_at_twice_the_speed_is_caught_near_the_bound(
+    acceleration: str | None, slack_steps: int
+) -> None:
+    mission = parse_mission(OPEN_CHASE)
+    if acceleration is not None:
+        mission = mission.with_overrides(pursuers={"acceleration_mps2": acceleration})
+    run = run_lockstep(mission)
     result = run.result
     assert result.outcome == "caught"
     assert result.clairvoyant_bound_steps is not None
     assert result.caught_step is not None
-    # Straight flight in the open: at most two steps of slack over the clairvoyant bound.
+    # Straight flight in the open: a few steps of slack over the clairvoyant bound.
     assert (
-        result.clairvoyant_bound_steps <= result.caught_step <= result.clairvoyant_bound_steps + 2
+        result.clairvoyant_bound_steps
+        <= result.caught_step
+        <= result.clairvoyant_bound_steps + slack_steps
     )
     assert result.uavs["2"].planner_ticks == {"straight": result.steps}
 

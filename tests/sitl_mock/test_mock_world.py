@@ -32,7 +32,10 @@ def mission(
     capture_radius: float = 1.0,
     detection: float | None = None,
     max_steps: int = 500,
+    acceleration: float | str = "unlimited",
 ) -> Mission:
+    """A test mission; its trackers change speed at once unless ``acceleration`` is a number
+    (the accelerated model has its own tests: ``test_dynamics.py``)."""
     starts = starts or [[2, 2]]
     target: dict[str, Any] = {
         "start": list(target_start),
@@ -57,6 +60,7 @@ def mission(
             "sysids": list(range(2, 2 + len(starts))),
             "starts": starts,
             "speed_ratio": speed_ratio,
+            "acceleration_mps2": acceleration,
         },
     }
     return parse_mission_dict(data, source="test")
