@@ -358,7 +358,7 @@ class VehicleEndpoint:
         now = self.clock.sim_s
         if command.position is not None:
             setpoint = to_setpoint(command.position, self.frame)
-            self.navigator.set_position(setpoint.cells)
+            self.navigator.set_position(setpoint.cells, command.velocity_ned)
             self.autopilot.note_setpoint(now, setpoint.altitude_m)
         else:
             assert command.velocity_ned is not None

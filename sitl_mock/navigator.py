@@ -6,7 +6,9 @@ velocity (so the vehicle flies at that velocity, bounded by its speed; ArduPilot
 velocity target arrived for ``GUID_TIMEOUT``), the hold point (where it stopped, or a
 DO_REPOSITION target), home, the current mission item (``sitl_mock.mission_flight``), the next
 point of an orbit, or the follow-target position. It also owns the commands that need the map:
-DO_REPOSITION, DO_ORBIT, MISSION_START and DO_SET_MISSION_CURRENT, and the FOLLOW_TARGET input.
+DO_REPOSITION, DO_ORBIT, MISSION_START, DO_SET_MISSION_CURRENT and DO_CHANGE_SPEED, and the
+FOLLOW_TARGET input. Each step it puts the autopilot's speed and acceleration limits
+(``sitl_mock.speed_limits``) on the world vehicle; a Hold brakes to its stopping point.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from dataclasses import dataclass
 
 from companion.core.geometry import GlobalPosition, GridFrame, Point
 from companion.mavlink_facts import (
+    MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_DO_ORBIT,
     MAV_CMD_DO_REPOSITION,
     MAV_CMD_DO_SET_MISSION_CURRENT,
@@ -29,10 +32,12 @@ from companion.mavlink_facts import (
     Flavour,
 )
 from sitl_mock.autopilot import Autopilot
+from sitl_mock.dynamics import stopping_point
 from sitl_mock.effects import CommandOutcome, Effect, StatusText
 from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour
+from sitl_mock.speed_limits import limits, max_speed_mps, seed_acceleration
 from sitl_mock.world import World
 
 #: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
@@ -45,6 +50,12 @@ HEADING_MIN_SPEED_MPS = 0.05
 #: A target moving slower than this keeps its last course.
 FOLLOW_MIN_SPEED_MPS = 0.1
 _DEG_E7 = 1e7
+#: A velocity setpoint is flown toward a point this far ahead (s), passed at its speed.
+VELOCITY_LOOKAHEAD_S = 1.0
+#: An orbit is flown toward the point this far ahead on the circle (s).
+ORBIT_LOOKAHEAD_S = 0.5
+#: Within this of its circle (m) a vehicle flies the orbit at the orbit's speed.
+ORBIT_JOIN_M = 2.0
 #: Keeps points strictly inside the map's half-open extent.
 _EDGE_CELLS = 1e-6
 
@@ -98,6 +109,12 @@ class Navigator:
         self.setpoint_cells: Point | None = None
         self.setpoint_seq = 0
         self.velocity_ned: tuple[float, float, float] | None = None
+        #: the horizontal speed of the last position setpoint's feed-forward, None without one
+        self.feed_forward_mps: float | None = None
+        #: the speed a DO_CHANGE_SPEED asked for (m/s), None = the flavour's default
+        self.commanded_speed_mps: float | None = None
+        self._unlimited = world.mission.pursuers.acceleration_mps2 == "unlimited"
+        seed_acceleration(autopilot, world.mission)
         self.hold_cells: Point | None = None
         self._hold_seq = 0
         self.orbit: Orbit | None = None
@@ -108,9 +125,17 @@ class Navigator:
 
     # -- inputs --------------------------------------------------------------------------------
 
-    def set_position(self, cells: Point) -> None:
+    def set_position(
+        self, cells: Point, feed_forward_ned: tuple[float, float, float] | None = None
+    ) -> None:
+        """A position setpoint, with the velocity feed-forward that came with it (if any)."""
         self.setpoint_cells = cells
         self.velocity_ned = None
+        self.feed_forward_mps = (
+            None
+            if feed_forward_ned is None
+            else math.hypot(feed_forward_ned[0], feed_forward_ned[1])
+        )
         self.setpoint_seq += 1
 
     def set_velocity(self, velocity_ned: tuple[float, float, float]) -> None:
@@ -150,14 +175,44 @@ class Navigator:
         return p[4] / scale, p[5] / scale
 
     def _max_speed_mps(self) -> float:
-        v = self._world.vehicles[self._sysid]
-        speed = v.speed_cells_per_step * self._frame.cell_m / self._world.tick_s
-        limit = (
-            self._ap.params["MPC_XY_VEL_MAX"]
-            if self._ap.flavour is Flavour.PX4
-            else self._ap.params["WPNAV_SPEED"] / 100.0
+        return max_speed_mps(self._ap.flavour, self._ap.params)
+
+    def _apply_limits(self, behaviour: Behaviour | None, velocity_mps: float | None) -> float:
+        """Put the autopilot's speed and acceleration limits on the world vehicle; returns the
+        end speed (cells per step) its waypoints are to be passed at."""
+        feed_forward = velocity_mps
+        passing: float | None = None
+        if behaviour is Behaviour.SETPOINT and velocity_mps is None:
+            feed_forward = self.feed_forward_mps
+        elif behaviour is not Behaviour.SETPOINT:
+            feed_forward = None
+        if behaviour is Behaviour.ORBIT and self.orbit is not None:
+            o, v = self.orbit, self._world.vehicles[self._sysid]
+            off_circle = abs(math.hypot(v.x - o.centre[0], v.y - o.centre[1]) - o.radius_cells)
+            if off_circle * self._frame.cell_m <= ORBIT_JOIN_M:
+                feed_forward = o.speed_mps  # on the circle: its speed
+            else:
+                passing = o.speed_mps  # on the way to it: the cruise speed
+        elif behaviour is Behaviour.FOLLOW and self.follow is not None:
+            passing = math.hypot(*self.follow.velocity_ne_mps)
+        found = limits(
+            self._ap.flavour,
+            self._ap.params,
+            behaviour or Behaviour.HOLD,
+            commanded_mps=self.commanded_speed_mps,
+            feed_forward_mps=feed_forward,
+            unlimited=self._unlimited,
+            pass_mps=passing,
         )
-        return max(0.0, min(speed, limit))
+        cells_per_mps = self._world.tick_s / self._frame.cell_m
+        v = self._world.vehicles[self._sysid]
+        v.speed_cells_per_step = found.speed_mps * cells_per_mps
+        v.accel_cells_per_step2 = (
+            None
+            if found.acceleration_mps2 is None
+            else found.acceleration_mps2 * self._world.tick_s * cells_per_mps
+        )
+        return found.end_speed_mps * cells_per_mps
 
     # -- commands ------------------------------------------------------------------------------
 
@@ -226,8 +281,31 @@ class Navigator:
             return CommandOutcome(MAV_RESULT_FAILED)
         return CommandOutcome(MAV_RESULT_ACCEPTED)
 
+    def change_speed(self, p: tuple[float, ...], frame: int | None) -> CommandOutcome:
+        """MAV_CMD_DO_CHANGE_SPEED: p1 speed type (0 air, 1 ground: the same for a copter),
+        p2 the speed in m/s (-1: no change, -2 or 0 on PX4: back to the default)."""
+        kind, speed = p[0], p[1]
+        if not (math.isfinite(kind) and int(kind) in (0, 1)) or not math.isfinite(speed):
+            return CommandOutcome(MAV_RESULT_DENIED)
+        ap = self._ap
+        if ap.flavour is Flavour.ARDUPILOT and ap.mode.behaviour not in (
+            Behaviour.SETPOINT,
+            Behaviour.MISSION,
+        ):
+            return CommandOutcome(MAV_RESULT_FAILED)  # ArduCopter: only GUIDED and AUTO
+        if speed == -1:
+            return CommandOutcome(MAV_RESULT_ACCEPTED)
+        if speed <= 0:
+            if ap.flavour is Flavour.ARDUPILOT:
+                return CommandOutcome(MAV_RESULT_FAILED)
+            self.commanded_speed_mps = None
+        else:
+            self.commanded_speed_mps = min(speed, self._max_speed_mps())
+        return CommandOutcome(MAV_RESULT_ACCEPTED)
+
     def rules(self) -> dict[int, Callable[[tuple[float, ...], int | None], CommandOutcome]]:
         return {
+            MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
             MAV_CMD_DO_REPOSITION: self.reposition,
             MAV_CMD_DO_ORBIT: self.do_orbit,
             MAV_CMD_MISSION_START: self.mission_start,
@@ -264,6 +342,7 @@ class Navigator:
         behaviour = ap.horizontal
         vehicle.active = behaviour is not None and not vehicle.crashed
         here = (vehicle.x, vehicle.y)
+        velocity_mps: float | None = None
         points: list[Point] | None = None
         key: tuple[object, ...]
         if behaviour is Behaviour.SETPOINT and self.velocity_ned is not None:
@@ -279,14 +358,20 @@ class Navigator:
             cap = self._max_speed_mps()
             if speed > cap > 0:
                 vn, ve = vn * cap / speed, ve * cap / speed
-            step = dt / self._frame.cell_m
-            points = [self._clamp((here[0] + ve * step, here[1] + vn * step))]
+            velocity_mps = math.hypot(vn, ve)
+            # a point a second ahead, passed at the commanded speed: the velocity is flown
+            step = max(dt, VELOCITY_LOOKAHEAD_S) / self._frame.cell_m
+            ahead = (here[0] + ve * step, here[1] + vn * step)
+            if velocity_mps <= HEADING_MIN_SPEED_MPS:
+                ahead = stopping_point(vehicle)
+            points = [self._clamp(ahead)]
             key = ("velocity", points[0])
         elif behaviour is Behaviour.ORBIT and self.orbit is not None:
             o = self.orbit
             angle = math.atan2(here[1] - o.centre[1], here[0] - o.centre[0])
             omega = o.speed_mps / (o.radius_cells * self._frame.cell_m)
-            angle += -omega * dt if o.clockwise else omega * dt
+            ahead = max(dt, ORBIT_LOOKAHEAD_S)
+            angle += -omega * ahead if o.clockwise else omega * ahead
             target = (
                 o.centre[0] + o.radius_cells * math.cos(angle),
                 o.centre[1] + o.radius_cells * math.sin(angle),
@@ -304,20 +389,22 @@ class Navigator:
             key = (behaviour, self.setpoint_seq if behaviour is Behaviour.SETPOINT else 0)
             if behaviour is Behaviour.HOLD:
                 key = (behaviour, self._hold_seq)
+        end_speed = self._apply_limits(behaviour, velocity_mps)
         if key == self._applied:
             return
         self._applied = key
+        world, sysid = self._world, self._sysid
         if points is not None:
-            self._world.set_waypoints(self._sysid, points)
+            world.set_waypoints(sysid, points, end_speed_cells_per_step=end_speed)
         elif behaviour is Behaviour.SETPOINT and self.setpoint_cells is not None:
-            self._world.set_waypoints(self._sysid, [self.setpoint_cells])
+            world.set_waypoints(sysid, [self.setpoint_cells], end_speed_cells_per_step=end_speed)
         elif behaviour is Behaviour.RTL:
-            self._world.set_waypoints(self._sysid, [self.home_cells])
+            world.set_waypoints(sysid, [self.home_cells])
         elif behaviour is Behaviour.HOLD and self.hold_cells is not None:
-            self._world.set_waypoints(self._sysid, [self.hold_cells])
+            world.set_waypoints(sysid, [self.hold_cells])
         else:
-            # Hold (and on the ground): stay exactly where it is now.
-            self._world.set_waypoints(self._sysid, [here])
+            # Hold (and on the ground): brake to a stop and stay there.
+            world.set_waypoints(sysid, [self._clamp(stopping_point(vehicle))])
         if behaviour is not Behaviour.HOLD:
             self.hold_cells = None
 

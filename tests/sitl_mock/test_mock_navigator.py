@@ -232,14 +232,15 @@ def test_velocity_setpoints_move_at_the_velocity_bounded_by_the_speed(rig: Rig) 
         rig.nav.set_velocity((2.0, 0.0, 0.0))
         rig.ap.note_setpoint(rig.now_s, None, climb_mps=0.0)
         rig.run(DT_S)
-    assert (rig.cells[1] - start[1]) * CELL_M == pytest.approx(2.0, abs=0.05)
-    speed_mps = rig.world.vehicles[SYSID].speed_cells_per_step * CELL_M
-    before = rig.cells
-    for _ in range(50):  # far faster than the vehicle: it flies at its speed
+    # from rest at MPC_ACC_HOR (3 m/s²): 2 m in 1 s less the 2²/(2·3) m lost accelerating
+    assert (rig.cells[1] - start[1]) * CELL_M == pytest.approx(2.0 - 4.0 / 6.0, abs=0.05)
+    for _ in range(250):  # far faster than the vehicle: it flies at MPC_XY_VEL_MAX
         rig.nav.set_velocity((0.0, 100.0, 0.0))
         rig.ap.note_setpoint(rig.now_s, None, climb_mps=0.0)
         rig.run(DT_S)
-    assert (rig.cells[0] - before[0]) * CELL_M == pytest.approx(speed_mps, rel=0.05)
+    v = rig.world.vehicles[SYSID]
+    velocity_mps = (v.vx_cells_per_step * CELL_M, v.vy_cells_per_step * CELL_M)
+    assert velocity_mps == pytest.approx((rig.ap.params["MPC_XY_VEL_MAX"], 0.0), abs=0.05)
 
 
 def test_follow_target_keeps_the_distance_in_front_of_the_target_course(rig: Rig) -> None:

@@ -1,0 +1,117 @@
+"""How fast and how hard a mock vehicle may fly horizontally, from its flavour's parameters.
+
+PX4 (multicopter position control; defaults as PX4's parameter reference gives them)
+    * ``MPC_XY_VEL_MAX`` (12 m/s): the limit in every mode; OFFBOARD position setpoints fly at it.
+    * ``MPC_XY_CRUISE`` (5 m/s): the speed of the auto modes (Hold's reposition, Return, Mission),
+      or the speed of a ``MAV_CMD_DO_CHANGE_SPEED``, which PX4 applies there.
+    * ``MPC_ACC_HOR`` (3 m/s²): the acceleration limit of the auto modes' trajectories. The mock
+      uses it in OFFBOARD too, where PX4 itself is limited only by its tilt limit.
+ArduPilot (copter; centimetre units as ArduPilot spells them)
+    * ``WPNAV_SPEED`` (1000 cm/s) in GUIDED, AUTO and RTL, unless a ``DO_CHANGE_SPEED`` set another
+      speed (ArduCopter honours it in GUIDED and AUTO).
+    * ``WPNAV_ACCEL`` (250 cm/s/s).
+Both
+    * A position setpoint with a velocity feed-forward flies at the feed-forward's speed (within
+      the limit) and passes its point at that speed: the companion's moving "carrot".
+    * A mission's ``pursuers.acceleration_mps2 = "unlimited"`` makes the mock's vehicles change
+      speed at once, like the lockstep's idealised grid move.
+
+PURE: parameters in, limits out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from companion.mavlink_facts import Flavour
+from sitl_mock.modes import Behaviour
+from sitl_mock.params import SPECS
+
+if TYPE_CHECKING:
+    from companion.core.mission import Mission
+    from sitl_mock.autopilot import Autopilot
+
+#: PARAM name of each flavour's acceleration limit and its scale to m/s².
+ACCELERATION_PARAM = {Flavour.PX4: ("MPC_ACC_HOR", 1.0), Flavour.ARDUPILOT: ("WPNAV_ACCEL", 0.01)}
+#: The slowest horizontal acceleration the parameters can set (m/s²).
+MIN_ACCELERATION_MPS2 = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class Limits:
+    """A vehicle's horizontal limits right now.
+
+    Attributes:
+        speed_mps: the speed it flies at (and never above).
+        acceleration_mps2: its acceleration limit; None = unlimited (the idealised model).
+        end_speed_mps: the speed it keeps through its setpoint (a feed-forward), 0 = stop there.
+    """
+
+    speed_mps: float
+    acceleration_mps2: float | None
+    end_speed_mps: float = 0.0
+
+
+def max_speed_mps(flavour: Flavour, params: dict[str, float]) -> float:
+    """The flavour's horizontal speed limit."""
+    if flavour is Flavour.PX4:
+        return max(0.0, params["MPC_XY_VEL_MAX"])
+    return max(0.0, params["WPNAV_SPEED"] / 100.0)
+
+
+def acceleration_mps2(flavour: Flavour, params: dict[str, float]) -> float:
+    """The flavour's horizontal acceleration limit."""
+    name, scale = ACCELERATION_PARAM[flavour]
+    return max(MIN_ACCELERATION_MPS2, params[name] * scale)
+
+
+def cruise_speed_mps(
+    flavour: Flavour, params: dict[str, float], behaviour: Behaviour, commanded_mps: float | None
+) -> float:
+    """The speed a flavour flies in ``behaviour`` without a feed-forward (module docstring)."""
+    limit = max_speed_mps(flavour, params)
+    if flavour is Flavour.PX4:
+        if behaviour in (Behaviour.SETPOINT, Behaviour.FOLLOW, Behaviour.ORBIT):
+            return limit
+        speed = commanded_mps if commanded_mps is not None else params["MPC_XY_CRUISE"]
+        return min(limit, max(0.0, speed))
+    if commanded_mps is not None and behaviour in (Behaviour.SETPOINT, Behaviour.MISSION):
+        return min(limit, commanded_mps) if commanded_mps > 0 else limit
+    return limit
+
+
+def limits(
+    flavour: Flavour,
+    params: dict[str, float],
+    behaviour: Behaviour,
+    *,
+    commanded_mps: float | None,
+    feed_forward_mps: float | None,
+    unlimited: bool,
+    pass_mps: float | None = None,
+) -> Limits:
+    """The limits of a vehicle in ``behaviour`` (module docstring); ``pass_mps``: the speed at
+    which a moving point (an orbit's, a followed target's) is passed, without capping the
+    approach."""
+    speed = cruise_speed_mps(flavour, params, behaviour, commanded_mps)
+    end = 0.0
+    if feed_forward_mps is not None and math.isfinite(feed_forward_mps):
+        speed = end = min(speed, max(0.0, feed_forward_mps))
+    elif pass_mps is not None and math.isfinite(pass_mps):
+        end = min(speed, max(0.0, pass_mps))
+    accel = None if unlimited else acceleration_mps2(flavour, params)
+    return Limits(speed, accel, end)
+
+
+def seed_acceleration(autopilot: Autopilot, mission: Mission) -> None:
+    """A mission's ``pursuers.acceleration_mps2`` becomes the autopilot's acceleration parameter,
+    unless that was set otherwise (``--param``): live and lockstep then fly the same limit."""
+    value = mission.pursuers.acceleration_mps2
+    if value is None or value == "unlimited":
+        return
+    name, scale = ACCELERATION_PARAM[autopilot.flavour]
+    default = SPECS[autopilot.flavour][name].default
+    if autopilot.params[name] == default:
+        autopilot.set_param(name, float(value) / scale)
