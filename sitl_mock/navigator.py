@@ -370,8 +370,8 @@ class Navigator:
             o = self.orbit
             angle = math.atan2(here[1] - o.centre[1], here[0] - o.centre[0])
             omega = o.speed_mps / (o.radius_cells * self._frame.cell_m)
-            ahead = max(dt, ORBIT_LOOKAHEAD_S)
-            angle += -omega * ahead if o.clockwise else omega * ahead
+            lead_s = max(dt, ORBIT_LOOKAHEAD_S)
+            angle += -omega * lead_s if o.clockwise else omega * lead_s
             target = (
                 o.centre[0] + o.radius_cells * math.cos(angle),
                 o.centre[1] + o.radius_cells * math.sin(angle),
