@@ -13,15 +13,15 @@ PX4
     * Offboard is available as soon as a setpoint has arrived and stays available until none
       arrived for ``COM_OF_LOSS_T`` (commander's hysteresis runs only from available to lost):
       DO_SET_MODE OFFBOARD and arming in OFFBOARD need it.
-    * Leaves OFFBOARD when no setpoint arrived for ``COM_OF_LOSS_T``: for RTL if
-      ``COM_OBL_RC_ACT`` is 3, Land if 4, otherwise Hold (the manual fallbacks need an RC the
-      mock does not have).
-    * With ``NAV_DLL_ACT`` 1/2/3, no datagram for ``COM_DL_LOSS_T`` in the air means Hold/RTL/Land.
+    * Leaves OFFBOARD when no setpoint arrived for ``COM_OF_LOSS_T``, and without a ground
+      station's heartbeat for ``COM_DL_LOSS_T`` acts on ``NAV_DLL_ACT``: the rules and the
+      parameters are in ``sitl_mock.link_loss``.
     * Disarms ``COM_DISARM_PRFLT`` seconds after arming if it has not taken off.
     * A NAV_TAKEOFF climb ends in AUTO.LOITER (landed_state 3 → 2). Armed in OFFBOARD on the
       ground with a setpoint above ground, it climbs straight to the setpoint.
 ArduPilot (copter)
-    * GUIDED position targets persist: no stream is needed, no offboard-loss failsafe.
+    * GUIDED position targets persist: no stream is needed, no offboard-loss failsafe; the GCS
+      failsafe (``FS_GCS_ENABLE``) is in ``sitl_mock.link_loss``.
     * Disarms ``DISARM_DELAY`` seconds after arming without a takeoff.
 Both
     * A landing descends in place, then lands and disarms.
@@ -54,20 +54,16 @@ from sitl_mock.effects import (
     StatusText,
     VehicleDown,
 )
+from sitl_mock.link_loss import data_link_loss, note_heartbeat, offboard_loss
 from sitl_mock.modes import (
     BOOT_MODE,
-    LAND_MODE,
     MODES,
     PX4_HOLD,
-    RTL_MODE,
     Behaviour,
     ModeSpec,
 )
 from sitl_mock.params import DISARM_DELAY_PARAM, initial_params
 
-#: COM_OBL_RC_ACT and NAV_DLL_ACT values the mock acts on (others mean Hold).
-OBL_RTL, OBL_LAND = 3, 4
-DLL_HOLD, DLL_RTL, DLL_LAND = 1, 2, 3
 #: Altitudes within this of their target count as reached.
 ALTITUDE_TOLERANCE_M = 0.01
 #: Climbing through this height ends a PX4 offboard takeoff (landed_state 3 → 2).
@@ -97,6 +93,7 @@ class Autopilot:
         params: dict[str, float] | None = None,
         now_s: float = 0.0,
         home_alt_amsl_m: float = 0.0,
+        sysid: int | None = None,
     ) -> None:
         self.flavour = Flavour(flavour)
         self.home_alt_amsl_m = home_alt_amsl_m
@@ -105,6 +102,13 @@ class Autopilot:
         self.modes_by_name: dict[str, ModeSpec] = {m.name: m for m in table}
         self.mode = self.modes_by_name[BOOT_MODE[self.flavour]]
         self.params: dict[str, float] = initial_params(self.flavour, params)
+        if (
+            self.flavour is Flavour.ARDUPILOT
+            and sysid is not None
+            and "SYSID_MYGCS" not in (params or {})
+        ):
+            # the companion shares the vehicle's sysid: it is the GCS the failsafe listens to
+            self.params["SYSID_MYGCS"] = float(sysid)
         self.armed = False
         self.armed_at_s = 0.0
         self.landed_state = LandedState.ON_GROUND
@@ -115,7 +119,13 @@ class Autopilot:
         self.last_setpoint_s: float | None = None
         #: climb rate commanded by a velocity setpoint (None: the setpoint is a position)
         self.climb_command_mps: float | None = None
+        #: the last ground-station HEARTBEAT (PX4: boot counts as one, so the timer runs)
         self.last_link_s = now_s
+        #: ArduPilot: the last HEARTBEAT from SYSID_MYGCS (None: never heard, no failsafe)
+        self.last_gcs_heartbeat_s: float | None = None
+        self.gcs_failsafe_active = False
+        #: PX4: when the Hold before an offboard-loss Return or Land began
+        self.offboard_loss_hold_s: float | None = None
         self.gps_failed = False
         #: a mission is stored (PX4 refuses AUTO.MISSION without one); kept by the navigator
         self.mission_ready = False
@@ -202,9 +212,10 @@ class Autopilot:
         ):
             self.altitude_target_m = self.setpoint_altitude_m
 
-    def note_link(self, now_s: float) -> None:
-        """A datagram arrived from the ground (the data link is alive)."""
-        self.last_link_s = now_s
+    def note_heartbeat(self, now_s: float, src_sysid: int, mav_type: int) -> None:
+        """A HEARTBEAT arrived from ``src_sysid``; a ground station's keeps the data link alive
+        (``sitl_mock.link_loss``)."""
+        note_heartbeat(self, now_s, src_sysid, mav_type)
 
     def set_altitude_goal(self, altitude_m: float) -> None:
         """Climb or descend to ``altitude_m`` above home (in the air, outside take-off/landing)."""
@@ -317,32 +328,9 @@ class Autopilot:
             self._rtl_landing = False
             effects.append(StatusText(MAV_SEVERITY_INFO, "Landing complete"))
             effects += self.disarm("landed")
-        # Offboard loss (PX4 only: ArduPilot's GUIDED position targets persist).
-        if (
-            self.flavour is Flavour.PX4
-            and self.mode.behaviour is Behaviour.SETPOINT
-            and (
-                self.last_setpoint_s is None
-                or now_s - self.last_setpoint_s > self.params["COM_OF_LOSS_T"]
-            )
-        ):
-            action = int(self.params["COM_OBL_RC_ACT"])
-            fallback = {OBL_RTL: RTL_MODE[self.flavour], OBL_LAND: LAND_MODE[self.flavour]}
-            effects += self._failsafe("offboard signal lost", fallback.get(action, PX4_HOLD))
-        # Data link loss (PX4's NAV_DLL_ACT; 0 = disabled).
-        dll = int(self.params.get("NAV_DLL_ACT", 0))
-        if (
-            dll in (DLL_HOLD, DLL_RTL, DLL_LAND)
-            and self.in_air
-            and now_s - self.last_link_s > self.params["COM_DL_LOSS_T"]
-        ):
-            target = {DLL_HOLD: PX4_HOLD, DLL_RTL: RTL_MODE[self.flavour]}.get(
-                dll, LAND_MODE[self.flavour]
-            )
-            if self.mode.name != target and not (
-                self.mode.behaviour is Behaviour.LAND or self._rtl_landing
-            ):
-                effects += self._failsafe("data link lost", target)
+        # The companion or the ground station gone silent (sitl_mock.link_loss).
+        effects += offboard_loss(self, now_s)
+        effects += data_link_loss(self, now_s)
         # Pre-flight auto-disarm.
         delay = self.params[DISARM_DELAY_PARAM[self.flavour]]
         if (
@@ -357,7 +345,8 @@ class Autopilot:
             effects += self.disarm("preflight timeout")
         return effects
 
-    def _failsafe(self, what: str, mode_name: str) -> list[Effect]:
+    def failsafe(self, what: str, mode_name: str) -> list[Effect]:
+        """Switch to ``mode_name`` as a failsafe, saying why."""
         mode = self.modes_by_name[mode_name]
         shown = "Hold" if mode_name == PX4_HOLD else mode_name
         effects: list[Effect] = [

@@ -127,6 +127,7 @@ class VehicleEndpoint:
             params=autopilot_params,
             now_s=clock.sim_s,
             home_alt_amsl_m=self.frame.origin.alt_m,  # home is on the ground at the origin
+            sysid=sysid,
         )
         self.stats = EndpointStats()
         configured: list[Address] = []
@@ -313,10 +314,11 @@ class VehicleEndpoint:
             return
         self.stats.parsed += 1
         self.link.learn(addr)
-        self.autopilot.note_link(self.clock.sim_s)
         for msg in messages:
             self.stats.messages += 1
             name = msg.get_type()
+            if name == "HEARTBEAT":
+                self.autopilot.note_heartbeat(self.clock.sim_s, msg.get_srcSystem(), msg.type)
             self.stats.received_by_type[name] += 1
             handler = self._handlers.get(name)
             if handler is None:

@@ -6,9 +6,13 @@ with a STATUSTEXT and no PARAM_VALUE (PX4's ``mavlink_parameters.cpp``). ArduPil
 INT16, INT32 and REAL32 parameters, carries every value as a float number (C-cast encoding) and
 takes a PARAM_SET of any type, converting it.
 
-Defaults are PX4's and ArduCopter's where the mock does not depend on them; the vertical rates,
-``MIS_TAKEOFF_ALT`` and the offboard-loss and disarm timers keep the mock's own defaults, which
-the companion's live tests are timed against.
+Defaults are PX4's and ArduCopter's where the mock does not depend on them; the vertical rates
+and ``MIS_TAKEOFF_ALT`` keep the mock's own defaults, which the companion's live tests are timed
+against. The horizontal limits are the firmware's (PX4 ``MPC_XY_VEL_MAX`` 12 m/s,
+``MPC_XY_CRUISE`` 5 m/s, ``MPC_ACC_HOR`` 3 m/s²; ArduCopter ``WPNAV_SPEED`` 1000 cm/s,
+``WPNAV_ACCEL`` 250 cm/s/s: ``sitl_mock.speed_limits``). The companion-loss failsafes are set as a
+deployment sets them, not as the firmware ships (PX4 ``COM_OBL_RC_ACT`` 4 = Land, PX4's is 0;
+ArduCopter ``FS_GCS_ENABLE`` 5 = Land, ArduCopter's is 0): ``sitl_mock.link_loss`` says why.
 """
 
 from __future__ import annotations
@@ -56,8 +60,9 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_XY_CRUISE", 5.0),
     ParamSpec("MPC_ACC_HOR", 3.0),
     ParamSpec("NAV_ACC_RAD", 10.0),
-    # what the vehicle does after losing offboard / the data link (see sitl_mock.failsafe)
-    _int32("COM_OBL_RC_ACT", 0),
+    # what the vehicle does after losing offboard / the data link (sitl_mock.link_loss)
+    _int32("COM_OBL_RC_ACT", 4),
+    ParamSpec("COM_FAIL_ACT_T", 5.0),
     _int32("NAV_DLL_ACT", 0),
     _int32("COM_DL_LOSS_T", 10),
     ParamSpec("FLW_TGT_HT", 8.0),
@@ -75,6 +80,10 @@ ARDUPILOT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("WPNAV_SPEED", 1000.0),
     ParamSpec("WPNAV_ACCEL", 250.0),  # cm/s/s
     ParamSpec("WPNAV_RADIUS", 200.0),  # cm
+    # the GCS failsafe (sitl_mock.link_loss); SYSID_MYGCS is the vehicle's own sysid in the mock
+    ParamSpec("FS_GCS_ENABLE", 5.0, MAV_PARAM_TYPE_INT8),
+    ParamSpec("FS_GCS_TIMEOUT", 5.0),
+    ParamSpec("SYSID_MYGCS", 255.0, MAV_PARAM_TYPE_INT16),
     ParamSpec("FOLL_ENABLE", 0.0, MAV_PARAM_TYPE_INT8),
     ParamSpec("FOLL_SYSID", 0.0, MAV_PARAM_TYPE_INT16),
     ParamSpec("FOLL_DIST_MAX", 100.0),
