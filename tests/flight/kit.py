@@ -29,6 +29,7 @@ from companion.app import Companion, CompanionSettings
 from companion.core.mission import Mission
 from companion.core.mission_loader import load_mission
 from companion.flight.flight_log import FlightLog
+from companion.mavlink_facts import Flavour
 from sitl_mock.framing import Address, EndpointStats
 from sitl_mock.serve import COMPANION_BASE_PORT, ServeConfig, Server
 
@@ -110,6 +111,7 @@ class InProcessFleet:
     speed: float = 1.0
     link_loss_timeout_s: float = 10.0
     sysids: tuple[int, ...] | None = None
+    flavour: Flavour = Flavour.PX4
     hub: PartitionHub = field(default_factory=PartitionHub)
     radios: dict[int, Radio] = field(default_factory=dict)
     buses: dict[int, MemoryBus] = field(default_factory=dict)
@@ -192,7 +194,11 @@ class InProcessFleet:
         # The world keeps its vehicles flying after the chase ends until every companion has
         # landed (then ``stop``): a companion needs a few ticks to see that the target is gone.
         config = ServeConfig(
-            self.mission_path, speed=self.speed, out_dir=self.out / "mock", grace_s=60.0
+            self.mission_path,
+            speed=self.speed,
+            flavour=self.flavour,
+            out_dir=self.out / "mock",
+            grace_s=60.0,
         )
         server = Server(config, install_signal_handlers=False, link_factory=self._vehicle_link)
         self.server = server
