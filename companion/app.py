@@ -29,6 +29,7 @@ from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.mission import Mission
 from companion.core.mission_maps import build_maps
 from companion.core.outcome import Outcome
+from companion.core.pace import Pace
 from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError
 from companion.flight.failsafe import FailsafeMonitor
@@ -234,7 +235,9 @@ class Companion:
 
     async def _with_bus(self, link: MavlinkLink, bus: PeerBusBase) -> None:
         s, clock = self.settings, self.clock
-        follower = WaypointFollower(self.mission.frame(), self.mission.map.altitude_m)
+        follower = WaypointFollower(
+            self.mission.frame(), self.mission.map.altitude_m, pace=Pace.of_mission(self.mission)
+        )
         async with SetpointStreamer(link, follower, speed=s.speed) as streamer:
             sequencer = Sequencer(
                 link, streamer, clock, s.speed, self.mission.map.altitude_m, self._say

@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from companion.core.pace import mission_acceleration_mps2
 from sitl_mock.tracks import EPS_CELLS, Track
 
 if TYPE_CHECKING:
@@ -37,10 +38,6 @@ if TYPE_CHECKING:
 
 #: The longest sub-step of constant acceleration, in simulated seconds.
 SUB_STEP_S = 0.05
-#: ``pursuers.acceleration_mps2`` when the mission leaves it out: PX4's ``MPC_ACC_HOR``
-#: default, the mock's default flavour (docs/architecture.md §4.4).
-DEFAULT_ACCELERATION_MPS2 = 3.0
-
 #: ``sitl_mock.kinematics.first_blocked``: where a segment first enters a blocked cell.
 BlockedTest = Callable[["Grid", float, float, float, float], float | None]
 
@@ -69,14 +66,6 @@ class Flight:
 def to_cells_per_step2(accel_mps2: float, cell_m: float, tick_s: float) -> float:
     """An acceleration in m/s² in the world's units (cells per step²)."""
     return accel_mps2 * tick_s * tick_s / cell_m
-
-
-def mission_acceleration_mps2(mission: Mission) -> float | None:
-    """The trackers' acceleration limit the mission asks for; None = ``"unlimited"``."""
-    value = mission.pursuers.acceleration_mps2
-    if value == "unlimited":
-        return None
-    return DEFAULT_ACCELERATION_MPS2 if value is None else float(value)
 
 
 def mission_acceleration_cells(mission: Mission) -> float | None:

@@ -5,8 +5,9 @@ PX4
       says what follows: 0 Position, 1 Altitude, 2 Stabilized (manual modes: the mock has no RC,
       so these fall back to Hold, where a real PX4 without RC stays too), 3 Return, 4 Land,
       5 Hold, 6 Terminate, 7 Disarm (both bring a vehicle in the air down: a crash). Return and
-      Land come after ``COM_FAIL_ACT_T`` (5 s) in Hold, PX4's delay "for the user to realize":
-      a companion that was only starved has that long to take OFFBOARD back.
+      Land come after ``COM_FAIL_ACT_T`` (5 s) in Hold, PX4's delay "for the user to realize";
+      setpoints flowing again within it clear the failsafe, so a companion that was only
+      starved (a radio outage, a stalled process) takes OFFBOARD back as before.
     * **Data link loss**: no HEARTBEAT from a ground station (``MAV_TYPE_GCS``) for
       ``COM_DL_LOSS_T`` (10 s) in the air; ``NAV_DLL_ACT`` 0 disabled (PX4's default), 1 Hold,
       2 Return, 3 Land, 5 Terminate, 6 Disarm. The companion's heartbeat is an onboard
@@ -74,8 +75,10 @@ def offboard_loss(ap: Autopilot, now_s: float) -> list[Effect]:
     started = ap.offboard_loss_hold_s
     if started is None:
         return []
-    if ap.mode.name != PX4_HOLD or not ap.in_air:
-        ap.offboard_loss_hold_s = None  # someone changed the mode, or it is down
+    if ap.mode.name != PX4_HOLD or not ap.in_air or ap.stream_ok(now_s):
+        # someone changed the mode, it is down, or the setpoints are back: PX4 clears the
+        # failsafe once its condition clears
+        ap.offboard_loss_hold_s = None
         return []
     if now_s - started < ap.params["COM_FAIL_ACT_T"]:
         return []

@@ -350,8 +350,11 @@ class MavlinkLink(VehicleVerbs):
 
     # -- send path ---------------------------------------------------------------------------
 
-    def send_position_target(self, position: LocalNED) -> bool:
-        """Send one position-only SET_POSITION_TARGET_LOCAL_NED to the vehicle.
+    def send_position_target(
+        self, position: LocalNED, velocity_ned: tuple[float, float, float] | None = None
+    ) -> bool:
+        """Send one SET_POSITION_TARGET_LOCAL_NED to the vehicle: the position, with the velocity
+        as feed-forward when given.
 
         The last line of defence: a non-finite position, or one off the map when the link has a
         frame, is counted (``drops["setpoint_refused"]``) and not sent.
@@ -359,7 +362,7 @@ class MavlinkLink(VehicleVerbs):
         Returns:
             Whether the packet went out.
         """
-        transmit = self._session.position_target(position, self._clock())
+        transmit = self._session.position_target(position, self._clock(), velocity_ned)
         return transmit is not None and self._transmit(transmit)
 
     # -- commands ----------------------------------------------------------------------------

@@ -32,8 +32,10 @@ class SetpointSink(Protocol):
         """The latest vehicle state."""
         ...
 
-    def send_position_target(self, position: LocalNED) -> bool:
-        """Send one setpoint; False if refused or not sent."""
+    def send_position_target(
+        self, position: LocalNED, velocity_ned: tuple[float, float, float] | None = None
+    ) -> bool:
+        """Send one setpoint (with its velocity feed-forward); False if refused or not sent."""
         ...
 
     def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
@@ -107,7 +109,9 @@ class SetpointStreamer:
         """One streaming cycle: choose and send (public for deterministic tests)."""
         choice = self.follower.next_setpoint(self.link.state.position_ned)
         self.last_choice = choice
-        if choice.position is not None and self.link.send_position_target(choice.position):
+        if choice.position is not None and self.link.send_position_target(
+            choice.position, choice.velocity_ned
+        ):
             self.sent += 1
         return choice
 

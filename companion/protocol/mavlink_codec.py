@@ -27,6 +27,7 @@ from companion.mavlink_facts import (
     MAV_TYPE_ONBOARD_CONTROLLER,
     MSG_ID_RADIO_STATUS,
     POSITION_ONLY_TYPE_MASK,
+    POSITION_VELOCITY_TYPE_MASK,
 )
 
 MAVLinkMessage = Any  # pymavlink's generated classes are untyped
@@ -235,27 +236,33 @@ class MavlinkEncoder:
         )
 
     def position_target_local_ned(
-        self, time_boot_ms: int, target_system: int, target_component: int, position: LocalNED
+        self,
+        time_boot_ms: int,
+        target_system: int,
+        target_component: int,
+        position: LocalNED,
+        velocity_ned: tuple[float, float, float] | None = None,
     ) -> bytes:
-        """Position-only SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED.
+        """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED: the position, with the velocity
+        as feed-forward when given (m/s, north-east-down).
 
         Raises:
             ValueError: a coordinate is not finite (never put NaN on the wire).
         """
         coords = (position.north_m, position.east_m, position.down_m)
-        if not all(math.isfinite(c) for c in coords):
-            raise ValueError(f"non-finite setpoint {position}")
+        velocity = velocity_ned or (0.0, 0.0, 0.0)
+        if not all(math.isfinite(c) for c in (*coords, *velocity)):
+            raise ValueError(f"non-finite setpoint {position} {velocity_ned}")
+        mask = POSITION_ONLY_TYPE_MASK if velocity_ned is None else POSITION_VELOCITY_TYPE_MASK
         return self._pack(
             self._mav.set_position_target_local_ned_encode(
                 time_boot_ms & 0xFFFFFFFF,
                 target_system,
                 target_component,
                 MAV_FRAME_LOCAL_NED,
-                POSITION_ONLY_TYPE_MASK,
+                mask,
                 *coords,
-                0.0,
-                0.0,
-                0.0,
+                *velocity,
                 0.0,
                 0.0,
                 0.0,

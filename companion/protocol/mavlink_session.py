@@ -291,8 +291,14 @@ class MavlinkSession:
         """Our HEARTBEAT: an onboard controller, not an autopilot."""
         return Transmit(self._encoder.heartbeat(), "HEARTBEAT")
 
-    def position_target(self, position: LocalNED, now_s: float) -> Transmit | None:
-        """A position-only SET_POSITION_TARGET_LOCAL_NED, or None if refused (and counted).
+    def position_target(
+        self,
+        position: LocalNED,
+        now_s: float,
+        velocity_ned: tuple[float, float, float] | None = None,
+    ) -> Transmit | None:
+        """A SET_POSITION_TARGET_LOCAL_NED (with the velocity feed-forward, if given), or None if
+        refused (and counted).
 
         The last line of defence: a non-finite position, or one off the map when the session
         has a frame, never reaches the wire (``drops["setpoint_refused"]``).
@@ -302,7 +308,7 @@ class MavlinkSession:
             return None
         try:
             packet = self._encoder.position_target_local_ned(
-                self.elapsed_ms(now_s), self.sysid, AUTOPILOT_COMPID, position
+                self.elapsed_ms(now_s), self.sysid, AUTOPILOT_COMPID, position, velocity_ned
             )
         except ValueError:
             self.drops["setpoint_refused"] += 1

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.geometry import Point as Point
 from companion.core.grid import Cell
+from companion.core.pace import Pace, carrot, feed_forward_mps
 
 
 def cell_centre(cell: Cell) -> Point:
@@ -33,11 +34,13 @@ class SetpointChoice:
         position: what to send, None = send nothing (no valid setpoint and no position yet).
         source: ``"waypoint"``, ``"hold"`` or ``"last_valid"`` (a fallback after a drop).
         waypoint_index: how many waypoints have been passed since the last ``set_waypoints``.
+        velocity_ned: the velocity feed-forward to send with it (m/s), None = position only.
     """
 
     position: LocalNED | None
     source: str
     waypoint_index: int
+    velocity_ned: tuple[float, float, float] | None = None
 
 
 class WaypointFollower:
@@ -47,13 +50,19 @@ class WaypointFollower:
         frame: the mission's grid frame (bounds and scale).
         altitude_m: flight altitude above the NED origin; every setpoint uses it.
         acceptance_radius_cells: distance at which a waypoint counts as reached.
+        pace: fly a carrot with a velocity feed-forward along the waypoints
+            (``companion.core.pace``); None = the current waypoint itself, position only.
 
     Attributes:
         dropped_invalid: setpoints refused by the guard (non-finite or off the map).
     """
 
     def __init__(
-        self, frame: GridFrame, altitude_m: float, acceptance_radius_cells: float = 0.35
+        self,
+        frame: GridFrame,
+        altitude_m: float,
+        acceptance_radius_cells: float = 0.35,
+        pace: Pace | None = None,
     ) -> None:
         if not (math.isfinite(altitude_m) and altitude_m > 0):
             raise ValueError(f"altitude_m must be finite and > 0, got {altitude_m}")
@@ -62,6 +71,7 @@ class WaypointFollower:
         self.frame = frame
         self.altitude_m = altitude_m
         self.acceptance_radius_cells = acceptance_radius_cells
+        self.pace = pace
         self.dropped_invalid = 0
         self._queue: deque[Point] = deque()
         self._passed = 0
@@ -102,6 +112,22 @@ class WaypointFollower:
     def _valid(self, ned: LocalNED | None) -> bool:
         return ned is not None and self.frame.contains_ned(ned)
 
+    def _paced(self, vehicle: LocalNED | None) -> SetpointChoice | None:
+        """The carrot along the queue with its feed-forward, None without a pace or position
+        (or if the carrot fails the guard)."""
+        if self.pace is None or vehicle is None:
+            return None
+        own = self.frame.ned_to_point(vehicle)
+        ahead = carrot(own, tuple(self._queue), self.pace.lookahead_cells)
+        position = self._to_ned(ahead.point)
+        if not self._valid(position):
+            return None
+        velocity: tuple[float, float, float] | None = None
+        if ahead.direction is not None:
+            speed = feed_forward_mps(self.pace, ahead.remaining_cells * self.frame.cell_m)
+            velocity = (ahead.direction[1] * speed, ahead.direction[0] * speed, 0.0)
+        return SetpointChoice(position, "waypoint", self._passed, velocity)
+
     def next_setpoint(self, vehicle: LocalNED | None) -> SetpointChoice:
         """Decide this cycle's setpoint from the vehicle's current NED position (or None)."""
         if vehicle is not None and not all(
@@ -121,6 +147,10 @@ class WaypointFollower:
         while self._queue:
             candidate = self._to_ned(self._queue[0])
             if self._valid(candidate):
+                paced = self._paced(vehicle)
+                if paced is not None:
+                    self._last_valid = paced.position
+                    return paced
                 self._last_valid = candidate
                 return SetpointChoice(candidate, "waypoint", self._passed)
             # an offending waypoint is dropped so the valid ones behind it still get flown

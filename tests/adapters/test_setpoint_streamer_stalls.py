@@ -36,7 +36,9 @@ class BlockingSink:
             self.done.set()
         return VehicleState(sysid=2)
 
-    def send_position_target(self, position: LocalNED) -> bool:
+    def send_position_target(
+        self, position: LocalNED, velocity_ned: tuple[float, float, float] | None = None
+    ) -> bool:
         return True
 
     def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
