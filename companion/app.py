@@ -240,7 +240,13 @@ class Companion:
         )
         async with SetpointStreamer(link, follower, speed=s.speed) as streamer:
             sequencer = Sequencer(
-                link, streamer, clock, s.speed, self.mission.map.altitude_m, self._say
+                link,
+                streamer,
+                clock,
+                s.speed,
+                self.mission.map.altitude_m,
+                self._say,
+                ground_speed_mps=Pace.of_mission(self.mission).speed_mps,
             )
             try:
                 engaged_mode = await sequencer.take_off()

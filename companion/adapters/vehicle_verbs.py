@@ -17,6 +17,7 @@ from companion.protocol.command_state import CommandDone
 from companion.protocol.commands import (
     CommandSpec,
     arm_command,
+    change_speed_command,
     land_command,
     message_interval_command,
     request_message_command,
@@ -104,3 +105,7 @@ class VehicleVerbs(ABC):
     async def land(self) -> CommandDone:
         """NAV_LAND."""
         return await self.run_command(land_command(self._flavour()))
+
+    async def change_speed(self, ground_speed_mps: float) -> CommandDone:
+        """DO_CHANGE_SPEED to a ground speed."""
+        return await self.run_command(change_speed_command(self._flavour(), ground_speed_mps))

@@ -49,6 +49,10 @@ class VehicleLink(Protocol):
         """NAV_LAND (acked)."""
         ...
 
+    async def change_speed(self, ground_speed_mps: float) -> object:
+        """DO_CHANGE_SPEED to a ground speed (acked)."""
+        ...
+
 
 class EventLink(VehicleLink, Protocol):
     """A vehicle link that also reports sensing and status events."""

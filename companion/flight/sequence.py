@@ -34,6 +34,7 @@ class Sequencer:
         speed: simulation speed factor (1 on a real vehicle).
         altitude_m: the mission altitude.
         say: where progress lines go.
+        ground_speed_mps: the mission's tracker speed, commanded once in the air (None: none).
 
     Attributes:
         engaged_at_s: when OFFBOARD was last confirmed (the flight clock), None before take-off.
@@ -46,6 +47,7 @@ class Sequencer:
     speed: float
     altitude_m: float
     say: Callable[[str], None]
+    ground_speed_mps: float | None = None
     engaged_at_s: float | None = field(default=None, init=False)
     climb_reengagements: int = field(default=0, init=False)
 
@@ -69,7 +71,19 @@ class Sequencer:
             await link.takeoff(self.altitude_m)
         self.say(f"armed in {link.state.mode_name}, climbing to {self.altitude_m:g} m")
         await self._climb(engaged, flavour)
+        await self.command_speed()
         return engaged
+
+    async def command_speed(self) -> None:
+        """DO_CHANGE_SPEED to the mission's tracker speed, best effort: the setpoints' velocity
+        feed-forward carries the speed too (PX4 applies DO_CHANGE_SPEED in its auto modes only,
+        ArduPilot in GUIDED), so a refusal is reported, not fatal."""
+        if self.ground_speed_mps is None:
+            return
+        try:
+            await self.link.change_speed(self.ground_speed_mps)
+        except (CompanionError, TimeoutError) as exc:
+            self.say(f"ground speed {self.ground_speed_mps:g} m/s not accepted: {exc}")
 
     async def _climb(self, engaged: int, flavour: Flavour) -> None:
         """Up to 90 % of the mission altitude. A Hold the autopilot announced as its offboard-loss

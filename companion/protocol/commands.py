@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.mavlink_facts import (
     FLIGHT_MODE_NAMES,
     MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_TAKEOFF,
@@ -82,6 +83,26 @@ def takeoff_command(
         f = _unused(flavour)
         return CommandSpec(MAV_CMD_NAV_TAKEOFF, (f, f, f, f, f, f, p7))
     return CommandSpec(MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, altitude_m))
+
+
+#: DO_CHANGE_SPEED's p1: the speed is a ground speed.
+SPEED_TYPE_GROUND = 1.0
+#: DO_CHANGE_SPEED's p3: leave the throttle as it is.
+THROTTLE_NO_CHANGE = -1.0
+
+
+def change_speed_command(flavour: Flavour, ground_speed_mps: float) -> CommandSpec:
+    """MAV_CMD_DO_CHANGE_SPEED to ``ground_speed_mps`` (p1 ground speed, p3 throttle unchanged).
+
+    Raises:
+        ValueError: the speed is not finite and > 0.
+    """
+    if not (math.isfinite(ground_speed_mps) and ground_speed_mps > 0):
+        raise ValueError(f"ground speed must be finite and > 0, got {ground_speed_mps}")
+    return CommandSpec(
+        MAV_CMD_DO_CHANGE_SPEED,
+        _params(flavour, SPEED_TYPE_GROUND, ground_speed_mps, THROTTLE_NO_CHANGE),
+    )
 
 
 def land_command(flavour: Flavour) -> CommandSpec:

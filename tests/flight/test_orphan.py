@@ -46,7 +46,6 @@ def test_a_vehicle_whose_companion_vanished_lands_and_disarms(
         while loop.time() < deadline:
             if autopilot.landed_state is LandedState.ON_GROUND and not autopilot.armed:
                 landed["after_s"] = loop.time() - killed_at
-                landed["mode"] = autopilot.mode.name  # type: ignore[assignment]
                 return
             await asyncio.sleep(0.25)
 
