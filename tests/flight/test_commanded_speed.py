@@ -40,7 +40,8 @@ def test_the_companion_commands_the_missions_tracker_speed(
         seen["feed_forward"] = nav.feed_forward_mps
         # in mid-chase, far from the target: the carrot is a cell ahead, not tens of metres
         vehicle = f.server.world.vehicles[SYSID] if f.server is not None else None
-        assert vehicle is not None and nav.setpoint_cells is not None
+        assert vehicle is not None
+        assert nav.setpoint_cells is not None
         seen["carrot_cells"] = math.dist((vehicle.x, vehicle.y), nav.setpoint_cells)
 
     in_virtual_time(fleet.fly(watch))
