@@ -225,7 +225,9 @@ class Telemetry:
                 clamp_i16(vn * _CM_PER_M),
                 clamp_i16(ve * _CM_PER_M),
                 clamp_i16(vd * _CM_PER_M),
-                round(self._heading_deg * _CDEG_PER_DEG) % _CDEG_FULL_TURN,
+                # hdg is the vehicle's heading (yaw), as ATTITUDE reports it; GPS_RAW_INT's
+                # cog is the course
+                round(math.degrees(self.yaw_rad) * _CDEG_PER_DEG) % _CDEG_FULL_TURN,
             )
         )
 
