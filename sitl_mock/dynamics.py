@@ -53,6 +53,8 @@ class Flight:
         directions: unit direction of travel at each breakpoint.
         crash_s: fraction of the advance at which it entered a blocked cell, or None.
         coasting: at the end it is past its last waypoint, still braking.
+        passed: it has passed its last waypoint at its end speed (which is then spent: with no
+            newer waypoints it comes back to hold there).
     """
 
     track: Track
@@ -61,6 +63,7 @@ class Flight:
     directions: list[Point]
     crash_s: float | None = None
     coasting: bool = False
+    passed: bool = False
 
 
 def to_cells_per_step2(accel_mps2: float, cell_m: float, tick_s: float) -> float:
@@ -225,9 +228,11 @@ def fly_accelerated(
         if i >= len(points) and u <= 0.0:
             break
     flight.coasting = coasting and u > 0
+    flight.passed = coasting
     if flight.track[-1][0] < 1.0:
+        # at rest since its last breakpoint, or a rounding short of the advance's end
         flight.track.append((1.0, x, y))
         flight.reached.append(i)
-        flight.speeds.append(0.0)
+        flight.speeds.append(u)
         flight.directions.append(direction)
     return flight

@@ -101,6 +101,8 @@ def fly(v: VehicleTruth, flight: Flight, stop_s: float, dt_steps: float, crashed
     if flight.speeds:
         v.vx_cells_per_step, v.vy_cells_per_step = _velocity(flight, k, stop_s)
         v.passed_last = flight.coasting and stop_s >= 1.0
+        if flight.passed:
+            v.end_speed_cells_per_step = 0.0
     else:
         v.vx_cells_per_step, v.vy_cells_per_step = velocity_at(track, stop_s, dt_steps)
     v.x, v.y = x, y
