@@ -8,8 +8,9 @@ with a velocity feed-forward along the path at the mission's tracker speed, redu
 end of the path so that it meets its goal at the goal's own speed within the acceleration limit
 (``feed_forward_mps``). The goal is the target or a virtual target, both moving at the target's
 speed: the end of a plan is a meeting, not a stop, as in the lockstep world (docs/architecture.md
-§4.4). A short lookahead keeps the straight line to the carrot close to the planned polyline
-(within a third of the lookahead at a right-angle corner).
+§4.4). A short lookahead keeps the straight line to the carrot close to the planned polyline:
+at a right-angle corner it passes within lookahead / (2·√2) of the corner (0.35 cells), and
+path corners are cell centres, half a cell from any obstacle.
 
 PURE: points in cells, speeds in m/s.
 """
