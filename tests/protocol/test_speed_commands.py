@@ -35,7 +35,7 @@ def test_do_change_speed_refuses_a_speed_that_is_not_one(bad: float) -> None:
 
 def _decode(data: bytes) -> mavlink.MAVLink_set_position_target_local_ned_message:
     (msg,) = mavlink.MAVLink(None).parse_buffer(data)
-    return msg  # type: ignore[no-any-return]
+    return msg
 
 
 def test_a_setpoint_with_a_feed_forward_carries_it_and_says_so() -> None:
