@@ -120,6 +120,9 @@ async def mavlink_link(
         tlog_path=tlog_path,
         signing_key=settings.signing_key,
         clock=clock,
+        # 1 Hz of simulated time, like every rate and timeout of a sped-up run: an autopilot's
+        # heartbeat-loss failsafe (ArduPilot's FS_GCS_TIMEOUT) counts simulated seconds
+        heartbeat_period_s=1.0 / settings.speed,
     ) as link:
         yield link
 

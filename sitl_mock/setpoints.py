@@ -1,7 +1,8 @@
 """Setpoints from the wire: which ones the mock accepts, and what they ask for.
 
 Accepted type masks (the position/velocity/acceleration bits): position only, velocity only,
-and position with velocity feed-forward (flown as position; the velocity is checked, not used).
+and position with velocity feed-forward (the position is flown at the feed-forward's speed and
+passed at it: ``sitl_mock.speed_limits``).
 Frames: LOCAL_NED, LOCAL_OFFSET_NED (position offset from the vehicle), BODY_NED and
 BODY_OFFSET_NED (velocity, and position offset, in the vehicle's heading frame: x forward,
 y right, as PX4 reads them), and the global frames of SET_POSITION_TARGET_GLOBAL_INT.
@@ -36,7 +37,7 @@ MASK_POSITION: int = (
     | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
 )
-#: Position + velocity feed-forward (the velocity is checked but ignored).
+#: Position + velocity feed-forward (the velocity sets the speed the position is flown at).
 MASK_POSITION_VELOCITY: int = (
     mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
