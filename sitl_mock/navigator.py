@@ -37,7 +37,7 @@ from sitl_mock.effects import CommandOutcome, Effect, StatusText
 from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour
-from sitl_mock.speed_limits import limits, max_speed_mps, seed_acceleration
+from sitl_mock.speed_limits import limits, max_speed_mps, position_gain, seed_acceleration
 from sitl_mock.world import World
 
 #: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
@@ -109,7 +109,9 @@ class Navigator:
         self.setpoint_cells: Point | None = None
         self.setpoint_seq = 0
         self.velocity_ned: tuple[float, float, float] | None = None
-        #: the horizontal speed of the last position setpoint's feed-forward, None without one
+        #: the last position setpoint's velocity feed-forward (NED m/s) and its horizontal
+        #: speed, None without one
+        self.feed_forward_ned: tuple[float, float, float] | None = None
         self.feed_forward_mps: float | None = None
         #: the speed a DO_CHANGE_SPEED asked for (m/s), None = the flavour's default
         self.commanded_speed_mps: float | None = None
@@ -131,6 +133,7 @@ class Navigator:
         """A position setpoint, with the velocity feed-forward that came with it (if any)."""
         self.setpoint_cells = cells
         self.velocity_ned = None
+        self.feed_forward_ned = feed_forward_ned
         self.feed_forward_mps = (
             None
             if feed_forward_ned is None
@@ -177,15 +180,42 @@ class Navigator:
     def _max_speed_mps(self) -> float:
         return max_speed_mps(self._ap.flavour, self._ap.params)
 
+    def _commanded_velocity(self, now_s: float, here: Point) -> tuple[float, float] | None:
+        """The (north, east) velocity a velocity setpoint, or a position setpoint with a
+        feed-forward, asks for; None for a position-only setpoint.
+
+        With a feed-forward both firmwares' position controllers fly the feed-forward plus a
+        proportional pull toward the position (PX4 ``MPC_XY_P``, ArduCopter ``PSC_POSXY_P``),
+        within the speed limit. ArduCopter drops velocity targets, and a position target's
+        feed-forward, after ``GUID_TIMEOUT`` without one.
+        """
+        ap = self._ap
+        last = ap.last_setpoint_s
+        stale = (
+            ap.flavour is Flavour.ARDUPILOT
+            and last is not None
+            and now_s - last > ap.params["GUID_TIMEOUT"]
+        )
+        if self.velocity_ned is not None:
+            vn, ve = (0.0, 0.0) if stale else self.velocity_ned[:2]
+        elif self.feed_forward_ned is not None and self.setpoint_cells is not None:
+            vn, ve = (0.0, 0.0) if stale else self.feed_forward_ned[:2]
+            gain, cell_m = position_gain(ap.flavour, ap.params), self._frame.cell_m
+            vn += gain * (self.setpoint_cells[1] - here[1]) * cell_m
+            ve += gain * (self.setpoint_cells[0] - here[0]) * cell_m
+        else:
+            return None
+        speed = math.hypot(vn, ve)
+        cap = self._max_speed_mps()
+        if speed > cap > 0:
+            vn, ve = vn * cap / speed, ve * cap / speed
+        return (vn, ve)
+
     def _apply_limits(self, behaviour: Behaviour | None, velocity_mps: float | None) -> float:
         """Put the autopilot's speed and acceleration limits on the world vehicle; returns the
         end speed (cells per step) its waypoints are to be passed at."""
-        feed_forward = velocity_mps
+        feed_forward = velocity_mps if behaviour is Behaviour.SETPOINT else None
         passing: float | None = None
-        if behaviour is Behaviour.SETPOINT and velocity_mps is None:
-            feed_forward = self.feed_forward_mps
-        elif behaviour is not Behaviour.SETPOINT:
-            feed_forward = None
         if behaviour is Behaviour.ORBIT and self.orbit is not None:
             o, v = self.orbit, self._world.vehicles[self._sysid]
             off_circle = abs(math.hypot(v.x - o.centre[0], v.y - o.centre[1]) - o.radius_cells)
@@ -345,19 +375,11 @@ class Navigator:
         velocity_mps: float | None = None
         points: list[Point] | None = None
         key: tuple[object, ...]
-        if behaviour is Behaviour.SETPOINT and self.velocity_ned is not None:
-            vn, ve, _ = self.velocity_ned
-            last = ap.last_setpoint_s
-            if (
-                ap.flavour is Flavour.ARDUPILOT
-                and last is not None
-                and now_s - last > ap.params["GUID_TIMEOUT"]
-            ):
-                vn = ve = 0.0  # ArduCopter stops when velocity commands stop for GUID_TIMEOUT
-            speed = math.hypot(vn, ve)
-            cap = self._max_speed_mps()
-            if speed > cap > 0:
-                vn, ve = vn * cap / speed, ve * cap / speed
+        commanded = (
+            self._commanded_velocity(now_s, here) if behaviour is Behaviour.SETPOINT else None
+        )
+        if commanded is not None:
+            vn, ve = commanded
             velocity_mps = math.hypot(vn, ve)
             # a point a second ahead, passed at the commanded speed: the velocity is flown
             step = max(dt, VELOCITY_LOOKAHEAD_S) / self._frame.cell_m

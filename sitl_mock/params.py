@@ -59,6 +59,7 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_XY_VEL_MAX", 12.0),
     ParamSpec("MPC_XY_CRUISE", 5.0),
     ParamSpec("MPC_ACC_HOR", 3.0),
+    ParamSpec("MPC_XY_P", 0.95),
     ParamSpec("NAV_ACC_RAD", 10.0),
     # what the vehicle does after losing offboard / the data link (sitl_mock.link_loss)
     _int32("COM_OBL_RC_ACT", 4),
@@ -80,6 +81,7 @@ ARDUPILOT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("WPNAV_SPEED", 1000.0),
     ParamSpec("WPNAV_ACCEL", 250.0),  # cm/s/s
     ParamSpec("WPNAV_RADIUS", 200.0),  # cm
+    ParamSpec("PSC_POSXY_P", 1.0),
     # the GCS failsafe (sitl_mock.link_loss); SYSID_MYGCS is the vehicle's own sysid in the mock
     ParamSpec("FS_GCS_ENABLE", 5.0, MAV_PARAM_TYPE_INT8),
     ParamSpec("FS_GCS_TIMEOUT", 5.0),

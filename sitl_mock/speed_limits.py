@@ -11,8 +11,11 @@ ArduPilot (copter; centimetre units as ArduPilot spells them)
       speed (ArduCopter honours it in GUIDED and AUTO).
     * ``WPNAV_ACCEL`` (250 cm/s/s).
 Both
-    * A position setpoint with a velocity feed-forward flies at the feed-forward's speed (within
-      the limit) and passes its point at that speed: the companion's moving "carrot".
+    * A position setpoint with a velocity feed-forward is flown as the firmwares' position
+      controllers fly it: the feed-forward plus a proportional pull toward the position (PX4
+      ``MPC_XY_P`` 0.95/s, ArduCopter ``PSC_POSXY_P`` 1.0/s), within the speed limit
+      (``sitl_mock.navigator``). The companion's carrot is just ahead of the vehicle, so its
+      feed-forward sets the speed.
     * A mission's ``pursuers.acceleration_mps2 = "unlimited"`` makes the mock's vehicles change
       speed at once, like the lockstep's idealised grid move.
 
@@ -59,6 +62,11 @@ def max_speed_mps(flavour: Flavour, params: dict[str, float]) -> float:
     if flavour is Flavour.PX4:
         return max(0.0, params["MPC_XY_VEL_MAX"])
     return max(0.0, params["WPNAV_SPEED"] / 100.0)
+
+
+def position_gain(flavour: Flavour, params: dict[str, float]) -> float:
+    """The position controller's proportional gain (1/s): metres of error to m/s."""
+    return max(0.0, params["MPC_XY_P" if flavour is Flavour.PX4 else "PSC_POSXY_P"])
 
 
 def acceleration_mps2(flavour: Flavour, params: dict[str, float]) -> float:

@@ -3,14 +3,15 @@ feed-forward that goes with it.
 
 A setpoint far ahead (a cell centre up to tens of metres away) makes the autopilot decide the
 speed and cut corners; one at every cell centre makes it stop at each. Instead the companion
-sends a point ``lookahead`` metres along its polyline from where the vehicle is (``carrot``),
-with a velocity feed-forward along the path at the mission's tracker speed, reduced near the
-end of the path so that it meets its goal at the goal's own speed within the acceleration limit
-(``feed_forward_mps``). The goal is the target or a virtual target, both moving at the target's
+sends a point a tenth of a second of travel along its polyline from where the vehicle is
+(``carrot``), with a velocity feed-forward along the path at the mission's tracker speed,
+reduced near the end of the path so that it meets its goal at the goal's own speed within the
+acceleration limit (``feed_forward_mps``). An autopilot's position controller flies the
+feed-forward plus a pull toward the position, so the speed is the feed-forward's. The goal is the target or a virtual target, both moving at the target's
 speed: the end of a plan is a meeting, not a stop, as in the lockstep world (docs/architecture.md
 §4.4). A short lookahead keeps the straight line to the carrot close to the planned polyline:
-at a right-angle corner it passes within lookahead / (2·√2) of the corner (0.35 cells), and
-path corners are cell centres, half a cell from any obstacle.
+at a right-angle corner it passes within lookahead / (2·√2) of the corner, and path corners
+are cell centres, half a cell from any obstacle.
 
 PURE: points in cells, speeds in m/s.
 """
@@ -29,8 +30,10 @@ if TYPE_CHECKING:
 
 #: ``pursuers.acceleration_mps2`` when the mission leaves it out: PX4's ``MPC_ACC_HOR`` default.
 DEFAULT_ACCELERATION_MPS2 = 3.0
-#: How far ahead along the path the carrot is, in cells (at most: less near the end).
-LOOKAHEAD_CELLS = 1.0
+#: How far ahead along the path the carrot is, in seconds of travel at the tracker's speed:
+#: about the setpoint's age when the autopilot acts on it (15 Hz stream), so the position
+#: controller's pull toward it adds little to the feed-forward.
+LOOKAHEAD_S = 0.1
 
 
 def mission_acceleration_mps2(mission: Mission) -> float | None:
@@ -55,7 +58,7 @@ class Pace:
     speed_mps: float
     meet_speed_mps: float
     acceleration_mps2: float | None
-    lookahead_cells: float = LOOKAHEAD_CELLS
+    lookahead_cells: float
 
     @classmethod
     def of_mission(cls, mission: Mission) -> Pace:
@@ -63,7 +66,8 @@ class Pace:
         cells_to_mps = mission.map.cell_m / mission.mission.tick_s
         target = mission.target.speed_cells_per_step * cells_to_mps
         speed = mission.pursuers.speed_ratio * target
-        return cls(speed, min(target, speed), mission_acceleration_mps2(mission))
+        lookahead = speed * LOOKAHEAD_S / mission.map.cell_m
+        return cls(speed, min(target, speed), mission_acceleration_mps2(mission), lookahead)
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,7 +16,7 @@ from companion.core.pace import (
     mission_acceleration_mps2,
 )
 
-PACE = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=3.0)
+PACE = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=3.0, lookahead_cells=1.0)
 
 
 @pytest.mark.parametrize(
@@ -74,7 +74,7 @@ def test_the_feed_forward_brakes_to_the_goals_speed(remaining_m: float, expected
 
 
 def test_without_an_acceleration_limit_it_never_brakes() -> None:
-    pace = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=None)
+    pace = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=None, lookahead_cells=1.0)
     assert feed_forward_mps(pace, 0.0) == 10.0
 
 
@@ -84,6 +84,7 @@ def test_the_missions_pace() -> None:
     # target 1 cell/step of 5 m per 1 s tick, trackers twice as fast
     assert (pace.speed_mps, pace.meet_speed_mps) == (10.0, 5.0)
     assert pace.acceleration_mps2 == DEFAULT_ACCELERATION_MPS2
+    assert pace.lookahead_cells == pytest.approx(10.0 * 0.1 / 5.0)  # 0.1 s at 10 m/s
     ideal = mission.with_overrides(pursuers={"acceleration_mps2": "unlimited"})
     assert mission_acceleration_mps2(ideal) is None
     assert mission_acceleration_mps2(mission.with_overrides(pursuers={"acceleration_mps2": 1.5}))

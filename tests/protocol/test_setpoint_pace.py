@@ -12,7 +12,7 @@ from companion.protocol.setpoint import WaypointFollower
 
 FRAME = GridFrame(cell_m=5.0, width=40, height=20, origin=GlobalPosition(47.0, 8.0, 488.0))
 ALT = 15.0
-PACE = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=3.0)
+PACE = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=3.0, lookahead_cells=1.0)
 
 
 def at(x: float, y: float) -> LocalNED:

@@ -266,11 +266,27 @@ def test_a_feed_forward_sets_the_speed(tmp_path: Path, flavour: Flavour) -> None
     rig = make_rig(tmp_path, flavour)
     in_the_air(rig)
 
-    def carrot() -> None:  # a carrot 3 m ahead, moving East at 4 m/s
-        rig.setpoint(*rig.local(3.0, 0.0), velocity_ne=(0.0, 4.0))
+    def carrot() -> None:  # a carrot 0.4 m ahead, moving East at 4 m/s
+        rig.setpoint(*rig.local(0.4, 0.0), velocity_ne=(0.0, 4.0))
 
     rig.run(6.0, carrot)
-    assert rig.speed_mps == pytest.approx(4.0, abs=0.01)
+    # the feed-forward plus the position gain's pull toward the carrot
+    gain = 0.95 if flavour is Flavour.PX4 else 1.0
+    assert rig.speed_mps == pytest.approx(4.0 + gain * 0.4, abs=0.05)
+
+
+@pytest.mark.parametrize("flavour", FLAVOURS)
+def test_a_fixed_point_with_a_feed_forward_settles_past_it(
+    tmp_path: Path, flavour: Flavour
+) -> None:
+    """As PX4's and ArduPilot's controllers do: the feed-forward balances the pull back."""
+    rig = make_rig(tmp_path, flavour)
+    in_the_air(rig)
+    target = rig.local(30.0, 0.0)
+    start = rig.position_m[0]
+    rig.run(30.0, lambda: rig.setpoint(*target, velocity_ne=(0.0, 1.0)))
+    gain = 0.95 if flavour is Flavour.PX4 else 1.0
+    assert rig.position_m[0] - start == pytest.approx(30.0 + 1.0 / gain, abs=0.1)
 
 
 def test_px4_honours_do_change_speed_in_its_auto_modes(tmp_path: Path) -> None:
