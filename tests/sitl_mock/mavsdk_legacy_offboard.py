@@ -137,7 +137,9 @@ async def offboard_position_velocity_ned(r: Run) -> None:
         )
         await r.sleep(20)
         north_m, east_m, _ = await r.ned()
-        near(north_m, 50.0, 0.1, "north (m) at the second setpoint")
+        # PX4 flies the feed-forward plus MPC_XY_P (0.95/s) times the error: the 1 m/s
+        # feed-forward holds it 1/0.95 m past the point
+        near(north_m, 50.0 + 1.0 / 0.95, 0.1, "north (m) at the second setpoint")
         near(east_m, 0.0, 0.1, "east (m) at the second setpoint")
         await r.drone.action.land()
         await off.stop()

@@ -353,7 +353,9 @@ async def offboard_position_velocity_ned(f: Flight) -> None:
     )
     await f.sleep(20)
     p = (await f.tel.position_velocity_ned()).position
-    assert (p.north_m, p.east_m) == pytest.approx((50.0, 0.0), abs=0.1)
+    # PX4 flies the feed-forward plus MPC_XY_P (0.95/s) times the error: the 1 m/s feed-forward
+    # holds it 1/0.95 m past the point
+    assert (p.north_m, p.east_m) == pytest.approx((50.0 + 1.0 / 0.95, 0.0), abs=0.1)
     await f.act.land()
     await f.off.stop()
     # As on PX4: stop() switches to Hold, which ends the landing just begun.
