@@ -88,10 +88,15 @@ def serve(
     8 its 1 s is 125 ms of wall time, which a loaded CI box (five processes on two cores)
     misses now and then. Scaled, it stays the second of wall time PX4 gives a companion at
     1x: these flights test the chase, not PX4's timer. None keeps PX4's own (the offboard-loss
-    tests).
+    tests). ``COM_FAIL_ACT_T``, the Hold before the offboard-loss Land, is scaled the same way,
+    to its 5 s of wall time.
     """
     if offboard_loss_wall_s is not None:
-        extra = (*extra, f"--param=COM_OF_LOSS_T={offboard_loss_wall_s * speed:g}")
+        extra = (
+            *extra,
+            f"--param=COM_OF_LOSS_T={offboard_loss_wall_s * speed:g}",
+            f"--param=COM_FAIL_ACT_T={5.0 * speed:g}",
+        )
     proc = subprocess.Popen(
         [
             sys.executable,
