@@ -31,8 +31,10 @@ if TYPE_CHECKING:
 #: ``pursuers.acceleration_mps2`` when the mission leaves it out: PX4's ``MPC_ACC_HOR`` default.
 DEFAULT_ACCELERATION_MPS2 = 3.0
 #: How far ahead along the path the carrot is, in seconds of travel at the tracker's speed:
-#: about the setpoint's age when the autopilot acts on it (15 Hz stream), so the position
-#: controller's pull toward it adds little to the feed-forward.
+#: about the age of the position it is computed from (telemetry at 10 Hz) plus the setpoint's
+#: when the autopilot acts on it (15 Hz stream), so the vehicle is near the carrot then and the
+#: position controller's pull toward it adds little to the feed-forward (measured in-process:
+#: 10.1 m/s for a 10 m/s feed-forward).
 LOOKAHEAD_S = 0.1
 
 

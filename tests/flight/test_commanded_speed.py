@@ -31,7 +31,7 @@ def test_the_companion_commands_the_missions_tracker_speed(
 
     async def watch(f: InProcessFleet) -> None:
         await f.wait_line(SYSID, "step 0:")
-        await asyncio.sleep(3.0)  # a few seconds into the chase, at speed
+        await asyncio.sleep(5.0)  # into the chase, at speed, still far from the target
         endpoint = f.endpoint_of(SYSID)
         nav = endpoint.navigator
         assert nav.commanded_speed_mps is not None
@@ -43,6 +43,12 @@ def test_the_companion_commands_the_missions_tracker_speed(
         assert vehicle is not None
         assert nav.setpoint_cells is not None
         seen["carrot_cells"] = math.dist((vehicle.x, vehicle.y), nav.setpoint_cells)
+        speeds = []
+        for _ in range(20):  # over a second: the vehicle flies the tracker speed, not its limit
+            await asyncio.sleep(0.05)
+            speeds.append(math.hypot(vehicle.vx_cells_per_step, vehicle.vy_cells_per_step))
+        scale = f.mission.map.cell_m / f.mission.mission.tick_s
+        seen["speed"] = sum(speeds) / len(speeds) * scale
 
     in_virtual_time(fleet.fly(watch))
     assert not fleet.errors, fleet.errors
@@ -50,4 +56,5 @@ def test_the_companion_commands_the_missions_tracker_speed(
     assert seen["commanded"] == pytest.approx(pace.speed_mps)
     assert 0 < seen["feed_forward"] <= pace.speed_mps + 1e-3  # float32 on the wire
     assert seen["carrot_cells"] <= pace.lookahead_cells + 0.5
+    assert seen["speed"] == pytest.approx(pace.speed_mps, rel=0.03)
     assert not any("not accepted" in line for line in fleet.lines[SYSID])
