@@ -32,12 +32,13 @@ from companion.mavlink_facts import (
     Flavour,
 )
 from sitl_mock.autopilot import Autopilot
+from sitl_mock.change_speed import change_speed
 from sitl_mock.dynamics import stopping_point
 from sitl_mock.effects import CommandOutcome, Effect, StatusText
 from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour
-from sitl_mock.speed_limits import limits, max_speed_mps, position_gain, seed_acceleration
+from sitl_mock.speed_limits import commanded_velocity, limits, max_speed_mps, seed_acceleration
 from sitl_mock.world import World
 
 #: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
@@ -181,35 +182,15 @@ class Navigator:
         return max_speed_mps(self._ap.flavour, self._ap.params)
 
     def _commanded_velocity(self, now_s: float, here: Point) -> tuple[float, float] | None:
-        """The (north, east) velocity a velocity setpoint, or a position setpoint with a
-        feed-forward, asks for; None for a position-only setpoint.
-
-        With a feed-forward both firmwares' position controllers fly the feed-forward plus a
-        proportional pull toward the position (PX4 ``MPC_XY_P``, ArduCopter ``PSC_POSXY_P``),
-        within the speed limit. ArduCopter drops velocity targets, and a position target's
-        feed-forward, after ``GUID_TIMEOUT`` without one.
-        """
-        ap = self._ap
-        last = ap.last_setpoint_s
-        stale = (
-            ap.flavour is Flavour.ARDUPILOT
-            and last is not None
-            and now_s - last > ap.params["GUID_TIMEOUT"]
+        return commanded_velocity(
+            self._ap,
+            now_s,
+            here,
+            velocity_ned=self.velocity_ned,
+            feed_forward_ned=self.feed_forward_ned,
+            setpoint_cells=self.setpoint_cells,
+            cell_m=self._frame.cell_m,
         )
-        if self.velocity_ned is not None:
-            vn, ve = (0.0, 0.0) if stale else self.velocity_ned[:2]
-        elif self.feed_forward_ned is not None and self.setpoint_cells is not None:
-            vn, ve = (0.0, 0.0) if stale else self.feed_forward_ned[:2]
-            gain, cell_m = position_gain(ap.flavour, ap.params), self._frame.cell_m
-            vn += gain * (self.setpoint_cells[1] - here[1]) * cell_m
-            ve += gain * (self.setpoint_cells[0] - here[0]) * cell_m
-        else:
-            return None
-        speed = math.hypot(vn, ve)
-        cap = self._max_speed_mps()
-        if speed > cap > 0:
-            vn, ve = vn * cap / speed, ve * cap / speed
-        return (vn, ve)
 
     def _apply_limits(self, behaviour: Behaviour | None, velocity_mps: float | None) -> float:
         """Put the autopilot's speed and acceleration limits on the world vehicle; returns the
@@ -312,26 +293,12 @@ class Navigator:
         return CommandOutcome(MAV_RESULT_ACCEPTED)
 
     def change_speed(self, p: tuple[float, ...], frame: int | None) -> CommandOutcome:
-        """MAV_CMD_DO_CHANGE_SPEED: p1 speed type (0 air, 1 ground: the same for a copter),
-        p2 the speed in m/s (-1: no change, -2 or 0 on PX4: back to the default)."""
-        kind, speed = p[0], p[1]
-        if not (math.isfinite(kind) and int(kind) in (0, 1)) or not math.isfinite(speed):
-            return CommandOutcome(MAV_RESULT_DENIED)
+        """MAV_CMD_DO_CHANGE_SPEED (``sitl_mock.change_speed``)."""
         ap = self._ap
-        if ap.flavour is Flavour.ARDUPILOT and ap.mode.behaviour not in (
-            Behaviour.SETPOINT,
-            Behaviour.MISSION,
-        ):
-            return CommandOutcome(MAV_RESULT_FAILED)  # ArduCopter: only GUIDED and AUTO
-        if speed == -1:
-            return CommandOutcome(MAV_RESULT_ACCEPTED)
-        if speed <= 0:
-            if ap.flavour is Flavour.ARDUPILOT:
-                return CommandOutcome(MAV_RESULT_FAILED)
-            self.commanded_speed_mps = None
-        else:
-            self.commanded_speed_mps = min(speed, self._max_speed_mps())
-        return CommandOutcome(MAV_RESULT_ACCEPTED)
+        change = change_speed(ap.flavour, ap.mode.behaviour, p, self._max_speed_mps())
+        if change.changes:
+            self.commanded_speed_mps = change.speed_mps
+        return CommandOutcome(change.result)
 
     def rules(self) -> dict[int, Callable[[tuple[float, ...], int | None], CommandOutcome]]:
         return {

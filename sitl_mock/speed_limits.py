@@ -33,6 +33,7 @@ from sitl_mock.modes import Behaviour
 from sitl_mock.params import SPECS
 
 if TYPE_CHECKING:
+    from companion.core.geometry import Point
     from companion.core.mission import Mission
     from sitl_mock.autopilot import Autopilot
 
@@ -123,3 +124,43 @@ def seed_acceleration(autopilot: Autopilot, mission: Mission) -> None:
     default = SPECS[autopilot.flavour][name].default
     if autopilot.params[name] == default:
         autopilot.set_param(name, float(value) / scale)
+
+
+def commanded_velocity(
+    ap: Autopilot,
+    now_s: float,
+    here: Point,
+    *,
+    velocity_ned: tuple[float, float, float] | None,
+    feed_forward_ned: tuple[float, float, float] | None,
+    setpoint_cells: Point | None,
+    cell_m: float,
+) -> tuple[float, float] | None:
+    """The (north, east) velocity a velocity setpoint, or a position setpoint with a
+    feed-forward, asks for; None for a position-only setpoint.
+
+    With a feed-forward both firmwares' position controllers fly the feed-forward plus a
+    proportional pull toward the position (``position_gain``), within the speed limit.
+    ArduCopter drops velocity targets, and a position target's feed-forward, after
+    ``GUID_TIMEOUT`` without one.
+    """
+    last = ap.last_setpoint_s
+    stale = (
+        ap.flavour is Flavour.ARDUPILOT
+        and last is not None
+        and now_s - last > ap.params["GUID_TIMEOUT"]
+    )
+    if velocity_ned is not None:
+        vn, ve = (0.0, 0.0) if stale else velocity_ned[:2]
+    elif feed_forward_ned is not None and setpoint_cells is not None:
+        vn, ve = (0.0, 0.0) if stale else feed_forward_ned[:2]
+        gain = position_gain(ap.flavour, ap.params)
+        vn += gain * (setpoint_cells[1] - here[1]) * cell_m
+        ve += gain * (setpoint_cells[0] - here[0]) * cell_m
+    else:
+        return None
+    speed = math.hypot(vn, ve)
+    cap = max_speed_mps(ap.flavour, ap.params)
+    if speed > cap > 0:
+        vn, ve = vn * cap / speed, ve * cap / speed
+    return (vn, ve)
