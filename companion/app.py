@@ -30,6 +30,7 @@ from companion.adapters.setpoint_streamer import SetpointStreamer
 from companion.core.mission import Mission
 from companion.core.mission_maps import build_maps
 from companion.core.outcome import Outcome
+from companion.core.pace import Pace
 from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError
 from companion.flight.failsafe import FailsafeMonitor
@@ -129,6 +130,9 @@ async def mavlink_link(
         tlog_path=tlog_path,
         signing_key=settings.signing_key,
         clock=clock,
+        # 1 Hz of simulated time, like every rate and timeout of a sped-up run: an autopilot's
+        # heartbeat-loss failsafe (ArduPilot's FS_GCS_TIMEOUT) counts simulated seconds
+        heartbeat_period_s=1.0 / settings.speed,
     ) as link:
         yield link
 
@@ -254,10 +258,17 @@ class Companion:
             self.mission.frame(),
             self.mission.map.altitude_m,
             fence_margin_cells=self.mission.map.fence_margin_cells(),
+            pace=Pace.of_mission(self.mission),
         )
         async with SetpointStreamer(link, follower, speed=s.speed) as streamer:
             sequencer = Sequencer(
-                link, streamer, clock, s.speed, self.mission.map.altitude_m, self._say
+                link,
+                streamer,
+                clock,
+                s.speed,
+                self.mission.map.altitude_m,
+                self._say,
+                ground_speed_mps=Pace.of_mission(self.mission).speed_mps,
             )
             try:
                 engaged_mode = await sequencer.take_off()

@@ -33,6 +33,7 @@ from companion.core.result import RunResult, RunTimings
 from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.core.separation import SeparationGuard
 from companion.core.vtbt import VtAssignment
+from sitl_mock.dynamics import rendezvous_speed_cells
 from sitl_mock.proximity import neighbours
 from sitl_mock.run_folder import change_layers
 from sitl_mock.world import World
@@ -97,6 +98,7 @@ def run_lockstep(
     sensor_range = mission.pursuers.sensor_range_cells
     max_steps = mission.mission.max_steps
     changing = bool(world.changes)
+    meet = rendezvous_speed_cells(mission)
 
     recorder = RunRecorder(mission, sysids, mode="lockstep")
     guard = SeparationGuard.for_mission(mission) if separation_guard else None
@@ -185,7 +187,7 @@ def run_lockstep(
                 waypoints = verdict.waypoints
                 guard_actions[verdict.action] = guard_actions.get(verdict.action, 0) + 1
             if waypoints:
-                world.set_waypoints(s, list(waypoints))
+                world.set_waypoints(s, list(waypoints), end_speed_cells_per_step=meet)
             recorder.record_decision(s, planner=decision.planner, role=decision.role)
         assignment = next_assignment
         if record_ticks:

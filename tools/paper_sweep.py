@@ -101,6 +101,11 @@ def _scaled_map(base: Any, scale: int) -> dict[str, Any]:
     return data
 
 
+#: The paper's trackers move a grid step per tick at full speed from the first instant: no
+#: acceleration limit (the live default is the autopilot's, docs/architecture.md §4.4).
+PAPER_ACCELERATION = "unlimited"
+
+
 def build_mission(config: Config) -> Any:
     """The mission of one configuration: the paper map (or its larger copy) with the starts and
     options set."""
@@ -138,6 +143,7 @@ def build_mission(config: Config) -> Any:
             "vtbt": config.vtbt,
             "prediction": config.prediction,
             "assignment": config.assignment,
+            "acceleration_mps2": PAPER_ACCELERATION,
         },
         "planners": {
             "open": open_,

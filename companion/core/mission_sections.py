@@ -179,6 +179,11 @@ class PursuersSection(FrozenModel):
     #: The least distance between two trackers (``companion.core.separation``); starts closer
     #: than this are refused.
     separation_m: Annotated[float, _float(0.0, 1000.0)] = DEFAULT_SEPARATION_M
+    #: The trackers' horizontal acceleration limit (m/s²); None = the autopilot's default
+    #: (PX4's MPC_ACC_HOR, 3 m/s²); "unlimited" = full speed at once, the paper's grid move.
+    acceleration_mps2: Annotated[float, _float(hi=50.0, gt=0.0)] | Literal["unlimited"] | None = (
+        None
+    )
 
     def sysid_list(self) -> tuple[int, ...]:
         """The trackers' MAVLink system ids (default 2, 3, ...)."""

@@ -29,6 +29,7 @@ from companion.app import Companion, CompanionSettings
 from companion.core.mission import Mission
 from companion.core.mission_loader import load_mission
 from companion.flight.flight_log import FlightLog
+from companion.mavlink_facts import Flavour
 from sitl_mock.framing import Address, EndpointStats
 from sitl_mock.serve import COMPANION_BASE_PORT, LocalOrigin, ServeConfig, Server
 
@@ -114,6 +115,7 @@ class InProcessFleet:
     local_origin: LocalOrigin = "home"
     #: called with the server once it is open, before the world runs (to break something)
     prepare: Callable[[Server], None] | None = None
+    flavour: Flavour = Flavour.PX4
     hub: PartitionHub = field(default_factory=PartitionHub)
     radios: dict[int, Radio] = field(default_factory=dict)
     buses: dict[int, MemoryBus] = field(default_factory=dict)
@@ -201,6 +203,7 @@ class InProcessFleet:
             out_dir=self.out / "mock",
             grace_s=60.0,
             local_origin=self.local_origin,
+            flavour=self.flavour,
         )
         server = Server(config, install_signal_handlers=False, link_factory=self._vehicle_link)
         self.server = server
