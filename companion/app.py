@@ -84,6 +84,7 @@ class CompanionSettings:
             an explicit ``insecure`` (``companion.adapters.fleet_keys.load_bus_auth``).
         stop: set by the CLI's signal handler; the flight unwinds as if cancelled at the next
             tick even if a cancellation got lost.
+        mission_text: the mission file as given, copied into the run folder (``mission.toml``).
     """
 
     mission: Mission
@@ -101,6 +102,7 @@ class CompanionSettings:
     link_loss_timeout_s: float = 10.0
     progress: Callable[[str], None] | None = None
     stop: asyncio.Event | None = None
+    mission_text: str | None = None
     signing_key: bytes | None = None
 
     @property
@@ -383,6 +385,7 @@ class Companion:
             decisions=f.decisions,
             decision_times=f.decision_times,
             decision_inputs=f.trail.entries if f.trail is not None else (),
+            mission_text=s.mission_text,
         )
 
     def _write_result(self) -> Path:

@@ -286,6 +286,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")
         settings = CompanionSettings(
             mission=mission,
+            mission_text=mission_path.read_text(encoding="utf-8"),
             sysid=sysid,
             connect=connect or f"udpin:127.0.0.1:{14540 + sysid - 1}",
             broker_url=broker_url or "mqtt://127.0.0.1:1883",

@@ -27,6 +27,8 @@ MANIFEST_SCHEMA = "uavtrack.run-manifest/1"
 VERSIONED = ("uavtrack", "pymavlink", "py_trees")
 MISSION_FILE = "mission.json"
 MANIFEST_FILE = "manifest.json"
+#: The mission file the companion was started with, byte for byte (``--mission``).
+MISSION_SOURCE_FILE = "mission.toml"
 DECISIONS_FILE = "decisions.jsonl"
 DECISION_TIMINGS_FILE = "decision-timings.jsonl"
 DECISION_INPUTS_FILE = "decision-inputs.jsonl"
@@ -83,12 +85,16 @@ def write_run_description(
     decisions: Iterable[Mapping[str, Any]],
     decision_times: Iterable[Mapping[str, Any]],
     decision_inputs: Iterable[Mapping[str, Any]] = (),
+    mission_text: str | None = None,
 ) -> None:
-    """Write ``mission.json``, ``manifest.json``, ``decisions.jsonl``, its timings and its input
-    trail."""
+    """Write ``mission.json`` (the mission as validated), the mission file as it was given
+    (``mission.toml``, when known), ``manifest.json``, ``decisions.jsonl``, its timings and its
+    input trail."""
     (out_dir / MISSION_FILE).write_text(
         json.dumps(mission.model_dump(mode="json"), indent=1) + "\n", encoding="utf-8"
     )
+    if mission_text is not None:
+        (out_dir / MISSION_SOURCE_FILE).write_text(mission_text, encoding="utf-8")
     write_jsonl(out_dir / DECISIONS_FILE, [decisions_header, *decisions])
     write_jsonl(out_dir / DECISION_TIMINGS_FILE, decision_times)
     write_jsonl(out_dir / DECISION_INPUTS_FILE, decision_inputs)
@@ -96,6 +102,7 @@ def write_run_description(
         "schema": MANIFEST_SCHEMA,
         "sysid": sysid,
         "mission": MISSION_FILE,
+        "mission_file": MISSION_SOURCE_FILE if mission_text is not None else None,
         "versions": versions(),
         "keys": key_fingerprints(signing_key, bus_auth),
         "files": {

@@ -43,3 +43,40 @@ def test_the_folder_holds_the_mission_versions_and_fingerprints_never_keys(tmp_p
         '{"schema":"uavtrack.decisions/1"}',
         '{"tick":0}',
     ]
+
+
+def test_the_mission_file_as_given_is_copied_byte_for_byte(tmp_path: Path) -> None:
+    path = shipped_missions_dir() / "open_field.toml"
+    text = path.read_text(encoding="utf-8") + "# a comment the validated mission.json drops\n"
+    out = tmp_path / "run"
+    out.mkdir()
+    write_run_description(
+        out,
+        mission=load_mission(path),
+        sysid=2,
+        signing_key=None,
+        bus_auth={"insecure": True},
+        decisions_header={},
+        decisions=[],
+        decision_times=[],
+        mission_text=text,
+    )
+    assert (out / "mission.toml").read_text(encoding="utf-8") == text
+    assert json.loads((out / "manifest.json").read_text())["mission_file"] == "mission.toml"
+
+
+def test_without_the_file_the_manifest_says_so(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    write_run_description(
+        out,
+        mission=load_mission(shipped_missions_dir() / "open_field.toml"),
+        sysid=2,
+        signing_key=None,
+        bus_auth={"insecure": True},
+        decisions_header={},
+        decisions=[],
+        decision_times=[],
+    )
+    assert not (out / "mission.toml").exists()
+    assert json.loads((out / "manifest.json").read_text())["mission_file"] is None
