@@ -29,14 +29,44 @@ PURE: called by the autopilot's timed rules with ``now_s``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from companion.mavlink_facts import Flavour
 from sitl_mock.effects import Effect
-from sitl_mock.modes import LAND_MODE, PX4_HOLD, RTL_MODE, Behaviour
+from sitl_mock.modes import LAND_MODE, PX4_HOLD, RTL_MODE, Behaviour, ModeSpec
 
-if TYPE_CHECKING:
-    from sitl_mock.autopilot import Autopilot
+
+class LinkWatched(Protocol):
+    """What the link-loss rules read and set on an autopilot (``sitl_mock.autopilot``'s
+    ``Autopilot``, which calls them): the rules stay out of the state machine's file, and the
+    state machine is the only one that knows both."""
+
+    flavour: Flavour
+    params: dict[str, float]
+    mode: ModeSpec
+    last_setpoint_s: float | None
+    last_link_s: float
+    last_gcs_heartbeat_s: float | None
+    gcs_failsafe_active: bool
+    offboard_loss_hold_s: float | None
+
+    @property
+    def in_air(self) -> bool:
+        """Taking off, flying or landing."""
+        ...
+
+    def stream_ok(self, now_s: float) -> bool:
+        """Whether the offboard setpoint stream is alive."""
+        ...
+
+    def crash(self, now_s: float, where: str, cause: str = "Collision") -> list[Effect]:
+        """The vehicle goes down."""
+        ...
+
+    def failsafe(self, what: str, mode_name: str) -> list[Effect]:
+        """Switch to ``mode_name`` as a failsafe, saying why."""
+        ...
+
 
 #: MAV_TYPE_GCS: a ground station's HEARTBEAT.
 MAV_TYPE_GCS = 6
@@ -48,18 +78,18 @@ DLL_HOLD, DLL_RETURN, DLL_LAND, DLL_TERMINATE, DLL_DISARM = 1, 2, 3, 5, 6
 FS_GCS_LAND = (4, 5, 7)
 
 
-def counts_as_gcs(ap: Autopilot, src_sysid: int, mav_type: int) -> bool:
+def counts_as_gcs(ap: LinkWatched, src_sysid: int, mav_type: int) -> bool:
     """Whether a HEARTBEAT keeps the flavour's ground-station link alive."""
     if ap.flavour is Flavour.PX4:
         return mav_type == MAV_TYPE_GCS
     return src_sysid == int(ap.params["SYSID_MYGCS"])
 
 
-def _terminate(ap: Autopilot, now_s: float, what: str) -> list[Effect]:
+def _terminate(ap: LinkWatched, now_s: float, what: str) -> list[Effect]:
     return ap.crash(now_s, "", f"Failsafe: {what}, flight terminated")
 
 
-def offboard_loss(ap: Autopilot, now_s: float) -> list[Effect]:
+def offboard_loss(ap: LinkWatched, now_s: float) -> list[Effect]:
     """PX4's offboard-loss failsafe (module docstring)."""
     if ap.flavour is not Flavour.PX4:
         return []
@@ -88,7 +118,7 @@ def offboard_loss(ap: Autopilot, now_s: float) -> list[Effect]:
     return ap.failsafe("offboard signal lost", target)
 
 
-def data_link_loss(ap: Autopilot, now_s: float) -> list[Effect]:
+def data_link_loss(ap: LinkWatched, now_s: float) -> list[Effect]:
     """PX4's NAV_DLL_ACT and ArduPilot's FS_GCS_ENABLE (module docstring)."""
     if not ap.in_air:
         return []
@@ -120,7 +150,7 @@ def data_link_loss(ap: Autopilot, now_s: float) -> list[Effect]:
     return ap.failsafe(what, target)
 
 
-def note_heartbeat(ap: Autopilot, now_s: float, src_sysid: int, mav_type: int) -> None:
+def note_heartbeat(ap: LinkWatched, now_s: float, src_sysid: int, mav_type: int) -> None:
     """A HEARTBEAT arrived: a ground station's keeps the link alive and ends its failsafe."""
     if not counts_as_gcs(ap, src_sysid, mav_type):
         return

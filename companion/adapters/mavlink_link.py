@@ -39,7 +39,8 @@ from companion.adapters.channel import Channel
 from companion.adapters.connection_url import Endpoint, parse_connection_url
 from companion.adapters.supervisor import TaskSupervisor
 from companion.adapters.tlog import Direction, TlogWriter
-from companion.adapters.transports import Receiver, Transport, transport_for
+from companion.adapters.transport_select import transport_for
+from companion.adapters.transports import Receiver, Transport
 from companion.adapters.vehicle_verbs import VehicleVerbs
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.local_frame import LocalFrame

@@ -9,12 +9,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from typing import TYPE_CHECKING
 
+from companion.adapters.transports import Receiver
 from companion.errors import LinkError
-
-if TYPE_CHECKING:
-    from companion.adapters.transports import Receiver
 
 
 class _ServerProtocol(asyncio.Protocol):

@@ -16,9 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
-from companion.adapters.connection_url import Endpoint
 from companion.adapters.serial_port import SerialPort, termios_speed
-from companion.adapters.tcp_server import TcpServerTransport
 from companion.errors import ConfigError, LinkError
 from companion.protocol.source_lock import WireAddress
 
@@ -389,18 +387,3 @@ def memory_pair(
     a, b = MemoryTransport(names[0]), MemoryTransport(names[1])
     a._peer, b._peer = b, a
     return a, b
-
-
-def transport_for(endpoint: Endpoint) -> Transport:
-    """The transport a parsed connection URL names.
-
-    Raises:
-        ConfigError: a serial baud rate this platform does not have.
-    """
-    if endpoint.scheme == "serial":
-        return SerialTransport(endpoint.device, endpoint.baud)
-    if endpoint.scheme == "tcp":
-        return TcpTransport(endpoint.host, endpoint.port)
-    if endpoint.scheme == "tcpin":
-        return TcpServerTransport(endpoint.host, endpoint.port)
-    return UdpTransport(endpoint.host, endpoint.port, listen=endpoint.scheme == "udpin")

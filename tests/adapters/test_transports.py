@@ -10,6 +10,7 @@ import pytest
 
 from companion.adapters.connection_url import parse_connection_url
 from companion.adapters.tcp_server import TcpServerTransport
+from companion.adapters.transport_select import transport_for
 from companion.adapters.transports import (
     MemoryTransport,
     Receiver,
@@ -17,7 +18,6 @@ from companion.adapters.transports import (
     TcpTransport,
     UdpTransport,
     memory_pair,
-    transport_for,
 )
 from companion.errors import ConfigError, LinkError
 
