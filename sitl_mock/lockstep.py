@@ -174,6 +174,7 @@ def run_lockstep(
             if decision.vt_assignment is not None:
                 next_assignment = decision.vt_assignment
             waypoints = decision.waypoints
+            end_speed = meet
             if guard is not None:
                 # the same guard as the live tracking loop, between the decision and the world
                 verdict = guard.apply(
@@ -186,8 +187,12 @@ def run_lockstep(
                 )
                 waypoints = verdict.waypoints
                 guard_actions[verdict.action] = guard_actions.get(verdict.action, 0) + 1
+                if verdict.action not in ("clear", "fenced"):
+                    # a yielding tracker stops where it yields: flying on through its sidestep
+                    # point at the target's speed would carry it into cells nobody checked
+                    end_speed = 0.0
             if waypoints:
-                world.set_waypoints(s, list(waypoints), end_speed_cells_per_step=meet)
+                world.set_waypoints(s, list(waypoints), end_speed_cells_per_step=end_speed)
             recorder.record_decision(s, planner=decision.planner, role=decision.role)
         assignment = next_assignment
         if record_ticks:

@@ -88,11 +88,12 @@ class SetpointStreamer:
         self.recent_stalls: deque[tuple[float, float]] = deque(maxlen=RECENT_STALLS)
         self._task: asyncio.Task[None] | None = None
 
-    def set_waypoints(self, points: Iterable[Point]) -> None:
-        """Fly through these continuous grid points (cells), in order; while streaming, the
-        first of them goes out now rather than at the next slot (up to a period later), so a
-        decision reaches the autopilot in the time it took to make."""
-        self.follower.set_waypoints(points)
+    def set_waypoints(self, points: Iterable[Point], *, stop_at_end: bool = False) -> None:
+        """Fly through these continuous grid points (cells), in order (``stop_at_end``: brake
+        to a stop at the last); while streaming, the first of them goes out now rather than at
+        the next slot (up to a period later), so a decision reaches the autopilot in the time it
+        took to make."""
+        self.follower.set_waypoints(points, stop_at_end=stop_at_end)
         if self._task is not None:
             self.step()
 

@@ -79,8 +79,11 @@ class Streamer(Protocol):
         """Stop at the current position."""
         ...
 
-    def set_waypoints(self, points: Iterable[tuple[float, float]]) -> None:
-        """Fly through these grid points, in order."""
+    def set_waypoints(
+        self, points: Iterable[tuple[float, float]], *, stop_at_end: bool = False
+    ) -> None:
+        """Fly through these grid points, in order (``stop_at_end``: brake to a stop at the
+        last one rather than meet the goal's speed there)."""
         ...
 
 

@@ -308,7 +308,10 @@ class TrackingLoop:
         )
         waypoints = verdict.waypoints
         if waypoints:
-            self.streamer.set_waypoints(from_where_it_sensed(own, waypoints))
+            self.streamer.set_waypoints(
+                from_where_it_sensed(own, waypoints),
+                stop_at_end=verdict.action not in ("clear", "fenced"),  # yielding: stop there
+            )
         self.log.record(step, own, decision, None if target is None else (target.x, target.y))
         if decision.caught:
             self.log.caught_by = (

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.geometry import Point as Point
@@ -78,6 +78,7 @@ class WaypointFollower:
         self.altitude_m = altitude_m
         self.acceptance_radius_cells = acceptance_radius_cells
         self.pace = pace
+        self._stop_at_end = False
         self.dropped_invalid = 0
         self.fence_margin_cells = fence_margin_cells
         self.fenced = 0
@@ -97,9 +98,12 @@ class WaypointFollower:
         """The last setpoint that passed the guard."""
         return self._last_valid
 
-    def set_waypoints(self, points: Iterable[Point]) -> None:
-        """Replace the queue with continuous grid points (cells), flown in order."""
+    def set_waypoints(self, points: Iterable[Point], *, stop_at_end: bool = False) -> None:
+        """Replace the queue with continuous grid points (cells), flown in order; with
+        ``stop_at_end`` the feed-forward brakes to a stop at the last one instead of meeting
+        the goal's speed there (a tracker that yields must not fly on past where it yields)."""
         self._queue = deque((float(x), float(y)) for x, y in points)
+        self._stop_at_end = stop_at_end
         self._passed = 0
         self._holding = not self._queue
         self._hold = None
@@ -144,7 +148,8 @@ class WaypointFollower:
             return None
         velocity: tuple[float, float, float] | None = None
         if ahead.direction is not None:
-            speed = feed_forward_mps(self.pace, ahead.remaining_cells * self.frame.cell_m)
+            pace = replace(self.pace, meet_speed_mps=0.0) if self._stop_at_end else self.pace
+            speed = feed_forward_mps(pace, ahead.remaining_cells * self.frame.cell_m)
             velocity = (ahead.direction[1] * speed, ahead.direction[0] * speed, 0.0)
         return SetpointChoice(position, "waypoint", self._passed, velocity)
 

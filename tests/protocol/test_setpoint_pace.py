@@ -39,6 +39,25 @@ def test_near_the_end_the_feed_forward_slows_to_the_goals_speed() -> None:
     assert choice.velocity_ned[0] < 0  # heading South, toward the end
 
 
+@pytest.mark.parametrize(
+    ("stop_at_end", "end_speed_mps"),
+    [pytest.param(False, 5.0, id="meets-the-goal"), pytest.param(True, 0.0, id="yielding-stops")],
+)
+def test_a_yielding_tracker_brakes_to_a_stop_not_to_the_goals_speed(
+    stop_at_end: bool, end_speed_mps: float
+) -> None:
+    follower = WaypointFollower(FRAME, ALT, pace=PACE)
+    follower.set_waypoints([(10.5, 2.5)], stop_at_end=stop_at_end)
+    choice = follower.next_setpoint(at(10.5, 4.5))  # 10 m short of the end
+    assert choice.velocity_ned is not None
+    speed = math.hypot(choice.velocity_ned[0], choice.velocity_ned[1])
+    assert speed == pytest.approx(math.sqrt(end_speed_mps**2 + 2 * 3.0 * 10.0))
+    follower.set_waypoints([(10.5, 2.5)])  # the next decision forgets it
+    again = follower.next_setpoint(at(10.5, 4.5))
+    assert again.velocity_ned is not None
+    assert math.hypot(*again.velocity_ned[:2]) == pytest.approx(math.sqrt(5.0**2 + 60.0))
+
+
 def test_holding_sends_a_position_without_a_feed_forward() -> None:
     follower = WaypointFollower(FRAME, ALT, pace=PACE)
     choice = follower.next_setpoint(at(5.5, 2.5))
