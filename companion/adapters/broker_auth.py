@@ -50,7 +50,12 @@ def fleet_acl(sysids: Iterable[int]) -> dict[str, dict[str, list[str]]]:
 
 
 #: A tracker's MQTT client id: ``uavtrack-<mission>-<sysid>-<epoch>-<token>``.
-_TRACKER_CLIENT_ID = re.compile(r"uavtrack-.+-(?P<sysid>[0-9]+)-[0-9]+(-[0-9a-f]+)?")
+#: ``tracker_client_id``'s shape, read from the right: the 16 hex digits of the secret, the
+#: epoch, the sysid. Read from the left, an all-digit secret (1 id in ~1 900) made the epoch look
+#: like the sysid and refused a tracker its own id.
+_TRACKER_CLIENT_ID = re.compile(r"uavtrack-.+-(?P<sysid>[0-9]+)-[0-9]+-[0-9a-f]{16}")
+#: The same without the secret: what a guesser would try, still a tracker's.
+_GUESSED_TRACKER_CLIENT_ID = re.compile(r"uavtrack-.+-(?P<sysid>[0-9]+)-[0-9]+")
 
 
 def tracker_client_id(mission: str, sysid: int, epoch: int) -> str:
@@ -76,7 +81,9 @@ def client_id_allowed(username: str | None, client_id: str | None) -> bool | Non
         False for a tracker's client id under another user (or no user); None (no opinion, the
         password check decides) for any other client id.
     """
-    match = _TRACKER_CLIENT_ID.fullmatch(client_id or "")
+    match = _TRACKER_CLIENT_ID.fullmatch(client_id or "") or _GUESSED_TRACKER_CLIENT_ID.fullmatch(
+        client_id or ""
+    )
     if match is None:
         return None
     return username == fleet_username(int(match["sysid"]))

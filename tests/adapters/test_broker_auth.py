@@ -234,6 +234,19 @@ async def test_nobody_can_take_over_or_deafen_a_trackers_session(
         assert not await _still_hears(uav3, uav4, epoch=300)
 
 
+@pytest.mark.parametrize(
+    "secret",
+    [
+        pytest.param("0123456789abcdef", id="hex"),
+        pytest.param("1234567890123456", id="all-digits"),  # once read as epoch 17 = sysid
+    ],
+)
+def test_a_trackers_own_id_is_read_from_the_right(secret: str) -> None:
+    client_id = f"uavtrack-three-areas-3-17-{secret}"
+    assert client_id_allowed("uav3", client_id) is True
+    assert client_id_allowed("uav17", client_id) is False
+
+
 def test_a_trackers_client_id_is_its_own_and_unguessable() -> None:
     ids = {tracker_client_id("three-areas", 3, 17) for _ in range(100)}
     assert len(ids) == 100

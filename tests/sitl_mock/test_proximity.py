@@ -16,8 +16,9 @@ from sitl_mock.world import World
 
 
 def mission(starts: list[list[int]], **pursuers: Any) -> Mission:
-    """A 40x20 open map of 5 m cells, a slow target far East, trackers at a cell per step,
-    a one-cell fence margin."""
+    """A 40x20 open map of 5 m cells, a slow target far East, trackers at a cell per step
+    from the first instant (the distances below are the idealised move's), a one-cell fence
+    margin."""
     return parse_mission_dict(
         {
             "mission": {"name": "p", "max_steps": 50},
@@ -32,7 +33,13 @@ def mission(starts: list[list[int]], **pursuers: Any) -> Mission:
                 "speed_cells_per_step": 0.1,
                 "route": {"kind": "waypoints", "waypoints": [[38, 18]]},
             },
-            "pursuers": {"count": len(starts), "starts": starts, "speed_ratio": 10.0, **pursuers},
+            "pursuers": {
+                "count": len(starts),
+                "starts": starts,
+                "speed_ratio": 10.0,
+                "acceleration_mps2": "unlimited",
+                **pursuers,
+            },
         },
         source="test",
     )
