@@ -135,6 +135,7 @@ async def mavlink_link(
         # 1 Hz of simulated time, like every rate and timeout of a sped-up run: an autopilot's
         # heartbeat-loss failsafe (ArduPilot's FS_GCS_TIMEOUT) counts simulated seconds
         heartbeat_period_s=1.0 / settings.speed,
+        learn_frame=True,
     ) as link:
         yield link
 

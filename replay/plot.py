@@ -25,7 +25,6 @@ from companion.core.mission_maps import build_maps
 from companion.protocol.mavlink_session import MavlinkSession
 from companion.protocol.sensing import TargetSighting
 from replay.run_folder import companion_folders, recorded_mission
-from replay.vehicle_frame import learn_frame
 
 
 @dataclass
@@ -41,19 +40,17 @@ def tracks_from_tlog(path: Path, sysid: int, frame: GridFrame, into: Tracks) -> 
     """Add one vehicle's track, and the target as it saw it, from its tlog.
 
     Positions are kept as the vehicle sent them, in its local frame, and put on the map with the
-    frame the tlog establishes (``replay.vehicle_frame``): the samples from before the origin
-    was heard are placed right too.
+    frame the tlog establishes (``MavlinkSession(learn_frame=True)``): the samples from before
+    the origin was heard are placed right too.
     """
-    session = MavlinkSession(sysid, frame=frame)
+    session = MavlinkSession(sysid, frame=frame, learn_frame=True)
     local: list[LocalNED] = []
     last_ms: int | None = None
     try:
         for record in read_tlog(path):
             if record.direction is not Direction.FROM_VEHICLE:
                 continue
-            outputs = session.receive(record.packet, record.time_s, datagram=True)
-            learn_frame(session, frame)
-            for out in outputs:
+            for out in session.receive(record.packet, record.time_s, datagram=True):
                 if isinstance(out, TargetSighting):
                     into.target.append((record.time_s, out.position_cells))
             state = session.state

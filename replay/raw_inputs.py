@@ -18,7 +18,6 @@ from companion.core.grid import Cell
 from companion.protocol.mavlink_session import MavlinkSession
 from companion.protocol.sensing import ObstacleScan, TargetSighting
 from replay.run_folder import CompanionFolder
-from replay.vehicle_frame import learn_frame
 
 
 @dataclass
@@ -56,16 +55,14 @@ class Telemetry:
 
 def telemetry(folder: CompanionFolder, frame: GridFrame) -> Telemetry:
     """Positions and scans from ``folder``'s tlog (up to a damaged record, if any)."""
-    session = MavlinkSession(folder.sysid, frame=frame)
+    session = MavlinkSession(folder.sysid, frame=frame, learn_frame=True)
     found = Telemetry()
     try:
         for record in read_tlog(folder.tlog):
             found.records += 1
             if record.direction is not Direction.FROM_VEHICLE:
                 continue
-            outputs = session.receive(record.packet, record.time_s, datagram=True)
-            learn_frame(session, frame)
-            for out in outputs:
+            for out in session.receive(record.packet, record.time_s, datagram=True):
                 if isinstance(out, ObstacleScan):
                     found.scans.append(out)
                 elif isinstance(out, TargetSighting):

@@ -83,6 +83,8 @@ class MavlinkLink(VehicleVerbs):
         link_timeout_s: autopilot heartbeat silence after which the link counts as lost.
         clock: monotonic time source for state times and command deadlines.
         event_queue_size: bound of the sensing-event queue (oldest dropped when full, counted).
+        learn_frame: the session adopts the vehicle's local frame as soon as the vehicle
+            reports it, and ignores obstacle scans until then (``MavlinkSession``).
         signing_key: a 32-byte MAVLink 2 signing key: everything we send is signed, and only
             packets signed with it are accepted (``unsigned`` / ``bad_signature`` drops).
 
@@ -104,6 +106,7 @@ class MavlinkLink(VehicleVerbs):
         clock: Callable[[], float] = time.monotonic,
         event_queue_size: int = 4096,
         signing_key: bytes | None = None,
+        learn_frame: bool = False,
     ) -> None:
         if not 1 <= sysid <= 254:
             raise ConfigError("connect", "sysid", f"must be 1..254, got {sysid}")
@@ -136,6 +139,7 @@ class MavlinkLink(VehicleVerbs):
             signing_key=signing_key,
             unix_s=time.time(),
             now_s=clock(),
+            learn_frame=learn_frame,
         )
         self._futures: dict[CommandKey, asyncio.Future[CommandDone]] = {}
         self._command_locks: dict[CommandKey, asyncio.Lock] = {}

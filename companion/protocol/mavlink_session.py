@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from companion.core.geometry import GridFrame, LocalNED
-from companion.core.local_frame import LocalFrame
+from companion.core.local_frame import LocalFrame, frame_from_home, frame_from_origin
 from companion.errors import LinkLost
 from companion.mavlink_facts import MAV_AUTOPILOT_INVALID
 from companion.protocol.command_state import CommandDone, CommandKey, CommandTracker, SendCommand
@@ -100,6 +100,13 @@ class MavlinkSession:
             signed with it are accepted.
         unix_s: the wall clock (UNIX seconds) the signing timestamps start from.
         now_s: the caller's monotonic time at creation (our ``time_boot_ms`` counts from it).
+        learn_frame: adopt the vehicle's local frame the moment the vehicle reports it
+            (GPS_GLOBAL_ORIGIN; HOME_POSITION with its local position until an origin comes),
+            and make nothing of OBSTACLE_DISTANCE before that (``obstacle_before_frame``): a
+            scan placed in the wrong frame would mark cells free or blocked that the vehicle
+            never saw. Deciding on the packet, not on when the flight gets round to it, makes a
+            replay of the tlog convert exactly as the flight did. The flight still checks the
+            frame (``companion/flight/local_origin.py``) and refuses a bad one.
 
     Attributes:
         state: the latest folded vehicle state.
@@ -118,11 +125,13 @@ class MavlinkSession:
         signing_key: bytes | None = None,
         unix_s: float = 0.0,
         now_s: float = 0.0,
+        learn_frame: bool = False,
     ) -> None:
         if not 1 <= sysid <= 254:
             raise ValueError(f"sysid must be 1..254, got {sysid}")
         self.sysid = sysid
         self.frame = frame
+        self.learn_frame = learn_frame
         self.link_timeout_s = link_timeout_s
         self.signing = signing_key is not None
         # the decoder checks the wire format and signatures; whom to believe is the lock's call
@@ -185,6 +194,22 @@ class MavlinkSession:
 
     # -- receive ---------------------------------------------------------------------------
 
+    def _adopt_reported_frame(self) -> None:
+        """The vehicle's frame from what it reported: its origin, else its home (the rule
+        ``companion.core.local_frame.resolve_frame`` checks against)."""
+        if self.frame is None:
+            return
+        evidence = self.state.frame_evidence()
+        source = self.state.frame.source
+        if evidence.origin is not None:
+            frame = frame_from_origin(self.frame, evidence.origin)
+        elif source == "map" and evidence.home is not None and evidence.home_local is not None:
+            frame = frame_from_home(self.frame, evidence.home, evidence.home_local)
+        else:
+            return
+        if frame != self.state.frame:
+            self.set_local_frame(frame)
+
     def receive(
         self,
         data: bytes,
@@ -234,6 +259,9 @@ class MavlinkSession:
         if kind == "OBSTACLE_DISTANCE":
             if self.frame is None:
                 return []
+            if self.learn_frame and self.state.frame.source == "map":
+                self.drops["obstacle_before_frame"] += 1
+                return []
             try:
                 return [obstacle_scan(msg, self.state, self.frame, now_s)]
             except UnusableMessage as exc:
@@ -251,6 +279,9 @@ class MavlinkSession:
             return [sighting]
         was_alive = self.state.link_alive
         self.state = new = fold(self.state, msg, now_s)
+        if self.learn_frame and kind in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION"):
+            self._adopt_reported_frame()
+            new = self.state
         if kind == "HEARTBEAT" and new.link_alive and not was_alive:
             return [LinkStatusChanged(True, now_s)]
         if kind == "STATUSTEXT" and new.last_statustext is not None:

@@ -164,7 +164,12 @@ class InProcessFleet:
             s: CompanionSettings, tlog: Path, clock: Callable[[], float]
         ) -> AsyncIterator[MavlinkLink]:
             async with MavlinkLink(
-                radio.companion_end, s.sysid, frame=s.mission.frame(), tlog_path=tlog, clock=clock
+                radio.companion_end,
+                s.sysid,
+                frame=s.mission.frame(),
+                tlog_path=tlog,
+                clock=clock,
+                learn_frame=True,  # as the command's link does
             ) as link:
                 yield link
 

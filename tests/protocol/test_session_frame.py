@@ -118,3 +118,48 @@ def test_heartbeats_of_other_sysids_are_noted(
     assert dict(session.other_autopilots) == counted
     assert session.state.heartbeats == 0
     assert session.drops["wrong_sysid"] == 2
+
+
+def _origin(vehicle: Vehicle, north_m: float, east_m: float) -> bytes:
+    """GPS_GLOBAL_ORIGIN of a vehicle whose local origin lies north_m, east_m from the corner."""
+    where = FRAME.ned_to_global(LocalNED(north_m, east_m, 0.0))
+    return vehicle.pack(
+        vehicle.mav.gps_global_origin_encode(
+            round(where.lat_deg * 1e7), round(where.lon_deg * 1e7), round(where.alt_m * 1000)
+        )
+    )
+
+
+def _scans(outputs: list[object]) -> list[ObstacleScan]:
+    return [o for o in outputs if isinstance(o, ObstacleScan)]
+
+
+def _scan(vehicle: Vehicle) -> bytes:
+    distances = [600] * 72
+    distances[18] = 500  # East: 5 m = one cell
+    return vehicle.pack(vehicle.mav.obstacle_distance_encode(0, 0, distances, 5, 10, 500))
+
+
+def test_a_learning_session_adopts_the_frame_on_the_packet_and_scans_only_after() -> None:
+    session = MavlinkSession(S, frame=FRAME, now_s=100.0, learn_frame=True)
+    vehicle = Vehicle()
+    session.receive(vehicle.local_position(12.5, 12.5), 101.0, datagram=True)
+    assert not _scans(session.receive(_scan(vehicle), 101.1, datagram=True))
+    assert session.drops["obstacle_before_frame"] == 1
+    session.receive(_origin(vehicle, 20.0, 10.0), 101.2, datagram=True)
+    assert session.local_frame.north_m == pytest.approx(20.0, abs=0.01)
+    assert session.local_frame.east_m == pytest.approx(10.0, abs=0.01)
+    position = session.state.position_ned
+    assert position is not None
+    assert (position.north_m, position.east_m) == pytest.approx((32.5, 22.5), abs=0.01)
+    assert len(_scans(session.receive(_scan(vehicle), 101.3, datagram=True))) == 1
+
+
+def test_a_session_that_is_not_learning_keeps_the_frame_it_is_given(
+    session: MavlinkSession,
+) -> None:
+    vehicle = Vehicle()
+    session.receive(vehicle.local_position(12.5, 12.5), 100.9, datagram=True)
+    session.receive(_origin(vehicle, 20.0, 10.0), 101.0, datagram=True)
+    assert session.local_frame == MAP_FRAME
+    assert len(_scans(session.receive(_scan(vehicle), 101.1, datagram=True))) == 1
