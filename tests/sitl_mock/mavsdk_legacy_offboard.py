@@ -110,15 +110,23 @@ async def _fly_velocity_ned(r: Run) -> None:
     check(north_m > 2.0, f"{north_m:.2f} m north after {flown_s:.1f} s of 2 m/s north")
     near(north[2] - start[2], 8.0, TIMED_TOLERANCE * 8.0, "height climbed at 2 m/s for 4 s (m)")
     for north_m_s, east_m_s, yaw_deg in ((-2.0, 0.0, 270.0), (0.0, -2.0, 90.0), (0.0, 2.0, 90.0)):
+        before = await r.ned()
         await off.set_velocity_ned(VelocityNedYaw(north_m_s, east_m_s, 0.0, yaw_deg))
         await r.sleep(4)
+        after = await r.ned()
+        # Each leg goes the way it was told. How far depends on how fast the mock's clock ran
+        # while the script slept and on the vehicle's acceleration limit (a reversal first
+        # brakes the last leg's 2 m/s), so each leg is judged by how far it went its own way
+        # (at least a quarter of 8 m), not by the four cancelling out.
+        moved = (after[0] - before[0], after[1] - before[1])
+        along = (moved[0] * north_m_s + moved[1] * east_m_s) / 2.0
+        check(along > 2.0, f"{along:.2f} m along ({north_m_s}, {east_m_s}) m/s in a 4 s leg")
     await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 180.0))
     await r.sleep(2)
-    # Four 8 m legs that cancel out (each begun when a gRPC call reaches the mock).
-    back = await r.ned()
-    away_m = math.dist(back[:2], start[:2])
-    limit_m = TIMED_TOLERANCE * 8.0 * 2
-    check(away_m < limit_m, f"back {away_m:.2f} m from where the climb began, not {limit_m} m")
+    still = await r.ned()
+    await r.sleep(1)
+    drift_m = math.dist((await r.ned())[:2], still[:2])
+    check(drift_m < 0.5, f"drifted {drift_m:.2f} m at zero velocity")
     await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 1.0, 0.0))
     await r.sleep(4)
 
