@@ -322,6 +322,7 @@ def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
         if m["topic"].endswith("/vt") and first_decision <= m["wall_t"] < woke_at + 3.0
     ]
     assert claims == [], "the woken main hunter claimed the role from its stale view"
+    assert_replays_identically(tmp_path)  # the freeze included
 
 
 def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> None:
@@ -363,6 +364,8 @@ def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> 
     assert late, "the survivors kept coordinating after the kill"
     assert all(str(victim) not in a["targets"] for a in late), late[-1:]
     assert all(a["main_sysid"] != victim for a in late)
+    for s in (2, 4):  # the killed one left no decision log
+        assert_replays_identically(tmp_path / f"uav{s}")
 
 
 @pytest.mark.parametrize(
@@ -508,6 +511,7 @@ def test_a_stalled_companion_takes_offboard_back(tmp_path: Path) -> None:
     assert proc.returncode == 0, result["options"]["reason"]
     assert result["options"]["reengagements"] == 1
     assert "AUTO.LOITER" in mode_changes(tmp_path / "mock")
+    assert_replays_identically(out)
 
 
 def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:
@@ -528,3 +532,4 @@ def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:
     assert truth_summary(out / "mock")["outcome"] == result["outcome"] == "caught"
     modes = (out / "mock" / "autopilot.jsonl").read_text()
     assert '"new": "GUIDED"' in modes
+    assert_replays_identically(out)

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from sitl_mock.check import check_run
+from tests.companion.live import assert_replays_identically
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -50,6 +51,7 @@ def test_run_flies_a_mission_and_writes_a_truth_result(tmp_path: Path) -> None:
     assert result["uavs"]["2"]["planner_ticks"] == companion["uavs"]["2"]["planner_ticks"] != {}
     report = check_run(out)
     assert report.passed, [c.line() for c in report.checks]
+    assert_replays_identically(out)  # every companion of the harness run
     # signed by default, with a fresh key of the run's own, gone with the run: no key is left
     # in the run folder nor in the temporary folder it lived in
     assert "mavlink: signed (" in proc.stderr
