@@ -187,9 +187,10 @@ def run_lockstep(
                 )
                 waypoints = verdict.waypoints
                 guard_actions[verdict.action] = guard_actions.get(verdict.action, 0) + 1
-                if verdict.action not in ("clear", "fenced"):
-                    # a yielding tracker stops where it yields: flying on through its sidestep
-                    # point at the target's speed would carry it into cells nobody checked
+                if verdict.action != "clear":
+                    # a tracker that yields, or whose goal the fence moved in, stops there:
+                    # flying on through that point at the target's speed would carry it into
+                    # cells nobody checked, or over the fence
                     end_speed = 0.0
             if waypoints:
                 world.set_waypoints(s, list(waypoints), end_speed_cells_per_step=end_speed)

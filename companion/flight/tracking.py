@@ -310,7 +310,8 @@ class TrackingLoop:
         if waypoints:
             self.streamer.set_waypoints(
                 from_where_it_sensed(own, waypoints),
-                stop_at_end=verdict.action not in ("clear", "fenced"),  # yielding: stop there
+                # yielding, or at the fence: stop there, do not fly on past it
+                stop_at_end=verdict.action != "clear",
             )
         self.log.record(step, own, decision, None if target is None else (target.x, target.y))
         if decision.caught:

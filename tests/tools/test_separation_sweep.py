@@ -11,7 +11,8 @@ from types import ModuleType
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SEEDS = [0, 1, 2]
+#: 60: a goal the fence moved in was met at the target's speed and flown past, over the fence
+SEEDS = [0, 1, 2, 60]
 
 
 def _load_tool(name: str) -> ModuleType:
