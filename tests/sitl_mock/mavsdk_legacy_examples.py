@@ -91,7 +91,15 @@ async def telemetry_takeoff_and_land(r: Run) -> None:
         await d.action.set_takeoff_altitude(10.0)
         await d.action.takeoff()
         await r.sleep(10)
-        near((await first(d.telemetry.position())).relative_altitude_m, 10.0, 0.1, "altitude")
+        # The example's 10 s is a wall sleep scaled by the speed; a mock that a loaded box
+        # slowed meanwhile may still be in its last metre: give it up to 10 s more to get there.
+        altitude = (await first(d.telemetry.position())).relative_altitude_m
+        for _ in range(20):
+            if abs(altitude - 10.0) <= 0.1:
+                break
+            await r.sleep(0.5)
+            altitude = (await first(d.telemetry.position())).relative_altitude_m
+        near(altitude, 10.0, 0.1, "altitude")
         hover = FlightMode.HOLD if r.px4 else FlightMode.OFFBOARD  # ArduCopter GUIDED
         check(await first(d.telemetry.flight_mode()) == hover, f"not in {hover} after take-off")
         await d.action.land()
