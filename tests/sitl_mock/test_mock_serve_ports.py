@@ -16,22 +16,25 @@ from tests.sitl_mock.sitl_mock_testkit import write_small_mission
 
 
 class RecordedLink:
+    """A vehicle's link that only records where it would send: no socket is opened."""
+
     local_port = 0
 
     def __init__(self, configured: list[Address]) -> None:
         self.peers = list(configured)
+        self.sent: list[bytes] = []
 
     async def start(self) -> None:
-        pass
+        """Nothing to bind."""
 
     def close(self) -> None:
-        pass
+        """Nothing to close."""
 
     def learn(self, addr: Address) -> None:
-        pass
+        """The peers are the configured ones only."""
 
     def sendto_peers(self, buf: bytes) -> None:
-        pass
+        self.sent.append(buf)
 
 
 def _peers_by_sysid(config: ServeConfig) -> dict[int, list[Address]]:

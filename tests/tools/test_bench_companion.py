@@ -2,33 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 from pymavlink import mavutil
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _load_tool(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up by name
-    spec.loader.exec_module(module)
-    return module
+from tests.tools.tool_loader import load_tool
 
 
 @pytest.mark.parametrize("count", [1, 4, 8, 16])
 @pytest.mark.parametrize("speed", [1.0, 10.0])
 def test_generated_missions_are_valid_and_outlast_the_window(count: int, speed: float) -> None:
-    tool = _load_tool("bench_companion")
+    tool = load_tool("bench_companion")
     _, mission = tool.build_mission(count, speed, 15.0)
     assert mission.pursuers.count == count
     assert len(set(mission.pursuers.starts)) == count
@@ -42,7 +29,7 @@ def test_generated_missions_are_valid_and_outlast_the_window(count: int, speed: 
 def test_quick_run_prints_a_row_per_configuration(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    tool = _load_tool("bench_companion")
+    tool = load_tool("bench_companion")
     raw = tmp_path / "raw.json"
     code = tool.main(["--quick", "--window-s", "2", "--out", str(tmp_path), "--json", str(raw)])
     out = capsys.readouterr().out

@@ -2,26 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _load_tool(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up by name
-    spec.loader.exec_module(module)
-    return module
+from tests.tools.tool_loader import load_tool
 
 
 def _jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -58,7 +46,7 @@ def _folder(
 
 @pytest.fixture(scope="module")
 def tool() -> ModuleType:
-    return _load_tool("bench_decisions")
+    return load_tool("bench_decisions")
 
 
 def test_each_sighting_waits_for_the_first_decision_that_saw_it(

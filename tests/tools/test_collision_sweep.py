@@ -7,30 +7,18 @@ shortcuts over the belief grid; the tool itself runs 1000 and more.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 from types import ModuleType
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.tools.tool_loader import load_tool
+
 SEEDS = 200
-
-
-def _load_tool(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # the process pool pickles functions by module name
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
 def sweep_tool() -> ModuleType:
-    return _load_tool("collision_sweep")
+    return load_tool("collision_sweep")
 
 
 def test_random_maps_are_seeded_and_have_an_unknown_area(sweep_tool: ModuleType) -> None:

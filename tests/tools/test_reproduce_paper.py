@@ -3,32 +3,20 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 
 from sitl_mock.check import check_run
+from tests.tools.tool_loader import load_tool
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _load_tool(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # the process pool pickles functions by module name
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.integration
 def test_quick_sweep_writes_runs_plots_claims_and_examples(tmp_path: Path) -> None:
-    tool = _load_tool("reproduce_paper")
+    tool = load_tool("reproduce_paper")
     doc = tmp_path / "doc.md"
     doc.write_text(f"prose\n{tool.BEGIN}\nold numbers\n{tool.END}\nmore prose\n")
     out = tmp_path / "out"
@@ -84,7 +72,7 @@ def test_committed_doc_embeds_the_committed_claims_table() -> None:
     """docs/paper-reproduction.md carries the claims table the tool last wrote, unedited."""
     doc = (ROOT / "docs" / "paper-reproduction.md").read_text(encoding="utf-8")
     claims_md = (ROOT / "docs" / "paper-results" / "claims.md").read_text(encoding="utf-8")
-    tool = _load_tool("reproduce_paper")
+    tool = load_tool("reproduce_paper")
     generated = doc.split(tool.BEGIN, 1)[1].split(tool.END, 1)[0]
     table = claims_md.split("### The claims, tested", 1)[1].split("\n### ", 1)[0]
     assert table.strip() in generated
@@ -102,13 +90,13 @@ def test_committed_doc_embeds_the_committed_claims_table() -> None:
 def test_fig5_panels_say_why_they_are_empty(values: list[list[float]], suffix: str) -> None:
     import numpy as np
 
-    tool = _load_tool("reproduce_paper")
+    tool = load_tool("reproduce_paper")
     title = tool.heatmap_title("opp", "weave", np.array(values))
     assert title == f"OPP (weave route){suffix}"
 
 
 def test_configurations_place_the_target_in_the_open_area() -> None:
-    tool = _load_tool("reproduce_paper")
+    tool = load_tool("reproduce_paper")
     shapes = {}
     for config in tool.sweep_configs(quick=False):
         shapes.setdefault((config.distance, config.trackers, config.route, config.map), config)
@@ -124,7 +112,7 @@ def test_configurations_place_the_target_in_the_open_area() -> None:
 
 
 def test_the_larger_map_is_the_paper_map_at_twice_the_size() -> None:
-    tool = _load_tool("reproduce_paper")
+    tool = load_tool("reproduce_paper")
     small = tool.build_mission(tool.Config("budget", "bt-opp", 1.0, 36, 1, 3, False))
     large = tool.build_mission(tool.Config("budget", "bt-opp", 1.0, 36, 1, 3, False, map="large"))
     assert (large.map.width, large.map.height) == (2 * small.map.width, 2 * small.map.height)

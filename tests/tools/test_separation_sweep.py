@@ -3,31 +3,19 @@ fence; unguarded, the same missions do not."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 from types import ModuleType
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.tools.tool_loader import load_tool
+
 #: 60: a goal the fence moved in was met at the target's speed and flown past, over the fence
 SEEDS = [0, 1, 2, 60]
 
 
-def _load_tool(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up by name
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def tool() -> ModuleType:
-    return _load_tool("separation_sweep")
+    return load_tool("separation_sweep")
 
 
 def test_the_missions_converge_from_opposite_sides(tool: ModuleType) -> None:
