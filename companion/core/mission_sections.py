@@ -176,6 +176,9 @@ class PursuersSection(FrozenModel):
     sensor_range_cells: Annotated[float, _float(hi=64.0, gt=0.0)] = 6.0
     prediction: StrictBool = False
     assignment: Literal["paper", "hungarian"] = "paper"
+    #: How each tracker picks its goal (``companion.core.strategies``): ``paper`` is the
+    #: paper's chase (main hunter at the target, VTB-T virtual targets for the others).
+    strategy: Literal["paper"] = "paper"
     #: The least distance between two trackers (``companion.core.separation``); starts closer
     #: than this are refused.
     separation_m: Annotated[float, _float(0.0, 1000.0)] = DEFAULT_SEPARATION_M

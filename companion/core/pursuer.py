@@ -45,7 +45,6 @@ from companion.core.decision import (
     Role,
     TickTrace,
 )
-from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
 from companion.core.hearsay import HearsayLedger
 from companion.core.known_free import KnownFree
@@ -56,6 +55,7 @@ from companion.core.path_following import PathFollower, hold_point
 from companion.core.planner_slot import PlannerSlot
 from companion.core.planning import make_planner
 from companion.core.planning.base import Budget, Planner, PlannerFactory
+from companion.core.strategies import goal_source_for
 
 __all__ = ["OPP_PLANNER", "Pursuer"]
 
@@ -122,7 +122,7 @@ class Pursuer:
         # OPP flies with no prior map (paper §5.1); BT-OPP is told the known-area obstacles.
         self.belief = Grid.from_array(known) if self.method == "bt-opp" else Grid(width, height)
         self.hearsay = HearsayLedger(self.belief)
-        self.goals = GoalSelector(mission, sysid, self.belief)
+        self.goals = goal_source_for(mission, sysid, self.belief)
         if self.method == "bt-opp":
             prior_areas = np.array([kind != "unknown" for kind in self._area_kinds], dtype=bool)
             prior_free: NDArray[np.bool_] | None = prior_areas[np.newaxis, :] & ~known
