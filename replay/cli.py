@@ -21,8 +21,9 @@ from typing import Any
 
 from companion.core.mission import ConfigError
 from companion.core.mission_loader import load_mission
-from replay.decisions import ReplayReport, replay_companion
+from replay.decisions import replay_companion
 from replay.playback import DEFAULT_URL, PlaybackError, Sink, play
+from replay.report import ReplayReport
 from replay.run_folder import RunFolderError, companion_folders, tlog_paths
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 from companion.adapters.run_manifest import DECISION_INPUTS_FILE
@@ -43,6 +43,7 @@ from companion.core.planning import make_planner
 from companion.core.planning.base import UNLIMITED, Budget, Plan, Planner
 from replay.observations import ObservationRebuilder, TrailMismatch
 from replay.raw_inputs import Telemetry, Traffic, telemetry, traffic
+from replay.report import Divergence, InputCheck, ReplayReport
 from replay.run_folder import CompanionFolder, RunFolderError, recorded_mission
 
 #: A time allowance no replayed call reaches (its clock stands still): a time budget keeps the
@@ -106,103 +107,6 @@ class ScriptedPlanner:
 
     def reset(self) -> None:
         self.inner.reset()
-
-
-@dataclass(frozen=True)
-class Divergence:
-    """The first replayed decision that differs from the recorded one."""
-
-    tick: int
-    step: int
-    field: str
-    recorded: Any
-    replayed: Any
-    inputs: Mapping[str, Any]
-
-    def text(self) -> str:
-        return (
-            f"first divergence at tick {self.tick} (step {self.step}), field {self.field}: "
-            f"recorded {json.dumps(self.recorded)}, replayed {json.dumps(self.replayed)}\n"
-            f"  inputs at that tick: {json.dumps(self.inputs)}"
-        )
-
-
-@dataclass
-class InputCheck:
-    """One check of the decision log against the raw logs."""
-
-    name: str
-    checked: int = 0
-    mismatches: int = 0
-    first: str | None = None
-
-    def miss(self, what: str) -> None:
-        self.mismatches += 1
-        if self.first is None:
-            self.first = what
-
-    def text(self) -> str:
-        verdict = (
-            "ok" if self.mismatches == 0 else f"{self.mismatches} MISMATCHES, first: {self.first}"
-        )
-        return f"  {self.name}: {self.checked} checked, {verdict}"
-
-
-@dataclass
-class ReplayReport:
-    """The replay of one companion's decisions."""
-
-    sysid: int
-    ticks: int = 0
-    divergence: Divergence | None = None
-    diverged_ticks: int = 0
-    checks: list[InputCheck] = field(default_factory=list)
-    messages: int = 0
-    seconds: float = 0.0
-    tlog_error: str | None = None
-
-    @property
-    def identical(self) -> bool:
-        return self.divergence is None and all(c.mismatches == 0 for c in self.checks)
-
-    def to_json(self) -> dict[str, Any]:
-        d = self.divergence
-        return {
-            "sysid": self.sysid,
-            "ticks": self.ticks,
-            "identical": self.identical,
-            "first_divergence": None
-            if d is None
-            else {
-                "tick": d.tick,
-                "step": d.step,
-                "field": d.field,
-                "recorded": d.recorded,
-                "replayed": d.replayed,
-                "inputs": d.inputs,
-            },
-            "diverged_ticks": self.diverged_ticks,
-            "input_checks": [
-                {"name": c.name, "checked": c.checked, "mismatches": c.mismatches, "first": c.first}
-                for c in self.checks
-            ],
-            "messages": self.messages,
-            "seconds": self.seconds,
-            "tlog_error": self.tlog_error,
-        }
-
-    def text(self) -> str:
-        head = f"uav {self.sysid}: {self.ticks} ticks replayed"
-        if self.divergence is None:
-            lines = [f"{head}: identical decisions"]
-        else:
-            lines = [f"{head}: {self.diverged_ticks} differ", self.divergence.text()]
-        lines += [c.text() for c in self.checks]
-        if self.tlog_error is not None:
-            lines.append(f"  tlog: {self.tlog_error}")
-        rate = self.messages / self.seconds if self.seconds > 0 else 0.0
-        lines.append(f"  {self.messages} log messages in {self.seconds:.2f} s ({rate:.0f}/s)")
-        return "\n".join(lines)
 
 
 def read_trail(folder: CompanionFolder) -> list[dict[str, Any]] | None:

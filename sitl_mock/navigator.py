@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 
 from companion.core.geometry import GlobalPosition, GridFrame, Point
 from companion.mavlink_facts import (
@@ -38,42 +37,26 @@ from sitl_mock.effects import CommandOutcome, Effect, StatusText
 from sitl_mock.mission_flight import MissionEvent, MissionFlight, map_point
 from sitl_mock.mission_protocol import MissionProtocol
 from sitl_mock.modes import MISSION_MODE, PX4_HOLD, PX4_ORBIT, Behaviour
+from sitl_mock.orbit_follow import (
+    DEFAULT_ORBIT_RADIUS_M,
+    DEFAULT_ORBIT_SPEED_MPS,
+    FollowTarget,
+    Orbit,
+    follow_course_rad,
+    follow_offset,
+    on_circle,
+    orbit_aim,
+)
 from sitl_mock.speed_limits import commanded_velocity, limits, max_speed_mps, seed_acceleration
 from sitl_mock.world import World
 
-#: PX4's Orbit defaults when DO_ORBIT leaves radius or speed NaN.
-DEFAULT_ORBIT_RADIUS_M = 10.0
-DEFAULT_ORBIT_SPEED_MPS = 1.0
-#: PX4's Follow Target never flies lower than this above home.
-FOLLOW_MIN_ALTITUDE_M = 1.0
 #: Below this ground speed the heading of the last real motion is kept.
 HEADING_MIN_SPEED_MPS = 0.05
-#: A target moving slower than this keeps its last course.
-FOLLOW_MIN_SPEED_MPS = 0.1
 _DEG_E7 = 1e7
 #: A velocity setpoint is flown toward a point this far ahead (s), passed at its speed.
 VELOCITY_LOOKAHEAD_S = 1.0
-#: An orbit is flown toward the point this far ahead on the circle (s).
-ORBIT_LOOKAHEAD_S = 0.5
-#: Within this of its circle (m) a vehicle flies the orbit at the orbit's speed.
-ORBIT_JOIN_M = 2.0
 #: Keeps points strictly inside the map's half-open extent.
 _EDGE_CELLS = 1e-6
-
-
-@dataclass(frozen=True, slots=True)
-class Orbit:
-    centre: Point
-    radius_cells: float
-    speed_mps: float
-    clockwise: bool
-
-
-@dataclass(frozen=True, slots=True)
-class FollowTarget:
-    cells: Point
-    alt_amsl_m: float
-    velocity_ne_mps: tuple[float, float]
 
 
 class Navigator:
@@ -151,12 +134,9 @@ class Navigator:
         position = GlobalPosition(lat_e7 / _DEG_E7, lon_e7 / _DEG_E7, alt_m)
         ned = self._frame.global_to_ned(position)
         cells = self._clamp(self._frame.ned_to_point(ned))
-        if math.isfinite(vn) and math.isfinite(ve) and math.hypot(vn, ve) > FOLLOW_MIN_SPEED_MPS:
-            self._follow_course_rad = math.atan2(ve, vn)
-        elif self.follow is not None:
-            dx, dy = cells[0] - self.follow.cells[0], cells[1] - self.follow.cells[1]
-            if math.hypot(dx, dy) * self._frame.cell_m > FOLLOW_MIN_SPEED_MPS:
-                self._follow_course_rad = math.atan2(dx, dy)
+        self._follow_course_rad = follow_course_rad(
+            self.follow, cells, (vn, ve), self._follow_course_rad, self._frame.cell_m
+        )
         self.follow = FollowTarget(cells, alt_m, (vn, ve))
 
     def reset_applied(self) -> None:
@@ -199,8 +179,7 @@ class Navigator:
         passing: float | None = None
         if behaviour is Behaviour.ORBIT and self.orbit is not None:
             o, v = self.orbit, self._world.vehicles[self._sysid]
-            off_circle = abs(math.hypot(v.x - o.centre[0], v.y - o.centre[1]) - o.radius_cells)
-            if off_circle * self._frame.cell_m <= ORBIT_JOIN_M:
+            if on_circle(o, (v.x, v.y), self._frame.cell_m):
                 feed_forward = o.speed_mps  # on the circle: its speed
             else:
                 passing = o.speed_mps  # on the way to it: the cruise speed
@@ -356,15 +335,7 @@ class Navigator:
             points = [self._clamp(ahead)]
             key = ("velocity", points[0])
         elif behaviour is Behaviour.ORBIT and self.orbit is not None:
-            o = self.orbit
-            angle = math.atan2(here[1] - o.centre[1], here[0] - o.centre[0])
-            omega = o.speed_mps / (o.radius_cells * self._frame.cell_m)
-            lead_s = max(dt, ORBIT_LOOKAHEAD_S)
-            angle += -omega * lead_s if o.clockwise else omega * lead_s
-            target = (
-                o.centre[0] + o.radius_cells * math.cos(angle),
-                o.centre[1] + o.radius_cells * math.sin(angle),
-            )
+            target = orbit_aim(self.orbit, here, dt, self._frame.cell_m)
             points = [self._clamp(target)]
             key = ("orbit", points[0])
         elif behaviour is Behaviour.FOLLOW and self.follow is not None:
@@ -398,20 +369,10 @@ class Navigator:
             self.hold_cells = None
 
     def _follow_point(self) -> Point:
-        ap = self._ap
         target = self.follow
         assert target is not None
-        if ap.flavour is Flavour.PX4:
-            bearing = self._follow_course_rad + math.radians(ap.params["FLW_TGT_FA"])
-            distance_cells = ap.params["FLW_TGT_DST"] / self._frame.cell_m
-            offset = (math.sin(bearing) * distance_cells, math.cos(bearing) * distance_cells)
-            if int(ap.params["FLW_TGT_ALT_M"]) == 2:
-                height = target.alt_amsl_m + ap.params["FLW_TGT_HT"] - ap.home_alt_amsl_m
-            else:
-                height = ap.params["FLW_TGT_HT"]
-        else:
-            north, east = ap.params["FOLL_OFS_X"], ap.params["FOLL_OFS_Y"]
-            offset = (east / self._frame.cell_m, north / self._frame.cell_m)
-            height = target.alt_amsl_m - ap.home_alt_amsl_m - ap.params["FOLL_OFS_Z"]
-        ap.set_altitude_goal(max(FOLLOW_MIN_ALTITUDE_M, height))
-        return self._clamp((target.cells[0] + offset[0], target.cells[1] + offset[1]))
+        point, height_m = follow_offset(
+            self._ap, target, self._follow_course_rad, self._frame.cell_m
+        )
+        self._ap.set_altitude_goal(height_m)
+        return self._clamp(point)

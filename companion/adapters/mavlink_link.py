@@ -37,6 +37,7 @@ from typing import Any, Self
 
 from companion.adapters.channel import Channel
 from companion.adapters.connection_url import Endpoint, parse_connection_url
+from companion.adapters.link_commands import LinkCommands
 from companion.adapters.supervisor import TaskSupervisor
 from companion.adapters.tlog import Direction, TlogWriter
 from companion.adapters.transport_select import transport_for
@@ -45,17 +46,13 @@ from companion.adapters.vehicle_verbs import VehicleVerbs
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.local_frame import LocalFrame
 from companion.errors import (
-    CommandRejected,
     ConfigError,
     LinkLost,
     LinkTaskFailed,
     LinkTimeout,
     WrongSysid,
 )
-from companion.protocol.command_state import CommandDone, CommandKey, CommandPhase
-from companion.protocol.commands import (
-    result_name,
-)
+from companion.protocol.command_state import CommandDone
 from companion.protocol.mavlink_codec import AUTOPILOT_COMPID
 from companion.protocol.mavlink_session import (
     Heard,
@@ -141,14 +138,13 @@ class MavlinkLink(VehicleVerbs):
             now_s=clock(),
             learn_frame=learn_frame,
         )
-        self._futures: dict[CommandKey, asyncio.Future[CommandDone]] = {}
-        self._command_locks: dict[CommandKey, asyncio.Lock] = {}
         self._events: Channel[LinkEvent] = Channel(event_queue_size)
         self._published = self._session.state
         self._state_changed = asyncio.Event()
         self._stack: AsyncExitStack | None = None
         self._tasks = TaskSupervisor(f"mav{sysid}", LinkTaskFailed, self._on_task_failed)
         self._tlog: TlogWriter | None = None
+        self._commands = LinkCommands(self._session, self._transmit, self._apply, clock)
         self.drops: Counter[str] = self._session.drops
         self.sent: Counter[str] = Counter()
         #: datagrams (UDP) or reads (TCP, serial) taken in, whatever became of them
@@ -187,10 +183,8 @@ class MavlinkLink(VehicleVerbs):
         try:
             await self._tasks.aclose()  # raises a crashed task's LinkTaskFailed
         finally:
-            for future in self._futures.values():
-                if not future.done():
-                    # the waiter is not being cancelled: tell it why its command cannot finish
-                    future.set_exception(LinkLost("link closed while waiting for COMMAND_ACK"))
+            # a waiter that is not being cancelled is told why its command cannot finish
+            self._commands.fail_all(LinkLost("link closed while waiting for COMMAND_ACK"))
             self._events.close()
             self._session.close("link closed")
             stack, self._stack = self._stack, None
@@ -209,9 +203,7 @@ class MavlinkLink(VehicleVerbs):
         return self._tasks.start(name, coro)
 
     def _on_task_failed(self, failure: LinkTaskFailed) -> None:
-        for future in self._futures.values():
-            if not future.done():
-                future.set_exception(failure)
+        self._commands.fail_all(failure)
         self._events.close(error=failure)
         self._wake()
 
@@ -325,9 +317,7 @@ class MavlinkLink(VehicleVerbs):
                 if self._tlog is not None:
                     self._tlog.record(output.packet, Direction.FROM_VEHICLE)
             elif isinstance(output, CommandDone):
-                future = self._futures.get(output.key)
-                if future is not None and not future.done():
-                    future.set_result(output)
+                self._commands.resolve(output)
             elif not self._events.send(output):
                 self.drops["event_overflow"] += 1
         if self._session.state is not self._published:
@@ -418,35 +408,10 @@ class MavlinkLink(VehicleVerbs):
                 ask for HOLD or LAND.
             ValueError: bad timeout/retries/params.
         """
-        if len(params) > 7:
-            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
-        key = self._session.command_key(command, target_component)
-        lock = self._command_locks.setdefault(key, asyncio.Lock())
-        async with lock:  # the command protocol allows one of each command in flight
-            future: asyncio.Future[CommandDone] = asyncio.get_running_loop().create_future()
-            transmit = self._session.start_command(
-                command,
-                params,
-                self._clock(),
-                timeout_s=timeout_s,
-                retries=retries,
-                target_component=target_component,
-            )
-            self._futures[key] = future
-            try:
-                self._transmit(transmit)
-                while not future.done():
-                    deadline = self._session.command_deadline_s(key)
-                    delay = 0.0 if deadline is None else max(0.0, deadline - self._clock())
-                    await asyncio.wait({future}, timeout=delay)
-                    if not future.done():
-                        self._apply(self._session.poll_commands(self._clock()))
-                done = future.result()
-            finally:
-                self._session.cancel_command(key)
-                self._futures.pop(key, None)
-        if done.phase is CommandPhase.ACCEPTED:
-            return done
-        if done.phase is CommandPhase.REJECTED and done.result is not None:
-            raise CommandRejected(command, done.result, result_name(done.result))
-        raise LinkTimeout(f"COMMAND_LONG {command} ({done.attempts} attempts)", done.waited_s)
+        return await self._commands.run(
+            command,
+            params,
+            timeout_s=timeout_s,
+            retries=retries,
+            target_component=target_component,
+        )
