@@ -14,13 +14,12 @@ import logging
 import math
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from companion.core.geometry import GridFrame, LocalNED
 from companion.core.local_frame import LocalFrame, frame_from_home, frame_from_origin
 from companion.errors import LinkLost
 from companion.mavlink_facts import MAV_AUTOPILOT_INVALID
-from companion.protocol.command_state import CommandDone, CommandKey, CommandTracker, SendCommand
+from companion.protocol.command_state import CommandKey, CommandTracker, SendCommand
 from companion.protocol.mavlink_codec import (
     AUTOPILOT_COMPID,
     COMPANION_COMPID,
@@ -29,54 +28,33 @@ from companion.protocol.mavlink_codec import (
     MAVLinkMessage,
 )
 from companion.protocol.sensing import (
-    ObstacleScan,
     TargetSighting,
     UnusableMessage,
     obstacle_scan,
     target_sighting,
 )
-from companion.protocol.source_lock import ForeignSetpoint, SourceLock, WireAddress
+from companion.protocol.session_outputs import (
+    Heard,
+    LinkEvent,
+    LinkStatusChanged,
+    SessionOutput,
+    StatusText,
+    Transmit,
+)
+from companion.protocol.source_lock import SourceLock, WireAddress
 from companion.protocol.vehicle_state import VehicleState, check_link, fold, reframe
 
+__all__ = [
+    "Heard",
+    "LinkEvent",
+    "LinkStatusChanged",
+    "MavlinkSession",
+    "SessionOutput",
+    "StatusText",
+    "Transmit",
+]
+
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True, slots=True)
-class LinkStatusChanged:
-    """Event: the autopilot's heartbeat came back (``alive``) or timed out."""
-
-    alive: bool
-    time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class StatusText:
-    """Event: a STATUSTEXT from the autopilot."""
-
-    severity: int
-    text: str
-    time_s: float
-
-
-LinkEvent = ObstacleScan | TargetSighting | LinkStatusChanged | StatusText | ForeignSetpoint
-
-
-@dataclass(frozen=True, slots=True)
-class Transmit:
-    """Action: put this packet on the wire (and in the tlog, direction "to vehicle")."""
-
-    packet: bytes
-    kind: str
-
-
-@dataclass(frozen=True, slots=True)
-class Heard:
-    """A well-formed packet from the wire, accepted or not: the tlog records every one."""
-
-    packet: bytes
-
-
-SessionOutput = Transmit | Heard | CommandDone | LinkEvent
 
 
 class MavlinkSession:
