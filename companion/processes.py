@@ -36,6 +36,9 @@ BROKER_MODULE = "companion.adapters.broker"
 BROKER_READY_PREFIX = "amqtt listening"
 #: The first line ``sitl-mock serve`` prints, once its vehicle sockets are bound.
 SERVE_READY_PREFIX = "sitl-mock serve"
+VIEW_MODULE = "companion.adapters.view_server"
+#: The start line of ``python -m companion.adapters.view_server`` (followed by the page's URL).
+VIEW_READY_PREFIX = "uavtrack view at"
 
 
 class ChildFailed(RuntimeError):
@@ -274,13 +277,29 @@ def broker_command(
     host: str = LOCALHOST,
     password_file: Path | None = None,
     acl_file: Path | None = None,
+    ws_port: int | None = None,
 ) -> list[str]:
     """The command line of the embedded amqtt broker child on ``host:port``."""
     cmd = [sys.executable, "-m", BROKER_MODULE, "--host", host, "--port", str(port)]
+    if ws_port is not None:
+        cmd += ["--ws-port", str(ws_port)]
     if password_file is not None:
         cmd += ["--password-file", str(password_file)]
     if acl_file is not None:
         cmd += ["--acl-file", str(acl_file)]
+    return cmd
+
+
+def view_command(
+    mission: Path, ws_url: str | None, viewer_password_file: Path | None, port: int = 0
+) -> list[str]:
+    """The command line of the live map's server child (``companion/adapters/view_server.py``)
+    for ``mission``, reaching the broker at ``ws_url`` as the read-only viewer."""
+    cmd = [sys.executable, "-m", VIEW_MODULE, "--mission", str(mission), "--port", str(port)]
+    if ws_url is not None:
+        cmd += ["--ws-url", ws_url]
+    if viewer_password_file is not None:
+        cmd += ["--viewer-password-file", str(viewer_password_file)]
     return cmd
 
 
@@ -297,6 +316,7 @@ class BrokerChild:
         stop_grace_s: how long after SIGTERM before SIGKILL.
         password_file: the users (``adapters/broker_auth.py``); None = anonymous clients.
         acl_file: their topic ACL (needs ``password_file``).
+        websocket: also serve MQTT over WebSocket (the live map's), on a free port.
     """
 
     def __init__(
@@ -308,6 +328,7 @@ class BrokerChild:
         stop_grace_s: float = STOP_GRACE_S,
         password_file: Path | None = None,
         acl_file: Path | None = None,
+        websocket: bool = False,
     ) -> None:
         if acl_file is not None and password_file is None:
             raise ValueError("an ACL needs a password file (anonymous users have no names)")
@@ -320,11 +341,19 @@ class BrokerChild:
         self.stop_grace_s = stop_grace_s
         self._proc: subprocess.Popen[bytes] | None = None
         self._aborted = False
+        self.websocket = websocket
+        #: the WebSocket listener's port once started (0 without ``websocket``)
+        self.ws_port = 0
 
     @property
     def url(self) -> str:
         """``mqtt://HOST:PORT``."""
         return f"mqtt://{self.host}:{self.port}"
+
+    @property
+    def ws_url(self) -> str | None:
+        """``ws://HOST:PORT`` of the WebSocket listener, None without one."""
+        return f"ws://{self.host}:{self.ws_port}" if self.ws_port else None
 
     @property
     def pid(self) -> int | None:
@@ -347,11 +376,14 @@ class BrokerChild:
                 break
             if not self.port:
                 self.port = free_tcp_port(self.host)
+            if self.websocket and not self.ws_port:
+                self.ws_port = free_tcp_port(self.host)
             try:
                 self._spawn()
                 return
             except ChildFailed as exc:
                 failure = exc
+                self.ws_port = 0
                 if not self._fixed_port:
                     self.port = 0  # someone may have taken the port meanwhile: pick another
         raise failure
@@ -360,7 +392,13 @@ class BrokerChild:
         # stderr goes to a file: a pipe nobody drains would fill up and stall the broker
         with tempfile.TemporaryFile() as stderr_file:
             proc = subprocess.Popen(
-                broker_command(self.port, self.host, self.password_file, self.acl_file),
+                broker_command(
+                    self.port,
+                    self.host,
+                    self.password_file,
+                    self.acl_file,
+                    self.ws_port if self.websocket else None,
+                ),
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.PIPE,
                 stderr=stderr_file,

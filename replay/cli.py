@@ -4,6 +4,7 @@
                   [--from S] [--to S] [--sysid S ...] [--pause-at-events S]
     uavtrack replay RUN_DIR [--mission M.toml] [--set planners.open=astar ...] [--json]
     uavtrack plot RUN_DIR [--out PNG]
+    uavtrack view RUN_DIR [--port N]
 
 Exit codes: 0 done (replay: identical decisions), 1 a damaged tlog (played up to the damage) or
 a replay that diverged, 2 a usage error.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -60,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     g = sub.add_parser("plot", help="the trajectory plot rebuilt from the tlogs alone")
     g.add_argument("run_dir", type=Path)
     g.add_argument("--out", type=Path, help="the PNG (RUN_DIR/trajectories-from-tlogs.png)")
+    v = sub.add_parser("view", help="play a finished run back on the live map, in a browser")
+    v.add_argument("run_dir", type=Path)
+    v.add_argument("--port", type=int, default=0, help="HTTP port on 127.0.0.1 (default: free)")
     return parser
 
 
@@ -133,9 +138,21 @@ def _plot(args: argparse.Namespace) -> int:
     return 1 if tracks.errors else 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    """The live map's server in playback mode, as a command (replay flies nothing and imports
+    no adapter); it prints the page's URL and serves until Ctrl-C."""
+    command = [sys.executable, "-m", "companion.adapters.view_server"]
+    command += ["--run-dir", str(args.run_dir), "--port", str(args.port)]
+    with subprocess.Popen(command) as server:
+        try:
+            return server.wait()
+        except KeyboardInterrupt:  # the server got the same SIGINT and stops on its own
+            return 0 if server.wait() in (0, -2) else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    commands = {"play": _play, "replay": _replay, "plot": _plot}
+    commands = {"play": _play, "replay": _replay, "plot": _plot, "view": _view}
     try:
         return commands[args.command](args)
     except (RunFolderError, PlaybackError, ConfigError, ValueError, OSError) as exc:

@@ -53,6 +53,9 @@ from companion.processes import (
     read_ready_line,
     stop,
 )
+from sitl_mock.live_view import add_arguments as add_view_arguments
+from sitl_mock.live_view import serve_arguments, view_child
+from sitl_mock.progress import FleetProgress
 from sitl_mock.proximity import proximity_counts
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
@@ -103,6 +106,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="no authentication: unsigned MAVLink links and peer messages (the companions get"
         " --insecure too); by default the harness makes the run's keys",
     )
+    add_view_arguments(parser)
     parser.set_defaults(handler=run)
     return parser
 
@@ -267,11 +271,17 @@ def run(args: argparse.Namespace) -> int:
                     stop_grace_s=_STOP_GRACE_S,
                     password_file=None if keys is None else keys / "broker-passwd",
                     acl_file=None if keys is None else keys / "broker-acl.json",
+                    websocket=not args.no_view,
                 )
             )
             broker_url = broker.url
             who = "fleet users only" if broker_users else "anonymous"
             print(f"broker: embedded amqtt {broker_url} ({who}, pid {broker.pid})", file=sys.stderr)
+            if broker.ws_url is not None:
+                url = stack.enter_context(
+                    view_child(args.mission, broker.ws_url, keys, args.view_port)
+                )
+                print(f"live map: {url}", file=sys.stderr, flush=True)
         # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
         base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
         key_file: Path | None = args.signing_key_file
@@ -285,6 +295,7 @@ def run(args: argparse.Namespace) -> int:
                 py, "-m", "sitl_mock", "serve", str(args.mission), "--speed", f"{args.speed:g}",
                 "--flavour", args.flavour, "--base-port", str(base), "--out", str(out / "mock"),
                 "--grace-s", "60", *signing, *(f"--param={p}" for p in args.param),
+                *serve_arguments(args),
             ],
             stdout=subprocess.PIPE,
         )  # fmt: skip
@@ -320,11 +331,12 @@ def run(args: argparse.Namespace) -> int:
         )
         deadline = time.monotonic() + duration_s
         codes: dict[int, int | None] = {}
-        for s, proc in companions.items():
-            try:
-                codes[s] = proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                codes[s] = None
+        with FleetProgress(out, sysids, sys.stderr):
+            for s, proc in companions.items():
+                try:
+                    codes[s] = proc.wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    codes[s] = None
     result = result_from_truth(mission, out / "mock", load_companion_results(out, sysids))
     (out / "result.json").write_text(result.to_json() + "\n", encoding="utf-8")
     timings = RunTimings(wall_time_s=round(time.perf_counter() - wall_start, 3))

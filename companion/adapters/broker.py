@@ -49,8 +49,10 @@ def broker_config(
     port: int,
     password_file: Path | None = None,
     acl: Mapping[str, Mapping[str, list[str]]] | None = None,
+    ws_port: int | None = None,
 ) -> dict[str, Any]:
-    """amqtt configuration: one TCP listener, no $SYS or packet logging.
+    """amqtt configuration: one TCP listener (and a WebSocket one on ``ws_port``, for the
+    browser's live map, ``companion/view/``), no $SYS or packet logging.
 
     Without ``password_file`` clients are anonymous (tests, ``--insecure``); with it only its
     users get a session, and ``acl`` (``broker_auth.fleet_acl``'s tables) says what each may
@@ -71,7 +73,10 @@ def broker_config(
                 key: {user: list(topics) for user, topics in table.items()}
                 for key, table in acl.items()
             }
-    return {"listeners": {"default": {"type": "tcp", "bind": f"{host}:{port}"}}, "plugins": plugins}
+    listeners: dict[str, Any] = {"default": {"type": "tcp", "bind": f"{host}:{port}"}}
+    if ws_port is not None:
+        listeners["ws"] = {"type": "ws", "bind": f"{host}:{ws_port}"}
+    return {"listeners": listeners, "plugins": plugins}
 
 
 class EmbeddedBroker:
@@ -85,6 +90,7 @@ class EmbeddedBroker:
         startup_timeout_s: how long the child may take to print its start line.
         stop_timeout_s: how long after SIGTERM before SIGKILL.
         auth: users, passwords and ACL (``broker_auth.make_broker_auth``); None = anonymous.
+        websocket: also serve MQTT over WebSocket (``ws_url``) for the browser's live map.
     """
 
     def __init__(
@@ -94,6 +100,7 @@ class EmbeddedBroker:
         startup_timeout_s: float = 15.0,
         stop_timeout_s: float = 5.0,
         auth: BrokerAuth | None = None,
+        websocket: bool = False,
     ) -> None:
         self._child = BrokerChild(
             port,
@@ -101,6 +108,7 @@ class EmbeddedBroker:
             stop_grace_s=stop_timeout_s,
             password_file=None if auth is None else auth.password_file,
             acl_file=None if auth is None else auth.acl_file,
+            websocket=websocket,
         )
 
     @property
@@ -117,6 +125,11 @@ class EmbeddedBroker:
     def url(self) -> str:
         """``mqtt://127.0.0.1:PORT``."""
         return self._child.url
+
+    @property
+    def ws_url(self) -> str | None:
+        """``ws://127.0.0.1:PORT`` of the WebSocket listener, None without one."""
+        return self._child.ws_url
 
     @property
     def pid(self) -> int | None:
@@ -168,14 +181,18 @@ class EmbeddedBroker:
 
 
 async def serve(
-    host: str, port: int, password_file: Path | None = None, acl_file: Path | None = None
+    host: str,
+    port: int,
+    password_file: Path | None = None,
+    acl_file: Path | None = None,
+    ws_port: int | None = None,
 ) -> None:
     """Run an amqtt broker in this process until SIGTERM or SIGINT."""
     # imported here: only the child needs amqtt, which the drone side need not install
     from amqtt.broker import Broker
 
     acl = load_acl(acl_file) if acl_file is not None else None
-    broker = Broker(broker_config(host, port, password_file, acl))
+    broker = Broker(broker_config(host, port, password_file, acl, ws_port))
     await broker.start()
     print(f"{BROKER_READY_PREFIX} {host}:{port}", flush=True)
     stop = asyncio.Event()
@@ -197,6 +214,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--password-file", type=Path, help="user:argon2 lines; no anonymous clients"
     )
     parser.add_argument("--acl-file", type=Path, help="broker_auth's JSON topic ACL")
+    parser.add_argument("--ws-port", type=int, help="also serve MQTT over WebSocket on this port")
     args = parser.parse_args(argv)
     if args.acl_file is not None and args.password_file is None:
         print(
@@ -206,7 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # amqtt logs every client that vanishes; only errors are worth a line in the stderr file
     logging.basicConfig(level=logging.ERROR)
     try:
-        asyncio.run(serve(args.host, args.port, args.password_file, args.acl_file))
+        asyncio.run(serve(args.host, args.port, args.password_file, args.acl_file, args.ws_port))
     except ModuleNotFoundError as exc:
         print(f"broker: {exc} ({SIM_EXTRA_HINT})", file=sys.stderr)
         return 2

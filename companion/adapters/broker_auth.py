@@ -40,11 +40,22 @@ def fleet_username(sysid: int) -> str:
     return f"uav{sysid}"
 
 
+#: The live map's read-only user (``companion/view/``): it may subscribe to the fleet's topics
+#: and publish nothing, so a leaked viewer password cannot speak on the bus.
+VIEWER_USERNAME = "viewer"
+#: The viewer's plain password in the run's key folder (beside ``PASSWORDS_FILE``).
+VIEWER_PASSWORD_FILE = "broker-viewer-password"
+
+
 def fleet_acl(sysids: Iterable[int]) -> dict[str, dict[str, list[str]]]:
-    """The topic ACL of a fleet: amqtt's ``acl`` (subscribe) and ``publish_acl`` tables."""
+    """The topic ACL of a fleet: amqtt's ``acl`` (subscribe) and ``publish_acl`` tables.
+
+    The viewer has no ``publish_acl`` entry: amqtt refuses a user's publish when its list is
+    empty or missing.
+    """
     users = {s: fleet_username(s) for s in sysids}
     return {
-        "acl": {user: ["uavtrack/#"] for user in users.values()},
+        "acl": {user: ["uavtrack/#"] for user in [*users.values(), VIEWER_USERNAME]},
         "publish_acl": {user: [f"uavtrack/+/uav/{s}/+"] for s, user in users.items()},
     }
 
@@ -97,11 +108,13 @@ class BrokerAuth:
         password_file: ``user:argon2-hash`` lines.
         acl_file: the JSON of ``fleet_acl``.
         passwords: sysid -> the plain password of ``fleet_username(sysid)``.
+        viewer_password: the plain password of ``VIEWER_USERNAME`` (read-only).
     """
 
     password_file: Path
     acl_file: Path
     passwords: Mapping[int, str]
+    viewer_password: str = ""
 
     def client_env(self, sysid: int) -> dict[str, str]:
         """Environment variables that give tracker ``sysid``'s companion its password."""
@@ -120,13 +133,16 @@ def make_broker_auth(folder: Path, sysids: Iterable[int]) -> BrokerAuth:
     hasher = PasswordHash((Argon2Hasher(),))
     members = sorted(set(sysids))
     passwords = {s: secrets.token_urlsafe(18) for s in members}
+    viewer_password = secrets.token_urlsafe(18)
     lines = [f"{fleet_username(s)}:{hasher.hash(passwords[s])}\n" for s in members]
+    lines.append(f"{VIEWER_USERNAME}:{hasher.hash(viewer_password)}\n")
     password_file = folder / PASSWORD_FILE
     acl_file = folder / ACL_FILE
     _write_private(password_file, "".join(lines))
     _write_private(acl_file, json.dumps(fleet_acl(members), indent=2) + "\n")
     _write_private(folder / PASSWORDS_FILE, json.dumps({str(s): p for s, p in passwords.items()}))
-    return BrokerAuth(password_file, acl_file, passwords)
+    _write_private(folder / VIEWER_PASSWORD_FILE, viewer_password)
+    return BrokerAuth(password_file, acl_file, passwords, viewer_password)
 
 
 def load_broker_auth(folder: Path) -> BrokerAuth:
@@ -143,7 +159,9 @@ def load_broker_auth(folder: Path) -> BrokerAuth:
             raise ValueError("a password is not a string")
     except (OSError, ValueError, AttributeError) as exc:
         raise ConfigError(str(path), "", f"cannot read the broker passwords: {exc}") from None
-    return BrokerAuth(folder / PASSWORD_FILE, folder / ACL_FILE, passwords)
+    viewer = folder / VIEWER_PASSWORD_FILE
+    viewer_password = viewer.read_text(encoding="utf-8") if viewer.exists() else ""
+    return BrokerAuth(folder / PASSWORD_FILE, folder / ACL_FILE, passwords, viewer_password)
 
 
 def load_acl(path: Path) -> dict[str, dict[str, list[str]]]:

@@ -139,6 +139,7 @@ def shipped_fleet_config(workdir: Path, sysids: tuple[int, ...]) -> tuple[int, s
         (SHIPPED_BROKER / "mosquitto.conf")
         .read_text()
         .replace("listener 1883 0.0.0.0", f"listener {port} 127.0.0.1")
+        .replace("listener 9001 0.0.0.0", f"listener {free_tcp_port()} 127.0.0.1")
         .replace("password_file passwd", f"password_file {passwords}")
         .replace("acl_file acl", f"acl_file {acl}")
     )
