@@ -25,6 +25,7 @@ FLIGHTS = (
     "tests/sitl_mock/test_harness_run.py",
     "tests/sitl_mock/test_mock_mavsdk_examples.py",
     "tests/sitl_mock/test_mock_mavsdk_legacy.py",
+    "tests/view/test_live_map.py",
 )
 
 

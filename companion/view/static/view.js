@@ -41,7 +41,7 @@
   }
 
   function geometry(canvas, mission) {
-    const px = Math.max(2, Math.floor(Math.min(960 / mission.width, 640 / mission.height)));
+    const px = Math.max(2, Math.floor(Math.min(900 / mission.width, 600 / mission.height)));
     canvas.width = mission.width * px;
     canvas.height = mission.height * px;
     return px;

@@ -84,6 +84,11 @@
     if (!isObject(p)) return this.drop("not_object");
     if (p.type !== type) return this.drop("type");
     if (p.sysid !== sysid) return this.drop("sysid");
+    if (p.v !== 1) return this.drop("version");
+    if (!isInt(p.epoch, 0, Number.MAX_SAFE_INTEGER) || !isInt(p.seq, 0, Number.MAX_SAFE_INTEGER)) {
+      return this.drop("envelope");
+    }
+    if (!isNum(p.t, -1e12, 1e12)) return this.drop("envelope");
     if (!isNum(t, 0, 1e12)) return this.drop("time");
     const msg = this.fields(type, p);
     if (msg === null) return this.drop("field");
