@@ -172,6 +172,10 @@ class FleetProgress:
     ) -> None:
         self._stop.set()
         self._thread.join()
+        self.close()
+
+    def close(self) -> None:
+        """Close the files (``__exit__`` does; a caller polling by hand calls it)."""
         for tail in (*self._tails.values(), self._truth):
             tail.close()
 

@@ -273,6 +273,11 @@ def test_the_sim_extra_is_in_the_test_extra_and_not_in_the_lean_set() -> None:
     assert "uavtrack[sim]" in project["optional-dependencies"]["test"]
 
 
+#: Imported by a lean dependency only when it happens to be installed: paho-mqtt uses PySocks if
+#: present, and the test extra's selenium brings it (urllib3[socks]); a lean install has none.
+OPTIONAL_IMPORTS_OF_LEAN = {"socks"}
+
+
 def test_the_companion_imports_on_the_lean_dependency_set() -> None:
     done = _run_lean(IMPORT_EVERY_COMPANION_MODULE)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -282,7 +287,8 @@ def test_the_companion_imports_on_the_lean_dependency_set() -> None:
     outside = {
         module: sorted(provided.get(module, ["?"]))
         for module in json.loads(done.stdout)
-        if not allowed & {_name(d) for d in provided.get(module, [])}
+        if module not in OPTIONAL_IMPORTS_OF_LEAN
+        and not allowed & {_name(d) for d in provided.get(module, [])}
     }
     assert outside == {}, "imported but not a runtime dependency (or one of theirs)"
 

@@ -185,7 +185,11 @@ class ViewServer:
                 raise ValueError("request too long")
             method, target, _ = head.split(b"\r\n", 1)[0].decode("latin-1").split(" ", 2)
             status, kind, body = self.response(method, target)
-        except (TimeoutError, asyncio.IncompleteReadError, asyncio.LimitOverrunError, ValueError):
+        except asyncio.IncompleteReadError as exc:
+            if not exc.partial:
+                return  # closed (or stopped) before a byte of a request: nobody to answer
+            status, kind, body, method = 400, "text/plain", b"bad request\n", "GET"
+        except (TimeoutError, asyncio.LimitOverrunError, ValueError):
             status, kind, body, method = 400, "text/plain", b"bad request\n", "GET"
         self.requests += 1
         reason = {200: "OK", 400: "Bad Request", 404: "Not Found", 405: "Method Not Allowed"}

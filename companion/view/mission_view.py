@@ -45,6 +45,6 @@ def mission_view(mission: Mission) -> dict[str, Any]:
         "area_kinds": [str(kind) for kind in maps.area_kinds],
         "known_obstacles": obstacle_runs(maps.known),
         "target_start": list(mission.target.start),
-        "sysids": pursuers.sysid_list(),
+        "sysids": list(pursuers.sysid_list()),
         "starts": [list(start) for start in pursuers.starts],
     }

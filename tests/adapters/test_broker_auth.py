@@ -47,8 +47,11 @@ def test_the_files_are_private_and_hold_no_plain_password(auth: BrokerAuth) -> N
     for path in (auth.password_file, auth.acl_file):
         assert path.stat().st_mode & 0o077 == 0
     text = auth.password_file.read_text()
-    assert [line.split(":", 1)[0] for line in text.splitlines()] == ["uav2", "uav3", "uav4"]
+    # the live map's read-only user comes last (tests/view/test_page_fuzz.py: it cannot publish)
+    users = [line.split(":", 1)[0] for line in text.splitlines()]
+    assert users == ["uav2", "uav3", "uav4", "viewer"]
     assert all(password not in text for password in auth.passwords.values())
+    assert auth.viewer_password not in text
     assert "$argon2" in text
     assert auth.client_env(3) == {"UAVTRACK_MQTT_PASSWORD": auth.passwords[3]}
 

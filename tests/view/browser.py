@@ -32,7 +32,9 @@ def headless_chromium() -> Iterator[Any]:
 
     paths = chromium_paths()
     if paths is None:
-        pytest.skip("chromium and chromedriver are not installed (apt-get install chromium chromium-driver)")
+        pytest.skip(
+            "chromium and chromedriver are not installed (apt-get install chromium chromium-driver)"
+        )
     options = webdriver.ChromeOptions()
     options.binary_location = paths[0]
     for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"):
@@ -47,9 +49,7 @@ def headless_chromium() -> Iterator[Any]:
 
 def page_state(driver: Any) -> dict[str, Any]:
     """``window.uavtrackView.state()``, or {} while the page is not up."""
-    state = driver.execute_script(
-        "return window.uavtrackView ? window.uavtrackView.state() : null"
-    )
+    state = driver.execute_script("return window.uavtrackView ? window.uavtrackView.state() : null")
     return state or {}
 
 

@@ -101,7 +101,7 @@ def live_run(browser: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator
             if proc.poll() is None:
                 proc.kill()
         proc.wait(RUN_TIMEOUT_S)
-    yield LiveRun(out, stderr_path.read_text(errors="replace"), first, samples, final, table)
+    return LiveRun(out, stderr_path.read_text(errors="replace"), first, samples, final, table)
 
 
 def _out_states(out: Path, sysid: int) -> list[dict[str, Any]]:
@@ -111,7 +111,9 @@ def _out_states(out: Path, sysid: int) -> list[dict[str, Any]]:
     return [
         r["payload"]
         for r in records
-        if r.get("dir") == "out" and r["topic"].endswith("/state") and isinstance(r["payload"], dict)
+        if r.get("dir") == "out"
+        and r["topic"].endswith("/state")
+        and isinstance(r["payload"], dict)
     ]
 
 
