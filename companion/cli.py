@@ -51,6 +51,8 @@ from companion.processes import (
     read_ready_line_async,
     stop_async,
 )
+from companion.view import mock_options as view_options
+from companion.view.terminal import show_progress
 
 if TYPE_CHECKING:
     from companion.adapters.fleet_keys import BusAuth
@@ -137,12 +139,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="mid-chase, how long to hold and wait for a lost autopilot link to come back",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    view_options.add_arguments(parser)
     return parser
 
 
 @contextlib.asynccontextmanager
 async def _mock_autopilot(
-    mission: Path, sysid: int, speed: float, flavour: str, out: Path, signing_key_file: Path | None
+    mission: Path,
+    sysid: int,
+    speed: float,
+    flavour: str,
+    out: Path,
+    signing_key_file: Path | None,
+    gcs: Sequence[str] = (),
 ) -> AsyncIterator[tuple[str, int]]:
     """Run ``sitl-mock serve`` as a child process; yields (the companion's URL, its pid)."""
     port = free_udp_port()
@@ -167,6 +176,7 @@ async def _mock_autopilot(
         # The companion lands after the chase: keep the mock up until it stops it.
         "--grace-s",
         "120",
+        *gcs,
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.PIPE,
     )
@@ -229,6 +239,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
     _check_optional_dependencies(args, mission_path, mission)
+    view_options.check(args)
     if args.insecure and args.signing_key_file is not None:
         raise ConfigError("companion", "--insecure", "contradicts --signing-key-file")
     signing_key = load_key_file(args.signing_key_file) if args.signing_key_file else None
@@ -265,12 +276,21 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
 
                 broker_auth = make_broker_auth(keys, [sysid])
                 username, password = fleet_username(sysid), broker_auth.passwords[sysid]
-            broker = await stack.enter_async_context(EmbeddedBroker(auth=broker_auth))
+            broker = await stack.enter_async_context(
+                EmbeddedBroker(auth=broker_auth, websocket=args.view)
+            )
             broker_url = broker.url
             if broker.pid is not None:
                 _CHILD_PIDS.add(broker.pid)
             who = "password protected" if broker_auth else "anonymous"
             progress(f"embedded MQTT broker at {broker_url} ({who}, pid {broker.pid})")
+            if broker.ws_url is not None:
+                view = view_options.view_server_child(
+                    mission_path, broker.ws_url, keys, args.view_port
+                )
+                url, view_pid = await stack.enter_async_context(view)
+                _CHILD_PIDS.add(view_pid)
+                print(f"[uav {sysid}] live map: {url}", file=sys.stderr, flush=True)
         connect = args.connect
         if connect is None and args.mock:
             connect, pid = await stack.enter_async_context(
@@ -281,6 +301,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
                     args.flavour,
                     out / "mock",
                     key_file,
+                    view_options.serve_arguments(args),
                 )
             )
             progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")
@@ -302,7 +323,14 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             signing_key=signing_key,
             bus_auth=bus_auth,
         )
-        flight = await Companion(settings).run()
+        async with asyncio.TaskGroup() as tasks:
+            companion, shown = Companion(settings), None
+            if not args.quiet:
+                traffic_log = companion.run_files()[1]
+                shown = tasks.create_task(show_progress(traffic_log, sysid, sys.stderr))
+            flight = await companion.run()
+            if shown is not None:
+                shown.cancel()
     when = f" at step {flight.caught_step} by UAV {flight.caught_by}" if flight.caught_step else ""
     print(f"{mission.mission.name}: {flight.outcome.value}{when} (steps {flight.steps})")
     print(f"run folder: {out}")
