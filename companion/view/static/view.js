@@ -15,6 +15,7 @@
     follow: true,
     cache: null,
     error: null,
+    known: new Set(),
   };
 
   function el(id) {
@@ -67,7 +68,10 @@
       ctx.fillRect(X(run[1]), Y(run[0] + 1), (run[2] - run[1] + 1) * px, px);
     }
     ctx.fillStyle = "#c0504d";
-    for (const c of s.obstacles.values()) ctx.fillRect(X(c[0]), Y(c[1] + 1), px, px);
+    for (const [key, c] of s.obstacles) {
+      // trackers report the known cells they sense too: those stay drawn as known
+      if (!page.known.has(key)) ctx.fillRect(X(c[0]), Y(c[1] + 1), px, px);
+    }
     ctx.fillStyle = "rgba(214, 39, 40, 0.25)";
     for (const c of s.sightings) {
       const [cx, cy] = centre(c);
@@ -266,6 +270,10 @@
     try {
       const [config, mission] = await Promise.all([getJson("config.json"), getJson("mission.json")]);
       page.mission = mission;
+      page.known = new Set();
+      for (const run of mission.known_obstacles) {
+        for (let x = run[1]; x <= run[2]; x += 1) page.known.add(x + "," + run[0]);
+      }
       page.model = new UavViewModel.Model(mission);
       page.px = geometry(el("map"), mission);
       el("title").textContent = "uavtrack · " + mission.name;
