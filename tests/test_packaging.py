@@ -141,6 +141,8 @@ def test_a_wheel_install_flies_the_bundled_missions(tmp_path: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {p.name for p in (ROOT / "mission_configs").iterdir() if p.suffix in (".toml", ".md")}
     assert {f"companion/missions/{n}" for n in shipped} <= names
+    page = {p.name for p in (ROOT / "companion" / "view" / "static").iterdir()}
+    assert {f"companion/view/static/{n}" for n in page} <= names  # the live map, no build step
 
     env_dir = tmp_path / "venv"
     bin_dir = _venv_seeing_our_dependencies(env_dir)

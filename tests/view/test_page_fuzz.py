@@ -66,7 +66,7 @@ class Subscriber:
     def __init__(self, port: int, username: str, password: str, *, transport: str = "tcp") -> None:
         self.messages: list[MQTTMessage] = []
         self.connected = threading.Event()
-        self.client = Client(CallbackAPIVersion.VERSION2, transport=transport)  # type: ignore[arg-type]
+        self.client = Client(CallbackAPIVersion.VERSION2, transport=transport)
         self.client.username_pw_set(username, password)
         self.client.on_connect = lambda client, *_: (
             client.subscribe("uavtrack/#"),
