@@ -22,7 +22,7 @@ from typing import IO, Any, Self, TextIO
 
 from companion.core.progress import HEADERS, TrackerProgress
 
-#: How often the thread reads the files (wall seconds).
+#: How often the rich table reads the files and redraws (wall seconds).
 POLL_S = 0.25
 #: Default period of the plain lines (wall seconds).
 PLAIN_EVERY_S = 2.0
@@ -126,12 +126,10 @@ class FleetProgress:
         if self.rich_live:
             self._run_rich()
             return
-        next_print = time.monotonic()
-        while not self._stop.wait(POLL_S):
+        # plain lines come every ``every_s``: reading the files more often would buy nothing
+        while not self._stop.wait(self.every_s):
             self.poll()
-            if time.monotonic() >= next_print:
-                next_print += self.every_s
-                self._emit(self.plain_lines(time.time()))
+            self._emit(self.plain_lines(time.time()))
         self.poll()
         self._emit(self.plain_lines(time.time()))
 

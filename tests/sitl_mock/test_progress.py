@@ -80,3 +80,14 @@ def test_gcs_flags_go_to_serve(argv: list[str], passed_on: list[str]) -> None:
 
 def test_the_viewer_password_file_is_the_one_broker_auth_writes() -> None:
     assert VIEWER_PASSWORD_FILE == broker_auth.VIEWER_PASSWORD_FILE
+
+
+def test_on_a_terminal_it_is_a_rich_table(tmp_path: Path) -> None:
+    stream = io.StringIO()
+    _append(tmp_path / "uav2" / "mqtt-uav2.jsonl", _state(7, 3.0))
+    with FleetProgress(tmp_path, [2], stream, rich_live=True):
+        pass
+    text = stream.getvalue()
+    assert "planner" in text
+    assert "iara" in text
+    assert "progress:" not in text  # a table, not lines
