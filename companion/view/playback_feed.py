@@ -4,12 +4,13 @@ Each companion's folder holds its traffic log ``mqtt-uav<S>.jsonl`` (docs/run-fo
 every message it sent and received. The fleet's traffic is what the trackers *sent*, so the feed
 takes every ``out`` line of every log, merged by wall time: what a viewer subscribed to the
 broker would have received, in order. Lines that are not JSON objects with a topic, a time and
-a payload are skipped; the page validates the payloads themselves.
+a payload that is valid JSON are skipped; the page validates the payloads themselves.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +63,10 @@ def _entry(line: str) -> dict[str, Any] | None:
     if not isinstance(record, dict) or record.get("dir") != "out":
         return None
     t, topic, payload = record.get("wall_t"), record.get("topic"), record.get("payload")
-    if not isinstance(t, int | float) or not isinstance(topic, str) or payload is None:
+    if not isinstance(t, int | float) or not math.isfinite(t) or not isinstance(topic, str):
+        return None
+    try:  # NaN or Infinity (Python's json reads them) would make the whole feed invalid JSON
+        json.dumps(payload, allow_nan=False)
+    except ValueError:
         return None
     return {"t": float(t), "topic": topic, "payload": payload}

@@ -47,7 +47,13 @@ def test_the_feed_is_what_the_fleet_sent_merged_by_time(tmp_path: Path) -> None:
     out = {"dir": "out", "topic": "uavtrack/m/uav/2/state", "payload": {"a": 1}}
     _log(
         tmp_path / "uav2" / "mqtt-uav2.jsonl",
-        [{**out, "wall_t": 3.0}, {**out, "dir": "in", "wall_t": 1.0}, "not json", [1]],
+        [
+            {**out, "wall_t": 3.0},
+            {**out, "dir": "in", "wall_t": 1.0},
+            "not json",
+            [1],
+            '{"dir": "out", "topic": "t", "wall_t": 4.0, "payload": {"x": NaN}}',
+        ],
     )
     _log(tmp_path / "uav3" / "mqtt-uav3.jsonl", [{**out, "wall_t": 2.0}, {**out, "wall_t": "x"}])
     assert [m["t"] for m in fleet_traffic(tmp_path)] == [2.0, 3.0]
