@@ -282,6 +282,8 @@ def run(args: argparse.Namespace) -> int:
                     view_child(args.mission, broker.ws_url, keys, args.view_port)
                 )
                 print(f"live map: {url}", file=sys.stderr, flush=True)
+        elif not args.no_view:
+            print("live map: off (it reaches the embedded broker only)", file=sys.stderr)
         # vehicle S listens on base + S - 1: one range from the lowest sysid to the highest
         base = free_udp_range(max(sysids) - min(sysids) + 1) - min(sysids) + 1
         key_file: Path | None = args.signing_key_file
