@@ -62,9 +62,11 @@ def _wait_for_url(stderr_path: Path, proc: subprocess.Popen[bytes]) -> str:
 
 def _moved(first: dict[str, Any], state: dict[str, Any]) -> bool:
     """Every tracker drawn, and a marker moved a cell since ``first``."""
-    start = {t["sysid"]: (t["x"], t["y"]) for t in first["trackers"]}
-    now = {t["sysid"]: (t["x"], t["y"]) for t in state["trackers"]}
-    return len(now) == len(SYSIDS) and any(math.dist(start[s], now[s]) > 1.0 for s in start)
+    start = {t["sysid"]: (t["x"], t["y"]) for t in first["trackers"] if t["x"] is not None}
+    now = {t["sysid"]: (t["x"], t["y"]) for t in state["trackers"] if t["x"] is not None}
+    return len(now) == len(SYSIDS) and any(
+        math.dist(start[s], now[s]) > 1.0 for s in start if s in now
+    )
 
 
 @pytest.fixture(scope="module")
@@ -95,8 +97,9 @@ def live_run(browser: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator
                     shot_at = time.monotonic()
                 time.sleep(0.3)
             final = wait_for(browser, lambda s: bool(s["captures"]), timeout_s=10)
-            rows = browser.find_elements("css selector", "#trackers tr")
-            table = [row.get_attribute("data-sysid") for row in rows]
+            table = browser.execute_script(
+                "return [...document.querySelectorAll('#trackers tr')].map(r => r.dataset.sysid)"
+            )
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -175,9 +178,12 @@ def test_a_finished_run_plays_back_with_the_capture_at_its_step(
             browser.execute_script("window.uavtrackView.seek(0)")
             assert page_state(browser)["captures"] == []
             browser.execute_script(f"window.uavtrackView.seek({state['kept']})")
-            events = browser.find_elements("css selector", "#events li[data-event=caught]")
+            events = browser.execute_script(
+                "return [...document.querySelectorAll('#events li[data-event=caught]')]"
+                ".map(e => e.textContent)"
+            )
             assert len(events) == len(captures)
-            assert f"at step {captures[0]['step']}" in events[0].text
+            assert f"at step {captures[0]['step']}" in events[0]
         finally:
             viewer.terminate()
 

@@ -145,15 +145,15 @@
           cells.map((c) => "<td>" + escapeHtml(String(c)) + "</td>").join("") + "</tr>";
       })
       .join("");
-    el("trackers").innerHTML = rows;
-    el("events").innerHTML = s.events
+    setHtml("trackers", rows);
+    setHtml("events", s.events
       .map(function (e) {
         const by = e.by === null ? "" : " by UAV " + e.by;
         const at = e.step === null ? "" : " at step " + e.step;
         return '<li data-event="' + escapeHtml(e.event) + '">UAV ' + e.sysid + ": " +
           escapeHtml(e.event) + by + at + "</li>";
       })
-      .join("");
+      .join(""));
     const dropped = Object.values(page.model.dropped).reduce((a, b) => a + b, 0);
     el("status").textContent = page.mode + (page.mode === "live" ?
       (page.connected ? " (connected)" : " (connecting)") : "") + " · step " + s.step +
@@ -162,6 +162,15 @@
     const slider = el("slider");
     slider.max = String(total);
     slider.value = String(n);
+  }
+
+  // the panel is redrawn with the map: replace its HTML only when it changed
+  function setHtml(id, html) {
+    const node = el(id);
+    if (node.dataset.html !== html) {
+      node.innerHTML = html;
+      node.dataset.html = html;
+    }
   }
 
   function escapeHtml(text) {
