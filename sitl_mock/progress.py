@@ -113,9 +113,12 @@ class FleetProgress:
             tracker.truth_distance_cells = distance
 
     def plain_lines(self, now: float) -> list[str]:
-        """The lines of the trackers whose row changed since they were last printed."""
+        """The lines of the trackers whose row changed since they were last printed (from their
+        first state message on)."""
         lines = []
         for s, tracker in self.trackers.items():
+            if tracker.last_state_t is None:
+                continue  # nothing said yet: a row of dashes would only be noise
             row = tracker.columns(now)
             if self._printed.get(s) != row:
                 self._printed[s] = row

@@ -91,6 +91,8 @@ async def show_progress(
             now = time.time()
             if live is not None:
                 live.update(_rich_line(tracker, now))
+            elif tracker.last_state_t is None:
+                pass  # nothing published yet: no line of dashes
             elif now >= next_print and (line := tracker.plain_line(now)) != last:
                 last, next_print = line, now + every_s
                 stream.write(f"[uav {sysid}] progress: {line}\n")

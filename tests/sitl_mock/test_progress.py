@@ -39,10 +39,7 @@ def test_a_tail_returns_complete_lines_only(tmp_path: Path) -> None:
 
 def test_plain_lines_come_when_a_row_changes_with_the_truths_distance(tmp_path: Path) -> None:
     progress = FleetProgress(tmp_path, [2, 3], io.StringIO(), rich_live=False)
-    assert progress.plain_lines(100.0) == [
-        "uav 2 step - role - planner - dist - link - broker -",
-        "uav 3 step - role - planner - dist - link - broker -",
-    ]
+    assert progress.plain_lines(100.0) == []  # no tracker has said anything yet
     _append(tmp_path / "uav2" / "mqtt-uav2.jsonl", _state(4, 3.0))
     snapshot = {"type": "snapshot", "step": 4, "target": {"x": 6.0, "y": 5.0}}
     snapshot["vehicles"] = {"2": {"x": 3.0, "y": 1.0}, "3": {"x": 6.0, "y": 5.0}}
@@ -50,7 +47,6 @@ def test_plain_lines_come_when_a_row_changes_with_the_truths_distance(tmp_path: 
     progress.poll()
     assert progress.plain_lines(100.5) == [
         "uav 2 step 4 role main planner iara dist 5.0 link ok broker -",
-        "uav 3 step - role - planner - dist 0.0 link - broker -",
     ]
     assert progress.plain_lines(101.0) == []  # nothing changed: nothing printed
     progress.close()
