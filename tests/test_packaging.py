@@ -141,6 +141,8 @@ def test_a_wheel_install_flies_the_bundled_missions(tmp_path: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {p.name for p in (ROOT / "mission_configs").iterdir() if p.suffix in (".toml", ".md")}
     assert {f"companion/missions/{n}" for n in shipped} <= names
+    page = {p.name for p in (ROOT / "companion" / "view" / "static").iterdir()}
+    assert {f"companion/view/static/{n}" for n in page} <= names  # the live map, no build step
 
     env_dir = tmp_path / "venv"
     bin_dir = _venv_seeing_our_dependencies(env_dir)
@@ -273,6 +275,11 @@ def test_the_sim_extra_is_in_the_test_extra_and_not_in_the_lean_set() -> None:
     assert "uavtrack[sim]" in project["optional-dependencies"]["test"]
 
 
+#: Imported by a lean dependency only when it happens to be installed: paho-mqtt uses PySocks if
+#: present, and the test extra's selenium brings it (urllib3[socks]); a lean install has none.
+OPTIONAL_IMPORTS_OF_LEAN = {"socks"}
+
+
 def test_the_companion_imports_on_the_lean_dependency_set() -> None:
     done = _run_lean(IMPORT_EVERY_COMPANION_MODULE)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -282,7 +289,8 @@ def test_the_companion_imports_on_the_lean_dependency_set() -> None:
     outside = {
         module: sorted(provided.get(module, ["?"]))
         for module in json.loads(done.stdout)
-        if not allowed & {_name(d) for d in provided.get(module, [])}
+        if module not in OPTIONAL_IMPORTS_OF_LEAN
+        and not allowed & {_name(d) for d in provided.get(module, [])}
     }
     assert outside == {}, "imported but not a runtime dependency (or one of theirs)"
 
