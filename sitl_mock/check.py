@@ -26,6 +26,8 @@ from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_cells
 from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
+from sitl_mock.evasion import is_evasive
+from sitl_mock.evasion_check import evasive_end_problems
 from sitl_mock.proximity import CONTACT_M
 from sitl_mock.run import TRUTH_SOURCE
 
@@ -309,6 +311,10 @@ def _check_end(report: Report, result: RunResult, mission: Mission, kind: Kind) 
         problems.append(f"steps {result.steps} > max_steps {max_steps}")
     if result.outcome == "timeout" and result.steps != max_steps:
         problems.append(f"timeout at step {result.steps}, max_steps is {max_steps}")
+    if is_evasive(mission):
+        problems += evasive_end_problems(result, mission, kind)
+        report.verdict("end", problems, f"{result.outcome} at step {result.steps} fits the mission")
+        return
     route = target_route_preview(mission, max_steps)
     if kind == "lockstep":
         # The target's motion ignores the trackers; a capture stops it within its last step.

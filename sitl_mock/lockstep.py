@@ -34,6 +34,7 @@ from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.core.separation import SeparationGuard
 from companion.core.vtbt import VtAssignment
 from sitl_mock.dynamics import rendezvous_speed_cells
+from sitl_mock.evasion import is_evasive
 from sitl_mock.proximity import neighbours
 from sitl_mock.run_folder import change_layers
 from sitl_mock.world import World
@@ -57,8 +58,9 @@ class LockstepRun:
 def target_route_preview(mission: Mission, max_steps: int) -> list[tuple[float, float]]:
     """The target's position per step for the whole route, as if nobody chased it.
 
-    The target's motion does not depend on the trackers, so a fresh world with idle vehicles
-    replays it exactly: this is the "route known in advance" of the clairvoyant bound.
+    A scripted target's motion does not depend on the trackers, so a fresh world with idle
+    vehicles replays it exactly: this is the "route known in advance" of the clairvoyant bound.
+    (An evasive target runs from the trackers, so it only holds here: ``sitl_mock.evasion``.)
     """
     ghost = World(mission)
     for vehicle in ghost.vehicles.values():
@@ -238,10 +240,12 @@ def run_lockstep(
         pursuer.close()  # py_trees' blackboard is process-wide: free this run's keys
 
     recorder.finish(outcome, caught_by=caught_by)
+    # an evasive target's track is known only once flown (sitl_mock.evasion)
+    route = recorder.target_track if is_evasive(mission) else target_route_preview(mission, max_steps)
     result = recorder.build(
         # the static map: the obstacles that change only ever add to it, so the bound holds
         grid=world.maps.truth_grid(),
-        route=target_route_preview(mission, max_steps),
+        route=route,
         options={
             "speed_ratio": mission.pursuers.speed_ratio,
             "prediction": mission.pursuers.prediction,

@@ -1,4 +1,5 @@
-"""The target's route: given waypoints, or shortest paths on the true map to the exit column.
+"""The target's route: given waypoints, or shortest paths on the true map to the exit column
+(an ``evasive`` target has none: it starts at its start cell's centre, ``sitl_mock.evasion``).
 
 A ``waypoints`` route flies straight between the centres of its cells; a planned route flies
 8-connected shortest paths (no corner cutting, octile costs) through the waypoints, in order, and
@@ -31,6 +32,8 @@ def target_route(mission: Mission, grid: Grid) -> list[Point]:
     """
     t = mission.target
     start = (int(t.start[0]), int(t.start[1]))
+    if t.route.kind == "evasive":
+        return [centre(start)]  # it picks its path step by step (sitl_mock.evasion)
     if t.route.kind == "waypoints":
         points = [centre(start)] + [centre(w) for w in t.route.waypoints]
         route: list[Point] = []

@@ -37,6 +37,7 @@ from companion.core.mission_maps import MissionMaps, build_maps
 from companion.core.outcome import Outcome
 from companion.core.sensing import cast_rays
 from sitl_mock.dynamics import Flight, mission_acceleration_cells
+from sitl_mock.evasion import Evader, is_evasive
 from sitl_mock.kinematics import fly, track_target, track_vehicle
 from sitl_mock.proximity import ProximityWatch
 from sitl_mock.target_route import centre, target_route
@@ -107,6 +108,9 @@ class World:
                 accel_cells_per_step2=accel,
             )
         self._outcome: Literal[Outcome.CAUGHT, Outcome.ESCAPED] | None = None
+        # An evasive target picks its path once per whole step (sitl_mock.evasion).
+        self._evader = Evader.for_mission(mission) if is_evasive(mission) else None
+        self._steered_step = -1
         self.proximity = ProximityWatch.for_mission(mission)
 
     # -- set-up -------------------------------------------------------------------------------
@@ -227,7 +231,12 @@ class World:
         if self.finished:
             return self.fly_vehicles(dt_steps)
         t0 = self.time_steps
+        if self._evader is not None and self.step_index > self._steered_step:
+            self._evader.steer(self.target, self.vehicles.values(), self.grid)
+            self._steered_step = self.step_index
         target_track, target_legs, escape_s = track_target(self.target, dt_steps)
+        if self._evader is not None:
+            escape_s = None  # an evasive target has no exit: it ends uncaught at max_steps
         tracks: dict[int, Track] = {}
         flights: dict[int, Flight] = {}
         crash_s: dict[int, float] = {}

@@ -131,10 +131,11 @@ class MapSection(FrozenModel):
 
 
 class RouteSpec(FrozenModel):
-    """``[target.route]``: ``planned`` (shortest path on the true map to the right edge) or
-    ``waypoints`` (straight legs through the listed cells)."""
+    """``[target.route]``: ``planned`` (shortest path on the true map to the right edge),
+    ``waypoints`` (straight legs through the listed cells) or ``evasive`` (runs from the
+    trackers step by step, never exits: ``sitl_mock.evasion``; waypoints and exit_y unused)."""
 
-    kind: Literal["planned", "waypoints"] = "planned"
+    kind: Literal["planned", "waypoints", "evasive"] = "planned"
     waypoints: Annotated[tuple[CellSpec, ...], Field(max_length=256)] = ()
     exit_y: Coordinate | None = None
 
@@ -178,7 +179,7 @@ class PursuersSection(FrozenModel):
     assignment: Literal["paper", "hungarian"] = "paper"
     #: How each tracker picks its goal (``companion.core.strategies``): ``paper`` is the
     #: paper's chase (main hunter at the target, VTB-T virtual targets for the others).
-    strategy: Literal["paper"] = "paper"
+    strategy: Literal["paper", "voronoi"] = "paper"
     #: The least distance between two trackers (``companion.core.separation``); starts closer
     #: than this are refused.
     separation_m: Annotated[float, _float(0.0, 1000.0)] = DEFAULT_SEPARATION_M

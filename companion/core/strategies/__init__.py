@@ -2,7 +2,8 @@
 
 ``paper`` is the paper's chase (the main hunter aims at the target, the others at VTB-T virtual
 targets: ``companion.core.goal_selection``); every other strategy is a ``GoalSource`` built here
-from the mission, the tracker's sysid and its belief grid. The behaviour tree only ever sees a
+from the mission, the tracker's sysid and its belief grid (``voronoi``: shrink the target's
+Voronoi cell, ``companion.core.strategies.voronoi``). The behaviour tree only ever sees a
 ``GoalSource``, so a strategy changes where the planners are sent, never how they plan or fly.
 """
 
@@ -14,6 +15,7 @@ from companion.core.decision import GoalSource
 from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Grid
 from companion.core.mission import Mission
+from companion.core.strategies.voronoi import VoronoiPursuit
 
 __all__ = ["STRATEGIES", "StrategyFactory", "goal_source_for"]
 
@@ -24,6 +26,7 @@ StrategyFactory = Callable[[Mission, int, Grid], GoalSource]
 #: Every selectable strategy by its ``pursuers.strategy`` name.
 STRATEGIES: dict[str, StrategyFactory] = {
     "paper": GoalSelector,
+    "voronoi": VoronoiPursuit,
 }
 
 
