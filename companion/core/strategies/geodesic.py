@@ -82,7 +82,11 @@ def geodesic_field(grid: Grid, sources: Sequence[Cell]) -> GeodesicField:
             continue
         for delta, cost, corner_a, corner_b in moves:
             v = u + delta
-            if blocked[v] or blocked[u + corner_a] or blocked[u + corner_b]:
+            if blocked[v]:
+                continue
+            # a diagonal needs both side cells free; a straight move's "corners" are u itself,
+            # which may be a blocked source
+            if corner_a and (blocked[u + corner_a] or blocked[u + corner_b]):
                 continue
             nd = d + cost
             # Strictly shorter wins; an equal distance goes to the lower source index.

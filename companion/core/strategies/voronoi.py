@@ -1,9 +1,10 @@
 """Voronoi-partition pursuit (``pursuers.strategy = "voronoi"``): every tracker moves to shrink
 the target's Voronoi cell.
 
-After Zhou, Zhang, Stipanović, Bopardikar and Bullo, "Cooperative pursuit with Voronoi
-partitions", Automatica 2016 (docs/citations.txt), on the tracker's belief grid with geodesic
-(obstacle-aware) distances instead of straight lines (``companion.core.strategies.geodesic``):
+After Z. Zhou, W. Zhang, J. Ding, H. Huang, D. M. Stipanović and C. J. Tomlin, "Cooperative
+pursuit with Voronoi partitions", Automatica 72 (2016) 64-72 (docs/citations.txt), on the
+tracker's belief grid with geodesic (obstacle-aware) distances instead of straight lines
+(``companion.core.strategies.geodesic``):
 
 - the target's cell is every grid cell it reaches strictly before every tracker, arrival times
   being geodesic distance over speed (at equal speeds, the paper's nearest-point partition);

@@ -1,0 +1,78 @@
+"""tools/eval_evasive.py: seeded evasive-target missions, every strategy, the table and files."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from companion.core.grid import connected
+from companion.core.mission_maps import build_maps
+from tests.tools.tool_loader import load_tool
+
+
+@pytest.fixture(scope="module")
+def tool() -> ModuleType:
+    return load_tool("eval_evasive")
+
+
+def test_the_families_meet_the_goal_setting(tool: ModuleType) -> None:
+    for family in tool.FAMILIES:
+        assert family.speed_ratio >= 1.2
+        assert 2 <= family.trackers <= 5
+
+
+@pytest.mark.parametrize("index", range(5), ids=lambda i: f"family{i}")
+def test_a_family_mission_is_seeded_evasive_and_nobody_is_walled_in(
+    tool: ModuleType, index: int
+) -> None:
+    family = tool.FAMILIES[index]
+    mission = tool.family_mission(family, 3)
+    assert mission == tool.family_mission(family, 3)
+    assert mission.target.route.kind == "evasive"
+    assert mission.pursuers.count == family.trackers
+    grid = build_maps(mission).truth_grid()
+    target = tuple(mission.target.start)
+    for start in mission.pursuers.starts:
+        assert connected(grid, target, tuple(start))
+        assert math.dist(start, target) >= tool.MIN_START_CELLS
+
+
+def test_every_registered_strategy_and_the_plain_chase_are_flown(tool: ModuleType) -> None:
+    names = tool.strategies()
+    assert names[:3] == ["paper", "chase", "voronoi"]
+    mission = tool.family_mission(tool.FAMILIES[0], 0)
+    chase = tool.with_strategy(mission, "chase").pursuers
+    assert (chase.strategy, chase.vtbt) == ("paper", False)
+    assert tool.with_strategy(mission, "voronoi").pursuers.strategy == "voronoi"
+
+
+@pytest.mark.parametrize(
+    ("k", "n", "low", "high"),
+    [(20, 20, 0.8389, 1.0), (0, 10, 0.0, 0.2775), (5, 10, 0.2366, 0.7634)],
+    ids=["all", "none", "half"],
+)
+def test_wilson_interval(tool: ModuleType, k: int, n: int, low: float, high: float) -> None:
+    assert tool.wilson(k, n) == pytest.approx((low, high), abs=1e-4)
+
+
+def test_quick_mode_on_one_small_family_writes_table_csv_and_plot(
+    tool: ModuleType, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        tool.main(["--quick", "--family", "open-2", "--workers", "1", "--out", str(tmp_path)]) == 0
+    )
+    out = capsys.readouterr().out
+    with (tmp_path / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 2 * len(tool.strategies())  # 2 missions x every strategy
+    assert {r["strategy"] for r in rows} == set(tool.strategies())
+    assert all(r["outcome"] in ("caught", "timeout") for r in rows)
+    for name in tool.strategies():
+        assert f"| open-2 | {name} | 2 |" in out
+        assert f"| all | {name} | 2 |" in out
+    assert (tmp_path / "table.md").read_text().startswith("| family | strategy |")
+    assert (tmp_path / "capture.png").stat().st_size > 10_000
