@@ -21,7 +21,7 @@ Ties (equal arrival times, equal path lengths) are broken by a seeded random ran
 drawn once from ``mission.seed``: the same mission and seed always flies the same track, and no
 direction is preferred by construction. The target never leaves the map and never enters a
 blocked cell: its first leg joins its position to a neighbour's centre through free cells only
-(see ``_path_from``), every later leg is a legal grid move. With no tracker flying it holds.
+(see ``_path_to``), every later leg is a legal grid move. With no tracker flying it holds.
 
 An evasive target never escapes: there is no exit, so a chase that does not catch it ends at
 ``mission.max_steps`` as a timeout. Its track is not known before the run (it depends on the
@@ -93,22 +93,33 @@ class Evader:
         self, grid: Grid, target: Point, trackers: Sequence[Point], tracker_speed: float
     ) -> Cell | None:
         """The safe cell of largest ``T`` (None with no tracker: nothing to run from)."""
+        found = self._destination(grid, target, trackers, tracker_speed)
+        return None if found is None else found[0]
+
+    def _destination(
+        self, grid: Grid, target: Point, trackers: Sequence[Point], tracker_speed: float
+    ) -> tuple[Cell, GeodesicField] | None:
         if not trackers:
             return None
         own_cell = _cell_of(target)
         chasers = geodesic_field(grid, sorted({_cell_of(p) for p in trackers}))
         own = geodesic_field(grid, [own_cell])
-        best: tuple[float, float, Cell] | None = None
-        for cell in _cells(grid):
-            o = own.distance(cell) / self._speed
+        best: tuple[float, float, Cell] = (0.0, math.inf, own_cell)
+        first = True
+        own_speed = self._speed
+        # padded ids: unreached cells (the border, obstacles) have an infinite own distance
+        for i, (o, c) in enumerate(zip(own.dist, chasers.dist, strict=True)):
+            if o == math.inf:
+                continue
             # a cell no tracker can reach is safe with T infinite: as good as it gets
-            t = chasers.distance(cell) / tracker_speed
-            if not (o < t or cell == own_cell):
+            t = c / tracker_speed
+            cell = grid.cell(i)
+            if not (o / own_speed < t or cell == own_cell):
                 continue
             key = (-t, self.rank(cell), cell)
-            if best is None or _before(key, best):
-                best = key
-        return own_cell if best is None else best[2]
+            if first or _before(key, best):
+                best, first = key, False
+        return best[2], own
 
     def next_path(
         self, grid: Grid, target: Point, trackers: Sequence[Point], tracker_speed: float
@@ -118,12 +129,12 @@ class Evader:
         It holds enough cell centres for a full step at the target's speed; the world flies
         only the first ``speed`` cells of it.
         """
-        goal = self.destination(grid, target, trackers, tracker_speed)
-        if goal is None:
+        found = self._destination(grid, target, trackers, tracker_speed)
+        if found is None:
             return [target]
-        to_goal = geodesic_field(grid, [goal])
-        cells = self._path_from(grid, _cell_of(target), to_goal, math.ceil(self._speed) + 1)
-        # Off its cell's centre the target heads straight for the next cell's (see _path_from).
+        goal, own = found
+        cells = self._path_to(grid, goal, own)[: math.ceil(self._speed) + 2]
+        # Off its cell's centre the target heads straight for the next cell's (see _path_to).
         ahead = cells[1:] if len(cells) > 1 else cells
         return [target, *((c[0] + 0.5, c[1] + 0.5) for c in ahead)]
 
@@ -136,31 +147,28 @@ class Evader:
         )
         target.leg = 1
 
-    def _path_from(self, grid: Grid, start: Cell, to_goal: GeodesicField, count: int) -> list[Cell]:
-        """``start`` and up to ``count`` cells down the distance field from it, a legal move at
-        a time.
+    def _path_to(self, grid: Grid, goal: Cell, own: GeodesicField) -> list[Cell]:
+        """A shortest path of legal moves from the target's cell (distance 0 in ``own``) to
+        ``goal``, found backwards from the goal: each cell's predecessor is a neighbour on a
+        shortest path to it, the lowest rank among equals.
 
         A target anywhere in cell c reaches the centre of c's neighbour n through c, n and, for
         a diagonal n, the two side cells, which a legal move needs free: so no leg ever crosses
         a blocked cell.
         """
-        cells = [start]
-        here = start
-        for _ in range(count):
-            d_here = to_goal.distance(here)
-            if d_here <= _TIE:
-                break
+        path = [goal]
+        here = goal
+        while own.distance(here) > _TIE:
             best: tuple[float, float, Cell] | None = None
-            for nxt, step_cells in _legal_moves(grid, here):
-                left = to_goal.distance(nxt) + step_cells
-                key = (left, self.rank(nxt), nxt)
+            for prev, step_cells in _legal_moves(grid, here):
+                key = (own.distance(prev) + step_cells, self.rank(prev), prev)
                 if best is None or _before(key, best):
                     best = key
-            if best is None or best[0] >= d_here + _TIE:
-                break
+            assert best is not None  # the Dijkstra reached ``here`` from one of them
             here = best[2]
-            cells.append(here)
-        return cells
+            path.append(here)
+        path.reverse()
+        return path
 
 
 def _before(a: tuple[float, float, Cell], b: tuple[float, float, Cell]) -> bool:
@@ -174,12 +182,6 @@ def _before(a: tuple[float, float, Cell], b: tuple[float, float, Cell]) -> bool:
 
 def _cell_of(p: Point) -> Cell:
     return (math.floor(p[0]), math.floor(p[1]))
-
-
-def _cells(grid: Grid) -> Iterable[Cell]:
-    for y in range(grid.height):
-        for x in range(grid.width):
-            yield (x, y)
 
 
 def _legal_moves(grid: Grid, cell: Cell) -> Iterable[tuple[Cell, float]]:

@@ -7,13 +7,14 @@ bounded maps, and write the table, a CSV and a plot.
 Every run is a lockstep run of a seeded mission (``family_mission``): a bounded map of one
 family's geometry (obstacle density and block sizes, known or unknown area), the target at a
 random free cell, 2 to 5 trackers at random free cells at least ``MIN_START_CELLS`` away from
-it (anywhere, or all in one corner with the target in the far half), a speed ratio a >= 1.2. Each mission is flown by every strategy: ``paper`` (BT-OPP with
+it (anywhere, or all in one corner with the target in the far half), a speed ratio a >= 1.2
+(the goal's setting; two more families fly at a = 1.0, outside it). Each mission is flown by every strategy: ``paper`` (BT-OPP with
 VTB-T), ``chase`` (the paper's chase without VTB-T: every tracker heads for the target),
 ``voronoi`` (``companion.core.strategies.voronoi``) and any other strategy registered in
 ``companion.core.strategies.STRATEGIES`` at run time (``intercept`` once merged). An evasive
 target never exits, so a run that is not caught ends at ``MAX_STEPS`` as a timeout.
 
-The table gives per family and strategy: runs, capture rate with its 95 % Wilson interval,
+The table gives per family and strategy (and over the goal's families, ``GOAL_ROW``): runs, capture rate with its 95 % Wilson interval,
 median and 95th-percentile capture step (over the captures), and the median of capture step /
 clairvoyant bound (the bound is over the track the target flew, so it is a lower bound of that
 run's capture, not a figure comparable across strategies). ``--quick``: 2 seeds per family.
@@ -76,7 +77,14 @@ FAMILIES: tuple[Family, ...] = (
     Family("sparse-3", 28, 28, "known", 0.08, 2, 4, 3, 1.2),
     Family("dense-4", 28, 28, "unknown", 0.2, 1, 3, 4, 1.2),
     Family("blocks-5", 32, 32, "known", 0.25, 3, 6, 5, 1.5, "corner"),
+    # Beyond the goal's setting: equal speed, where only cooperation can corner the target.
+    Family("open-3-a1", 24, 24, "open", 0.0, 1, 1, 3, 1.0),
+    Family("sparse-3-a1", 28, 28, "known", 0.08, 2, 4, 3, 1.0),
 )
+#: The goal's setting: a >= this (and >= 2 trackers, as every family has).
+GOAL_SPEED_RATIO = 1.2
+#: The table's line over every family of the goal's setting.
+GOAL_ROW = "all a>=1.2"
 
 #: Strategies that are not ``pursuers.strategy`` names: the paper's chase without VTB-T.
 CHASE = "chase"
@@ -228,11 +236,12 @@ class Summary:
 
 
 def summarise(rows: Sequence[Row]) -> list[Summary]:
-    """Per family (and ``all``) and strategy, in first-seen order."""
+    """Per family (and ``GOAL_ROW``, last) and strategy, in first-seen order."""
     groups: dict[tuple[str, str], list[Row]] = {}
     for r in rows:
         groups.setdefault((r.family, r.strategy), []).append(r)
-        groups.setdefault(("all", r.strategy), []).append(r)
+        if r.speed_ratio >= GOAL_SPEED_RATIO:
+            groups.setdefault((GOAL_ROW, r.strategy), []).append(r)
     out: list[Summary] = []
     for (family, strategy), group in groups.items():
         steps = [float(r.caught_step) for r in group if r.caught_step is not None]
@@ -255,7 +264,7 @@ def summarise(rows: Sequence[Row]) -> list[Summary]:
                 median_per_bound=statistics.median(ratios) if ratios else None,
             )
         )
-    return sorted(out, key=lambda s: (s.family == "all", s.family))
+    return sorted(out, key=lambda s: s.family == GOAL_ROW)
 
 
 def _num(value: float | None, digits: int = 1) -> str:
@@ -294,7 +303,7 @@ def plot(summaries: Sequence[Summary], rows: Sequence[Row], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     names = list(dict.fromkeys(s.strategy for s in summaries))
-    families = [f for f in dict.fromkeys(s.family for s in summaries) if f != "all"]
+    families = [f for f in dict.fromkeys(s.family for s in summaries) if f != GOAL_ROW]
     by_key = {(s.family, s.strategy): s for s in summaries}
     fig, (ax_rate, ax_steps) = plt.subplots(1, 2, figsize=(11, 4.2))
     width = 0.8 / len(names)

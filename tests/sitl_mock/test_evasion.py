@@ -129,15 +129,17 @@ def test_the_same_seed_flies_the_same_track() -> None:
 
 
 def test_the_seed_breaks_ties() -> None:
-    # a tracker on the target's row of a square map: North and South are equally good
-    firsts = {
-        tuple(
-            round(v, 6)
-            for v in _chased_world(evasive_mission(starts=[[1, 10]], seed=seed), 1)[1][1]
-        )
-        for seed in range(8)
-    }
-    assert len(firsts) > 1
+    # a tracker on the middle row of a 21-row map, West of the target: the North-East and
+    # South-East corners are equally far from it, and each seed picks one
+    def first_move(seed: int) -> tuple[float, float]:
+        mission = evasive_mission(height=21, starts=[[1, 10]], seed=seed)
+        x, y = _chased_world(mission, 1)[1][1]
+        return (round(x, 6), round(y, 6))
+
+    moves = {first_move(seed) for seed in range(8)}
+    assert len(moves) == 2
+    assert {y > 10.5 for _, y in moves} == {True, False}  # one North, one South
+    assert first_move(3) == first_move(3)
 
 
 def test_it_is_caught_by_faster_trackers_in_a_bounded_map() -> None:

@@ -19,13 +19,14 @@ def tool() -> ModuleType:
     return load_tool("eval_evasive")
 
 
-def test_the_families_meet_the_goal_setting(tool: ModuleType) -> None:
-    for family in tool.FAMILIES:
-        assert family.speed_ratio >= 1.2
-        assert 2 <= family.trackers <= 5
+def test_most_families_are_in_the_goal_setting(tool: ModuleType) -> None:
+    assert tool.GOAL_SPEED_RATIO == 1.2
+    goal = [f for f in tool.FAMILIES if f.speed_ratio >= tool.GOAL_SPEED_RATIO]
+    assert len(goal) >= 5
+    assert all(2 <= f.trackers <= 5 for f in tool.FAMILIES)
 
 
-@pytest.mark.parametrize("index", range(5), ids=lambda i: f"family{i}")
+@pytest.mark.parametrize("index", range(7), ids=lambda i: f"family{i}")
 def test_a_family_mission_is_seeded_evasive_and_nobody_is_walled_in(
     tool: ModuleType, index: int
 ) -> None:
@@ -73,6 +74,6 @@ def test_quick_mode_on_one_small_family_writes_table_csv_and_plot(
     assert all(r["outcome"] in ("caught", "timeout") for r in rows)
     for name in tool.strategies():
         assert f"| open-2 | {name} | 2 |" in out
-        assert f"| all | {name} | 2 |" in out
+        assert f"| all a>=1.2 | {name} | 2 |" in out
     assert (tmp_path / "table.md").read_text().startswith("| family | strategy |")
     assert (tmp_path / "capture.png").stat().st_size > 10_000

@@ -72,15 +72,14 @@ def _partition(
     chasers = geodesic_field(grid, list(trackers))
     region: set[Cell] = set()
     owners: dict[Cell, int] = {}
-    for y in range(grid.height):
-        for x in range(grid.width):
-            cell = (x, y)
-            t_target = own.distance(cell) / target_speed_cells_per_step
-            t_tracker = chasers.distance(cell) / tracker_speed_cells_per_step
-            if math.isfinite(t_target) and t_target < t_tracker:
-                region.add(cell)
-            elif math.isfinite(t_tracker):
-                owners[cell] = chasers.owner_of(cell)
+    # padded ids: the border and the cells nobody reaches are infinite for both
+    for i, (d_target, d_tracker) in enumerate(zip(own.dist, chasers.dist, strict=True)):
+        t_target = d_target / target_speed_cells_per_step
+        t_tracker = d_tracker / tracker_speed_cells_per_step
+        if t_target < t_tracker:
+            region.add(grid.cell(i))
+        elif t_tracker < math.inf:
+            owners[grid.cell(i)] = chasers.owner[i]
     return region, owners
 
 
