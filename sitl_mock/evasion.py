@@ -51,8 +51,9 @@ __all__ = ["EVASIVE", "Evader", "is_evasive"]
 #: The ``target.route.kind`` of an evasive target.
 EVASIVE = "evasive"
 
-#: Margins and path lengths closer than this (steps, cells) are ties.
+#: Arrival times and path lengths closer than this (steps, cells) are ties.
 _TIE = 1e-9
+_DIAGONAL = math.sqrt(2.0)
 
 
 def is_evasive(mission: Mission) -> bool:
@@ -104,12 +105,13 @@ class Evader:
         own_cell = _cell_of(target)
         chasers = geodesic_field(grid, sorted({_cell_of(p) for p in trackers}))
         own = geodesic_field(grid, [own_cell])
-        best: tuple[float, float, Cell] = (0.0, math.inf, own_cell)
-        first = True
+        best: tuple[float, float, Cell] | None = None
         own_speed = self._speed
-        # padded ids: unreached cells (the border, obstacles) have an infinite own distance
+        blocked = grid.blocked
+        # padded ids: the border and every unreached cell have an infinite own distance; a
+        # blocked own cell ([map.changes]) is no destination, only where the path starts
         for i, (o, c) in enumerate(zip(own.dist, chasers.dist, strict=True)):
-            if o == math.inf:
+            if o == math.inf or blocked[i]:
                 continue
             # a cell no tracker can reach is safe with T infinite: as good as it gets
             t = c / tracker_speed
@@ -117,8 +119,10 @@ class Evader:
             if not (o / own_speed < t or cell == own_cell):
                 continue
             key = (-t, self.rank(cell), cell)
-            if first or _before(key, best):
-                best, first = key, False
+            if best is None or _before(key, best):
+                best = key
+        if best is None:
+            return own_cell, own
         return best[2], own
 
     def next_path(
@@ -154,19 +158,30 @@ class Evader:
 
         A target anywhere in cell c reaches the centre of c's neighbour n through c, n and, for
         a diagonal n, the two side cells, which a legal move needs free: so no leg ever crosses
-        a blocked cell.
+        a blocked cell. (Only an obstacle that appears on the target itself, ``[map.changes]``,
+        puts it in one: it then leaves by the shortest way, as ``geodesic_field`` spreads from
+        a blocked source.)
         """
+        blocked = grid.blocked
         path = [goal]
-        here = goal
-        while own.distance(here) > _TIE:
+        here = grid.index(*goal)
+        while own.dist[here] > _TIE:
             best: tuple[float, float, Cell] | None = None
-            for prev, step_cells in _legal_moves(grid, here):
-                key = (own.distance(prev) + step_cells, self.rank(prev), prev)
+            for delta, _cost, corner_a, corner_b in grid.moves:
+                # the move prev -> here the Dijkstra made: a diagonal needs both side cells free
+                if corner_a and (blocked[here + corner_a] or blocked[here + corner_b]):
+                    continue
+                prev = here + delta
+                d_prev = own.dist[prev]  # infinite for the border and every unreached cell
+                if d_prev == math.inf:
+                    continue
+                cell = grid.cell(prev)
+                key = (d_prev + (_DIAGONAL if corner_a else 1.0), self.rank(cell), cell)
                 if best is None or _before(key, best):
                     best = key
             assert best is not None  # the Dijkstra reached ``here`` from one of them
-            here = best[2]
-            path.append(here)
+            path.append(best[2])
+            here = grid.index(*best[2])
         path.reverse()
         return path
 
@@ -182,14 +197,3 @@ def _before(a: tuple[float, float, Cell], b: tuple[float, float, Cell]) -> bool:
 
 def _cell_of(p: Point) -> Cell:
     return (math.floor(p[0]), math.floor(p[1]))
-
-
-def _legal_moves(grid: Grid, cell: Cell) -> Iterable[tuple[Cell, float]]:
-    """The free 8-neighbours reachable without cutting a corner, with the move's length."""
-    i = grid.index(*cell)
-    blocked = grid.blocked
-    for delta, _cost, corner_a, corner_b in grid.moves:
-        j = i + delta
-        if blocked[j] or blocked[i + corner_a] or blocked[i + corner_b]:
-            continue
-        yield grid.cell(j), (math.sqrt(2.0) if corner_a else 1.0)

@@ -145,3 +145,13 @@ def test_the_seed_breaks_ties() -> None:
 def test_it_is_caught_by_faster_trackers_in_a_bounded_map() -> None:
     world, _ = _chased_world(evasive_mission(starts=[[1, 1], [18, 1]], speed_ratio=1.5), 100)
     assert world.outcome is Outcome.CAUGHT
+
+
+def test_an_obstacle_appearing_on_the_target_is_left_by_the_shortest_way() -> None:
+    grid = Grid(10, 10, [(5, 5)])  # as [map.changes] can block the target's own cell
+    evader = Evader(10, 10, seed=0, speed_cells_per_step=1.0)
+    path = evader.next_path(grid, (5.5, 5.5), [(0.5, 5.5)], 1.2)
+    assert len(path) >= 2
+    nxt = (math.floor(path[1][0]), math.floor(path[1][1]))
+    assert grid.is_free(nxt)
+    assert max(abs(nxt[0] - 5), abs(nxt[1] - 5)) == 1
