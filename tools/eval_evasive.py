@@ -17,7 +17,10 @@ target never exits, so a run that is not caught ends at ``MAX_STEPS`` as a timeo
 The table gives per family and strategy (and over the goal's families, ``GOAL_ROW``): runs, capture rate with its 95 % Wilson interval,
 median and 95th-percentile capture step (over the captures), and the median of capture step /
 clairvoyant bound (the bound is over the track the target flew, so it is a lower bound of that
-run's capture, not a figure comparable across strategies). ``--quick``: 2 seeds per family.
+run's capture, not a figure comparable across strategies). A second table pairs ``voronoi``
+with every other strategy mission by mission: which caught sooner (a capture beats none), the
+exact sign test, and the median capture-step difference over the missions both caught.
+``--quick``: 2 seeds per family.
 """
 
 from __future__ import annotations
@@ -35,8 +38,11 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+for _path in (ROOT, ROOT / "tools"):  # run as a script from anywhere; siblings by name
+    if str(_path) not in sys.path:
+        sys.path.insert(0, str(_path))
+
+from paper_stats import PairedTest, sign_test, wilson  # noqa: E402
 
 from companion.core.grid import connected  # noqa: E402
 from companion.core.mission import Mission, parse_mission_dict  # noqa: E402
@@ -44,8 +50,6 @@ from companion.core.mission_maps import build_maps  # noqa: E402
 from companion.core.strategies import STRATEGIES  # noqa: E402
 from sitl_mock.lockstep import run_lockstep  # noqa: E402
 
-#: The 95 % normal quantile of the Wilson interval.
-Z_95 = 1.959963984540054
 MAX_STEPS = 200
 #: No tracker starts closer to the target than this (cells, straight line).
 MIN_START_CELLS = 8.0
@@ -200,17 +204,6 @@ def evaluate(
         return list(pool.map(_fly_job, jobs, chunksize=2))
 
 
-def wilson(successes: int, trials: int) -> tuple[float, float]:
-    """The 95 % Wilson score interval of ``successes / trials``."""
-    p = successes / trials
-    z2 = Z_95 * Z_95
-    centre = (p + z2 / (2 * trials)) / (1 + z2 / trials)
-    half = Z_95 * math.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials)) / (1 + z2 / trials)
-    low = 0.0 if successes == 0 else max(0.0, centre - half)
-    high = 1.0 if successes == trials else min(1.0, centre + half)
-    return low, high
-
-
 def percentile(values: Sequence[float], q: float) -> float:
     """The ``q``-th percentile (0..100), linear between order statistics."""
     ordered = sorted(values)
@@ -250,21 +243,86 @@ def summarise(rows: Sequence[Row]) -> list[Summary]:
             for r in group
             if r.caught_step is not None and r.bound_steps
         ]
-        low, high = wilson(len(steps), len(group))
+        rate = wilson(len(steps), len(group))
         out.append(
             Summary(
                 family=family,
                 strategy=strategy,
                 runs=len(group),
                 caught=len(steps),
-                low=low,
-                high=high,
+                low=rate.low,
+                high=rate.high,
                 median_step=statistics.median(steps) if steps else None,
                 p95_step=percentile(steps, 95) if steps else None,
                 median_per_bound=statistics.median(ratios) if ratios else None,
             )
         )
     return sorted(out, key=lambda s: s.family == GOAL_ROW)
+
+
+#: The strategy the paired table compares the others with.
+REFERENCE = "voronoi"
+
+
+@dataclass(frozen=True)
+class Paired:
+    """``REFERENCE`` against one other strategy on the same missions.
+
+    Attributes:
+        test: the sign test; "A better" is the reference catching sooner (or catching at all).
+        median_difference: the median of (reference's capture step - the other's) over the
+            missions both caught; negative: the reference is sooner.
+    """
+
+    family: str
+    other: str
+    test: PairedTest
+    median_difference: float | None
+
+
+def paired(rows: Sequence[Row], reference: str = REFERENCE) -> list[Paired]:
+    """Per family (and ``GOAL_ROW``), the reference against every other strategy."""
+    by_run = {(r.family, r.seed, r.strategy): r for r in rows}
+    others = [n for n in dict.fromkeys(r.strategy for r in rows) if n != reference]
+    families = list(dict.fromkeys(r.family for r in rows))
+    goal = {r.family for r in rows if r.speed_ratio >= GOAL_SPEED_RATIO}
+    out: list[Paired] = []
+    for group in [*families, GOAL_ROW]:
+        members = goal if group == GOAL_ROW else {group}
+        for other in others:
+            better = worse = ties = 0
+            differences: list[float] = []
+            for (family, seed, name), mine in by_run.items():
+                theirs = by_run.get((family, seed, other))
+                if name != reference or family not in members or theirs is None:
+                    continue
+                a, b = mine.caught_step, theirs.caught_step
+                if a is not None and b is not None:
+                    differences.append(float(a - b))
+                a_key = math.inf if a is None else a
+                b_key = math.inf if b is None else b
+                better += a_key < b_key
+                worse += a_key > b_key
+                ties += a_key == b_key
+            median = statistics.median(differences) if differences else None
+            out.append(Paired(group, other, sign_test(better, worse, ties), median))
+    return out
+
+
+def paired_table(pairs: Sequence[Paired], reference: str = REFERENCE) -> str:
+    """The Markdown table of ``paired``."""
+    lines = [
+        f"| family | {reference} against | {reference} sooner | other sooner | equal"
+        " | sign test p | median step difference |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for p in pairs:
+        t = p.test
+        lines.append(
+            f"| {p.family} | {p.other} | {t.a_better} | {t.b_better} | {t.ties}"
+            f" | {t.p_value:.2g} | {_num(p.median_difference)} |"
+        )
+    return "\n".join(lines)
 
 
 def _num(value: float | None, digits: int = 1) -> str:
@@ -363,6 +421,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = evaluate(families, seeds, strategies(), workers=args.workers)
     summaries = summarise(rows)
     text = table(summaries)
+    if REFERENCE in strategies():
+        text += "\n\n" + paired_table(paired(rows))
     print(text)
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, args.out / "runs.csv")

@@ -51,13 +51,24 @@ def test_every_registered_strategy_and_the_plain_chase_are_flown(tool: ModuleTyp
     assert tool.with_strategy(mission, "voronoi").pursuers.strategy == "voronoi"
 
 
-@pytest.mark.parametrize(
-    ("k", "n", "low", "high"),
-    [(20, 20, 0.8389, 1.0), (0, 10, 0.0, 0.2775), (5, 10, 0.2366, 0.7634)],
-    ids=["all", "none", "half"],
-)
-def test_wilson_interval(tool: ModuleType, k: int, n: int, low: float, high: float) -> None:
-    assert tool.wilson(k, n) == pytest.approx((low, high), abs=1e-4)
+def test_the_paired_table_counts_sooner_captures_and_a_capture_beats_none(
+    tool: ModuleType,
+) -> None:
+    def row(seed: int, strategy: str, step: int | None) -> object:
+        return tool.Row("f", seed, strategy, 2, 1.2, "caught" if step else "timeout", step, 1.0, 0)
+
+    rows = [
+        row(0, "paper", 30), row(0, "voronoi", 20),
+        row(1, "paper", None), row(1, "voronoi", 50),
+        row(2, "paper", 10), row(2, "voronoi", 10),
+        row(3, "paper", 12), row(3, "voronoi", 16),
+    ]  # fmt: skip
+    pairs = tool.paired(rows)
+    assert [(p.family, p.other) for p in pairs] == [("f", "paper"), (tool.GOAL_ROW, "paper")]
+    first = pairs[0]
+    assert (first.test.a_better, first.test.b_better, first.test.ties) == (2, 1, 1)
+    assert first.median_difference == 0.0  # -10, 0, +4 over the missions both caught
+    assert "| f | paper | 2 | 1 | 1 |" in tool.paired_table(pairs)
 
 
 def test_quick_mode_on_one_small_family_writes_table_csv_and_plot(
@@ -75,5 +86,7 @@ def test_quick_mode_on_one_small_family_writes_table_csv_and_plot(
     for name in tool.strategies():
         assert f"| open-2 | {name} | 2 |" in out
         assert f"| all a>=1.2 | {name} | 2 |" in out
-    assert (tmp_path / "table.md").read_text().startswith("| family | strategy |")
+    table = (tmp_path / "table.md").read_text()
+    assert table.startswith("| family | strategy |")
+    assert "| open-2 | paper |" in table.split("voronoi against")[1]
     assert (tmp_path / "capture.png").stat().st_size > 10_000
