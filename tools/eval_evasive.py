@@ -17,7 +17,8 @@ target never exits, so a run that is not caught ends at ``MAX_STEPS`` as a timeo
 The table gives per family and strategy (and over the goal's families, ``GOAL_ROW``): runs, capture rate with its 95 % Wilson interval,
 median and 95th-percentile capture step (over the captures), and the median of capture step /
 clairvoyant bound (the bound is over the track the target flew, so it is a lower bound of that
-run's capture, not a figure comparable across strategies). A second table pairs ``voronoi``
+run's capture, not a figure comparable across strategies), and the runs in which a tracker hit an
+obstacle. A second table pairs ``voronoi``
 with every other strategy mission by mission: which caught sooner (a capture beats none), the
 exact sign test, and the median capture-step difference over the missions both caught.
 ``--quick``: 2 seeds per family.
@@ -226,6 +227,8 @@ class Summary:
     median_step: float | None
     p95_step: float | None
     median_per_bound: float | None
+    #: runs in which a tracker hit an obstacle
+    collided: int
 
 
 def summarise(rows: Sequence[Row]) -> list[Summary]:
@@ -255,6 +258,7 @@ def summarise(rows: Sequence[Row]) -> list[Summary]:
                 median_step=statistics.median(steps) if steps else None,
                 p95_step=percentile(steps, 95) if steps else None,
                 median_per_bound=statistics.median(ratios) if ratios else None,
+                collided=sum(r.collisions > 0 for r in group),
             )
         )
     return sorted(out, key=lambda s: s.family == GOAL_ROW)
@@ -333,14 +337,14 @@ def table(summaries: Sequence[Summary]) -> str:
     """The Markdown table."""
     lines = [
         "| family | strategy | runs | capture rate [95 % Wilson] | median step | p95 step"
-        " | median step / bound |",
-        "|---|---|---|---|---|---|---|",
+        " | median step / bound | runs with a collision |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         rate = f"{100 * s.caught / s.runs:.0f} % [{100 * s.low:.0f}, {100 * s.high:.0f}]"
         lines.append(
             f"| {s.family} | {s.strategy} | {s.runs} | {rate} | {_num(s.median_step)}"
-            f" | {_num(s.p95_step)} | {_num(s.median_per_bound, 2)} |"
+            f" | {_num(s.p95_step)} | {_num(s.median_per_bound, 2)} | {s.collided} |"
         )
     return "\n".join(lines)
 
@@ -391,7 +395,7 @@ def plot(summaries: Sequence[Summary], rows: Sequence[Row], path: Path) -> None:
             medianprops={"color": "black"},
         )
     for ax in (ax_rate, ax_steps):
-        ax.set_xticks(range(len(families)), families)
+        ax.set_xticks(range(len(families)), families, rotation=30, ha="right")
     ax_rate.set_ylabel("capture rate (%), 95 % Wilson interval")
     ax_rate.set_ylim(0, 105)
     ax_rate.legend(loc="lower left", fontsize=8)
