@@ -178,7 +178,8 @@ class PursuersSection(FrozenModel):
     prediction: StrictBool = False
     assignment: Literal["paper", "hungarian"] = "paper"
     #: How each tracker picks its goal (``companion.core.strategies``): ``paper`` is the
-    #: paper's chase (main hunter at the target, VTB-T virtual targets for the others).
+    #: paper's chase (main hunter at the target, VTB-T virtual targets for the others);
+    #: ``voronoi`` shrinks the target's geodesic Voronoi cell (for an evasive target).
     strategy: Literal["paper", "voronoi"] = "paper"
     #: The least distance between two trackers (``companion.core.separation``); starts closer
     #: than this are refused.
