@@ -20,8 +20,10 @@ def test_a_live_run_catches_the_evasive_target_and_its_folder_checks(tmp_path: P
     out = tmp_path / "run"
     proc = subprocess.run(
         [
-            sys.executable, "-m", "sitl_mock", "run", "evasive_3uav", "--speed", "8",
-            "--param=COM_OF_LOSS_T=8",  # 1 s of wall time, as tests/companion/live.py says
+            # 4x, not the 8x of open_3uav: the policies cost two Dijkstras a step, and a loaded
+            # box must still stream setpoints in time
+            sys.executable, "-m", "sitl_mock", "run", "evasive_3uav", "--speed", "4",
+            "--param=COM_OF_LOSS_T=4",  # 1 s of wall time, as tests/companion/live.py says
             "--no-plot", "--out", str(out),
         ],
         capture_output=True, text=True, timeout=180, check=False, cwd=tmp_path,
