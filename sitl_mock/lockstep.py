@@ -241,7 +241,9 @@ def run_lockstep(
 
     recorder.finish(outcome, caught_by=caught_by)
     # an evasive target's track is known only once flown (sitl_mock.evasion)
-    route = recorder.target_track if is_evasive(mission) else target_route_preview(mission, max_steps)
+    route = (
+        recorder.target_track if is_evasive(mission) else target_route_preview(mission, max_steps)
+    )
     result = recorder.build(
         # the static map: the obstacles that change only ever add to it, so the bound holds
         grid=world.maps.truth_grid(),
