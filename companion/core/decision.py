@@ -72,6 +72,8 @@ class GoalNotes:
         vt_received_from: the main hunter whose received assignment gave the virtual target.
         virtual_target: a support tracker's virtual target cell, before it is moved onto a
             free cell.
+        prediction: how far the target's predicted track was trusted (``intercept`` only:
+            ``good``, or ``turning``/``slowed`` for a pure-pursuit fallback).
     """
 
     main: int | None = None
@@ -80,6 +82,7 @@ class GoalNotes:
     vt_source: VtSource = VtSource.NONE
     vt_received_from: int | None = None
     virtual_target: Cell | None = None
+    prediction: str | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -178,7 +178,7 @@ class PursuersSection(FrozenModel):
     assignment: Literal["paper", "hungarian"] = "paper"
     #: How each tracker picks its goal (``companion.core.strategies``): ``paper`` is the
     #: paper's chase (main hunter at the target, VTB-T virtual targets for the others).
-    strategy: Literal["paper"] = "paper"
+    strategy: Literal["paper", "intercept"] = "paper"
     #: The least distance between two trackers (``companion.core.separation``); starts closer
     #: than this are refused.
     separation_m: Annotated[float, _float(0.0, 1000.0)] = DEFAULT_SEPARATION_M

@@ -14,6 +14,7 @@ from companion.core.decision import GoalSource
 from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Grid
 from companion.core.mission import Mission
+from companion.core.strategies.intercept import InterceptStrategy
 
 __all__ = ["STRATEGIES", "StrategyFactory", "goal_source_for"]
 
@@ -24,6 +25,7 @@ StrategyFactory = Callable[[Mission, int, Grid], GoalSource]
 #: Every selectable strategy by its ``pursuers.strategy`` name.
 STRATEGIES: dict[str, StrategyFactory] = {
     "paper": GoalSelector,
+    "intercept": InterceptStrategy,
 }
 
 

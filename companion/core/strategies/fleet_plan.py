@@ -1,0 +1,178 @@
+"""The fleet's interception plan: who meets the target where, and where the others cut it off.
+
+Every tracker computes the whole fleet's plan from the same shared information (the positions
+of all trackers, the target's predicted track, its belief grid), so on equal inputs every
+tracker gets the same plan. For each tracker the *meeting time* at a point ``k`` steps along the
+track is ``max(arrival, k)``: the tracker waits there if early, the target has gone if it is
+late. A tracker's best meeting is the earliest such time over the track; the tracker with the
+earliest best meeting is the main hunter. The others get cut-off points ahead of the main
+hunter's meeting point: on the track further along it and beside it (in case the target turns),
+given by a bottleneck assignment (``companion.core.strategies.bottleneck``) that minimises the
+latest meeting time over them, so no tracker is sent behind the target.
+
+Arrival times are shared by a small cache keyed by the belief's content and the tracker's
+position: in the lockstep simulator every tracker has the same belief and asks the same
+questions, so each is answered once per step. A hit gives exactly what a fresh computation
+would, so the cache changes speed, never a result.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from companion.core.geometry import Point, cell_centre
+from companion.core.grid import Cell, Grid
+from companion.core.strategies.arrival import ArrivalTimes
+from companion.core.strategies.bottleneck import bottleneck_assignment
+from companion.core.strategies.target_prediction import PredictedTrack
+
+__all__ = ["Meeting", "arrival_times", "best_meeting", "cut_off_points", "support_slots"]
+
+#: Arrival fields kept (one per tracker position and belief content).
+_CACHE_ENTRIES = 64
+#: Slack on "in time" (steps): float rounding must not make a reachable point late.
+_TOLERANCE_STEPS = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Meeting:
+    """Where and when one tracker is predicted to meet the target.
+
+    Attributes:
+        point: the point on the predicted track to fly to.
+        lead_steps: how many steps along the track it is.
+        time_steps: the predicted meeting time, ``max(arrival, lead_steps)``.
+    """
+
+    point: Point
+    lead_steps: int
+    time_steps: float
+
+
+class _ArrivalCache:
+    """Arrival times by (belief content, position, speed); the least recently used go first."""
+
+    def __init__(self, entries: int) -> None:
+        self._entries = entries
+        self._snapshots: OrderedDict[bytes, Grid] = OrderedDict()
+        self._arrivals: OrderedDict[tuple[bytes, Point, float], ArrivalTimes] = OrderedDict()
+
+    def get(self, belief: Grid, position: Point, speed: float) -> ArrivalTimes:
+        content = bytes(belief.blocked) + belief.width.to_bytes(4, "little")
+        key = (content, position, speed)
+        found = self._arrivals.get(key)
+        if found is not None:
+            self._arrivals.move_to_end(key)
+            return found
+        snapshot = self._snapshots.get(content)
+        if snapshot is None:
+            # A copy: the tracker's belief changes in place, a cached answer must not.
+            snapshot = belief.copy()
+            self._snapshots[content] = snapshot
+            if len(self._snapshots) > 8:
+                self._snapshots.popitem(last=False)
+        else:
+            self._snapshots.move_to_end(content)
+        arrivals = ArrivalTimes(snapshot, position, speed)
+        self._arrivals[key] = arrivals
+        if len(self._arrivals) > self._entries:
+            self._arrivals.popitem(last=False)
+        return arrivals
+
+
+_CACHE = _ArrivalCache(_CACHE_ENTRIES)
+
+
+def arrival_times(belief: Grid, position: Point, speed_cells_per_step: float) -> ArrivalTimes:
+    """The (shared) arrival times of a tracker at ``position`` on ``belief``."""
+    return _CACHE.get(belief, position, speed_cells_per_step)
+
+
+def best_meeting(arrivals: ArrivalTimes, track: PredictedTrack) -> Meeting:
+    """The earliest meeting of one tracker with the target along the track (earliest point on
+    ties); with a one-point track, the target's position and the time to fly there."""
+    best: Meeting | None = None
+    speed = arrivals.speed_cells_per_step
+    for k, point in enumerate(track.points):
+        if best is not None and k >= best.time_steps:
+            break  # every later point is met no sooner than its own step
+        # The straight line is the least any flight can take: skip points it cannot beat.
+        if best is not None and math.dist(arrivals.position, point) / speed >= best.time_steps:
+            continue
+        time_steps = max(arrivals.steps_to(point), float(k))
+        if best is None or time_steps < best.time_steps - _TOLERANCE_STEPS:
+            best = Meeting(point, k, time_steps)
+    assert best is not None  # a track has at least its first point
+    return best
+
+
+def cut_off_points(
+    track: PredictedTrack, main_lead_steps: int, spacing_cells: float, count: int
+) -> list[tuple[Point, int]]:
+    """Candidate cut-off points ahead of the main hunter's meeting, each with the step at which
+    the target is predicted abreast of it.
+
+    Level ``j`` (1, 2, ...) is ``j * gap`` steps further along the track, ``gap`` being the
+    steps the target needs for ``spacing_cells``; each level offers the track point and the two
+    points ``spacing_cells`` to its left and right. Levels run until there are at least
+    ``count`` candidates per support (3 per level) or the track ends.
+    """
+    points = track.points
+    vx, vy = track.velocity_cells_per_step
+    speed = math.hypot(vx, vy)
+    if speed <= 0.0 or len(points) < 2:
+        return []
+    gap = max(1, math.ceil(spacing_cells / speed))
+    nx, ny = -vy / speed, vx / speed  # left of the heading
+    out: list[tuple[Point, int]] = []
+    last = len(points) - 1
+    for level in range(1, count + 1):
+        k = main_lead_steps + level * gap
+        if k > last:
+            k = last
+        px, py = points[k]
+        out.append(((px, py), k))
+        out.append(((px + spacing_cells * nx, py + spacing_cells * ny), k))
+        out.append(((px - spacing_cells * nx, py - spacing_cells * ny), k))
+        if k == last:
+            break
+    return out
+
+
+def support_slots(
+    belief: Grid,
+    arrivals: Mapping[int, ArrivalTimes],
+    supports: list[int],
+    candidates: list[tuple[Point, int]],
+    own_meetings: Mapping[int, Meeting],
+) -> dict[int, tuple[Point, int]]:
+    """Each support's cut-off point and the target's step there: the bottleneck assignment of
+    supports to the reachable, distinct candidate cells (cost: the meeting time there). Supports
+    left without a candidate go to their own best meeting."""
+    seen: set[Cell] = set()
+    usable: list[tuple[Point, int]] = []
+    for point, k in candidates:
+        cell = (math.floor(point[0]), math.floor(point[1]))
+        if cell in seen or not belief.in_bounds(cell) or belief.is_blocked(cell):
+            continue
+        seen.add(cell)
+        usable.append((cell_centre(cell), k))
+    cost = [[max(arrivals[s].steps_to(p), float(k)) for p, k in usable] for s in supports]
+    slots: dict[int, tuple[Point, int]] = {}
+    reachable = [j for j in range(len(usable)) if any(math.isfinite(row[j]) for row in cost)]
+    if len(reachable) >= len(supports) and supports:
+        matrix = [[row[j] for j in reachable] for row in cost]
+        try:
+            columns = bottleneck_assignment(matrix)
+        except ValueError:
+            columns = ()
+        for sysid, column in zip(supports, columns, strict=False):
+            slots[sysid] = usable[reachable[column]]
+    for sysid in supports:
+        if sysid not in slots:
+            meeting = own_meetings[sysid]
+            slots[sysid] = (meeting.point, meeting.lead_steps)
+    return slots
