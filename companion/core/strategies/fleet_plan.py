@@ -44,12 +44,16 @@ class Meeting:
     Attributes:
         point: the point on the predicted track to fly to.
         lead_steps: how many steps along the track it is.
-        time_steps: the predicted meeting time, ``max(arrival, lead_steps)``.
+        time_steps: the predicted meeting time: ``lead_steps`` when the tracker is there in
+            time; otherwise the track's length plus how late it is there, so a tracker that
+            cannot meet the target on the track ranks behind every one that can, by how late.
+        in_time: the tracker reaches the point no later than the target.
     """
 
     point: Point
     lead_steps: int
     time_steps: float
+    in_time: bool
 
 
 class _ArrivalCache:
@@ -92,21 +96,31 @@ def arrival_times(belief: Grid, position: Point, speed_cells_per_step: float) ->
 
 
 def best_meeting(arrivals: ArrivalTimes, track: PredictedTrack) -> Meeting:
-    """The earliest meeting of one tracker with the target along the track (earliest point on
-    ties); with a one-point track, the target's position and the time to fly there."""
-    best: Meeting | None = None
+    """One tracker's best meeting with the target along the track.
+
+    The earliest point it reaches in time; when it reaches none, the target itself (pure
+    pursuit), ranked by how late it is at the point where it is least late.
+    """
     speed = arrivals.speed_cells_per_step
+    late: Meeting | None = None
+    late_by = math.inf
+    length = len(track.points)
     for k, point in enumerate(track.points):
-        if best is not None and k >= best.time_steps:
-            break  # every later point is met no sooner than its own step
-        # The straight line is the least any flight can take: skip points it cannot beat.
-        if best is not None and math.dist(arrivals.position, point) / speed >= best.time_steps:
+        # The straight line is the least any flight can take: a point it cannot reach in
+        # time, and cannot make less late than the best so far, needs no geodesic.
+        straight = math.dist(arrivals.position, point) / speed
+        if late is not None and straight - k >= late_by:
             continue
-        time_steps = max(arrivals.steps_to(point), float(k))
-        if best is None or time_steps < best.time_steps - _TOLERANCE_STEPS:
-            best = Meeting(point, k, time_steps)
-    assert best is not None  # a track has at least its first point
-    return best
+        arrival = arrivals.steps_to(point)
+        if arrival <= k + _TOLERANCE_STEPS:
+            return Meeting(point, k, float(k), in_time=True)
+        if arrival - k < late_by - _TOLERANCE_STEPS:
+            late_by = arrival - k
+            late = Meeting(point, k, length + late_by, in_time=False)
+    assert late is not None  # a track has at least its first point
+    # Too late everywhere: chase the target itself. Aiming at the least-late point instead
+    # flies parallel to the target at equal speed and never closes in (three_areas, a = 1).
+    return Meeting(track.points[0], 0, late.time_steps, in_time=False)
 
 
 def cut_off_points(
