@@ -3,9 +3,10 @@
 A tracker flies any-angle lines through cells it believes free, so where the straight segment
 to a point is clear its arrival time is the segment's length over its speed. Where it is not,
 the time comes from a grid distance field (8-connected Dijkstra, ``companion.core.distance``)
-from the tracker's cell, computed once and only when a blocked line needs it. A grid path is at
-most ~8 % longer than the any-angle one, so a blocked-line time is never too optimistic: an aim
-chosen with it is reached in time or early, never late.
+from the tracker's cell, computed once and only when a blocked line needs it. An 8-connected
+path is never shorter than the any-angle one (up to ~8 % longer on a straight stretch, some
+more round a corner), so a blocked-line time errs on the late side: an aim chosen with it is
+reached in time or early.
 """
 
 from __future__ import annotations
