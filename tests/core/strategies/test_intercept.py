@@ -95,7 +95,8 @@ def test_the_main_hunter_publishes_a_plan_that_keeps_both_ahead_and_apart() -> N
     assert {a.role, b.role} == {"main", "support"}
     main_choice = a if a.role == "main" else b
     plan = main_choice.vt_assignment
-    assert plan is not None and plan.main == main_choice.notes.main
+    assert plan is not None
+    assert plan.main == main_choice.notes.main
     assert set(plan.targets) == {2, 3}
     assert all(cell[0] > EASTBOUND[-1][0] for cell in plan.targets.values())
     # every tracker computed the same plan: the support's own slot is the published one
@@ -113,7 +114,8 @@ def test_alone_a_tracker_meets_the_target_ahead_with_a_lead() -> None:
     choice = observe(strategy, (2, 25.5, 30.5), [], EASTBOUND)
     assert choice.role == "solo"
     assert choice.notes.prediction == "good"
-    assert choice.notes.lead_steps is not None and choice.notes.lead_steps > 5
+    assert choice.notes.lead_steps is not None
+    assert choice.notes.lead_steps > 5
     assert choice.goal[0] > EASTBOUND[-1][0] + 5
 
 
@@ -150,7 +152,8 @@ def test_the_incumbent_keeps_the_role_until_another_meets_the_target_clearly_soo
     assert election.elect({2: 10.5, 3: 10.0}, None, 1) == 2  # 0.5 steps sooner: not enough
     assert election.elect({2: 12.0, 3: 10.0}, None, 2) == 3
     assert (election.main, election.term) == (3, 2)
-    assert election.elected_since(3, 2) and not election.elected_since(2, 2)
+    assert election.elected_since(3, 2)
+    assert not election.elected_since(2, 2)
 
 
 def test_a_goal_needs_a_target() -> None:
@@ -166,4 +169,5 @@ def test_a_lockstep_run_is_caught_and_the_same_every_time() -> None:
     second = run_lockstep(flanking).result
     assert first.outcome == "caught"
     assert first.to_json() == second.to_json()
-    assert first.efficiency is not None and first.efficiency < 1.3
+    assert first.efficiency is not None
+    assert first.efficiency < 1.3
