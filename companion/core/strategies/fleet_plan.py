@@ -95,13 +95,17 @@ def arrival_times(belief: Grid, position: Point, speed_cells_per_step: float) ->
     return _CACHE.get(belief, position, speed_cells_per_step)
 
 
-def best_meeting(arrivals: ArrivalTimes, track: PredictedTrack) -> Meeting:
+def best_meeting(
+    arrivals: ArrivalTimes, track: PredictedTrack, reach_cells: float = 0.0
+) -> Meeting:
     """One tracker's best meeting with the target along the track.
 
     The earliest point it reaches in time; when it reaches none, the target itself (pure
     pursuit), ranked by how late it is at the point where it is least late.
     """
     speed = arrivals.speed_cells_per_step
+    # Within the capture radius of a point is close enough to meet the target there.
+    reach_steps = reach_cells / speed
     late: Meeting | None = None
     late_by = math.inf
     length = len(track.points)
@@ -109,9 +113,9 @@ def best_meeting(arrivals: ArrivalTimes, track: PredictedTrack) -> Meeting:
         # The straight line is the least any flight can take: a point it cannot reach in
         # time, and cannot make less late than the best so far, needs no geodesic.
         straight = math.dist(arrivals.position, point) / speed
-        if late is not None and straight - k >= late_by:
+        if late is not None and straight - reach_steps - k >= late_by:
             continue
-        arrival = arrivals.steps_to(point)
+        arrival = arrivals.steps_to(point) - reach_steps
         if arrival <= k + _TOLERANCE_STEPS:
             return Meeting(point, k, float(k), in_time=True)
         if arrival - k < late_by - _TOLERANCE_STEPS:
@@ -162,10 +166,18 @@ def support_slots(
     supports: list[int],
     candidates: list[tuple[Point, int]],
     own_meetings: Mapping[int, Meeting],
+    main_approach: tuple[Point, Point],
+    clearance_cells: float,
 ) -> dict[int, tuple[Point, int]]:
     """Each support's cut-off point and the target's step there: the bottleneck assignment of
     supports to the reachable, distinct candidate cells (cost: the meeting time there). Supports
-    left without a candidate go to their own best meeting."""
+    left without a candidate go to their own best meeting.
+
+    A candidate closer than ``clearance_cells`` to the main hunter's approach (the segment from
+    its position to its meeting point) costs the track's length more: a support waiting there
+    would make the main hunter give way to it (head-on, the track beyond the meeting point is
+    the main hunter's own way in), so it is used only when nothing else is left.
+    """
     seen: set[Cell] = set()
     usable: list[tuple[Point, int]] = []
     for point, k in candidates:
@@ -174,7 +186,19 @@ def support_slots(
             continue
         seen.add(cell)
         usable.append((cell_centre(cell), k))
-    cost = [[max(arrivals[s].steps_to(p), float(k)) for p, k in usable] for s in supports]
+    penalty = [
+        float(1 + max((k for _, k in usable), default=0))
+        if _segment_distance(p, *main_approach) < clearance_cells
+        else 0.0
+        for p, _k in usable
+    ]
+    cost = [
+        [
+            max(arrivals[s].steps_to(p), float(k)) + extra
+            for (p, k), extra in zip(usable, penalty, strict=True)
+        ]
+        for s in supports
+    ]
     slots: dict[int, tuple[Point, int]] = {}
     reachable = [j for j in range(len(usable)) if any(math.isfinite(row[j]) for row in cost)]
     if len(reachable) >= len(supports) and supports:
@@ -190,3 +214,14 @@ def support_slots(
             meeting = own_meetings[sysid]
             slots[sysid] = (meeting.point, meeting.lead_steps)
     return slots
+
+
+def _segment_distance(point: Point, a: Point, b: Point) -> float:
+    """Distance from ``point`` to the segment a-b."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    length2 = dx * dx + dy * dy
+    if length2 == 0.0:
+        return math.dist(point, a)
+    t = ((point[0] - a[0]) * dx + (point[1] - a[1]) * dy) / length2
+    t = min(max(t, 0.0), 1.0)
+    return math.dist(point, (a[0] + t * dx, a[1] + t * dy))

@@ -52,8 +52,16 @@ from companion.core.strategies.target_prediction import (
 )
 from companion.core.vtbt import VtAssignment
 
-__all__ = ["MAIN_SWITCH_MARGIN_STEPS", "InterceptStrategy", "MeetingElection"]
+__all__ = [
+    "APPROACH_CLEARANCE_SHARE",
+    "MAIN_SWITCH_MARGIN_STEPS",
+    "InterceptStrategy",
+    "MeetingElection",
+]
 
+#: Cut-off points closer than this share of ``vt_spacing_cells`` to the main hunter's approach
+#: are a last resort (``companion.core.strategies.fleet_plan.support_slots``).
+APPROACH_CLEARANCE_SHARE = 0.8
 #: The main hunter changes only when another tracker meets the target sooner by more than this.
 MAIN_SWITCH_MARGIN_STEPS = 1.0
 
@@ -118,6 +126,7 @@ class InterceptStrategy:
         )
         self._spacing_cells = float(mission.pursuers.vt_spacing_cells)
         self._min_separation_cells = min_slot_separation_cells(mission)
+        self._reach_cells = mission.mission.capture_radius_cells
         self._history = TargetHistory()
         self.election = MeetingElection()
         self.assignment_drops: Counter[str] = Counter()
@@ -142,7 +151,7 @@ class InterceptStrategy:
             s: arrival_times(self._belief, p, self._speed_cells_per_step)
             for s, p in sorted(positions.items())
         }
-        meetings = {s: best_meeting(a, track) for s, a in arrivals.items()}
+        meetings = {s: best_meeting(a, track, self._reach_cells) for s, a in arrivals.items()}
         quality = str(track.quality)
         if len(positions) == 1:
             mine = meetings[own.sysid]
@@ -220,6 +229,8 @@ class InterceptStrategy:
             supports,
             candidates,
             meetings,
+            (arrivals[main].position, meetings[main].point),
+            APPROACH_CLEARANCE_SHARE * self._spacing_cells,
         )
         targets: dict[int, Cell] = {main: main_goal}
         for sysid, (point, _k) in slots.items():
