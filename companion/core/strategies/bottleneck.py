@@ -90,8 +90,10 @@ def least_sum_assignment(cost: Sequence[Sequence[float]]) -> tuple[int, ...]:
     return tuple(columns)
 
 
-def bottleneck_assignment(cost: Sequence[Sequence[float]]) -> tuple[int, ...]:
-    """The column of each row: least possible largest cost, then least total cost.
+def bottleneck_assignment(
+    cost: Sequence[Sequence[float]], tie_cost: Sequence[Sequence[float]] | None = None
+) -> tuple[int, ...]:
+    """The column of each row: least possible largest cost, then least total ``tie_cost``.
 
     The threshold search tries the distinct costs in increasing order (there are at most
     ``8 x cols`` of them) and keeps the first for which every row can get a column no dearer;
@@ -99,6 +101,9 @@ def bottleneck_assignment(cost: Sequence[Sequence[float]]) -> tuple[int, ...]:
 
     Args:
         cost: ``rows x cols`` costs with ``rows <= cols``; all finite costs are allowed pairs.
+        tie_cost: what the tie-break sums, same shape (default ``cost``). Give distances or
+            travel times here when ``cost`` saturates (e.g. a meeting time that is the target's
+            arrival for every tracker in time): their least sum is what avoids crossings.
 
     Returns:
         ``columns[r]`` for every row ``r`` (distinct columns).
@@ -123,7 +128,11 @@ def bottleneck_assignment(cost: Sequence[Sequence[float]]) -> tuple[int, ...]:
         else:
             lo = mid + 1
     limit = levels[lo]
-    capped = [[c if c <= limit else math.inf for c in row] for row in cost]
+    ties = cost if tie_cost is None else tie_cost
+    capped = [
+        [t if c <= limit else math.inf for c, t in zip(row, tie_row, strict=True)]
+        for row, tie_row in zip(cost, ties, strict=True)
+    ]
     return least_sum_assignment(capped)
 
 

@@ -170,7 +170,8 @@ def support_slots(
     clearance_cells: float,
 ) -> dict[int, tuple[Point, int]]:
     """Each support's cut-off point and the target's step there: the bottleneck assignment of
-    supports to the reachable, distinct candidate cells (cost: the meeting time there). Supports
+    supports to the reachable, distinct candidate cells (cost: the meeting time there; among
+    equally good ones the least total flight time, so no two supports cross). Supports
     left without a candidate go to their own best meeting.
 
     A candidate closer than ``clearance_cells`` to the main hunter's approach (the segment from
@@ -192,19 +193,19 @@ def support_slots(
         else 0.0
         for p, _k in usable
     ]
+    arrival = [[arrivals[s].steps_to(p) for p, _k in usable] for s in supports]
     cost = [
-        [
-            max(arrivals[s].steps_to(p), float(k)) + extra
-            for (p, k), extra in zip(usable, penalty, strict=True)
-        ]
-        for s in supports
+        [max(t, float(k)) + extra for t, (_p, k), extra in zip(row, usable, penalty, strict=True)]
+        for row in arrival
     ]
     slots: dict[int, tuple[Point, int]] = {}
     reachable = [j for j in range(len(usable)) if any(math.isfinite(row[j]) for row in cost)]
     if len(reachable) >= len(supports) and supports:
         matrix = [[row[j] for j in reachable] for row in cost]
+        # The tie-break sums flight times: supports in time all "cost" the target's step.
+        times = [[row[j] for j in reachable] for row in arrival]
         try:
-            columns = bottleneck_assignment(matrix)
+            columns = bottleneck_assignment(matrix, times)
         except ValueError:
             columns = ()
         for sysid, column in zip(supports, columns, strict=False):

@@ -67,3 +67,14 @@ def test_forbidden_pairs_are_avoided_and_an_impossible_matrix_is_refused() -> No
 def test_no_rows_need_no_columns() -> None:
     assert bottleneck_assignment([]) == ()
     assert least_sum_assignment([]) == ()
+
+
+def test_when_every_pair_costs_the_same_the_tie_break_keeps_trackers_from_crossing() -> None:
+    # Both trackers are in time at both points: the meeting time is the target's step (5) for
+    # every pair, so only the flight times tell the crossing assignment from the other.
+    trackers = [(0.0, 0.0), (0.0, 10.0)]
+    points = [(10.0, 9.0), (10.0, 1.0)]
+    times = [[math.dist(t, p) for p in points] for t in trackers]
+    saturated = [[5.0, 5.0], [5.0, 5.0]]
+    assert bottleneck_assignment(saturated) == (0, 1)  # crossing: nothing says otherwise
+    assert bottleneck_assignment(saturated, times) == (1, 0)
