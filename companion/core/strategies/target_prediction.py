@@ -41,7 +41,7 @@ __all__ = [
 #: The stated horizon: the track is predicted this many steps ahead at most.
 PREDICTION_HORIZON_STEPS = 60
 #: Steps of sightings averaged into one velocity estimate.
-VELOCITY_WINDOW_STEPS = 3
+VELOCITY_WINDOW_STEPS = 2
 #: A turn by more than this between the last two velocity windows makes the prediction poor.
 MAX_TURN_DEG = 30.0
 #: Slower than this share of the recent top speed makes the prediction poor.
