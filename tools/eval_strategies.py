@@ -120,6 +120,20 @@ def run_all(
         return [f.result() for f in futures]
 
 
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``runs.csv`` with their numbers parsed (an empty bound is None)."""
+    rows: list[dict[str, Any]] = []
+    with path.open(encoding="utf-8") as fh:
+        for raw in csv.DictReader(fh):
+            row: dict[str, Any] = dict(raw)
+            row["bound_steps"] = float(raw["bound_steps"]) if raw["bound_steps"] else None
+            row["escape_step"] = int(raw["escape_step"])
+            row["ratio"] = float(raw["ratio"])
+            row["collisions"] = int(raw["collisions"])
+            rows.append(row)
+    return rows
+
+
 def _ratio(row: dict[str, Any]) -> float:
     return float(row["ratio"])
 
@@ -250,6 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--families", default=None, help="comma-separated family names")
     parser.add_argument("--strategies", default=",".join(STRATEGIES))
     parser.add_argument("--no-plot", action="store_true")
+    parser.add_argument(
+        "--from-csv", type=Path, default=None, help="table and plot a runs.csv instead of flying"
+    )
     args = parser.parse_args(argv)
     families = tuple(args.families.split(",")) if args.families else None
     strategies = tuple(args.strategies.split(","))
@@ -257,20 +274,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown strategies {unknown}; choose from {list(STRATEGIES)}")
     started = time.perf_counter()
-    missions = benchmark_missions(args.quick, families)
-    rows = run_all(missions, strategies, args.workers)
-    summary = summarise(rows, strategies)
-    text = table(summary, len(missions)) + "\n\nMedian capture/bound by family:\n\n"
-    text += family_table(rows, strategies)
-    print(text)
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / "runs.csv").open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    if args.from_csv is not None:
+        rows = read_rows(args.from_csv)
+        strategies = tuple(s for s in strategies if any(r["strategy"] == s for r in rows))
+    else:
+        missions = benchmark_missions(args.quick, families)
+        rows = run_all(missions, strategies, args.workers)
+        with (args.out / "runs.csv").open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+    # A mission nobody could catch (no clairvoyant bound: the target escapes first even with
+    # its route known) says nothing about a strategy: it is listed, not scored.
+    scored = [r for r in rows if r["bound_steps"] is not None]
+    uncatchable = sorted({r["mission"] for r in rows if r["bound_steps"] is None})
+    summary = summarise(scored, strategies)
+    text = table(summary, len({r["mission"] for r in scored}))
+    if uncatchable:
+        text += f"\n\nNot scored (no bound: uncatchable): {', '.join(uncatchable)}."
+    text += "\n\nMedian capture/bound by family:\n\n" + family_table(scored, strategies)
+    print(text)
     (args.out / "summary.md").write_text(text + "\n", encoding="utf-8")
     if not args.no_plot:
-        plot(rows, strategies, args.out)
+        plot(scored, strategies, args.out)
     print(f"\n{len(rows)} runs in {time.perf_counter() - started:.0f} s -> {args.out}")
     return 0
 

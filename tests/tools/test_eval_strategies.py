@@ -32,7 +32,12 @@ def test_quick_mode_flies_every_strategy_on_every_tiny_mission(
     assert "| intercept |" in printed
     assert "capture rate" in printed
     assert (out / "ratios.png").stat().st_size > 0
-    assert (out / "summary.md").read_text(encoding="utf-8").startswith("3 missions")
+    summary = (out / "summary.md").read_text(encoding="utf-8")
+    assert summary.startswith("3 missions")
+    # the table can be made again from the CSV alone, to the same text
+    again = tmp_path / "again"
+    assert tool.main(["--from-csv", str(out / "runs.csv"), "--out", str(again), "--no-plot"]) == 0
+    assert (again / "summary.md").read_text(encoding="utf-8") == summary
 
 
 def test_the_summary_counts_misses_as_infinite_and_compares_with_the_best_other() -> None:
