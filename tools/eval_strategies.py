@@ -298,7 +298,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     (args.out / "summary.md").write_text(text + "\n", encoding="utf-8")
     if not args.no_plot:
         plot(scored, strategies, args.out)
-    print(f"\n{len(rows)} runs in {time.perf_counter() - started:.0f} s -> {args.out}")
+    verb = "tabled" if args.from_csv is not None else "flown"
+    print(f"\n{len(rows)} runs {verb} in {time.perf_counter() - started:.0f} s -> {args.out}")
     return 0
 
 
