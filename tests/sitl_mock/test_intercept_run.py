@@ -1,5 +1,5 @@
 """`sitl-mock run` with the interception strategy: three companions over MQTT catch the target,
-and the run folder agrees with the truth log."""
+the run folder agrees with the truth log, and every companion's decisions replay exactly."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from sitl_mock.check import check_run
+from tests.companion.live import assert_replays_identically
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,7 +27,7 @@ def test_a_live_interception_run_is_caught_and_agrees_with_the_truth(tmp_path: P
             "run",
             str(ROOT / "mission_configs" / "intercept_3uav.toml"),
             "--speed",
-            "8",
+            "5",
             "--out",
             str(out),
         ],
@@ -35,7 +36,7 @@ def test_a_live_interception_run_is_caught_and_agrees_with_the_truth(tmp_path: P
         timeout=150,
         check=False,
     )
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.returncode == 0, proc.stdout[-1500:] + proc.stderr[-1500:]
     assert "intercept_3uav: caught" in proc.stdout
     result = json.loads((out / "result.json").read_text())
     assert result["mode"] == "live"
@@ -46,4 +47,7 @@ def test_a_live_interception_run_is_caught_and_agrees_with_the_truth(tmp_path: P
     roles = {role for uav in result["uavs"].values() for role in uav["roles"]}
     assert "support" in roles
     report = check_run(out)
-    assert report.passed, [c.line() for c in report.checks]
+    assert report.passed, [c.line() for c in report.checks if c.status != "PASS"]
+    # the strategy is deterministic on what each companion recorded: its history of sightings
+    # and its election replay to the same goals
+    assert_replays_identically(out)
