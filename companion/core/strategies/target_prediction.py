@@ -1,9 +1,9 @@
 """Where the target is going, from its sightings only: a predicted track and how far to trust it.
 
-The target's velocity is its mean displacement over the last ``VELOCITY_WINDOW_STEPS`` steps of
-sightings (a planned route flies cell centre to cell centre, so one step's heading jumps by
-45° and back; the window smooths that), or the sighting's own velocity while the history is
-shorter. The track rolls that velocity forward on the belief grid for at most
+The target's velocity is the mean of its sightings' velocities over the last
+``VELOCITY_WINDOW_STEPS`` steps (their displacement where a sighting has no velocity): a planned
+route flies cell centre to cell centre, so one step's heading jumps by 45° and back, and the
+window smooths that; while the history is shorter, the sighting's own velocity. The track rolls that velocity forward on the belief grid for at most
 ``PREDICTION_HORIZON_STEPS`` steps: where the next point is in a blocked cell the target is
 assumed to slide along the wall (keeping the free component of its motion at full speed), where
 it would leave the map the track ends there (the target escapes), and where neither axis is
@@ -85,40 +85,60 @@ class TargetHistory:
     """The recent sightings of the target, one per step (the newest wins within a step)."""
 
     def __init__(self) -> None:
-        self._sightings: deque[tuple[int, Point]] = deque(maxlen=_HISTORY_STEPS)
+        self._sightings: deque[tuple[int, Point, Point | None]] = deque(maxlen=_HISTORY_STEPS)
 
     def record(self, step: int, target: TargetObs) -> None:
         """Remember the sighting of ``step``; an older step than the last one is ignored."""
         point = (target.x, target.y)
+        velocity = None if target.vx is None or target.vy is None else (target.vx, target.vy)
+        entry = (step, point, velocity)
         if self._sightings and self._sightings[-1][0] >= step:
             if self._sightings[-1][0] == step:
-                self._sightings[-1] = (step, point)
+                self._sightings[-1] = entry
             return
-        self._sightings.append((step, point))
+        self._sightings.append(entry)
 
-    def key(self) -> tuple[tuple[int, Point], ...]:
+    def key(self) -> tuple[tuple[int, Point, Point | None], ...]:
         """The sightings as a hashable value (equal histories predict equal tracks)."""
         return tuple(self._sightings)
 
     def window_velocity(self, end: int) -> Point | None:
-        """Mean velocity over the window of sightings ending ``end`` entries from the newest
-        (0 = the newest), None without enough sightings."""
+        """Mean velocity over the ``VELOCITY_WINDOW_STEPS`` sightings ending ``end`` entries
+        from the newest (0 = the newest); None without enough sightings.
+
+        The sightings' own velocities where every one in the window has one (live: the ADS-B
+        report's, whose position is sampled at any moment within a step, so position
+        differences per step jitter by a good part of a cell); else the displacement across
+        the window.
+        """
         items = self._sightings
         last = len(items) - 1 - end
         first = last - VELOCITY_WINDOW_STEPS
+        if first + 1 < 0:
+            return None
+        window = [items[i][2] for i in range(first + 1, last + 1)]
+        if all(v is not None for v in window):
+            velocities = [v for v in window if v is not None]
+            n = len(velocities)
+            return (sum(v[0] for v in velocities) / n, sum(v[1] for v in velocities) / n)
         if first < 0:
             return None
-        (s0, (x0, y0)), (s1, (x1, y1)) = items[first], items[last]
+        (s0, (x0, y0), _), (s1, (x1, y1), _) = items[first], items[last]
         if s1 <= s0:
             return None
         return ((x1 - x0) / (s1 - s0), (y1 - y0) / (s1 - s0))
 
     def top_speed(self) -> float:
-        """The highest single-step speed among the kept sightings (0 with fewer than two)."""
+        """The highest speed among the kept sightings: their own velocities, or their
+        displacements where one has none (0 with nothing to measure)."""
         best = 0.0
-        for (s0, a), (s1, b) in itertools.pairwise(self._sightings):
-            if s1 > s0:
+        for (s0, a, _), (s1, b, v) in itertools.pairwise(self._sightings):
+            if v is not None:
+                best = max(best, math.hypot(*v))
+            elif s1 > s0:
                 best = max(best, math.dist(a, b) / (s1 - s0))
+        if self._sightings and self._sightings[0][2] is not None:
+            best = max(best, math.hypot(*self._sightings[0][2]))
         return best
 
 

@@ -101,4 +101,18 @@ def test_a_sighting_of_an_older_step_is_ignored() -> None:
     history.record(5, TargetObs(5.0, 5.0))
     history.record(4, TargetObs(1.0, 1.0))
     history.record(5, TargetObs(6.0, 5.0))
-    assert history.key() == ((5, (6.0, 5.0)),)
+    assert history.key() == ((5, (6.0, 5.0), None),)
+
+
+def test_live_sightings_that_jitter_within_a_step_are_read_by_their_reported_velocity() -> None:
+    # A live ADS-B position is sampled anywhere within its step: it can even step back, while
+    # the report's velocity stays the target's (1, 0) cells per step.
+    xs = [5.4, 7.05, 6.84, 7.93, 9.79, 9.78, 11.7]
+    history = TargetHistory()
+    target = TargetObs(xs[0], 15.5)
+    for step, x in enumerate(xs):
+        target = TargetObs(x, 15.5, vx=1.0, vy=0.0)
+        history.record(step, target)
+    track = predict_track(Grid(50, 30), target, history)
+    assert track.quality is Quality.GOOD
+    assert track.velocity_cells_per_step == pytest.approx((1.0, 0.0))
