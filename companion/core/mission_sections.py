@@ -179,8 +179,10 @@ class PursuersSection(FrozenModel):
     assignment: Literal["paper", "hungarian"] = "paper"
     #: How each tracker picks its goal (``companion.core.strategies``): ``paper`` is the
     #: paper's chase (main hunter at the target, VTB-T virtual targets for the others);
-    #: ``voronoi`` shrinks the target's geodesic Voronoi cell (for an evasive target).
-    strategy: Literal["paper", "voronoi"] = "paper"
+    #: ``intercept`` meets the target on its predicted track with the others cutting it off
+    #: ahead (docs/strategies.md); ``voronoi`` shrinks the target's geodesic Voronoi cell (for
+    #: an evasive target, docs/evasive-target.md).
+    strategy: Literal["paper", "intercept", "voronoi"] = "paper"
     #: The least distance between two trackers (``companion.core.separation``); starts closer
     #: than this are refused.
     separation_m: Annotated[float, _float(0.0, 1000.0)] = DEFAULT_SEPARATION_M

@@ -15,6 +15,7 @@ from companion.core.decision import GoalSource
 from companion.core.goal_selection import GoalSelector
 from companion.core.grid import Grid
 from companion.core.mission import Mission
+from companion.core.strategies.intercept import InterceptStrategy
 from companion.core.strategies.voronoi import VoronoiPursuit
 
 __all__ = ["STRATEGIES", "StrategyFactory", "goal_source_for"]
@@ -26,6 +27,7 @@ StrategyFactory = Callable[[Mission, int, Grid], GoalSource]
 #: Every selectable strategy by its ``pursuers.strategy`` name.
 STRATEGIES: dict[str, StrategyFactory] = {
     "paper": GoalSelector,
+    "intercept": InterceptStrategy,
     "voronoi": VoronoiPursuit,
 }
 
