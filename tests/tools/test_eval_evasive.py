@@ -44,7 +44,8 @@ def test_a_family_mission_is_seeded_evasive_and_nobody_is_walled_in(
 
 def test_every_registered_strategy_and_the_plain_chase_are_flown(tool: ModuleType) -> None:
     names = tool.strategies()
-    assert names[:3] == ["paper", "chase", "voronoi"]
+    assert names[:2] == ["paper", "chase"]
+    assert {"intercept", "voronoi"} <= set(names[2:])
     mission = tool.family_mission(tool.FAMILIES[0], 0)
     chase = tool.with_strategy(mission, "chase").pursuers
     assert (chase.strategy, chase.vtbt) == ("paper", False)
