@@ -77,6 +77,7 @@ class PeerBus(Protocol):
         planner: str,
         status: str,
         step: int | None = None,
+        goal: tuple[int, int] | None = None,
     ) -> UavStateMsg:
         """Publish our state."""
         ...

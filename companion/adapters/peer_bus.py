@@ -200,6 +200,7 @@ class PeerBusBase(abc.ABC):
         planner: str,
         status: str,
         step: int | None = None,
+        goal: tuple[int, int] | None = None,
     ) -> UavStateMsg:
         """Publish ``uav/<us>/state`` (QoS 0).
 
@@ -219,6 +220,7 @@ class PeerBusBase(abc.ABC):
             planner=planner,
             status=status,
             step=step,
+            goal=goal,
         )
         await self.publish(msg)
         return msg

@@ -302,6 +302,7 @@ class PeerExchange:
             planner=decision.planner or "-",
             status="tracking",
             step=step,
+            goal=decision.goal,
         )
         sighting, self._own_sighting = self._own_sighting, None
         if sighting is not None:

@@ -103,6 +103,9 @@ class UavStateMsg(Envelope):
     status: ShortText
     #: the chase step the sender is at (``companion/flight/steps.py``); a late starter joins it
     step: Annotated[int, Field(ge=0, le=1_000_000)] | None = None
+    #: the cell the sender plans to this tick (target, intercept point or virtual target);
+    #: informative only (the live map draws it), no tracker acts on another's goal
+    goal: CellModel | None = None
 
 
 class UavStatusMsg(Envelope):

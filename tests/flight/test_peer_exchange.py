@@ -6,7 +6,7 @@ import asyncio
 import contextlib
 import math
 from collections.abc import AsyncIterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
@@ -20,7 +20,14 @@ from companion.core.observation import ReportedCells
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange
 from companion.protocol.peer_auth import Roster, sign
-from companion.protocol.peer_wire import EventMsg, ObstaclesMsg, VtAssignmentMsg, encode
+from companion.protocol.peer_wire import (
+    EventMsg,
+    ObstaclesMsg,
+    PeerMessage,
+    UavStateMsg,
+    VtAssignmentMsg,
+    encode,
+)
 from companion.protocol.sensing import TargetSighting
 from companion.protocol.vehicle_state import VelocityNED
 
@@ -277,6 +284,25 @@ async def test_our_own_sighting_is_published_once_with_its_age(mission: Mission)
         relayed = f.peer.fresh_sighting()
         assert relayed is not None
         assert (relayed.source_sysid, relayed.as_of_s) == (US, pytest.approx(f.clock() - 0.25))
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("goal", [(12, 7), None], ids=["goal", "no-goal"])
+async def test_our_state_names_the_goal_we_plan_to(
+    mission: Mission, monkeypatch: pytest.MonkeyPatch, goal: tuple[int, int] | None
+) -> None:
+    sent: list[PeerMessage] = []
+    async with fleet(mission) as f:
+        real = f.us_bus.publish
+
+        async def spy(message: PeerMessage) -> bool:
+            sent.append(message)
+            return await real(message)
+
+        monkeypatch.setattr(f.us_bus, "publish", spy)
+        await publish(f.us, (3.0, 5.0), replace(decision(), goal=goal))
+    states = [m for m in sent if isinstance(m, UavStateMsg)]
+    assert [m.goal for m in states] == [goal]
 
 
 @pytest.mark.asyncio

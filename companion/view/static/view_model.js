@@ -100,7 +100,9 @@
     switch (type) {
       case "state": {
         const stepOk = p.step === undefined || p.step === null || isInt(p.step, 0, 1e6);
+        const hasGoal = p.goal !== undefined && p.goal !== null;
         if (!this.cell(p.position_cells, false) || !stepOk) return null;
+        if (hasGoal && !this.cell(p.goal, true)) return null;
         if (!isText(p.role) || !isText(p.planner) || !isText(p.status)) return null;
         return {
           x: p.position_cells[0],
@@ -109,6 +111,7 @@
           planner: p.planner,
           status: p.status,
           step: p.step === undefined ? null : p.step,
+          goal: hasGoal ? [p.goal[0], p.goal[1]] : null,
         };
       }
       case "status":
@@ -179,6 +182,7 @@
         tr.role = v.role;
         tr.planner = v.planner;
         tr.status = v.status;
+        tr.goal = v.goal;
         tr.online = true;
         if (v.step !== null) {
           tr.step = v.step;
@@ -217,8 +221,10 @@
     return { n: i, state: s };
   };
 
-  // what a tracker flies to as the page can tell: its virtual-target slot, else the target
+  // what a tracker flies to: the goal its state message names, else (an older sender) its
+  // virtual-target slot, else the target
   function goalOf(s, tr) {
+    if (tr.goal) return tr.goal;
     const slot = s.vt && s.vt.slots[String(tr.sysid)];
     if (slot) return slot;
     return s.target ? [s.target.x, s.target.y] : null;
