@@ -53,6 +53,7 @@ from companion.processes import (
     read_ready_line,
     stop,
 )
+from sitl_mock import netns
 from sitl_mock.proximity import proximity_counts
 
 #: How long companions may take beyond the mission's simulated duration (take-off, landing).
@@ -103,6 +104,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="no authentication: unsigned MAVLink links and peer messages (the companions get"
         " --insecure too); by default the harness makes the run's keys",
     )
+    parser.add_argument(
+        "--tracker-broker",
+        action="append",
+        default=[],
+        metavar="S=URL",
+        help="tracker S connects to this broker instead (e.g. the other site of a bridge)",
+    )
+    netns.add_arguments(parser)
     parser.set_defaults(handler=run)
     return parser
 
@@ -235,6 +244,17 @@ def _broker_users(folder: Path, sysids: Sequence[int]) -> dict[int, str]:
     return {int(s): str(p) for s, p in data.items()}
 
 
+def _tracker_brokers(given: Sequence[str]) -> list[tuple[int, str]]:
+    """``--tracker-broker S=URL`` pairs."""
+    pairs = []
+    for text in given:
+        sysid, sep, url = text.partition("=")
+        if not sep or not sysid.strip().isdigit() or not url:
+            raise ConfigError("sitl-mock run", "--tracker-broker", f"expected S=URL, got {text}")
+        pairs.append((int(sysid), url))
+    return pairs
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the ``run`` subcommand; returns 0 when the target was caught, 1 otherwise."""
     args.mission = resolve_mission_path(args.mission)  # the children get the same file
@@ -253,13 +273,26 @@ def run(args: argparse.Namespace) -> int:
     py = sys.executable
     wall_start = time.perf_counter()
     duration_s = mission.mission.max_steps * mission.mission.tick_s / args.speed + _SLACK_S
+    fleet = netns.fleet_from_args(args, sysids, out)
+    own_broker = dict(_tracker_brokers(args.tracker_broker))
     with ExitStack() as stack:
+        if fleet is not None:
+            stack.enter_context(fleet)
         keys: Path | None = None
         if not args.insecure:
             keys = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavtrack-keys-")))
         broker_url = args.broker
         broker_users = given_users
-        if broker_url is None:
+        if fleet is not None:
+            if broker_url is None and keys is not None:
+                broker_users = _broker_users(keys, sysids)
+            where = fleet.start_broker(
+                broker_url,
+                None if keys is None or broker_url else keys / "broker-passwd",
+                None if keys is None or broker_url else keys / "broker-acl.json",
+            )
+            print(f"broker: {where}", file=sys.stderr)
+        elif broker_url is None:
             if keys is not None:
                 broker_users = _broker_users(keys, sysids)
             broker = stack.enter_context(
@@ -280,6 +313,8 @@ def run(args: argparse.Namespace) -> int:
             write_new_key_file(key_file)
         signing = ["--signing-key-file", str(key_file)] if key_file else []
         print(f"mavlink: {f'signed ({key_file})' if key_file else 'unsigned'}", file=sys.stderr)
+        if fleet is not None:
+            print(fleet.start_links(base), file=sys.stderr)
         mock = subprocess.Popen(
             [
                 py, "-m", "sitl_mock", "serve", str(args.mission), "--speed", f"{args.speed:g}",
@@ -304,7 +339,10 @@ def run(args: argparse.Namespace) -> int:
         companions: dict[int, subprocess.Popen[bytes]] = {}
         for s in sysids:
             cmd = [py, "-m", "companion", "--sysid", str(s), "--mission", str(args.mission)]
-            cmd += ["--connect", f"udpin:127.0.0.1:{base + s - 1}", "--broker", broker_url]
+            connect, url = f"udpin:127.0.0.1:{base + s - 1}", own_broker.get(s, broker_url)
+            if fleet is not None:
+                connect, url = fleet.connect_url(s, base + s - 1), fleet.broker_url(s)
+            cmd += ["--connect", connect, "--broker", str(url)]
             cmd += ["--speed", f"{args.speed:g}", "--out", str(out / f"uav{s}"), "--quiet"]
             cmd += signing + peer_auth[s]
             env = None
@@ -312,6 +350,8 @@ def run(args: argparse.Namespace) -> int:
                 cmd += ["--username", f"uav{s}"]
                 env = {**os.environ, "UAVTRACK_MQTT_PASSWORD": broker_users[s]}
             log = stack.enter_context((out / f"companion-{s}.log").open("wb"))
+            if fleet is not None:
+                cmd = fleet.command(s, cmd)
             companions[s] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
             stack.callback(stop, companions[s], _STOP_GRACE_S)
         print(

@@ -23,6 +23,8 @@ settings.load_profile("ci" if os.environ.get("CI") else "dev")
 FLIGHTS = (
     "tests/companion/",
     "tests/sitl_mock/test_harness_run.py",
+    "tests/sitl_mock/test_netns.py",
+    "tests/sitl_mock/test_bridge_run.py",
     "tests/sitl_mock/test_mock_mavsdk_examples.py",
     "tests/sitl_mock/test_mock_mavsdk_legacy.py",
 )

@@ -15,8 +15,8 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -284,28 +284,21 @@ def _flight(config: Config) -> Config:
     return replace(config, experiment="")
 
 
-def run_all(configs: list[Config], workers: int, quiet: bool) -> list[dict[str, Any]]:
-    """Run configurations on a process pool with a progress bar; one row per configuration,
-    sorted by configuration. Configurations that fly the same mission are run once."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+def run_all(
+    configs: list[Config], workers: int, quiet: bool, scheduler: str | None = None
+) -> list[dict[str, Any]]:
+    """Run configurations with a progress bar, on a process pool or on Dask (``scheduler``,
+    tools/sweep_runner.py); one row per configuration, sorted by configuration.
+    Configurations that fly the same mission are run once."""
+    from sweep_runner import run_all as run_jobs
 
     flights: dict[Config, list[Config]] = {}
     for config in configs:
         flights.setdefault(_flight(config), []).append(config)
-    flown: list[dict[str, Any]] = []
     # The slowest runs first, so that the pool does not end on one long run.
     order = sorted(flights, key=lambda c: (c.map != "large", c.expansions > 100))
-    with (
-        ProcessPoolExecutor(max_workers=workers) as pool,
-        Progress(
-            "[bold]sweep", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), disable=quiet
-        ) as bar,
-    ):
-        task = bar.add_task("runs", total=len(order))
-        futures = [pool.submit(run_one, c) for c in order]
-        for future in as_completed(futures):
-            flown.append(future.result())
-            bar.advance(task)
+    jobs = [partial(run_one, c) for c in order]
+    flown = run_jobs(jobs, workers=workers, scheduler=scheduler, quiet=quiet)
     rows = [
         {**row, "experiment": config.experiment}
         for row in flown

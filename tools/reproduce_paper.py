@@ -1,6 +1,7 @@
 """Reproduce the paper's experiments (Figs. 4-7) with the lockstep simulator, and test its claims.
 
     python tools/reproduce_paper.py [--quick] [--out docs/paper-results] [--workers 2]
+        [--scheduler local|tcp://HOST:8786]
 
 Fig. 4: BT-OPP vs OPP, one tracker at equal speed, on ``three_areas.toml`` over 30 maps.
 Fig. 5: final distance vs initial distance ``d`` and speed ratio ``a``, BT-OPP vs OPP.
@@ -48,6 +49,7 @@ from paper_examples import figure4, figure6, fly_examples  # noqa: E402
 from paper_markdown import Table  # noqa: E402
 from paper_plots import heatmap_title, plot_budget, plot_fig5, plot_fig7  # noqa: E402
 from paper_sweep import CONFIG_KEYS, Config, build_mission, run_all, sweep_configs  # noqa: E402
+from sweep_runner import add_scheduler_argument  # noqa: E402
 
 __all__ = ["Config", "bound_check", "build_mission", "heatmap_title", "main", "sweep_configs"]
 
@@ -175,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quiet", action="store_true")
+    add_scheduler_argument(parser)
     parser.add_argument(
         "--doc",
         type=Path,
@@ -186,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    rows = run_all(sweep_configs(args.quick), args.workers, args.quiet)
+    rows = run_all(sweep_configs(args.quick), args.workers, args.quiet, args.scheduler)
     sweep_s = time.perf_counter() - start
     write_csv(rows, out / "runs.csv")
     # Plots first: the example runs' workers then fork with matplotlib already imported.

@@ -1,0 +1,391 @@
+"""A fleet across hosts on one machine: Linux network namespaces, veth pairs and impaired links.
+
+``sitl-mock run --netns`` puts the broker and every companion on a "host" of its own: a network
+namespace with one veth pair to the root namespace, its own address, and no route to any other
+host. The root namespace is the router, in user space: the harness's relay child
+(``sitl_mock.impairment``) listens on the root end of each veth pair and is the only way
+between hosts, so every MQTT link (companion to broker) and every MAVLink radio (vehicle to
+companion) passes through it and gets its delay, jitter and loss. ``sitl-mock serve``, the world
+with every vehicle's autopilot, stays in the root namespace; vehicle S's radio is the relay
+between its port on loopback and companion S's host. Addresses: host ``i`` is
+``10.X.i.2/30``, its root end ``10.X.i.1``, with ``X`` picked per run among unused subnets.
+
+Where the kernel has ``sch_netem`` (detected at run time in a namespace of the run) the links are
+impaired by ``tc qdisc ... netem`` on the veth pairs instead and the relays only forward; this
+machine's kernel has none (docs/across-hosts.md).
+
+Everything is created by the run and deleted when it ends, even when it fails: namespaces are
+named ``ut-<tag>-<role>`` with a random tag, so runs never share one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import os
+import secrets
+import shutil
+import subprocess
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Self
+
+from companion.core.mission import ConfigError
+from companion.processes import (
+    BROKER_READY_PREFIX,
+    ChildFailed,
+    broker_command,
+    read_ready_line,
+    stop,
+)
+from sitl_mock.impairment import (
+    RELAY_READY_PREFIX,
+    LinkSpec,
+    RelaySpec,
+    TcpLinkConfig,
+    UdpLinkConfig,
+)
+
+#: The broker's port on its own host (nothing else listens there).
+BROKER_PORT = 1883
+#: How long a child in a namespace may take to print its start line.
+START_TIMEOUT_S = 30.0
+#: Second octets tried for the run's 10.X.0.0/16 (a random one of those no interface uses).
+SUBNET_OCTETS = range(200, 250)
+
+
+def unavailable() -> str | None:
+    """Why namespaces cannot be made here (not root, no ``ip``), or None when they can."""
+    if os.geteuid() != 0:
+        return "network namespaces need root"
+    if shutil.which("ip") is None:
+        return "the ip command (iproute2) is not installed"
+    return None
+
+
+def _ip(*args: str, namespace: str | None = None) -> None:
+    cmd = ["ip", *args] if namespace is None else ["ip", "netns", "exec", namespace, "ip", *args]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}: {done.stderr.strip() or done.returncode}")
+
+
+def _used_octets() -> set[int]:
+    done = subprocess.run(
+        ["ip", "-4", "-o", "addr", "show"], capture_output=True, text=True, check=False
+    )
+    used: set[int] = set()
+    for word in done.stdout.split():
+        if word.startswith("10.") and "/" in word:
+            used.add(int(word.split(".")[1]))
+    return used
+
+
+@dataclass(frozen=True)
+class Host:
+    """One namespace: its role (``broker``, ``uav2``), name, address and the root end's."""
+
+    role: str
+    namespace: str
+    address: str
+    gateway: str
+    veth_root: str
+    veth_host: str
+
+    def command(self, cmd: Sequence[str]) -> list[str]:
+        """``cmd`` run on this host (``ip netns exec`` execs it: the pid is the program's)."""
+        return ["ip", "netns", "exec", self.namespace, *cmd]
+
+
+class Network:
+    """The namespaces of one run, as a context manager: made on entry, deleted on exit.
+
+    Args:
+        roles: one host per role, in order (host i gets 10.X.i.2).
+        tag: the names' tag (default random); at most 4 characters so interface names fit.
+    """
+
+    def __init__(self, roles: Sequence[str], *, tag: str | None = None) -> None:
+        if len(set(roles)) != len(roles) or not 0 < len(roles) < 255:
+            raise ValueError(f"need 1 to 254 distinct roles, got {list(roles)}")
+        self.tag = tag or secrets.token_hex(2)
+        if len(self.tag) > 4:
+            raise ValueError(f"tag must be at most 4 characters, got {self.tag!r}")
+        self.roles = list(roles)
+        self.hosts: dict[str, Host] = {}
+        self.netem = False
+        self._made: list[str] = []
+
+    def _subnet(self) -> int:
+        free = [x for x in SUBNET_OCTETS if x not in _used_octets()]
+        if not free:
+            raise RuntimeError(f"no free 10.X.0.0/16 with X in {SUBNET_OCTETS}")
+        return free[int(self.tag, 16) % len(free)] if self.tag.isalnum() else free[0]
+
+    def __enter__(self) -> Self:
+        try:
+            octet = self._subnet()
+            for i, role in enumerate(self.roles):
+                self._add(i, role, octet)
+            self.netem = self._netem_works(self.hosts[self.roles[0]].namespace)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _add(self, i: int, role: str, octet: int) -> None:
+        namespace = f"ut-{self.tag}-{role}"
+        net = ipaddress.IPv4Network(f"10.{octet}.{i}.0/30")
+        gateway, address = (str(a) for a in net.hosts())
+        host = Host(role, namespace, address, gateway, f"ut{self.tag}r{i}", f"ut{self.tag}h{i}")
+        _ip("netns", "add", namespace)
+        self._made.append(namespace)
+        _ip("link", "add", host.veth_root, "type", "veth", "peer", "name", host.veth_host)
+        try:
+            _ip("link", "set", host.veth_host, "netns", namespace)
+        except RuntimeError:
+            _ip("link", "del", host.veth_root)
+            raise
+        _ip("addr", "add", f"{gateway}/30", "dev", host.veth_root)
+        _ip("link", "set", host.veth_root, "up")
+        _ip("addr", "add", f"{address}/30", "dev", host.veth_host, namespace=namespace)
+        _ip("link", "set", host.veth_host, "up", namespace=namespace)
+        _ip("link", "set", "lo", "up", namespace=namespace)
+        self.hosts[role] = host
+
+    @staticmethod
+    def _netem_works(namespace: str) -> bool:
+        """Whether ``tc`` can add a netem qdisc here (tried on the namespace's loopback)."""
+        if shutil.which("tc") is None:
+            return False
+        tc = ["ip", "netns", "exec", namespace, "tc", "qdisc"]
+        done = subprocess.run(
+            [*tc, "add", "dev", "lo", "root", "netem", "delay", "1ms"],
+            capture_output=True,
+            check=False,
+        )
+        if done.returncode != 0:
+            return False
+        subprocess.run([*tc, "del", "dev", "lo", "root"], capture_output=True, check=False)
+        return True
+
+    def apply_netem(self, role: str, spec: LinkSpec, time_scale: float) -> None:
+        """Impair both directions of ``role``'s veth pair with netem (each end's egress)."""
+        host = self.hosts[role]
+        args = [
+            "netem", "delay", f"{spec.delay_s * time_scale * 1e3:.3f}ms",
+            f"{spec.jitter_s * time_scale * 1e3:.3f}ms", "loss", f"{spec.loss * 100:g}%",
+        ]  # fmt: skip
+        for dev, namespace in ((host.veth_root, None), (host.veth_host, host.namespace)):
+            prefix = [] if namespace is None else ["ip", "netns", "exec", namespace]
+            cmd = [*prefix, "tc", "qdisc", "add", "dev", dev, "root", *args]
+            subprocess.run(cmd, capture_output=True, check=True)
+
+    def close(self) -> None:
+        """Delete every namespace made (their veth pairs go with them); idempotent."""
+        errors: list[str] = []
+        while self._made:
+            namespace = self._made.pop()
+            try:
+                _ip("netns", "del", namespace)
+            except RuntimeError as exc:
+                errors.append(str(exc))
+        self.hosts.clear()
+        if errors:
+            print(f"netns cleanup: {'; '.join(errors)}", file=sys.stderr)
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+# -- the harness's side ---------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``sitl-mock run``'s flags for a fleet across hosts."""
+    group = parser.add_argument_group("across hosts (root only; docs/across-hosts.md)")
+    group.add_argument(
+        "--netns",
+        action="store_true",
+        help="the broker and each companion on a network namespace of its own, every link"
+        " through the impairment relay",
+    )
+    group.add_argument(
+        "--link-delay-ms", type=float, default=0.0, help="one-way delay of every link (flight ms)"
+    )
+    group.add_argument(
+        "--link-jitter-ms", type=float, default=0.0, help="± this around the delay (uniform)"
+    )
+    group.add_argument(
+        "--link-loss", type=float, default=0.0, help="loss probability per packet (0 to 1)"
+    )
+    group.add_argument("--link-seed", type=int, default=0, help="the impairment's RNG seed")
+
+
+def link_spec(args: argparse.Namespace) -> LinkSpec:
+    """The flags' link (a ValueError names the bad one)."""
+    return LinkSpec(
+        delay_s=args.link_delay_ms / 1e3, jitter_s=args.link_jitter_ms / 1e3, loss=args.link_loss
+    )
+
+
+class NetnsFleet:
+    """The hosts of one ``sitl-mock run --netns``, its broker on a host of its own and the relay
+    child; a context manager that stops both and deletes the hosts.
+
+    Args:
+        sysids: the trackers, one host each (``uav<S>``), after the broker's host.
+        spec: every link's impairment.
+        speed: the simulation speed (delays are flight time, see ``sitl_mock.impairment``).
+        seed: the impairment's RNG seed.
+        workdir: where the relay's spec, stats and log go (the run folder).
+    """
+
+    def __init__(
+        self, sysids: Sequence[int], spec: LinkSpec, *, speed: float, seed: int, workdir: Path
+    ) -> None:
+        self.sysids = list(sysids)
+        self.spec = spec
+        self.time_scale = 1.0 / speed
+        self.seed = seed
+        self.workdir = workdir
+        self.network = Network(["broker", *(f"uav{s}" for s in self.sysids)])
+        self._broker: subprocess.Popen[bytes] | None = None
+        self._relay: subprocess.Popen[bytes] | None = None
+        self._broker_target: tuple[str, int] | None = None
+
+    def host(self, sysid: int) -> Host:
+        """Tracker ``sysid``'s host."""
+        return self.network.hosts[f"uav{sysid}"]
+
+    def __enter__(self) -> Self:
+        self.network.__enter__()
+        return self
+
+    def start_broker(
+        self, external: str | None, password_file: Path | None, acl_file: Path | None
+    ) -> str:
+        """The embedded broker on the broker's host, or ``external`` (``mqtt://H:P``, reached
+        from the root namespace); returns a description for the harness's log line."""
+        if external is not None:
+            rest = external.split("://", 1)[-1]
+            host, _, port = rest.rpartition(":")
+            self._broker_target = (host or rest, int(port or BROKER_PORT))
+            return f"{external} through the relay"
+        host_ = self.network.hosts["broker"]
+        cmd = host_.command(broker_command(BROKER_PORT, host_.address, password_file, acl_file))
+        log = (self.workdir / "broker.log").open("wb")
+        with log:
+            self._broker = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log
+            )
+        read_ready_line(self._broker, BROKER_READY_PREFIX, START_TIMEOUT_S, name="broker")
+        self._broker_target = (host_.address, BROKER_PORT)
+        return f"embedded amqtt on {host_.namespace} {host_.address}:{BROKER_PORT}"
+
+    def broker_url(self, sysid: int) -> str:
+        """Where companion ``sysid`` connects: its relay, on the root end of its veth."""
+        return f"mqtt://{self.host(sysid).gateway}:{BROKER_PORT}"
+
+    def connect_url(self, sysid: int, port: int) -> str:
+        """Companion ``sysid``'s MAVLink: listening on its own host."""
+        return f"udpin:{self.host(sysid).address}:{port}"
+
+    def relay_spec(self, base_port: int) -> RelaySpec:
+        """Every link of the run: vehicle S's radio from 127.0.0.1:(base+S-1) to companion S's
+        host, and each companion's MQTT connection to the broker."""
+        if self._broker_target is None:
+            raise RuntimeError("start the broker before the links")
+        relay_link = LinkSpec() if self.network.netem else self.spec
+        udp = []
+        tcp = []
+        for s in self.sysids:
+            host, port = self.host(s), base_port + s - 1
+            udp.append(
+                UdpLinkConfig(
+                    f"radio-uav{s}", ("127.0.0.1", port), (host.address, port), (host.gateway, 0),
+                    relay_link,
+                )
+            )  # fmt: skip
+            tcp.append(
+                TcpLinkConfig(
+                    f"mqtt-uav{s}", (host.gateway, BROKER_PORT), self._broker_target, relay_link
+                )
+            )
+        return RelaySpec(seed=self.seed, time_scale=self.time_scale, udp=udp, tcp=tcp)
+
+    def start_links(self, base_port: int) -> str:
+        """Start the relay child (and netem, where it works); returns the harness's log line."""
+        spec = self.relay_spec(base_port)
+        path = self.workdir / "links.json"
+        path.write_text(spec.to_json(), encoding="utf-8")
+        if self.network.netem:
+            for s in self.sysids:
+                self.network.apply_netem(f"uav{s}", self.spec, self.time_scale)
+        cmd = [sys.executable, "-m", "sitl_mock.impairment", str(path)]
+        cmd += ["--stats", str(self.workdir / "links-stats.json")]
+        log = (self.workdir / "links.log").open("wb")
+        with log:
+            self._relay = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log
+            )
+        try:
+            read_ready_line(self._relay, RELAY_READY_PREFIX, START_TIMEOUT_S, name="relay")
+        except ChildFailed as exc:
+            raise RuntimeError(f"{exc} (see {self.workdir / 'links.log'})") from None
+        how = "tc netem" if self.network.netem else "the user-space relay (no sch_netem here)"
+        hosts = ", ".join(f"{h.role} {h.address}" for h in self.network.hosts.values())
+        return f"netns: {hosts}; every link {self.spec.label()} by {how}"
+
+    def command(self, sysid: int, cmd: Sequence[str]) -> list[str]:
+        """``cmd`` run on tracker ``sysid``'s host."""
+        return self.host(sysid).command(cmd)
+
+    def close(self) -> None:
+        """Stop the relay and the broker, delete the hosts; idempotent."""
+        for proc in (self._relay, self._broker):
+            if proc is not None:
+                stop(proc)
+                if proc.stdout is not None:
+                    proc.stdout.close()
+        self._relay = self._broker = None
+        self.network.close()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def fleet_from_args(
+    args: argparse.Namespace, sysids: Sequence[int], workdir: Path
+) -> NetnsFleet | None:
+    """The run's :class:`NetnsFleet` when ``--netns`` was given, else None.
+
+    Raises:
+        ConfigError: a bad link flag, a link flag without ``--netns``, or no namespaces here.
+    """
+    try:
+        spec = link_spec(args)
+    except ValueError as exc:
+        raise ConfigError("sitl-mock run", "--link-*", str(exc)) from None
+    if not args.netns:
+        if not spec.perfect:
+            raise ConfigError("sitl-mock run", "--link-*", "needs --netns")
+        return None
+    why = unavailable()
+    if why is not None:
+        raise ConfigError("sitl-mock run", "--netns", why)
+    return NetnsFleet(sysids, spec, speed=args.speed, seed=args.link_seed, workdir=workdir)
+

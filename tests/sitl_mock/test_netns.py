@@ -1,0 +1,142 @@
+"""A fleet across hosts: namespaces made and removed by the run, and a chase over impaired links.
+
+Skipped where namespaces cannot be made (not root, no ``ip``). The namespaces are the test's
+own: random names, deleted when the test ends, whether it passed or not.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sitl_mock import netns
+from sitl_mock.check import check_run
+
+ROOT = Path(__file__).resolve().parents[2]
+
+pytestmark = pytest.mark.skipif(netns.unavailable() is not None, reason=str(netns.unavailable()))
+
+
+def _namespaces() -> set[str]:
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True)
+    return {line.split()[0] for line in listed.stdout.splitlines() if line.strip()}
+
+
+def _in(host: netns.Host, code: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        host.command([sys.executable, "-c", code]),
+        capture_output=True,
+        text=True,
+        timeout=20,
+        check=False,
+    )
+
+
+CONNECT = """
+import socket
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+try:
+    s.connect(({addr!r}, 9))
+    s.send(b"x")
+except OSError as exc:
+    print("unreachable", exc.errno)
+else:
+    print("sent")
+"""
+
+
+@pytest.mark.integration
+def test_hosts_have_their_own_address_and_no_way_to_each_other() -> None:
+    with netns.Network(["broker", "uav2"]) as network:
+        broker, uav = network.hosts["broker"], network.hosts["uav2"]
+        assert {broker.namespace, uav.namespace} <= _namespaces()
+        shown = subprocess.run(
+            ["ip", "netns", "exec", uav.namespace, "ip", "-4", "-o", "addr"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        assert f"{uav.address}/30" in shown
+        assert broker.address not in shown
+        # its own end of the veth pair is reachable, the other host is not (no route)
+        assert _in(uav, CONNECT.format(addr=uav.gateway)).stdout.strip() == "sent"
+        assert _in(uav, CONNECT.format(addr=broker.address)).stdout.startswith("unreachable")
+        made = {broker.namespace, uav.namespace}
+    assert not made & _namespaces()
+
+
+def test_hosts_are_removed_when_the_run_fails_half_way() -> None:
+    network = netns.Network(["a", "b"])
+    with pytest.raises(RuntimeError, match="boom"), network:
+        made = {h.namespace for h in network.hosts.values()}
+        assert made <= _namespaces()
+        raise RuntimeError("boom")
+    assert not made & _namespaces()
+
+
+def test_a_failed_creation_leaves_nothing_behind() -> None:
+    taken = netns.Network(["dup"])
+    with taken:
+        again = netns.Network(["other", "dup"], tag=taken.tag)  # its "dup" exists already
+        with pytest.raises(RuntimeError, match="netns add"), again:
+            pass
+        assert f"ut-{taken.tag}-other" not in _namespaces()
+        assert f"ut-{taken.tag}-dup" in _namespaces()
+    assert f"ut-{taken.tag}-dup" not in _namespaces()
+
+
+@pytest.mark.integration
+def test_three_trackers_catch_over_lossy_delayed_links_on_their_own_hosts(tmp_path: Path) -> None:
+    """docs/across-hosts.md's goal: 100 ± 30 ms and 5 % loss on every MQTT link and radio."""
+    before = _namespaces()
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [
+            sys.executable, "-m", "sitl_mock", "run",
+            str(ROOT / "mission_configs" / "three_areas_3uav.toml"),
+            "--speed", "5", "--out", str(out), "--no-plot",
+            "--netns", "--link-delay-ms", "100", "--link-jitter-ms", "30", "--link-loss", "0.05",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "three_areas_3uav: caught" in proc.stdout
+    assert "every link 100±30 ms, 5 % loss by " in proc.stderr
+    links = json.loads((out / "links.json").read_text())
+    stats = json.loads((out / "links-stats.json").read_text())
+    # every companion reached the broker and its vehicle only through the relay, on its host
+    for s in (2, 3, 4):
+        radio, mqtt = stats[f"radio-uav{s}"], stats[f"mqtt-uav{s}"]
+        for direction in ("out", "back"):
+            assert radio[direction]["packets"] > 100
+            assert 0.02 < radio[direction]["dropped"] / radio[direction]["packets"] < 0.09
+        assert mqtt["connections"], f"companion {s} never connected to the broker"
+        assert sum(c["out"]["retransmitted"] for c in mqtt["connections"]) > 0
+    assert all(not u["forward"][0].startswith("127.") for u in links["udp"])
+    assert all(not t["listen"][0].startswith("127.") for t in links["tcp"])
+    assert _namespaces() == before
+    report = check_run(out)
+    assert report.passed, [c.line() for c in report.checks if c.status != "PASS"]
+
+
+def test_link_flags_without_netns_are_refused(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [
+            sys.executable, "-m", "sitl_mock", "run", "open_field", "--out", str(tmp_path),
+            "--link-loss", "0.05",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "--link-" in proc.stderr
+    assert "needs --netns" in proc.stderr
