@@ -456,11 +456,13 @@ async def run_relays(
         await stop.wait()
         raise _Stopped
 
-    with contextlib.suppress(_Stopped):
+    try:
         async with asyncio.TaskGroup() as tasks:
             for relay in relays:
                 tasks.create_task(relay.run())
             tasks.create_task(until_stopped())
+    except* _Stopped:
+        pass  # the relays were cancelled: a normal end
     return {r.config.name: r.stats() for r in relays}
 
 

@@ -53,6 +53,8 @@ from sitl_mock.impairment import (
 BROKER_PORT = 1883
 #: How long a child in a namespace may take to print its start line.
 START_TIMEOUT_S = 30.0
+#: The relay child's nice value (root may raise a priority): ahead of the fleet's processes.
+RELAY_NICE = -10
 #: Second octets tried for the run's 10.X.0.0/16 (a random one of those no interface uses).
 SUBNET_OCTETS = range(200, 250)
 
@@ -330,7 +332,10 @@ class NetnsFleet:
         if self.network.netem:
             for s in self.sysids:
                 self.network.apply_netem(f"uav{s}", self.spec, self.time_scale)
-        cmd = [sys.executable, "-m", "sitl_mock.impairment", str(path)]
+        # The relay stands for the network, which does not share the companions' CPU: on a
+        # loaded machine it must not add scheduling delays of its own to the ones it models.
+        cmd = ["nice", "-n", str(RELAY_NICE), sys.executable, "-m", "sitl_mock.impairment"]
+        cmd += [str(path)]
         cmd += ["--stats", str(self.workdir / "links-stats.json")]
         log = (self.workdir / "links.log").open("wb")
         with log:
@@ -388,4 +393,3 @@ def fleet_from_args(
     if why is not None:
         raise ConfigError("sitl-mock run", "--netns", why)
     return NetnsFleet(sysids, spec, speed=args.speed, seed=args.link_seed, workdir=workdir)
-

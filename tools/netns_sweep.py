@@ -62,7 +62,9 @@ def link_totals(stats: dict[str, Any]) -> dict[str, float | int | None]:
     }
 
 
-def fly(mission: str, setting: Setting, speed: float, out: Path, timeout_s: float) -> dict[str, Any]:
+def fly(
+    mission: str, setting: Setting, speed: float, out: Path, timeout_s: float
+) -> dict[str, Any]:
     """One live run of ``setting``; its row of the table."""
     folder = out / setting.name
     cmd = [

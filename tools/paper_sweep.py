@@ -109,9 +109,12 @@ PAPER_ACCELERATION = "unlimited"
 def build_mission(config: Config) -> Any:
     """The mission of one configuration: the paper map (or its larger copy) with the starts and
     options set."""
-    from companion.core.mission_loader import load_mission
+    from companion.core.mission_loader import load_mission, shipped_missions_dir
 
-    base = load_mission(BASE_MISSION)
+    # A Dask worker runs this file from its own folder, away from the checkout: there the
+    # package's own copy of the mission is the one to read.
+    path = BASE_MISSION if BASE_MISSION.is_file() else shipped_missions_dir() / BASE_MISSION.name
+    base = load_mission(path)
     scale = LARGE_SCALE if config.map == "large" else 1
     target_y = base.target.start[1] * scale
     tracker_x = 2

@@ -90,11 +90,12 @@ def _client(scheduler: str, workers: int) -> Any:
         ) from None
     if scheduler == LOCAL:
         # One thread per worker process: a lockstep run is pure Python and holds the GIL.
-        cluster = LocalCluster(
+        # distributed's constructors and as_completed carry no annotations
+        cluster = LocalCluster(  # type: ignore[no-untyped-call]
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
         )
-        return Client(cluster)
-    return Client(scheduler)
+        return Client(cluster)  # type: ignore[no-untyped-call]
+    return Client(scheduler)  # type: ignore[no-untyped-call]
 
 
 def _run_dask(
@@ -105,11 +106,14 @@ def _run_dask(
     client = _client(scheduler, workers)
     try:
         for path in tool_modules(jobs):
-            client.upload_file(str(path))
+            # not imported at upload: a LocalCluster's scheduler shares this process, and
+            # importing there would reload the module under the caller, whose classes (the
+            # sweep's Config) would then no longer be the module's
+            client.upload_file(str(path), load=False)
         futures = [client.submit(job, key=f"job-{i}", pure=False) for i, job in enumerate(jobs)]
         index = {f.key: i for i, f in enumerate(futures)}
         results: dict[int, R] = {}
-        for future in dask_completed(futures):
+        for future in dask_completed(futures):  # type: ignore[no-untyped-call]
             results[index[future.key]] = future.result()
             advance()
         return [results[i] for i in range(len(jobs))]

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import random
 import statistics
 import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -40,7 +42,9 @@ LOOPBACK = "127.0.0.1"
         pytest.param(float("nan"), 0.0, 0.0, id="nan-delay"),
     ],
 )
-def test_a_link_spec_refuses_what_no_link_does(delay_s: float, jitter_s: float, loss: float) -> None:
+def test_a_link_spec_refuses_what_no_link_does(
+    delay_s: float, jitter_s: float, loss: float
+) -> None:
     with pytest.raises(ValueError, match="must be"):
         LinkSpec(delay_s, jitter_s, loss)
 
@@ -55,18 +59,29 @@ def test_each_direction_of_each_link_draws_its_own_numbers() -> None:
     assert link_rng(7, "radio-uav2", "out").random() == draws[("radio-uav2", "out")]
 
 
-def test_datagrams_lose_their_share_and_keep_their_order() -> None:
+@pytest.mark.parametrize(
+    ("interval_s", "mean_hold_s"),
+    [
+        # far apart, each datagram is held delay ± jitter
+        pytest.param(0.1, 0.1, id="spaced"),
+        # closer than the jitter, one due early waits for the one before: held longer on average
+        pytest.param(0.01, 0.107, id="queued"),
+    ],
+)
+def test_datagrams_lose_their_share_and_keep_their_order(
+    interval_s: float, mean_hold_s: float
+) -> None:
     spec = LinkSpec(delay_s=0.1, jitter_s=0.03, loss=0.05)
     model = DatagramDelays(spec, random.Random(1))
-    dues = [model.due(i * 0.01, 100) for i in range(20_000)]
-    kept = [(i * 0.01, d) for i, d in enumerate(dues) if d is not None]
+    dues = [model.due(i * interval_s, 100) for i in range(20_000)]
+    kept = [(i * interval_s, d) for i, d in enumerate(dues) if d is not None]
     assert model.stats.dropped == 20_000 - len(kept)
     assert 0.045 < model.stats.dropped / 20_000 < 0.055
-    assert all(b[1] >= a[1] for a, b in zip(kept, kept[1:], strict=False))  # never reordered
+    assert all(b[1] >= a[1] for a, b in itertools.pairwise(kept))  # never reordered
     holds = [due - sent for sent, due in kept]
     assert min(holds) >= 0.07 - 1e-9
-    assert max(holds) <= 0.13 + 0.01  # at most one send interval behind the one before
-    assert statistics.mean(holds) == pytest.approx(0.1, abs=0.005)
+    assert max(holds) <= 0.13 + 1e-9
+    assert statistics.mean(holds) == pytest.approx(mean_hold_s, abs=0.003)
 
 
 def test_delays_are_flight_time_divided_by_the_speed() -> None:
@@ -108,8 +123,7 @@ def test_a_relay_spec_survives_its_json() -> None:
 
 class _Echo(asyncio.DatagramProtocol):
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        assert isinstance(transport, asyncio.DatagramTransport)
-        self.transport = transport
+        self.transport: Any = transport
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
         self.transport.sendto(b"echo " + data, addr)
@@ -123,12 +137,16 @@ class _Inbox(asyncio.DatagramProtocol):
         self.got.put_nowait(data)
 
 
-async def test_the_udp_relay_carries_both_ways_held_and_lossy() -> None:
+@pytest.mark.parametrize("loss", [pytest.param(0.0, id="lossless"), pytest.param(0.2, id="lossy")])
+@pytest.mark.asyncio
+async def test_the_udp_relay_carries_both_ways_held_and_lossy(loss: float) -> None:
     loop = asyncio.get_running_loop()
     far_port, near_port = free_udp_port(), free_udp_port()
     echo, _ = await loop.create_datagram_endpoint(_Echo, local_addr=(LOOPBACK, far_port))
-    spec = LinkSpec(delay_s=0.02, jitter_s=0.005, loss=0.2)
-    config = UdpLinkConfig("radio", (LOOPBACK, near_port), (LOOPBACK, far_port), (LOOPBACK, 0), spec)
+    spec = LinkSpec(delay_s=0.02, jitter_s=0.005, loss=loss)
+    config = UdpLinkConfig(
+        "radio", (LOOPBACK, near_port), (LOOPBACK, far_port), (LOOPBACK, 0), spec
+    )
     relay = UdpRelay(config, seed=5, time_scale=1.0)
     await relay.open()
     inbox = _Inbox()
@@ -137,26 +155,31 @@ async def test_the_udp_relay_carries_both_ways_held_and_lossy() -> None:
         async with asyncio.TaskGroup() as tasks:
             runner = tasks.create_task(relay.run())
             start = loop.time()
-            sender.sendto(b"first", (LOOPBACK, near_port))
-            assert await asyncio.wait_for(inbox.got.get(), 5) == b"echo first"
-            round_trip_s = loop.time() - start
             for i in range(200):
                 sender.sendto(b"%d" % i, (LOOPBACK, near_port))
+                await asyncio.sleep(0.001)
+            first = await asyncio.wait_for(inbox.got.get(), 5)
+            first_s = loop.time() - start
             await asyncio.sleep(0.3)
             runner.cancel()
     finally:
         echo.close()
         sender.close()
-    assert round_trip_s >= 2 * 0.015
+    echoed = [first] + [inbox.got.get_nowait() for _ in range(inbox.got.qsize())]
+    numbers = [int(e.split()[1]) for e in echoed]
+    assert numbers == sorted(numbers)  # in order, both ways
+    assert first_s >= 2 * 0.015  # held both ways
     stats = relay.stats()
-    echoed = inbox.got.qsize()
-    # lost either way: about (1 - 0.2)^2 of the datagrams come back
-    assert stats["out"]["packets"] == 201
-    assert stats["back"]["packets"] == 201 - stats["out"]["dropped"]
-    assert echoed == stats["back"]["packets"] - stats["back"]["dropped"]
-    assert 0.5 * 200 < echoed < 0.8 * 200
+    assert stats["out"]["packets"] == 200
+    assert stats["back"]["packets"] == 200 - stats["out"]["dropped"]
+    assert len(echoed) == stats["back"]["packets"] - stats["back"]["dropped"]
+    if loss == 0:
+        assert numbers == list(range(200))
+    # lost either way: about (1 - loss)^2 of the datagrams come back
+    assert (1 - loss) ** 2 - 0.12 < len(echoed) / 200 <= (1 - loss) ** 2 + 0.12
 
 
+@pytest.mark.asyncio
 async def test_the_tcp_relay_delivers_every_byte_in_order_over_a_lossy_link() -> None:
     async def echo(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         while data := await reader.read(4096):

@@ -71,18 +71,25 @@ def test_hosts_have_their_own_address_and_no_way_to_each_other() -> None:
 
 def test_hosts_are_removed_when_the_run_fails_half_way() -> None:
     network = netns.Network(["a", "b"])
-    with pytest.raises(RuntimeError, match="boom"), network:
-        made = {h.namespace for h in network.hosts.values()}
-        assert made <= _namespaces()
-        raise RuntimeError("boom")
+    made: set[str] = set()
+
+    def fail_inside() -> None:
+        with network:
+            made.update(h.namespace for h in network.hosts.values())
+            assert made <= _namespaces()
+            raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError, match="boom"):
+        fail_inside()
+    assert len(made) == 2
     assert not made & _namespaces()
 
 
 def test_a_failed_creation_leaves_nothing_behind() -> None:
     taken = netns.Network(["dup"])
     with taken:
-        again = netns.Network(["other", "dup"], tag=taken.tag)  # its "dup" exists already
-        with pytest.raises(RuntimeError, match="netns add"), again:
+        again = netns.Network(["other", "dup"], tag=taken.tag)  # names the first one has
+        with pytest.raises(RuntimeError, match="exists"), again:
             pass
         assert f"ut-{taken.tag}-other" not in _namespaces()
         assert f"ut-{taken.tag}-dup" in _namespaces()
