@@ -25,8 +25,10 @@ import ipaddress
 import os
 import secrets
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +55,8 @@ from sitl_mock.impairment import (
 BROKER_PORT = 1883
 #: How long a child in a namespace may take to print its start line.
 START_TIMEOUT_S = 30.0
+#: ``--impair``'s choices: which links get the delay, jitter and loss.
+IMPAIRED_LINKS = ("all", "radio", "mqtt")
 #: The relay child's nice value (root may raise a priority): ahead of the fleet's processes.
 RELAY_NICE = -10
 #: Second octets tried for the run's 10.X.0.0/16 (a random one of those no interface uses).
@@ -230,6 +234,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--link-loss", type=float, default=0.0, help="loss probability per packet (0 to 1)"
     )
     group.add_argument("--link-seed", type=int, default=0, help="the impairment's RNG seed")
+    group.add_argument(
+        "--impair",
+        choices=IMPAIRED_LINKS,
+        default="all",
+        help="which links get the impairment: all (default), only the MAVLink radios, or only"
+        " the MQTT links (the others only forward)",
+    )
 
 
 def link_spec(args: argparse.Namespace) -> LinkSpec:
@@ -249,13 +260,24 @@ class NetnsFleet:
         speed: the simulation speed (delays are flight time, see ``sitl_mock.impairment``).
         seed: the impairment's RNG seed.
         workdir: where the relay's spec, stats and log go (the run folder).
+        impair: which links get ``spec`` (``IMPAIRED_LINKS``); the others only forward.
     """
 
     def __init__(
-        self, sysids: Sequence[int], spec: LinkSpec, *, speed: float, seed: int, workdir: Path
+        self,
+        sysids: Sequence[int],
+        spec: LinkSpec,
+        *,
+        speed: float,
+        seed: int,
+        workdir: Path,
+        impair: str = "all",
     ) -> None:
+        if impair not in IMPAIRED_LINKS:
+            raise ValueError(f"impair must be one of {IMPAIRED_LINKS}, got {impair!r}")
         self.sysids = list(sysids)
         self.spec = spec
+        self.impair = impair
         self.time_scale = 1.0 / speed
         self.seed = seed
         self.workdir = workdir
@@ -263,13 +285,22 @@ class NetnsFleet:
         self._broker: subprocess.Popen[bytes] | None = None
         self._relay: subprocess.Popen[bytes] | None = None
         self._broker_target: tuple[str, int] | None = None
+        self._sigterm: signal._HANDLER | None = None
 
     def host(self, sysid: int) -> Host:
         """Tracker ``sysid``'s host."""
         return self.network.hosts[f"uav{sysid}"]
 
     def __enter__(self) -> Self:
-        self.network.__enter__()
+        # A SIGTERM (a timeout, a supervisor) must unwind the run like Ctrl-C does, or the
+        # namespaces would outlive it: they are not processes, nothing else removes them.
+        if threading.current_thread() is threading.main_thread():
+            self._sigterm = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+        try:
+            self.network.__enter__()
+        except BaseException:
+            self.close()
+            raise
         return self
 
     def start_broker(
@@ -306,7 +337,9 @@ class NetnsFleet:
         host, and each companion's MQTT connection to the broker."""
         if self._broker_target is None:
             raise RuntimeError("start the broker before the links")
-        relay_link = LinkSpec() if self.network.netem else self.spec
+        relayed = LinkSpec() if self.network.netem else self.spec
+        radio_link = relayed if self.impair in ("all", "radio") else LinkSpec()
+        mqtt_link = relayed if self.impair in ("all", "mqtt") else LinkSpec()
         udp = []
         tcp = []
         for s in self.sysids:
@@ -314,12 +347,12 @@ class NetnsFleet:
             udp.append(
                 UdpLinkConfig(
                     f"radio-uav{s}", ("127.0.0.1", port), (host.address, port), (host.gateway, 0),
-                    relay_link,
+                    radio_link,
                 )
             )  # fmt: skip
             tcp.append(
                 TcpLinkConfig(
-                    f"mqtt-uav{s}", (host.gateway, BROKER_PORT), self._broker_target, relay_link
+                    f"mqtt-uav{s}", (host.gateway, BROKER_PORT), self._broker_target, mqtt_link
                 )
             )
         return RelaySpec(seed=self.seed, time_scale=self.time_scale, udp=udp, tcp=tcp)
@@ -329,6 +362,8 @@ class NetnsFleet:
         spec = self.relay_spec(base_port)
         path = self.workdir / "links.json"
         path.write_text(spec.to_json(), encoding="utf-8")
+        if self.network.netem and self.impair != "all":
+            raise RuntimeError("--impair radio/mqtt needs the relay: netem impairs whole hosts")
         if self.network.netem:
             for s in self.sysids:
                 self.network.apply_netem(f"uav{s}", self.spec, self.time_scale)
@@ -348,7 +383,8 @@ class NetnsFleet:
             raise RuntimeError(f"{exc} (see {self.workdir / 'links.log'})") from None
         how = "tc netem" if self.network.netem else "the user-space relay (no sch_netem here)"
         hosts = ", ".join(f"{h.role} {h.address}" for h in self.network.hosts.values())
-        return f"netns: {hosts}; every link {self.spec.label()} by {how}"
+        which = "every link" if self.impair == "all" else f"{self.impair} links"
+        return f"netns: {hosts}; {which} {self.spec.label()} by {how}"
 
     def command(self, sysid: int, cmd: Sequence[str]) -> list[str]:
         """``cmd`` run on tracker ``sysid``'s host."""
@@ -363,6 +399,9 @@ class NetnsFleet:
                     proc.stdout.close()
         self._relay = self._broker = None
         self.network.close()
+        if self._sigterm is not None:
+            signal.signal(signal.SIGTERM, self._sigterm)
+            self._sigterm = None
 
     def __exit__(
         self,
@@ -371,6 +410,10 @@ class NetnsFleet:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def fleet_from_args(
@@ -392,4 +435,6 @@ def fleet_from_args(
     why = unavailable()
     if why is not None:
         raise ConfigError("sitl-mock run", "--netns", why)
-    return NetnsFleet(sysids, spec, speed=args.speed, seed=args.link_seed, workdir=workdir)
+    return NetnsFleet(
+        sysids, spec, speed=args.speed, seed=args.link_seed, workdir=workdir, impair=args.impair
+    )

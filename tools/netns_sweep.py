@@ -62,16 +62,33 @@ def link_totals(stats: dict[str, Any]) -> dict[str, float | int | None]:
     }
 
 
+def offboard_params(speed: float, offboard_loss_wall_s: float | None) -> list[str]:
+    """PX4's offboard-loss timers scaled to wall time, as the live tests do
+    (tests/companion/live.py): at ``--speed 5`` its 1 s is 200 ms of wall time, which a loaded
+    machine misses on its own; these runs measure the links, not PX4's timer on a busy CPU."""
+    if offboard_loss_wall_s is None:
+        return []
+    return [
+        f"--param=COM_OF_LOSS_T={offboard_loss_wall_s * speed:g}",
+        f"--param=COM_FAIL_ACT_T={5.0 * speed:g}",
+    ]
+
+
 def fly(
-    mission: str, setting: Setting, speed: float, out: Path, timeout_s: float
+    mission: str,
+    setting: Setting,
+    speed: float,
+    out: Path,
+    timeout_s: float,
+    extra: list[str],
 ) -> dict[str, Any]:
-    """One live run of ``setting``; its row of the table."""
+    """One live run of ``setting`` (``extra``: more ``sitl-mock run`` flags); its row."""
     folder = out / setting.name
     cmd = [
         sys.executable, "-m", "sitl_mock", "run", mission, "--speed", f"{speed:g}",
         "--out", str(folder), "--no-plot", "--netns",
         "--link-delay-ms", f"{setting.delay_ms:g}", "--link-jitter-ms", f"{setting.jitter_ms:g}",
-        "--link-loss", f"{setting.loss:g}",
+        "--link-loss", f"{setting.loss:g}", *extra,
     ]  # fmt: skip
     start = time.perf_counter()
     try:
@@ -135,17 +152,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timeout-s", type=float, help="per run (default: 400 steps at --speed, plus slack)"
     )
+    parser.add_argument(
+        "--offboard-loss-wall-s",
+        type=float,
+        default=1.0,
+        help="PX4's offboard-loss timeout in wall seconds (scaled by --speed); 0: PX4's own",
+    )
+    parser.add_argument("--impair", choices=["all", "radio", "mqtt"], default="all")
     args = parser.parse_args(argv)
     timeout_s = args.timeout_s or 400 / args.speed + SLACK_S
+    extra = ["--impair", args.impair]
+    extra += offboard_params(args.speed, args.offboard_loss_wall_s or None)
     rows = []
     for setting in settings(args.delays_ms, args.losses, args.jitter_share):
-        row = fly(args.mission, setting, args.speed, args.out, timeout_s)
+        row = fly(args.mission, setting, args.speed, args.out, timeout_s, extra)
         print(
             f"{setting.name}: {row['outcome']} {row.get('caught_step') or ''} ({row['wall_s']} s)",
             file=sys.stderr,
         )
         rows.append(row)
-    print(f"{args.mission} at --speed {args.speed:g}, delays in flight time:\n")
+    print(
+        f"{args.mission} at --speed {args.speed:g}, {args.impair} links impaired, delays in"
+        " flight time:\n"
+    )
     print(markdown(rows))
     return 0 if all(r["outcome"] == "caught" for r in rows) else 1
 

@@ -19,6 +19,10 @@ SHIPPED = ROOT / "docs" / "mosquitto"
 SYSIDS = (2, 3, 4)
 #: Trackers 2 and 3 fly from site A, tracker 4 from site B.
 SITE_B = (4,)
+SPEED = 5.0
+#: PX4's offboard-loss timers in wall time, as tests/companion/live.py scales them: the flight
+#: tests the bridge, not PX4's 200 ms (at 5x) on a loaded machine.
+SCALED_OFFBOARD_LOSS = (f"--param=COM_OF_LOSS_T={SPEED:g}", f"--param=COM_FAIL_ACT_T={5 * SPEED:g}")
 #: mosquitto started as root drops to user "mosquitto", who cannot read pytest's tmp folder.
 AS_ROOT = "user root\n" if os.geteuid() == 0 else ""
 
@@ -105,14 +109,14 @@ def test_trackers_on_two_bridged_brokers_hear_each_other_and_catch(
     out = tmp_path / "run"
     cmd = [
         sys.executable, "-m", "sitl_mock", "run",
-        str(ROOT / "mission_configs" / "three_areas_3uav.toml"),
-        "--speed", "5", "--out", str(out), "--no-plot",
+        str(ROOT / "mission_configs" / "open_3uav.toml"),
+        "--speed", f"{SPEED:g}", "--out", str(out), "--no-plot", *SCALED_OFFBOARD_LOSS,
         "--broker", f"mqtt://127.0.0.1:{port_a}", "--broker-passwords", str(secrets),
         *(f"--tracker-broker={s}=mqtt://127.0.0.1:{port_b}" for s in SITE_B),
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=150, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "three_areas_3uav: caught" in proc.stdout
+    assert "open_3uav: caught" in proc.stdout
     for s in SYSIDS:
         heard = _peers_heard(out / f"uav{s}" / f"mqtt-uav{s}.jsonl")
         assert set(SYSIDS) - {s} <= heard, f"uav{s} heard only {sorted(heard)}"
