@@ -17,15 +17,17 @@ import pytest
 from companion.processes import free_tcp_port, free_udp_port, read_ready_line, stop
 from sitl_mock.impairment import (
     RELAY_READY_PREFIX,
-    TCP_RTO_MIN_S,
-    DatagramDelays,
-    LinkSpec,
     RelaySpec,
-    StreamDelays,
     TcpLinkConfig,
     TcpRelay,
     UdpLinkConfig,
     UdpRelay,
+)
+from sitl_mock.impairment_models import (
+    TCP_RTO_MIN_S,
+    DatagramDelays,
+    LinkSpec,
+    StreamDelays,
     link_rng,
 )
 
