@@ -4,7 +4,10 @@ One asyncio loop runs the world at a fixed *simulated* rate (``--rate-hz``, defa
 iteration advances simulated time by ``1 / rate_hz`` seconds (``dt_steps = (1/rate_hz)/tick_s``
 mission steps) and sleeps so that the wall period is ``1 / (rate_hz * speed)``. If the machine
 cannot keep up, simulated time runs slower than ``speed`` times real time rather than taking
-bigger steps (the achieved loop rate and effective speed are in ``serve_stats.json``).
+bigger steps (the achieved loop rate and effective speed are in ``serve_stats.json``). A loop
+that fell behind catches up at most ``MAX_CATCH_UP_SIM_S`` of simulated time in a burst: the
+companions live on the wall clock, so a longer burst would fly the target on for seconds of
+simulated time while their setpoints, decisions and the offboard-loss timer could not follow.
 
 Iteration order: every vehicle's autopilot applies its timed rules and steers its world vehicle,
 the world advances (split at whole steps so ``truth.jsonl`` gets one snapshot per step), the
@@ -46,8 +49,10 @@ from sitl_mock.truth import WorldEvent
 from sitl_mock.udp_link import DatagramLinkFactory, UdpLink
 from sitl_mock.world import World
 
-#: If the loop falls this far behind its schedule it stops trying to catch up.
-MAX_LAG_S = 0.25
+#: The most simulated time a late loop catches up in a burst (back-to-back iterations); further
+#: behind, it drops the lag and simulated time slips. One stream period of a companion's
+#: setpoints (15 Hz): the vehicles never run a burst longer than a setpoint's gap at full speed.
+MAX_CATCH_UP_SIM_S = 0.07
 STATS_INTERVAL_S = 1.0
 
 #: PX4 SITL's ports: the companion (offboard API) of instance S listens on 14540+S-1; every
@@ -112,6 +117,17 @@ def _check_params(config: ServeConfig) -> None:
         initial_params(config.flavour, dict(config.autopilot_params))
     except KeyError as exc:
         raise ConfigError("command line", "--param", str(exc.args[0])) from None
+
+
+def next_deadline(
+    deadline_s: float, now_s: float, period_s: float, max_lag_s: float
+) -> tuple[float, bool]:
+    """The loop's next wall deadline after one at ``deadline_s``, and whether it overran: a loop
+    more than ``max_lag_s`` behind drops the lag (simulated time slips) instead of bursting."""
+    deadline_s += period_s
+    if deadline_s < now_s - max_lag_s:
+        return now_s, True
+    return deadline_s, False
 
 
 def _advance(world: World, dt_steps: float, log: RunLog) -> list[WorldEvent]:
@@ -259,6 +275,7 @@ class Server:
         dt_sim_s = 1.0 / config.rate_hz
         dt_steps = dt_sim_s / world.tick_s
         period_s = 1.0 / (config.rate_hz * config.speed)
+        max_lag_s = MAX_CATCH_UP_SIM_S / config.speed
         if self.started:
             log.snapshot(world)
         end_wall_s: float | None = None
@@ -292,10 +309,9 @@ class Server:
                 log.stats(self.stats_record(final=False))
                 self._window = (now, self.iterations)
                 stats_due = now + STATS_INTERVAL_S
-            deadline += period_s
-            if deadline < now - MAX_LAG_S:
+            deadline, overran = next_deadline(deadline, now, period_s, max_lag_s)
+            if overran:
                 self.overruns += 1
-                deadline = now
             # Always yield, even when late, so datagrams get handled.
             await asyncio.sleep(max(0.0, deadline - now))
         stopped_by_signal = self.stop.is_set()
