@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from companion.adapters.fleet_keys import BusAuth
+from companion.adapters.loop_health import LagProbe
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
@@ -178,6 +179,9 @@ class Companion:
         self.pursuer: Pursuer | None = None
         self.exchange: PeerExchange | None = None
         self.bus: PeerBusBase | None = None
+        self.streamer: SetpointStreamer | None = None
+        #: the event loop's own lag while tracking (result.json ``options.loop_lag``)
+        self.loop_lag = LagProbe(period_s=0.02, keep_samples=False)
 
     def _say(self, text: str) -> None:
         log.info("uav %d: %s", self.settings.sysid, text)
@@ -264,6 +268,7 @@ class Companion:
             pace=Pace.of_mission(self.mission),
         )
         async with SetpointStreamer(link, follower, speed=s.speed) as streamer:
+            self.streamer = streamer
             sequencer = Sequencer(
                 link,
                 streamer,
@@ -324,6 +329,7 @@ class Companion:
                 pumps = [
                     tg.create_task(events.run(link), name="link events"),
                     tg.create_task(trail.pump(bus, exchange), name="bus messages"),
+                    tg.create_task(self.loop_lag.run(), name="loop lag"),
                 ]
                 try:
                     await loop.run()
@@ -406,6 +412,8 @@ class Companion:
                 "link_drops": dict(link.drops) if link is not None else {},
                 "bus_drops": dict(self.bus.drops) if self.bus is not None else {},
                 "peer_drops": self.exchange.drops() if self.exchange is not None else {},
+                "setpoint_guard": self.streamer.guard_counts() if self.streamer is not None else {},
+                "loop_lag": self.loop_lag.report(),
             }
         )
         path = self.run_files()[2]

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
+import signal
+import subprocess
+from collections.abc import Iterator
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -33,3 +38,37 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         path = item.path.as_posix()
         if any(f"/{prefix}" in path or path.endswith(prefix) for prefix in FLIGHTS):
             item.add_marker(pytest.mark.xdist_group("flights"))
+
+
+#: ``UAVTRACK_CPU_HOG=N``: the session runs beside ``stress-ng --cpu N`` (N busy workers), so
+#: a test that needs an idle CPU shows up as red (``.ci/run`` runs a few live flights so).
+CPU_HOG_ENV = "UAVTRACK_CPU_HOG"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cpu_hog() -> Iterator[int]:
+    """The CPU hog's worker count (0: none), started once per session (per xdist worker)."""
+    workers = int(os.environ.get(CPU_HOG_ENV, "0") or "0")
+    if workers <= 0:
+        yield 0
+        return
+    exe = shutil.which("stress-ng")
+    if exe is None:
+        pytest.skip(f"{CPU_HOG_ENV}={workers} asks for a CPU hog, but stress-ng is not installed")
+    hog = subprocess.Popen(
+        [exe, "--cpu", str(workers), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        yield workers
+    finally:
+        # stress-ng's workers are its children, in its own session: end them all with it
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(hog.pid, signal.SIGTERM)
+        try:
+            hog.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(hog.pid, signal.SIGKILL)
+            hog.wait()

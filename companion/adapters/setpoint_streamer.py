@@ -5,15 +5,19 @@ after ``COM_OF_LOSS_T`` (1 s) without setpoints, whatever the planner is doing. 
 the link's TaskGroup, so a streamer that crashes ends the flight at once instead of being
 noticed at shutdown. The rate is in
 simulated time, so ``speed=10`` streams ten times as fast on the wall clock. What to send comes
-from a ``WaypointFollower``, which never yields a non-finite or off-map point.
+from a ``WaypointFollower``, which never yields a non-finite or off-map point: what its guard
+drops is counted (result.json ``options.setpoint_guard``) and logged, at most one line per
+``DROP_LOG_INTERVAL_S`` so a planner emitting garbage every cycle cannot flood the log.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
+import time
 from collections import deque
-from collections.abc import Coroutine, Iterable, Sequence
+from collections.abc import Callable, Coroutine, Iterable, Sequence
 from types import TracebackType
 from typing import Any, Protocol, Self
 
@@ -22,6 +26,11 @@ from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
 from companion.protocol.setpoint import Point, SetpointChoice, WaypointFollower
 from companion.protocol.vehicle_state import VehicleState
+
+log = logging.getLogger(__name__)
+
+#: At most one log line per this many wall seconds about dropped setpoints (with the count since).
+DROP_LOG_INTERVAL_S = 5.0
 
 
 class SetpointSink(Protocol):
@@ -58,6 +67,7 @@ class SetpointStreamer:
         follower: the waypoint queue and guard.
         rate_hz: stream rate in simulated time (>= 10 per the contract; PX4 needs > 2).
         speed: simulation speed factor; the wall rate is ``rate_hz * speed``.
+        wall_clock: monotonic seconds, for rate-limiting the drop log.
 
     Attributes:
         sent: setpoints handed to the link and sent.
@@ -72,6 +82,7 @@ class SetpointStreamer:
         *,
         rate_hz: float = 15.0,
         speed: float = 1.0,
+        wall_clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz >= 10.0):
             raise ValueError(f"rate_hz must be >= 10, got {rate_hz}")
@@ -87,6 +98,9 @@ class SetpointStreamer:
         self.last_stall: tuple[float, float] | None = None
         self.recent_stalls: deque[tuple[float, float]] = deque(maxlen=RECENT_STALLS)
         self._task: asyncio.Task[None] | None = None
+        self._wall_clock = wall_clock
+        self._drops_logged = 0
+        self._drop_logged_at_s = -math.inf
 
     def set_waypoints(self, points: Iterable[Point], *, stop_at_end: bool = False) -> None:
         """Fly through these continuous grid points (cells), in order (``stop_at_end``: brake
@@ -110,15 +124,34 @@ class SetpointStreamer:
         """Setpoints the guard refused."""
         return self.follower.dropped_invalid
 
+    def guard_counts(self) -> dict[str, int]:
+        """The guard's counters: setpoints dropped (non-finite, off the map) and fenced in."""
+        return {"dropped_invalid": self.follower.dropped_invalid, "fenced": self.follower.fenced}
+
     def step(self) -> SetpointChoice:
         """One streaming cycle: choose and send (public for deterministic tests)."""
         choice = self.follower.next_setpoint(self.link.state.position_ned)
         self.last_choice = choice
+        if self.follower.dropped_invalid > self._drops_logged:
+            self._log_drops(self._wall_clock())
         if choice.position is not None and self.link.send_position_target(
             choice.position, choice.velocity_ned
         ):
             self.sent += 1
         return choice
+
+    def _log_drops(self, now_s: float) -> None:
+        if now_s - self._drop_logged_at_s < DROP_LOG_INTERVAL_S:
+            return
+        dropped = self.follower.dropped_invalid
+        log.warning(
+            "setpoint guard dropped %d setpoint(s) (non-finite or off the map; %d in all), "
+            "holding the last valid one",
+            dropped - self._drops_logged,
+            dropped,
+        )
+        self._drops_logged = dropped
+        self._drop_logged_at_s = now_s
 
     async def run(self) -> None:
         """Stream forever (for callers that prefer their own TaskGroup to ``async with``)."""

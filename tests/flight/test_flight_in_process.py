@@ -56,6 +56,11 @@ def test_the_demo_mission_is_caught_at_the_truths_step(tmp_path: Path) -> None:
     assert truth["steps"] <= flight.caught_step <= truth["steps"] + LIVE_CAPTURE_LAG_STEPS
     _assert_folder_valid(tmp_path / "uav2")
     assert mode_changes(tmp_path / "mock") == ["OFFBOARD", "AUTO.LAND"]
+    options = _result(tmp_path / "uav2")["options"]
+    # the loop's own lag (virtual time: none) and the setpoint guard's counters are reported
+    assert options["loop_lag"]["samples"] > 0
+    assert options["loop_lag"]["events"] == 0
+    assert options["setpoint_guard"] == {"dropped_invalid": 0, "fenced": 0}
 
 
 def test_three_trackers_round_up_the_target_and_agree_with_the_truth(tmp_path: Path) -> None:
