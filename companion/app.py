@@ -28,6 +28,7 @@ from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
 from companion.adapters.run_manifest import write_run_description
 from companion.adapters.setpoint_streamer import SetpointStreamer
+from companion.core.goal_selection import GoalSelector
 from companion.core.mission import Mission
 from companion.core.mission_maps import build_maps
 from companion.core.outcome import Outcome
@@ -395,6 +396,10 @@ class Companion:
             mission_text=s.mission_text,
         )
 
+    def _election_counters(self) -> dict[str, object]:
+        goals = self.pursuer.goals if self.pursuer is not None else None
+        return goals.counters() if isinstance(goals, GoalSelector) else {}
+
     def _write_result(self) -> Path:
         f, s, link = self.flight, self.settings, self.link
         result = f.result(
@@ -414,6 +419,7 @@ class Companion:
                 "peer_drops": self.exchange.drops() if self.exchange is not None else {},
                 "setpoint_guard": self.streamer.guard_counts() if self.streamer is not None else {},
                 "loop_lag": self.loop_lag.report(),
+                "election": self._election_counters(),
             }
         )
         path = self.run_files()[2]

@@ -9,6 +9,12 @@ beyond the paper, keep the claims steady and make them converge:
   ``MAIN_SWITCH_MARGIN_CELLS``;
 * when a fresh received assignment names another main hunter, the lower sysid of the two claims
   is the incumbent on every tracker.
+
+Terms order the assignments for the followers (``companion.core.goal_selection`` drops one from
+an older term than one it already obeyed): a term is the step of the election that gave the role,
+and a main hunter that keeps the role against a rival's claim of the same or a newer term renews
+its term to this step, so its assignments are never older than the rival's. A main hunter whose
+lease lapsed (``companion.core.lease``) gives the role up with ``step_down``.
 """
 
 from __future__ import annotations
@@ -81,11 +87,23 @@ class MainHunterElection:
             The main hunter's sysid.
         """
         main = self._winner(positions, target, received, step)
-        if main != self.main:
+        rival = (
+            received is not None
+            and assignment_is_fresh(received, step)
+            and received.main != main
+            and received.main in positions
+            and received.term >= self.term
+        )
+        if main != self.main or rival:
             self.main = main
             self.term = step
         self._history.append((step, main))
         return main
+
+    def step_down(self) -> None:
+        """Forget the incumbency: the next election is held afresh, as by a newcomer."""
+        self.main = None
+        self._history.clear()
 
     def _winner(
         self,

@@ -5,8 +5,11 @@ once per tick. Alone (VTB-T off, or no peer known) a tracker aims at the target;
 trackers elect a main hunter, which aims at the target, and the others fly to virtual targets
 placed around it (``companion.core.vtbt``), preferring the main hunter's published assignment
 while it is fresh. A received assignment is obeyed only when its author is the main hunter this
-tracker elected itself and it keeps the trackers apart
+tracker elected itself, it is not from an older term than one already obeyed (a follower never
+acts on two terms at once) and it keeps the trackers apart
 (``companion.core.plausibility.assignments``); anything else is counted and our own is flown.
+The main hunter holds the role on a lease (``companion.core.lease``): one that has heard no peer
+within ``pursuers.leader_lease_s`` steps down and chases alone (role ``solo``).
 With ``prediction`` the aim leads the target to where it can be met.
 """
 
@@ -20,6 +23,7 @@ from companion.core.decision import GoalChoice, GoalNotes, VtSource
 from companion.core.election import MainHunterElection, assignment_is_fresh
 from companion.core.geometry import Point
 from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
+from companion.core.lease import LeaderLease
 from companion.core.mission import Mission
 from companion.core.observation import Observation, TargetObs
 from companion.core.plausibility.assignments import (
@@ -30,7 +34,10 @@ from companion.core.plausibility.assignments import (
 )
 from companion.core.vtbt import VtAssignment, intercept_point, virtual_targets
 
-__all__ = ["GoalSelector"]
+__all__ = ["OLDER_TERM", "GoalSelector"]
+
+#: ``assignment_drops`` reason: an assignment from an older term than one already obeyed.
+OLDER_TERM = "older_term"
 
 
 class GoalSelector:
@@ -43,8 +50,9 @@ class GoalSelector:
 
     Attributes:
         election: this tracker's main-hunter election.
+        lease: the main hunter's lease, renewed by the peers heard.
         assignment_drops: received assignments a support tracker did not obey, by reason
-            (``stale``, ``no_slot``, ``not_elected_main``, ``slots_too_close``).
+            (``stale``, ``older_term``, ``no_slot``, ``not_elected_main``, ``slots_too_close``).
     """
 
     def __init__(self, mission: Mission, sysid: int, belief: Grid) -> None:
@@ -57,7 +65,10 @@ class GoalSelector:
         )
         self._min_separation_cells = min_slot_separation_cells(mission)
         self.election = MainHunterElection()
+        self.lease = LeaderLease.of_seconds(mission.pursuers.leader_lease_s, mission.mission.tick_s)
         self.assignment_drops: Counter[str] = Counter()
+        #: the newest term of an assignment obeyed
+        self._obeyed_term = -1
 
     def choose_goal(self, observation: Observation) -> GoalChoice:
         """The goal, role and (for the main hunter) the VTB-T assignment of this tick.
@@ -74,18 +85,22 @@ class GoalSelector:
             if peer.sysid != own.sysid:
                 positions[peer.sysid] = (peer.x, peer.y)
 
+        step = observation.step
+        self.lease.hear(step, (peer.age_steps for peer in observation.peers))
         if not self._pursuers.vtbt or len(positions) == 1:
-            aim, lead_steps = self._aim(target, (own.x, own.y))
-            return GoalChoice(
-                goal=self._free_goal(aim),
-                role="solo",
-                notes=GoalNotes(lead_steps=lead_steps),
-            )
+            if self.election.main == own.sysid and not self.lease.holds(step):
+                self._step_down()
+            return self._solo(target, own.x, own.y)
 
         election = self.election
         main = election.elect(
             positions, (target.x, target.y), observation.vt_assignment, observation.step
         )
+        if main == own.sysid:
+            if not self.lease.holds(step):
+                self._step_down()
+                return self._solo(target, own.x, own.y)
+            self.lease.renewed()
         base, lead_steps = self._aim(target, positions[main])
         assignment = virtual_targets(
             positions,
@@ -112,6 +127,24 @@ class GoalSelector:
         goal = self._free_goal(target_cell)
         return GoalChoice(goal=goal, role="support", notes=notes)
 
+    def counters(self) -> dict[str, object]:
+        """For result.json: lease step-downs and the received assignments not obeyed."""
+        return {
+            "lease_stepdowns": self.lease.stepdowns,
+            "assignment_drops": dict(sorted(self.assignment_drops.items())),
+        }
+
+    def _solo(self, target: TargetObs, x: float, y: float) -> GoalChoice:
+        aim, lead_steps = self._aim(target, (x, y))
+        return GoalChoice(
+            goal=self._free_goal(aim), role="solo", notes=GoalNotes(lead_steps=lead_steps)
+        )
+
+    def _step_down(self) -> None:
+        """The lease lapsed while this tracker held the role: give it up (once per lapse)."""
+        self.election.step_down()
+        self.lease.step_down()
+
     def _free_goal(self, cell: Cell) -> Cell:
         """The free cell nearest to ``cell``; ``cell`` on the map when none is free (the planners
         then answer no_path)."""
@@ -127,6 +160,8 @@ class GoalSelector:
         cell = received.targets.get(self._sysid)
         if not assignment_is_fresh(received, step):
             reason = "stale"
+        elif received.term < self._obeyed_term:
+            reason = OLDER_TERM
         elif not self.election.elected_since(received.main, received.step):
             reason = NOT_ELECTED_MAIN
         elif cell is None or not self._belief.in_bounds(cell):
@@ -136,6 +171,7 @@ class GoalSelector:
         if reason is not None:
             self.assignment_drops[reason] += 1
             return False
+        self._obeyed_term = max(self._obeyed_term, received.term)
         return True
 
     def _aim(self, target: TargetObs, hunter: Point) -> tuple[Cell, int | None]:

@@ -12,6 +12,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from companion.core.lease import DEFAULT_LEADER_LEASE_S
+
 #: Seeds are 32-bit: every RNG the simulator seeds takes them as they are.
 MAX_SEED = 2**32 - 1
 #: Trackers without explicit sysids are 2, 3, ...: sysid 1 stays free for a single vehicle (the
@@ -187,6 +189,9 @@ class PursuersSection(FrozenModel):
     acceleration_mps2: Annotated[float, _float(hi=50.0, gt=0.0)] | Literal["unlimited"] | None = (
         None
     )
+    #: The main hunter's lease in simulated seconds (``companion.core.lease``): it keeps the role
+    #: only while it has heard a peer within this long.
+    leader_lease_s: Annotated[float, _float(hi=600.0, gt=0.0)] = DEFAULT_LEADER_LEASE_S
 
     def sysid_list(self) -> tuple[int, ...]:
         """The trackers' MAVLink system ids (default 2, 3, ...)."""

@@ -86,3 +86,30 @@ def test_the_election_remembers_whom_it_elected_for_as_long_as_an_assignment_is_
     assert election.elected_since(3, 1)
     assert not election.elected_since(2, 0)  # elected at step 0, forgotten since
     assert not election.elected_since(3, VT_ASSIGNMENT_MAX_AGE_STEPS + 2)
+
+
+def test_an_incumbent_defending_against_a_rival_of_a_newer_term_renews_its_own() -> None:
+    """Followers drop an assignment from an older term than one they obeyed: the main hunter
+    that keeps the role against a rival's newer claim must not be left with the older term."""
+    election = MainHunterElection()
+    positions = {3: (9.4, 5.0), 4: (9.6, 5.0)}
+    assert election.elect(positions, TARGET, None, step=2) == 4
+    rival = VtAssignment(term=6, main=3, targets={3: (10, 5)}, step=7)
+    assert election.elect(positions, TARGET, rival, step=7) == 3  # the lower sysid
+    assert election.term == 7
+    keep = VtAssignment(term=8, main=4, targets={4: (10, 5)}, step=8)
+    positions = {3: (9.0, 5.0), 4: (5.0, 5.0)}  # 3 is now clearly nearer
+    assert election.elect(positions, TARGET, keep, step=9) == 3
+    assert election.term == 9
+
+
+def test_a_step_down_forgets_the_incumbency() -> None:
+    election = MainHunterElection()
+    positions = {2: (8.5, 5.0), 3: (9.0, 5.0)}  # 3 nearer by less than the margin
+    assert election.elect({2: (9.0, 5.0), 3: (0.0, 5.0)}, TARGET, None, step=0) == 2
+    assert election.elect(positions, TARGET, None, step=1) == 2  # the incumbent keeps it
+    election.step_down()
+    assert election.main is None
+    assert not election.elected_since(2, 0)
+    assert election.elect(positions, TARGET, None, step=2) == 3  # afresh: the nearest
+    assert election.term == 2

@@ -288,14 +288,34 @@ def _assignments(folder: Path, sysid: int, after: float, before: float) -> list[
     return found
 
 
-def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path: Path) -> None:
-    """docs/architecture.md §9 (T14): the main hunter's broker path stalls for 4 s (a partition:
-    its session stays up). The others elect a main among themselves; after the heal one main is
-    left, and the target is still caught."""
+def _roles_by_step(folder: Path) -> dict[int, str]:
+    """The role of each step's last decision (a redecision replaces the step's first)."""
+    roles: dict[int, str] = {}
+    for line in (folder / "decisions.jsonl").read_text().splitlines()[1:]:
+        record = json.loads(line)
+        roles[record["step"]] = record["decision"]["role"]
+    return roles
+
+
+#: T14's partition (docs/architecture.md): the main hunter cut from the broker this long.
+PARTITION_S = 10.0
+#: A step of slack on each side of a lease or heal bound: peer ages are counted in whole steps,
+#: and a cut or heal falls somewhere inside a step.
+STEP_SLACK = 1
+
+
+def test_a_main_hunter_cut_off_from_the_broker_steps_down_and_one_main_is_left(
+    tmp_path: Path,
+) -> None:
+    """docs/architecture.md §9 (T14): the main hunter's broker path stalls for 10 s (a partition:
+    its session stays up). It steps down within its lease (it chases alone), the others elect a
+    main among themselves, one main is left within a second (a step) of the heal, and the target
+    is still caught."""
     fleet = InProcessFleet(MISSIONS / "open_3uav.toml", tmp_path)
     marks: dict[str, float] = {}
 
     async def partition(f: InProcessFleet) -> None:
+        assert f.server is not None
         for s in f.mission.pursuers.sysid_list():
             await f.wait_line(s, "step 10:")
         mains = [s for s, lines in f.lines.items() if any("step 10: main" in x for x in lines)]
@@ -304,15 +324,27 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
         marks["cut"] = cut
         f.hub.cut.add(cut)
         marks["cut_at"] = time.time()
-        await asyncio.sleep(4.0)
+        marks["cut_step"] = f.server.world.step_index
+        await asyncio.sleep(PARTITION_S)
         f.hub.cut.clear()
         marks["healed_at"] = time.time()
+        marks["healed_step"] = f.server.world.step_index
 
     in_virtual_time(fleet.fly(partition))
     assert not fleet.errors, fleet.errors
     assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
     cut = int(marks["cut"])
+    cut_step, healed_step = int(marks["cut_step"]), int(marks["healed_step"])
+    lease_steps = fleet.mission.pursuers.leader_lease_s / fleet.mission.mission.tick_s
     others = [s for s in fleet.flights if s != cut]
+    # the cut-off main gives the role up within its lease and stays down until the heal
+    roles = {s: _roles_by_step(tmp_path / f"uav{s}") for s in fleet.flights}
+    # (the lease counts a report's age in whole steps rounded up: no slack needed)
+    stepped_down_by = cut_step + math.ceil(lease_steps)
+    cut_roles = [roles[cut][k] for k in range(stepped_down_by, healed_step) if k in roles[cut]]
+    assert cut_roles, roles[cut]
+    assert "main" not in cut_roles, roles[cut]
+    assert _result(tmp_path / f"uav{cut}")["options"]["election"]["lease_stepdowns"] >= 1
     # during the cut, the others coordinate under a main of their own
     during = [
         a
@@ -321,10 +353,8 @@ def test_a_main_hunter_cut_off_from_the_broker_is_replaced_and_rejoins(tmp_path:
     ]
     assert during, "the others kept coordinating"
     assert {a["main_sysid"] for a in during} <= set(others)
-    # after the heal, everyone hears one main
-    after = [
-        a
-        for s in fleet.flights
-        for a in _assignments(tmp_path / f"uav{s}", s, marks["healed_at"], math.inf)
-    ]
-    assert len({a["main_sysid"] for a in after[-6:]}) <= 1, after[-6:]
+    # a step after the heal, never two mains at once
+    last = min(max(r) for r in roles.values())
+    for k in range(healed_step + STEP_SLACK, last + 1):
+        mains_now = [s for s in fleet.flights if roles[s].get(k) == "main"]
+        assert len(mains_now) <= 1, (k, mains_now)
