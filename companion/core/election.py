@@ -8,7 +8,10 @@ beyond the paper, keep the claims steady and make them converge:
 * the incumbent keeps the role unless another tracker is nearer to the target by more than
   ``MAIN_SWITCH_MARGIN_CELLS``;
 * when a fresh received assignment names another main hunter, the lower sysid of the two claims
-  is the incumbent on every tracker.
+  is the incumbent on every tracker;
+* when the incumbent vanished (killed, cut off), the survivors elect at once on views that
+  differ a little, and two near-equal trackers would each elect the other and neither take the
+  role: the role goes to the lowest sysid among the trackers within the margin of the nearest.
 
 Terms order the assignments for the followers (``companion.core.goal_selection`` drops one from
 an older term than one it already obeyed): a term is the step of the election that gave the role,
@@ -117,15 +120,19 @@ class MainHunterElection:
         fresh = received is not None and assignment_is_fresh(received, step)
         if fresh and received is not None and received.main in positions:
             claims.add(received.main)
-        if not claims:
-            return nearest
-        incumbent = min(claims)
-        if incumbent == nearest:
-            return nearest
 
         def distance(sysid: int) -> float:
             x, y = positions[sysid]
             return math.hypot(x - target[0], y - target[1])
+
+        if not claims:
+            if self.main is not None and self.main not in positions:
+                best = distance(nearest) + MAIN_SWITCH_MARGIN_CELLS
+                return min(s for s in positions if distance(s) <= best)
+            return nearest
+        incumbent = min(claims)
+        if incumbent == nearest:
+            return nearest
 
         if distance(nearest) < distance(incumbent) - MAIN_SWITCH_MARGIN_CELLS:
             return nearest

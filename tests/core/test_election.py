@@ -113,3 +113,21 @@ def test_a_step_down_forgets_the_incumbency() -> None:
     assert not election.elected_since(2, 0)
     assert election.elect(positions, TARGET, None, step=2) == 3  # afresh: the nearest
     assert election.term == 2
+
+
+@pytest.mark.parametrize(
+    ("positions", "expected"),
+    [
+        pytest.param({3: (9.0, 5.0), 4: (9.4, 5.0)}, 3, id="near-equal-lower-sysid"),
+        pytest.param({3: (9.4, 5.0), 4: (9.0, 5.0)}, 3, id="near-equal-either-view"),
+        pytest.param({3: (5.0, 5.0), 4: (9.5, 5.0)}, 4, id="clearly-nearer-wins"),
+    ],
+)
+def test_when_the_incumbent_vanishes_near_equal_survivors_agree(
+    positions: dict[int, Point], expected: int
+) -> None:
+    """Killed mid-chase: two survivors whose views differ by less than the margin must not
+    each elect the other (nobody would act as main until the margin broke the tie)."""
+    election = MainHunterElection()
+    assert election.elect({2: (9.9, 5.0), **positions}, TARGET, None, step=3) == 2
+    assert election.elect(positions, TARGET, None, step=4) == expected
