@@ -66,7 +66,7 @@ from companion.protocol.mavlink_session import (
 )
 from companion.protocol.sensing import TargetSighting
 from companion.protocol.source_lock import WireAddress
-from companion.protocol.vehicle_state import HEARTBEAT_OUTAGE_S, VehicleState
+from companion.protocol.vehicle_state import VehicleState
 
 
 class MavlinkLink(VehicleVerbs):
@@ -140,10 +140,6 @@ class MavlinkLink(VehicleVerbs):
             unix_s=time.time(),
             now_s=clock(),
             learn_frame=learn_frame,
-            # the autopilot's heartbeat comes at 1 Hz of simulated time, as ours does: a sped-up
-            # run's outage is 1.25 of its periods, or a radio gap of a few simulated seconds
-            # (long enough for PX4's offboard loss) goes unseen and its Hold is taken for a pilot's
-            outage_after_s=HEARTBEAT_OUTAGE_S * heartbeat_period_s,
         )
         self._futures: dict[CommandKey, asyncio.Future[CommandDone]] = {}
         self._command_locks: dict[CommandKey, asyncio.Lock] = {}

@@ -36,13 +36,7 @@ from companion.protocol.sensing import (
     target_sighting,
 )
 from companion.protocol.source_lock import ForeignSetpoint, SourceLock, WireAddress
-from companion.protocol.vehicle_state import (
-    HEARTBEAT_OUTAGE_S,
-    VehicleState,
-    check_link,
-    fold,
-    reframe,
-)
+from companion.protocol.vehicle_state import VehicleState, check_link, fold, reframe
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +126,6 @@ class MavlinkSession:
         unix_s: float = 0.0,
         now_s: float = 0.0,
         learn_frame: bool = False,
-        outage_after_s: float = HEARTBEAT_OUTAGE_S,
     ) -> None:
         if not 1 <= sysid <= 254:
             raise ValueError(f"sysid must be 1..254, got {sysid}")
@@ -140,8 +133,6 @@ class MavlinkSession:
         self.frame = frame
         self.learn_frame = learn_frame
         self.link_timeout_s = link_timeout_s
-        #: a heartbeat silence longer than this is an outage (``vehicle_state.fold``)
-        self.outage_after_s = outage_after_s
         self.signing = signing_key is not None
         # the decoder checks the wire format and signatures; whom to believe is the lock's call
         self._decoder = MavlinkDecoder(None, signing_key=signing_key, unix_s=unix_s)
@@ -287,7 +278,7 @@ class MavlinkSession:
             self.latest_sighting = sighting
             return [sighting]
         was_alive = self.state.link_alive
-        self.state = new = fold(self.state, msg, now_s, self.outage_after_s)
+        self.state = new = fold(self.state, msg, now_s)
         if self.learn_frame and kind in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION"):
             self._adopt_reported_frame()
             new = self.state

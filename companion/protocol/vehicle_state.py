@@ -112,21 +112,13 @@ def reframe(state: VehicleState, frame: LocalFrame) -> VehicleState:
     )
 
 
-def fold(
-    state: VehicleState,
-    msg: MAVLinkMessage,
-    now_s: float,
-    outage_after_s: float = HEARTBEAT_OUTAGE_S,
-) -> VehicleState:
+def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState:
     """Fold one (already validated) autopilot message into the state; pure.
 
     Args:
         state: the state before the message.
         msg: a pymavlink message from the vehicle (sysid/compid already checked).
         now_s: receive time on the caller's monotonic clock.
-        outage_after_s: a heartbeat silence longer than this is an outage (``last_outage_*``);
-            ``HEARTBEAT_OUTAGE_S`` at the autopilot's 1 Hz, a sped-up run scales it with the
-            heartbeat's wall period.
 
     Returns:
         The new state (``state`` itself when the message carries nothing we track).
@@ -137,7 +129,7 @@ def fold(
             return state  # a GCS or peripheral reusing compid 1: not the autopilot
         flavour = flavour_of(msg.autopilot)
         gap_s = 0.0 if state.last_heartbeat_s is None else max(0.0, now_s - state.last_heartbeat_s)
-        outage = gap_s > outage_after_s
+        outage = gap_s > HEARTBEAT_OUTAGE_S
         return replace(
             state,
             flavour=flavour,

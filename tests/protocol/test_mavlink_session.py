@@ -151,12 +151,10 @@ def test_a_handler_bug_is_counted_and_the_next_message_still_lands(
 ) -> None:
     real_fold = vehicle_state.fold
 
-    def fold_that_breaks_on_heartbeats(
-        state: Any, msg: Any, now_s: float, outage_after_s: float
-    ) -> Any:
+    def fold_that_breaks_on_heartbeats(state: Any, msg: Any, now_s: float) -> Any:
         if msg.get_type() == "HEARTBEAT":
             raise RuntimeError("bug")
-        return real_fold(state, msg, now_s, outage_after_s)
+        return real_fold(state, msg, now_s)
 
     monkeypatch.setattr("companion.protocol.mavlink_session.fold", fold_that_breaks_on_heartbeats)
     data = vehicle.heartbeat() + vehicle.local_position(5.0, 6.0)
@@ -330,23 +328,3 @@ def test_a_cancelled_command_leaves_its_late_ack_unmatched(
 def test_too_many_params_are_refused(heard: MavlinkSession) -> None:
     with pytest.raises(ValueError, match="at most 7"):
         heard.start_command(400, [0.0] * 8, 100.0, timeout_s=0.5, retries=0)
-
-
-@pytest.mark.parametrize(
-    ("outage_after_s", "outage"),
-    [
-        pytest.param(1.25, False, id="1x-a-half-second-gap-is-no-outage"),
-        pytest.param(1.25 / 4, True, id="4x-the-same-gap-is-two-simulated-seconds"),
-    ],
-)
-def test_the_outage_threshold_follows_the_heartbeat_period(
-    outage_after_s: float, outage: bool
-) -> None:
-    """At --speed 4 a 0.5 s radio gap is 2 simulated seconds, long enough for PX4's offboard
-    loss: it must count as an outage, or the Hold it causes is taken for a pilot's."""
-    mav = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
-    beat = mav.heartbeat_encode(2, 12, 0, 0, 4)  # quadrotor, PX4
-    beat.pack(mav)
-    state = vehicle_state.fold(vehicle_state.VehicleState(sysid=2), beat, 10.0, outage_after_s)
-    state = vehicle_state.fold(state, beat, 10.5, outage_after_s)
-    assert (state.last_outage_end_s == 10.5) is outage
