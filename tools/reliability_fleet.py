@@ -131,6 +131,9 @@ class Child:
             code = stop(self.proc)
         if self._reader is not None:
             self._reader.join(timeout=2.0)
+        # the progress lines (and any traceback) beside the run folder, for the post-mortem
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "stderr.txt").write_text("".join(f"{t:.3f} {line}\n" for t, line in self.lines))
         return code
 
 
@@ -260,13 +263,14 @@ class Fleet:
         relay.cut.clear()
         return at
 
-    def broker_outage(self, seconds: float) -> float:
-        """SIGTERM the broker, restart it on its port ``seconds`` later; when it went down."""
+    def broker_outage(self, seconds: float) -> tuple[float, float]:
+        """SIGTERM the broker, restart it on its port ``seconds`` later; when it went down and
+        when it accepted connections again (a restart takes a moment of its own)."""
         self.broker.stop()
         at = time.time()
         time.sleep(seconds)
         self.broker.start()
-        return at
+        return at, time.time()
 
     def finish(self, timeout_s: float = 300.0, *, sample_every_s: float = 1.0) -> dict[int, int]:
         """Wait for every companion (sampling their RSS meanwhile); their exit codes."""

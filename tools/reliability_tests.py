@@ -195,8 +195,7 @@ def broker_outage_trial(outage_s: float) -> Callable[[Path, int, float], Figures
     def run(out: Path, seed: int, speed: float) -> Figures:
         with Fleet(FLEET_MISSION, out, speed, sysids=_sysids(FLEET_MISSION)) as fleet:
             fleet.wait_line(fleet.sysids[0], f"step {FAULT_STEP}:")
-            down_at = fleet.broker_outage(outage_s / speed)
-            up_at = down_at + outage_s / speed
+            _, up_at = fleet.broker_outage(outage_s / speed)
             codes = fleet.finish()
             heard = [
                 min((t for t, _ in fleet.assignments(s) if t > up_at), default=math.inf)
