@@ -25,7 +25,8 @@ for _path in (ROOT, TOOLS):  # run as a script from a checkout: the core and the
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-from reliability_tests import Criterion, Figures, Test, describe, matrix, soak  # noqa: E402
+from reliability_matrix import describe, matrix  # noqa: E402
+from reliability_tests import Criterion, Figures, Test, soak  # noqa: E402
 
 SOAK = "T16"
 

@@ -1,0 +1,127 @@
+"""The reliability matrix as the tool runs it: each test's id, what it does, its figures'
+criteria (docs/architecture.md, the reliability matrix) and the trial that measures them
+(``tools/reliability_tests.py``); the table is ``tools/reliability.py``'s."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from reliability_tests import (
+    FLEET_MISSION,
+    PEER_DEAD_TIME_WALL_S,
+    Criterion,
+    Test,
+    broker_outage_trial,
+    bug_injection_trial,
+    five_tracker_mission,
+    freeze_trial,
+    kill_trial,
+    link_cut_trial,
+)
+
+
+def _mission_is(path: Path) -> Callable[[Path], Path]:
+    return lambda _out: path
+
+
+def matrix() -> dict[str, Test]:
+    """The tests the tool runs, by id (e.g. ``T3-5s``)."""
+    alive = Criterion("tracebacks", 0, "no uncaught exception")
+    tests = [
+        Test(
+            "T1-N3",
+            "kill -9 the main hunter at step 10, N = 3",
+            (
+                Criterion(
+                    "reassign_s",
+                    PEER_DEAD_TIME_WALL_S + 1.0,
+                    "agreed reassignment <= dead time + 1 s",
+                ),
+                Criterion("capture_ratio", 1.5, "capture <= 1.5x the fault-free flight's step"),
+                Criterion("survivors_failed", 0, "every survivor exits 0"),
+                alive,
+            ),
+            kill_trial(_mission_is(FLEET_MISSION)),
+        ),
+        Test(
+            "T1-N5",
+            "kill -9 the main hunter at step 10, N = 5",
+            (
+                Criterion(
+                    "reassign_s",
+                    PEER_DEAD_TIME_WALL_S + 1.0,
+                    "agreed reassignment <= dead time + 1 s",
+                ),
+                Criterion("capture_ratio", 1.5, "capture <= 1.5x the fault-free flight's step"),
+                Criterion("survivors_failed", 0, "every survivor exits 0"),
+                alive,
+            ),
+            kill_trial(lambda out: five_tracker_mission(out.parent)),
+        ),
+        Test(
+            "T2-10s",
+            "SIGSTOP the main hunter 10 s (simulated), then SIGCONT",
+            (
+                Criterion("steps_with_two_mains", 0, "never two main hunters"),
+                Criterion("failed", 0, "everyone exits 0"),
+                Criterion("not_caught", 0, "still caught"),
+                alive,
+            ),
+            freeze_trial,
+        ),
+    ]
+    for outage in (0.5, 2.0, 5.0, 15.0):
+        tests.append(
+            Test(
+                f"T3-{outage:g}s",
+                f"MAVLink cut both ways {outage:g} s (simulated), PX4's own 1 s offboard loss",
+                (
+                    Criterion(
+                        "detect_sim_s", 1.5, "link loss flagged <= 1.5 s (when it lasts that long)"
+                    ),
+                    Criterion("victim_failed", 0, "the cut tracker exits 0"),
+                    Criterion("others_failed", 0, "the others exit 0"),
+                    alive,
+                ),
+                link_cut_trial(outage),
+            )
+        )
+    for outage in (1.0, 5.0, 30.0):
+        tests.append(
+            Test(
+                f"T5-{outage:g}s",
+                f"broker SIGTERM for {outage:g} s (simulated), restarted on its port",
+                (
+                    Criterion(
+                        "reconnect_wall_s",
+                        2.0,
+                        "everyone hears the broker again <= 2 s after it is back",
+                    ),
+                    Criterion("failed", 0, "nobody exits non-zero"),
+                    alive,
+                ),
+                broker_outage_trial(outage),
+            )
+        )
+    tests.append(
+        Test(
+            "T17",
+            "planner emits NaN/inf/huge waypoints (20 000 cycles), at the guard",
+            (
+                Criterion("non_finite_sent", 0, "nothing non-finite sent"),
+                Criterion("off_map_sent", 0, "nothing off the map sent"),
+                Criterion("uncounted_drops", 0, "every bad waypoint counted"),
+            ),
+            bug_injection_trial,
+            live=False,
+        )
+    )
+    return {t.name: t for t in tests}
+
+
+def describe(figures: dict[str, Any]) -> str:
+    return ", ".join(
+        f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in figures.items()
+    )
