@@ -22,11 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from companion.adapters.fleet_keys import BusAuth
+from companion.adapters.loop_health import LagProbe
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
 from companion.adapters.peer_bus import PeerBusBase
 from companion.adapters.run_manifest import write_run_description
 from companion.adapters.setpoint_streamer import SetpointStreamer
+from companion.core.goal_selection import GoalSelector
 from companion.core.mission import Mission
 from companion.core.mission_maps import build_maps
 from companion.core.outcome import Outcome
@@ -178,6 +180,9 @@ class Companion:
         self.pursuer: Pursuer | None = None
         self.exchange: PeerExchange | None = None
         self.bus: PeerBusBase | None = None
+        self.streamer: SetpointStreamer | None = None
+        #: the event loop's own lag while tracking (result.json ``options.loop_lag``)
+        self.loop_lag = LagProbe(period_s=0.02, keep_samples=False)
 
     def _say(self, text: str) -> None:
         log.info("uav %d: %s", self.settings.sysid, text)
@@ -264,6 +269,7 @@ class Companion:
             pace=Pace.of_mission(self.mission),
         )
         async with SetpointStreamer(link, follower, speed=s.speed) as streamer:
+            self.streamer = streamer
             sequencer = Sequencer(
                 link,
                 streamer,
@@ -324,6 +330,7 @@ class Companion:
                 pumps = [
                     tg.create_task(events.run(link), name="link events"),
                     tg.create_task(trail.pump(bus, exchange), name="bus messages"),
+                    tg.create_task(self.loop_lag.run(), name="loop lag"),
                 ]
                 try:
                     await loop.run()
@@ -389,6 +396,10 @@ class Companion:
             mission_text=s.mission_text,
         )
 
+    def _election_counters(self) -> dict[str, object]:
+        goals = self.pursuer.goals if self.pursuer is not None else None
+        return goals.counters() if isinstance(goals, GoalSelector) else {}
+
     def _write_result(self) -> Path:
         f, s, link = self.flight, self.settings, self.link
         result = f.result(
@@ -406,6 +417,9 @@ class Companion:
                 "link_drops": dict(link.drops) if link is not None else {},
                 "bus_drops": dict(self.bus.drops) if self.bus is not None else {},
                 "peer_drops": self.exchange.drops() if self.exchange is not None else {},
+                "setpoint_guard": self.streamer.guard_counts() if self.streamer is not None else {},
+                "loop_lag": self.loop_lag.report(),
+                "election": self._election_counters(),
             }
         )
         path = self.run_files()[2]
