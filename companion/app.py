@@ -16,12 +16,10 @@ import logging
 import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractAsyncContextManager
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from companion.adapters.fleet_keys import BusAuth
 from companion.adapters.loop_health import LagProbe
 from companion.adapters.mavlink_link import MavlinkLink
 from companion.adapters.mqtt_bus import MqttBus
@@ -38,7 +36,7 @@ from companion.errors import CompanionError
 from companion.flight.failsafe import FailsafeMonitor
 from companion.flight.flight_log import FlightLog
 from companion.flight.input_trail import InputTrail, RecordingClock
-from companion.flight.local_origin import DEFAULT_ORIGIN_TIMEOUT_S, learn_local_frame
+from companion.flight.local_origin import learn_local_frame
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, LoopClock
 from companion.flight.sequence import Sequencer
@@ -49,6 +47,16 @@ from companion.mavlink_facts import (
     MSG_ID_LOCAL_POSITION_NED,
 )
 from companion.protocol.setpoint import WaypointFollower
+from companion.settings import CompanionSettings
+
+__all__ = [
+    "BusFactory",
+    "Companion",
+    "CompanionSettings",
+    "LinkFactory",
+    "mavlink_link",
+    "mqtt_bus",
+]
 
 log = logging.getLogger(__name__)
 
@@ -61,56 +69,6 @@ CAPTURE_MARGIN_CELLS = 0.3
 def capture_margin_cells(mission: Mission) -> float:
     """How far inside the capture radius this companion declares a capture."""
     return min(CAPTURE_MARGIN_CELLS, 0.5 * mission.mission.capture_radius_cells)
-
-
-@dataclass(frozen=True)
-class CompanionSettings:
-    """Everything one companion process needs, validated by the CLI.
-
-    Attributes:
-        mission: the validated mission.
-        sysid: the vehicle's MAVLink system id.
-        connect: pymavlink-style connection URL to the autopilot.
-        broker_url: ``mqtt://host:port`` of the peer broker.
-        out_dir: the run folder for result.json, the tlog and the MQTT log.
-        speed: simulation speed factor (1 for a real vehicle).
-        username, password: broker credentials, if any.
-        autopilot_timeout_s: how long to wait for the first HEARTBEAT.
-        broker_timeout_s: how long to wait for the first MQTT session.
-        origin_timeout_s: how long the vehicle has to report its local origin.
-        link_loss_timeout_s: how long a lost autopilot link may stay lost mid-chase before the
-            flight is given up (wall seconds); the companion holds and waits meanwhile.
-        progress: called with one line of text per progress report (the CLI prints it).
-        signing_key: MAVLink 2 signing key for the autopilot link (None = unsigned).
-        bus_auth: the peer bus's keys: this tracker's private key and the fleet's roster, or
-            an explicit ``insecure`` (``companion.adapters.fleet_keys.load_bus_auth``).
-        stop: set by the CLI's signal handler; the flight unwinds as if cancelled at the next
-            tick even if a cancellation got lost.
-        mission_text: the mission file as given, copied into the run folder (``mission.toml``).
-    """
-
-    mission: Mission
-    sysid: int
-    connect: str
-    broker_url: str
-    out_dir: Path
-    bus_auth: BusAuth
-    speed: float = 1.0
-    username: str | None = None
-    password: str | None = None
-    autopilot_timeout_s: float = 15.0
-    broker_timeout_s: float = 10.0
-    origin_timeout_s: float = DEFAULT_ORIGIN_TIMEOUT_S
-    link_loss_timeout_s: float = 10.0
-    progress: Callable[[str], None] | None = None
-    stop: asyncio.Event | None = None
-    mission_text: str | None = None
-    signing_key: bytes | None = None
-
-    @property
-    def tick_wall_s(self) -> float:
-        """One tick in wall seconds."""
-        return self.mission.mission.tick_s / self.speed
 
 
 #: Opens the vehicle link (entered, not yet heard from): settings, tlog path, the flight clock.

@@ -29,7 +29,7 @@ import os
 import signal
 import sys
 import tempfile
-from collections.abc import AsyncIterator, Callable, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,34 +38,19 @@ from companion.adapters.broker import SIM_EXTRA_HINT
 from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import (
     resolve_mission_path,
-    shipped_missions_dir,
     validate_mission_file,
 )
 from companion.core.signing import load_key_file, write_new_key_file
 from companion.exit_codes import EXIT_CODE_OF, ExitCode
+from companion.mock_autopilot import MOCK_KEY_FILE, default_mock_mission, mock_autopilot
 from companion.processes import (
-    SERVE_READY_PREFIX,
-    ChildFailed,
-    free_udp_port,
     kill_pids,
-    read_ready_line_async,
-    stop_async,
 )
 from companion.view import mock_options as view_options
 from companion.view.terminal import show_progress
 
 if TYPE_CHECKING:
     from companion.adapters.fleet_keys import BusAuth
-
-DEFAULT_MOCK_MISSION = shipped_missions_dir() / "open_field.toml"
-#: Without --mission, --mock flies the first of these bundled missions that has the sysid:
-#: open_field for sysid 2, single (one vehicle, as one PX4 SITL) for sysid 1.
-MOCK_MISSIONS = (DEFAULT_MOCK_MISSION, shipped_missions_dir() / "single.toml")
-MOCK_START_TIMEOUT_S = 20.0
-#: The mock flushes its logs on SIGTERM; past this it is killed.
-MOCK_STOP_GRACE_S = 1.5
-#: With --mock, the run's fresh MAVLink signing key, in the run folder.
-MOCK_KEY_FILE = "mavlink.key"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -141,66 +126,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     view_options.add_arguments(parser)
     return parser
-
-
-@contextlib.asynccontextmanager
-async def _mock_autopilot(
-    mission: Path,
-    sysid: int,
-    speed: float,
-    flavour: str,
-    out: Path,
-    signing_key_file: Path | None,
-    gcs: Sequence[str] = (),
-) -> AsyncIterator[tuple[str, int]]:
-    """Run ``sitl-mock serve`` as a child process; yields (the companion's URL, its pid)."""
-    port = free_udp_port()
-    base_port = port - (sysid - 1)
-    if base_port < 1:
-        raise ConfigError("--sysid", "sysid", f"{sysid} is too large for a free port")
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable,
-        "-m",
-        "sitl_mock",
-        "serve",
-        str(mission),
-        "--speed",
-        f"{speed:g}",
-        "--flavour",
-        flavour,
-        "--base-port",
-        str(base_port),
-        "--out",
-        str(out),
-        *(["--signing-key-file", str(signing_key_file)] if signing_key_file else []),
-        # The companion lands after the chase: keep the mock up until it stops it.
-        "--grace-s",
-        "120",
-        *gcs,
-        stdout=asyncio.subprocess.PIPE,
-        stderr=asyncio.subprocess.PIPE,
-    )
-    _CHILD_PIDS.add(proc.pid)
-    try:
-        try:
-            await read_ready_line_async(
-                proc, SERVE_READY_PREFIX, MOCK_START_TIMEOUT_S, name="sitl-mock serve"
-            )
-        except ChildFailed as exc:
-            raise RuntimeError(str(exc)) from None
-        yield f"udpin:127.0.0.1:{port}", proc.pid
-    finally:
-        await stop_async(proc, MOCK_STOP_GRACE_S)
-
-
-def default_mock_mission(sysid: int) -> Path:
-    """The bundled mission ``--mock`` flies for ``sysid`` when none is given."""
-    from companion.core.mission_loader import load_mission
-
-    for path in MOCK_MISSIONS:
-        if sysid in load_mission(path).pursuers.sysid_list():
-            return path
-    return DEFAULT_MOCK_MISSION
 
 
 def _installed(module: str) -> bool:
@@ -294,7 +219,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
         connect = args.connect
         if connect is None and args.mock:
             connect, pid = await stack.enter_async_context(
-                _mock_autopilot(
+                mock_autopilot(
                     mission_path,
                     sysid,
                     args.speed,
@@ -302,6 +227,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
                     out / "mock",
                     key_file,
                     view_options.serve_arguments(args),
+                    child_pids=_CHILD_PIDS,
                 )
             )
             progress(f"sitl-mock serve for {mission_path.name} ({args.flavour}, pid {pid})")

@@ -162,7 +162,7 @@ def test_a_wheel_install_flies_the_bundled_missions(tmp_path: Path) -> None:
         [
             str(python),
             "-c",
-            "import json, companion.cli as c;"
+            "import json, companion.mock_autopilot as c;"
             "print(json.dumps([c.__file__, str(c.DEFAULT_MOCK_MISSION), c.DEFAULT_MOCK_MISSION.is_file()]))",
         ],
         cwd=elsewhere,
