@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PROCESSES = ROOT / "companion" / "processes.py"
+PROCESSES = ROOT / "companion" / "processes"
 CORE_FORBIDDEN = {
     "asyncio",
     "socket",
@@ -221,7 +221,13 @@ def _offenders(imports: list[tuple[str, int, str]], forbidden: str) -> list[str]
 
 def test_the_process_helpers_import_nothing_else_of_companion() -> None:
     # sitl_mock's harness and every launcher use them: they must not drag the app along
-    imports = [("companion/processes.py", line, name) for line, name in _imports(PROCESSES)]
+    imports = [
+        (path.relative_to(ROOT).as_posix(), line, name)
+        for path in sorted(PROCESSES.glob("*.py"))
+        for line, name in _imports(path)
+        if not name.startswith("companion.processes")
+    ]
+    assert len(list(PROCESSES.glob("*.py"))) > 1
     assert _offenders(imports, "companion") == []
 
 
