@@ -43,6 +43,18 @@ async def fleet_broker(auth: BrokerAuth) -> AsyncIterator[EmbeddedBroker]:
         yield broker
 
 
+@pytest.fixture(scope="module")
+def shared_auth(tmp_path_factory: pytest.TempPathFactory) -> BrokerAuth:
+    return make_broker_auth(tmp_path_factory.mktemp("auth"), FLEET)
+
+
+@pytest_asyncio.fixture(scope="module", loop_scope="module")
+async def shared_broker(shared_auth: BrokerAuth) -> AsyncIterator[EmbeddedBroker]:
+    """One broker for the login cases: a refused login leaves no session behind."""
+    async with EmbeddedBroker(auth=shared_auth) as broker:
+        yield broker
+
+
 def test_the_files_are_private_and_hold_no_plain_password(auth: BrokerAuth) -> None:
     for path in (auth.password_file, auth.acl_file):
         assert path.stat().st_mode & 0o077 == 0
@@ -121,7 +133,7 @@ def test_the_broker_child_refuses_a_bad_acl_file_with_exit_2(tmp_path: Path) -> 
 
 
 @pytest.mark.integration
-@pytest.mark.asyncio
+@pytest.mark.asyncio(loop_scope="module")
 @pytest.mark.parametrize(
     ("username", "password", "admitted"),
     [
@@ -133,16 +145,16 @@ def test_the_broker_child_refuses_a_bad_acl_file_with_exit_2(tmp_path: Path) -> 
     ],
 )
 async def test_the_embedded_broker_admits_only_the_right_credentials(
-    fleet_broker: EmbeddedBroker,
-    auth: BrokerAuth,
+    shared_broker: EmbeddedBroker,
+    shared_auth: BrokerAuth,
     username: str | None,
     password: str | None,
     admitted: bool,
 ) -> None:
-    password = {"right": auth.passwords[2], "uav3's": auth.passwords[3]}.get(
+    password = {"right": shared_auth.passwords[2], "uav3's": shared_auth.passwords[3]}.get(
         password or "", password
     )
-    bus = signed_bus(fleet_broker.url, 2, username=username, password=password)
+    bus = signed_bus(shared_broker.url, 2, username=username, password=password)
     async with bus:
         if admitted:
             await bus.wait_connected(10.0)

@@ -496,7 +496,9 @@ async def test_the_shipped_fleet_broker_config_stops_spoofing_and_session_takeov
 async def test_malformed_payloads_are_counted_and_dropped_and_the_bus_lives_on(
     broker: LocalBroker, tmp_path: Path
 ) -> None:
-    payloads = malformed_payloads(random.Random(7), 2_400)
+    # 20 of each kind (1 MB ones included) through a real broker; the volume is the fuzz
+    # benchmark's (tools/bench_fuzz.py), the decoder's cases are tests/protocol's
+    payloads = malformed_payloads(random.Random(7), 240)
     host, port = broker.url.removeprefix("mqtt://").split(":")
     log = tmp_path / "mqtt.jsonl"
     async with (
