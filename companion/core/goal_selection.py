@@ -16,28 +16,22 @@ With ``prediction`` the aim leads the target to where it can be met.
 from __future__ import annotations
 
 import math
-from collections import Counter
 from dataclasses import replace
 
 from companion.core.decision import GoalChoice, GoalNotes, VtSource
-from companion.core.election import MainHunterElection, assignment_is_fresh
+from companion.core.election import MainHunterElection
 from companion.core.geometry import Point
 from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
 from companion.core.lease import LeaderLease
 from companion.core.mission import Mission
 from companion.core.observation import Observation, TargetObs
 from companion.core.plausibility.assignments import (
-    NOT_ELECTED_MAIN,
-    SLOTS_TOO_CLOSE,
-    crowded_slots,
     min_slot_separation_cells,
 )
-from companion.core.vtbt import VtAssignment, intercept_point, virtual_targets
+from companion.core.plausibility.obey_rule import OLDER_TERM, ObeyRule
+from companion.core.vtbt import intercept_point, virtual_targets
 
 __all__ = ["OLDER_TERM", "GoalSelector"]
-
-#: ``assignment_drops`` reason: an assignment from an older term than one already obeyed.
-OLDER_TERM = "older_term"
 
 
 class GoalSelector:
@@ -66,9 +60,8 @@ class GoalSelector:
         self._min_separation_cells = min_slot_separation_cells(mission)
         self.election = MainHunterElection()
         self.lease = LeaderLease.of_seconds(mission.pursuers.leader_lease_s, mission.mission.tick_s)
-        self.assignment_drops: Counter[str] = Counter()
-        #: the newest term of an assignment obeyed
-        self._obeyed_term = -1
+        self._obey = ObeyRule(sysid, belief, self._min_separation_cells)
+        self.assignment_drops = self._obey.drops
 
     def choose_goal(self, observation: Observation) -> GoalChoice:
         """The goal, role and (for the main hunter) the VTB-T assignment of this tick.
@@ -117,7 +110,9 @@ class GoalSelector:
             goal = self._free_goal(base)
             return GoalChoice(goal=goal, role="main", vt_assignment=assignment, notes=notes)
         received = observation.vt_assignment
-        if received is not None and self._usable(received, observation.step):
+        if received is not None and self._obey.obeys(
+            received, observation.step, self.election.elected_since
+        ):
             target_cell = received.targets[own.sysid]
             notes = replace(notes, vt_source=VtSource.RECEIVED, vt_received_from=received.main)
         else:
@@ -150,29 +145,6 @@ class GoalSelector:
         then answer no_path)."""
         found = find_free_cell(self._belief, cell)
         return found if found is not None else clamp_cell(self._belief, cell)
-
-    def _usable(self, received: VtAssignment, step: int) -> bool:
-        """Whether a received assignment is another's, fresh, from the main hunter we elected,
-        has a slot for us on the map, and keeps every pair of trackers apart."""
-        if received.main == self._sysid:
-            return False
-        reason: str | None = None
-        cell = received.targets.get(self._sysid)
-        if not assignment_is_fresh(received, step):
-            reason = "stale"
-        elif received.term < self._obeyed_term:
-            reason = OLDER_TERM
-        elif not self.election.elected_since(received.main, received.step):
-            reason = NOT_ELECTED_MAIN
-        elif cell is None or not self._belief.in_bounds(cell):
-            reason = "no_slot"
-        elif crowded_slots(received.targets, self._min_separation_cells) is not None:
-            reason = SLOTS_TOO_CLOSE
-        if reason is not None:
-            self.assignment_drops[reason] += 1
-            return False
-        self._obeyed_term = max(self._obeyed_term, received.term)
-        return True
 
     def _aim(self, target: TargetObs, hunter: Point) -> tuple[Cell, int | None]:
         """The target's cell, or with ``prediction`` the intercept cell for ``hunter``, and the

@@ -21,7 +21,7 @@ names another main hunter the lower sysid of the two claims is the incumbent.
 from __future__ import annotations
 
 import math
-from collections import Counter, deque
+from collections import deque
 from collections.abc import Mapping
 
 from companion.core.decision import GoalChoice, GoalNotes, VtSource
@@ -31,11 +31,9 @@ from companion.core.grid import Cell, Grid, clamp_cell, find_free_cell
 from companion.core.mission import Mission
 from companion.core.observation import Observation
 from companion.core.plausibility.assignments import (
-    NOT_ELECTED_MAIN,
-    SLOTS_TOO_CLOSE,
-    crowded_slots,
     min_slot_separation_cells,
 )
+from companion.core.plausibility.obey_rule import ObeyRule
 from companion.core.strategies.arrival import ArrivalTimes
 from companion.core.strategies.fleet_plan import (
     Meeting,
@@ -129,7 +127,8 @@ class InterceptStrategy:
         self._reach_cells = mission.mission.capture_radius_cells
         self._history = TargetHistory()
         self.election = MeetingElection()
-        self.assignment_drops: Counter[str] = Counter()
+        self._obey = ObeyRule(sysid, belief, self._min_separation_cells)
+        self.assignment_drops = self._obey.drops
 
     def choose_goal(self, observation: Observation) -> GoalChoice:
         """The goal, role and (for the main hunter) the published plan of this tick.
@@ -187,7 +186,9 @@ class InterceptStrategy:
                 ),
             )
         main_goal = self._free_goal(meetings[main].point)
-        if received is not None and self._usable(received, observation.step):
+        if received is not None and self._obey.obeys(
+            received, observation.step, self.election.elected_since
+        ):
             slot = received.targets[own.sysid]
             source, author = VtSource.RECEIVED, received.main
         else:
@@ -246,23 +247,3 @@ class InterceptStrategy:
         """The free cell nearest to ``cell``; ``cell`` on the map when none is free."""
         found = find_free_cell(self._belief, cell)
         return found if found is not None else clamp_cell(self._belief, cell)
-
-    def _usable(self, received: VtAssignment, step: int) -> bool:
-        """Whether a received plan is another's, fresh, from the main hunter we elected, has a
-        slot for us on the map, and keeps every pair of trackers apart."""
-        if received.main == self._sysid:
-            return False
-        reason: str | None = None
-        cell = received.targets.get(self._sysid)
-        if not assignment_is_fresh(received, step):
-            reason = "stale"
-        elif not self.election.elected_since(received.main, received.step):
-            reason = NOT_ELECTED_MAIN
-        elif cell is None or not self._belief.in_bounds(cell):
-            reason = "no_slot"
-        elif crowded_slots(received.targets, self._min_separation_cells) is not None:
-            reason = SLOTS_TOO_CLOSE
-        if reason is not None:
-            self.assignment_drops[reason] += 1
-            return False
-        return True
