@@ -5,7 +5,8 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable, Sequence
-from heapq import heapify, heappop, heappush
+from heapq import heapify, heappop, heappush, heapreplace
+from itertools import pairwise
 
 from companion.core.grid import (
     DIAGONAL_COST,
@@ -68,6 +69,13 @@ class IARAStar:
     legal edge and ``g(s) <= v(p) + c(p, s)`` for every predecessor, ``v >= g``, every
     over-consistent state on OPEN ∪ INCONS), so step 4 and the ε′ bound hold unchanged; only a
     change that blocks the root restarts the search.
+
+    OPEN's heap persists across calls at ε = 1, the only ε unlimited calls run at: a goal that
+    moves leaves every stored key a lower bound of the new one once the octile distance the
+    goal moved is added to all keys (``_km``, as in D* Lite). Each entry carries the goal
+    ``epoch`` it was keyed for, and an entry keyed for an older goal is re-keyed when it reaches
+    the top, so the expansions are those of a full re-key (see ``_current_top``) while a call
+    pays only for the entries it touches, not for all of OPEN.
     """
 
     name = "iara"
@@ -77,6 +85,9 @@ class IARAStar:
     _skip_offset_in_bound = False
     _skip_offset_in_cost = False
     _shallow_repair = False
+    #: Whether a proven-optimal continuation of the last path skips the search (tests of the
+    #: tree reuse switch it off).
+    _use_shortcut = True
 
     def __init__(self, grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> None:
         if not (math.isfinite(epsilon_start) and epsilon_start >= 1.0):
@@ -107,12 +118,25 @@ class IARAStar:
         self._allocate()
         self.open_set: set[int] = set()
         self.incons: set[int] = set()
-        self._heap: list[tuple[float, int, int]] = []
+        # Entries (key, -g, id, epoch); every OPEN member has one, and stale ones (a state no
+        # longer on OPEN, or with another g) are dropped when they reach the top.
+        self._heap: list[tuple[float, int, int, int]] = []
+        # Octile distance the goal moved since the keys were last all recomputed (then 0).
+        self._km = 0
+        # Bumped whenever the goal or ε changes: entries of an older epoch may be re-keyed.
+        self._epoch = 0
+        # States put on OPEN by re-rooting or repair since the last heap update.
+        self._fresh: list[int] = []
+        # The path (ids, root first) the last call returned, and the cells changed since the
+        # tree was last repaired (calls answered by ``_shortcut_plan`` do not touch the tree).
+        self._shortcut: list[int] | None = None
+        self._unrepaired: list[Cell] = []
         self.iteration = 0
         self.epsilon = self.epsilon_start
         self._root = -1
         self._goal = -1
         self._ab, self._ab_offset = distance_table(grid)
+        self._straight_deltas = frozenset((1, -1, grid.stride, -grid.stride))
         # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
         self._goal_row = self._goal_col = 0
         self._best: tuple[int, list[int]] | None = None
@@ -132,6 +156,10 @@ class IARAStar:
         """Forget all search state (the next call starts a fresh search)."""
         self._allocate()
         self.open_set, self.incons, self._heap = set(), set(), []
+        self._fresh = []
+        self._km = 0
+        self._shortcut = None
+        self._unrepaired = []
         self._root = self._goal = -1
         self._new_episode_record()
 
@@ -165,18 +193,36 @@ class IARAStar:
 
     def _initialize(self, start: int, goal: int, epsilon: float) -> None:
         if not self._clean:
-            self._allocate()
+            self._clear_tree()
         self._clean = False
-        self.iteration = 1
+        # Monotonic, so CLOSED marks of earlier searches never match a new iteration.
+        self.iteration += 1
         self.epsilon = epsilon
         self._root = start
         self._set_goal(goal)
         self.g[start] = 0
         self.open_set = {start}
         self.incons = set()
+        self._fresh = []
+        self._km = 0
+        self._epoch += 1
         h = self._hval[start] = self._h(start)
-        self._heap = [(self.epsilon * h, 0, start)]
+        self._heap = [(self.epsilon * h, 0, start, self._epoch)]
         self._new_episode_record()
+
+    def _clear_tree(self) -> None:
+        """Forget g, v and bp of every reached state: the bp-tree of the root holds them all,
+        and walking it costs the tree, not the map (a restart on a large map stays cheap)."""
+        g, v, bp, deltas = self.g, self.v, self.bp, self._deltas
+        tree = [self._root]
+        for u in tree:
+            if v[u] < INF:
+                for delta in deltas:
+                    w = u + delta
+                    if bp[w] == u:
+                        tree.append(w)
+            g[u] = v[u] = INF
+            bp[u] = -1
 
     def _new_episode_record(self) -> None:
         self._best = None
@@ -226,6 +272,7 @@ class IARAStar:
                 g[d] = best
                 bp[d] = best_p
                 open_set.add(d)
+                self._fresh.append(d)
         self._root = start
         self.last_deleted = len(deleted)
 
@@ -290,64 +337,111 @@ class IARAStar:
                 if v[d] > best:
                     incons.discard(d)
                     open_set.add(d)
+                    self._fresh.append(d)
         return len(deleted)
 
     def _begin_episode(self, goal: int, restart_epsilon: float) -> None:
         """Tree reuse step 4: new goal, INCONS into OPEN, choose ε, re-key OPEN.
 
-        The heap holds only entries keyed below ``g[goal]``: ImprovePath stops once the
-        smallest key reaches ``g[goal]``, which only falls during an iteration, so the others
-        would never be popped and leaving them out changes no expansion. They stay in
-        ``open_set``, from which every iteration rebuilds the heap.
+        The schedule restarts unless the kept tree already satisfies ImprovePath's stopping
+        rule for the new goal (``g[goal] <= min key``). At ε = 1 staying at ε = 1 the heap is
+        kept (see the class docstring); otherwise every key is recomputed.
         """
+        old_goal = self._goal
         self._set_goal(goal)
-        open_set = self.open_set
-        open_set |= self.incons
-        self.incons = set()
         self.iteration += 1
+        g_goal = self.g[goal]
+        open_set = self.open_set
+        if self.epsilon == 1.0 and (restart_epsilon == 1.0 or g_goal < INF):
+            self._km += self._octile(old_goal, goal)
+            self._epoch += 1
+            # INCONS and the states re-rooting or repair opened join OPEN with current keys.
+            joining = [*self.incons, *(s for s in self._fresh if s in open_set)]
+            open_set |= self.incons
+            self.incons = set()
+            self._fresh = []
+            self._push_current(joining)
+            if restart_epsilon == 1.0 or g_goal <= self._current_top():
+                self._new_episode_record()
+                if len(self._heap) > 4 * len(open_set) + 256:
+                    # Mostly stale entries: a compact heap of the same keys.
+                    self._rekey(1.0)
+                return
+            # The kept tree does not prove ε = 1 for this goal: the schedule restarts.
+            self.epsilon = restart_epsilon
+        else:
+            open_set |= self.incons
+            self.incons = set()
+            self._fresh = []
+            # Unless the goal is reached and the kept tree already proves the current ε for
+            # it, the schedule restarts.
+            if g_goal < INF and g_goal <= self._rekey(self.epsilon):
+                self._new_episode_record()
+                return
+            self.epsilon = restart_epsilon
+        self._rekey(self.epsilon)
+        self._new_episode_record()
+
+    def _octile(self, a: int, b: int) -> int:
+        stride = self.grid.stride
+        dy, dx = divmod(a, stride)
+        by, bx = divmod(b, stride)
+        dx, dy = abs(dx - bx), abs(dy - by)
+        if dx > dy:
+            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
+
+    def _push_current(self, states: Sequence[int]) -> None:
+        """Push OPEN members with their keys for the current goal, ε and drift."""
         g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
         goal_row, goal_col = self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
-        g_goal = g[goal]
-        heap = []
-        if g_goal >= INF:
-            # The goal is not reached yet, so the kept tree proves nothing for it: the
-            # schedule restarts, and every key goes on the heap.
-            epsilon = self.epsilon = restart_epsilon
-            for s in open_set:
-                row, col = divmod(s, stride)
-                dx, dy = ab[col - goal_col], ab[row - goal_row]
-                h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-                gs = g[s]
-                heap.append((gs + epsilon * h, -gs, s))
-            heapify(heap)
-            self._heap = heap
-            self._new_episode_record()
-            return
-        epsilon = self.epsilon
-        min_key = math.inf
-        # Keyed below g[goal] at the current ε: a superset of those below it at ε0 >= ε.
-        below = []
-        for s in open_set:
+        epsilon, km, epoch, heap = self.epsilon, self._km, self._epoch, self._heap
+        for s in states:
             row, col = divmod(s, stride)
             dx, dy = ab[col - goal_col], ab[row - goal_row]
             h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-            key = g[s] + epsilon * h
-            if key < g_goal:
-                below.append(s)
-            if key < min_key:
-                min_key = key
-        if g_goal > min_key:
-            # The kept tree does not already prove the current ε for this goal.
-            epsilon = self.epsilon = restart_epsilon
-        for s in below:
             gs = g[s]
-            key = gs + epsilon * hval[s]
-            if key < g_goal:
-                heap.append((key, -gs, s))
+            heappush(heap, (gs + epsilon * (h + km), -gs, s, epoch))
+
+    def _rekey(self, epsilon: float) -> float:
+        """A new heap of every OPEN member keyed ``g + ε·h`` for the current goal (no drift);
+        returns the smallest key (∞ on an empty OPEN)."""
+        self._km = 0
+        self._epoch += 1
+        epoch = self._epoch
+        g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
+        goal_row, goal_col = self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
+        heap = []
+        for s in self.open_set:
+            row, col = divmod(s, stride)
+            dx, dy = ab[col - goal_col], ab[row - goal_row]
+            h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+            gs = g[s]
+            heap.append((gs + epsilon * h, -gs, s, epoch))
         heapify(heap)
         self._heap = heap
-        self._new_episode_record()
+        return heap[0][0] if heap else math.inf
+
+    def _current_top(self) -> float:
+        """The smallest current key on OPEN, less the drift (∞ on an empty OPEN).
+
+        Drops stale entries and re-keys those of an older epoch until the top is current:
+        stored keys are lower bounds of current ones, so a current top is the true minimum.
+        """
+        heap, open_set, g, hval = self._heap, self.open_set, self.g, self._hval
+        epoch, km, epsilon = self._epoch, self._km, self.epsilon
+        while heap:
+            f, neg_g, s, e = heap[0]
+            if s not in open_set or -neg_g != g[s]:
+                heappop(heap)
+                continue
+            if e == epoch:
+                return f - epsilon * km
+            h = hval[s] = self._h(s)
+            heapreplace(heap, (-neg_g + epsilon * (h + km), neg_g, s, epoch))
+        return math.inf
 
     def _next_iteration(self) -> None:
         """ARA*: decrease ε, move INCONS into OPEN, logically clear CLOSED, re-key.
@@ -360,20 +454,20 @@ class IARAStar:
         self.open_set |= self.incons
         self.incons = set()
         self.iteration += 1
+        self._km = 0
+        self._epoch += 1
+        epoch = self._epoch
         g, hval = self.g, self._hval
-        g_goal = g[self._goal]
         lower = INF
         heap = []
-        # Same goal as the episode's first iteration, so every member's cached h is current.
+        # An episode at ε > 1 began with a full re-key for its goal, so every cached h is
+        # current.
         for s in self.open_set:
             gs = g[s]
             h = hval[s]
             if gs + h < lower:
                 lower = gs + h
-            key = gs + epsilon * h
-            # As in _begin_episode: keys >= g[goal] would never be popped.
-            if key < g_goal:
-                heap.append((key, -gs, s))
+            heap.append((gs + epsilon * h, -gs, s, epoch))
         heapify(heap)
         self._heap = heap
         if self._pending is not None:
@@ -387,6 +481,7 @@ class IARAStar:
         """Weighted A* with the current ε until ``g[goal] <= min key``; ``(result, expansions)``."""
         g, v, bp, closed, hval = self.g, self.v, self.bp, self.closed, self._hval
         open_set, incons, heap = self.open_set, self.incons, self._heap
+        epoch, km = self._epoch, self._km
         blocked = self.grid.blocked
         straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
@@ -394,13 +489,23 @@ class IARAStar:
         straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
         root, goal = self._root, self._goal
         epsilon, iteration = self.epsilon, self.iteration
+        # Keys hold the drift: ``g[goal] <= g + ε·h`` reads ``g[goal] + shift <= key``.
+        shift = epsilon * km
         count = 0
         while heap:
-            f, neg_g, s = heap[0]
+            f, neg_g, s, e = heap[0]
             if s not in open_set or -neg_g != g[s]:
                 heappop(heap)
                 continue
-            if g[goal] <= f:
+            if e != epoch:
+                # Keyed for an older goal: a lower bound, so re-key it and look again.
+                row, col = divmod(s, stride)
+                dx, dy = ab[col - goal_col], ab[row - goal_row]
+                h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                hval[s] = h
+                heapreplace(heap, (-neg_g + epsilon * (h + km), neg_g, s, epoch))
+                continue
+            if g[goal] + shift <= f:
                 break
             if count >= limit or (
                 clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
@@ -428,7 +533,7 @@ class IARAStar:
                         dx, dy = ab[col + mdx], ab[row + mdy]
                         h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
                         hval[t] = h
-                        heappush(heap, (value + epsilon * h, -value, t))
+                        heappush(heap, (value + epsilon * (h + km), -value, t, epoch))
                     else:
                         incons.add(t)
             value = v_s + diagonal
@@ -446,7 +551,7 @@ class IARAStar:
                         dx, dy = ab[col + mdx], ab[row + mdy]
                         h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
                         hval[t] = h
-                        heappush(heap, (value + epsilon * h, -value, t))
+                        heappush(heap, (value + epsilon * (h + km), -value, t, epoch))
                     else:
                         incons.add(t)
         return (_Search.FOUND if g[goal] < INF else _Search.NO_PATH), count
@@ -480,7 +585,7 @@ class IARAStar:
     def _extract(self) -> tuple[int, list[int]]:
         """The back-pointer path (ids, root first) and its cost summed edge by edge."""
         bp, root = self.bp, self._root
-        straight_deltas = {1, -1, self.grid.stride, -self.grid.stride}
+        straight_deltas = self._straight_deltas
         ids = [self._goal]
         u = ids[0]
         cost = 0
@@ -524,6 +629,14 @@ class IARAStar:
         grid = self.grid
         s = checked_index(grid, start, "start")
         t = checked_index(grid, goal, "goal")
+        if self._shortcut is not None and self._use_shortcut:
+            plan = self._shortcut_plan(s, t, changed_cells)
+            if plan is not None:
+                return plan
+        self._shortcut = None
+        if self._unrepaired:
+            changed_cells = [*self._unrepaired, *changed_cells]
+            self._unrepaired = []
         if s == t or grid.blocked[s] or grid.blocked[t]:
             # No search: this call's episode publishes nothing; the tree stays for later calls
             # (rare enough that changes here are not worth repairing).
@@ -579,9 +692,60 @@ class IARAStar:
         if self._best is None or cost < self._best[0]:
             self._best = (cost, ids)
         cost, ids = self._best
+        self._shortcut = ids
         stride = self.grid.stride
         path = tuple((i % stride - 1, i // stride - 1) for i in ids)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
+
+    def _shortcut_plan(self, s: int, t: int, changed_cells: Sequence[Cell]) -> Plan | None:
+        """The last path, advanced to ``s`` and moved to ``t``, if that provably is optimal.
+
+        ``s`` must be the path's first or second cell and ``t`` its last cell, the one before,
+        or a legal move beyond it; the result is returned only if it costs the octile distance,
+        which no path can beat, and every cell and corner on it is free. The tree is left as
+        it is: a later search re-roots it at once (a subtree of a subtree is one) and repairs
+        the cells changed meanwhile (``_unrepaired``).
+        """
+        ids = self._shortcut
+        assert ids is not None
+        if ids[0] == s:
+            first = 0
+        elif len(ids) > 1 and ids[1] == s:
+            first = 1
+        else:
+            return None
+        end = ids[-1]
+        if t == end:
+            path = ids[first:]
+        elif len(ids) - first > 1 and ids[-2] == t:
+            path = ids[first:-1]
+        elif t - end in self._corners:
+            path = [*ids[first:], t]
+        else:
+            return None
+        blocked = self.grid.blocked
+        corners = self._corners
+        straight_deltas = self._straight_deltas
+        if changed_cells or path[-1] != end:
+            # The new edge always, the others only if cells changed since they were checked.
+            checked = path if changed_cells else path[-2:]
+            for p, q in pairwise(checked):
+                ca, cb = corners[q - p]
+                if blocked[q] or blocked[p + ca] or blocked[p + cb]:
+                    return None
+            if blocked[checked[0]]:
+                return None
+        cost = 0
+        for p, q in pairwise(path):
+            cost += STRAIGHT_COST if q - p in straight_deltas else DIAGONAL_COST
+        if cost != self._octile(s, t):
+            return None
+        self._shortcut = path
+        self._unrepaired.extend(changed_cells)
+        self._new_episode_record()
+        stride = self.grid.stride
+        cells = tuple((i % stride - 1, i // stride - 1) for i in path)
+        return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)
 
 
 def make_iara(grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> IARAStar:
