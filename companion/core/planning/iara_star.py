@@ -127,9 +127,10 @@ class IARAStar:
         self._epoch = 0
         # States put on OPEN by re-rooting or repair since the last heap update.
         self._fresh: list[int] = []
-        # The path (ids, root first) the last call returned, and the cells changed since the
-        # tree was last repaired (calls answered by ``_shortcut_plan`` do not touch the tree).
-        self._shortcut: list[int] | None = None
+        # The path the last call returned (ids and cells, start first, and its cost), and the
+        # cells changed since the tree was last repaired (calls answered by ``_shortcut_plan``
+        # do not touch the tree).
+        self._shortcut: tuple[tuple[int, ...], tuple[Cell, ...], int] | None = None
         self._unrepaired: list[Cell] = []
         self.iteration = 0
         self.epsilon = self.epsilon_start
@@ -245,7 +246,9 @@ class IARAStar:
         bp[start] = -1
         # Step 2: delete the old tree outside the new subtree, walking bp-children from the
         # old root (the list grows while it is read; bp strictly decreases g along a chain, so
-        # each state joins once, from its parent).
+        # each state joins once, from its parent). Re-hanging states at equal g as ``_prune``
+        # does saves almost nothing here: a state behind the old root is nearer to it than to
+        # the new root.
         deleted = [old_root]
         for u in deleted:
             # Only expanded states (finite v) are back-pointer targets: skip the OPEN leaves.
@@ -276,6 +279,47 @@ class IARAStar:
         self._root = start
         self.last_deleted = len(deleted)
 
+    def _prune(self, orphans: list[int]) -> list[int]:
+        """Delete the ``orphans`` (states whose back-pointer edge is gone) and their subtrees,
+        except where an orphan has another legal parent at the same ``g``; returns the deleted.
+
+        An orphan re-hung on an expanded state ``q`` with ``v(q) + c(q, s) = g(s)`` keeps its
+        ``g`` and its subtree, and every invariant still holds. ``q`` is safe to hang on if it
+        is not itself to be deleted: orphans are settled in increasing ``g``, and ``v(q) < g(s)``
+        while every unsettled orphan and its subtree lie at ``g >= g(s)`` (``g`` grows along
+        back-pointers), so the states ``q`` hangs from were all settled before ``s``.
+        """
+        g, v, bp, blocked = self.g, self.v, self.bp, self.grid.blocked
+        moves, deltas = self._grid_moves, self._deltas
+        shallow = self._shallow_repair
+        heap = [(g[o], o) for o in orphans]
+        heapify(heap)
+        deleted: list[int] = []
+        while heap:
+            gs, s = heappop(heap)
+            if g[s] != gs:
+                continue  # deleted already (a state can be orphaned twice)
+            if not blocked[s]:
+                for delta, cost, ca, cb in moves:
+                    q = s + delta
+                    if v[q] + cost == gs and not (blocked[q] or blocked[s + ca] or blocked[s + cb]):
+                        bp[s] = q
+                        break
+                else:
+                    q = -1
+                if q >= 0:
+                    continue
+            # Only expanded states (finite v) are back-pointer targets: skip the OPEN leaves.
+            if v[s] < INF and not shallow:
+                for delta in deltas:
+                    w = s + delta
+                    if bp[w] == s:
+                        heappush(heap, (g[w], w))
+            deleted.append(s)
+            g[s] = v[s] = INF
+            bp[s] = -1
+        return deleted
+
     def _repair(self, changed_cells: Sequence[Cell]) -> int:
         """Make the tree valid on the changed grid; returns the states it deleted.
 
@@ -296,28 +340,16 @@ class IARAStar:
             touched.update(x + delta for delta in deltas)
         touched.discard(root)
         corners = self._corners
-        deleted: list[int] = []
+        broken = []
         for s in touched:
             if g[s] >= INF:
                 continue
             p = bp[s]
             ca, cb = corners[s - p]
-            if not (blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]):
-                continue
-            # Step 2 from s: its bp-subtree (s itself included) loses its support.
-            i = len(deleted)
-            deleted.append(s)
-            # The list grows while it is read; each state joins once, from its parent.
-            while i < len(deleted):
-                u = deleted[i]
-                i += 1
-                if v[u] < INF and not self._shallow_repair:
-                    for delta in deltas:
-                        w = u + delta
-                        if bp[w] == u:
-                            deleted.append(w)
-                g[u] = v[u] = INF
-                bp[u] = -1
+            if blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]:
+                broken.append(s)
+        # Step 2 from the broken states: their bp-subtrees lose their support.
+        deleted = self._prune(broken) if broken else []
         if deleted:
             open_set.difference_update(deleted)
             incons.difference_update(deleted)
@@ -692,9 +724,9 @@ class IARAStar:
         if self._best is None or cost < self._best[0]:
             self._best = (cost, ids)
         cost, ids = self._best
-        self._shortcut = ids
         stride = self.grid.stride
         path = tuple((i % stride - 1, i // stride - 1) for i in ids)
+        self._shortcut = (tuple(ids), path, cost)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
 
     def _shortcut_plan(self, s: int, t: int, changed_cells: Sequence[Cell]) -> Plan | None:
@@ -706,45 +738,46 @@ class IARAStar:
         it is: a later search re-roots it at once (a subtree of a subtree is one) and repairs
         the cells changed meanwhile (``_unrepaired``).
         """
-        ids = self._shortcut
-        assert ids is not None
+        assert self._shortcut is not None
+        ids, cells, cost = self._shortcut
+        straight_deltas = self._straight_deltas
         if ids[0] == s:
             first = 0
         elif len(ids) > 1 and ids[1] == s:
             first = 1
+            cost -= STRAIGHT_COST if s - ids[0] in straight_deltas else DIAGONAL_COST
         else:
             return None
         end = ids[-1]
-        if t == end:
-            path = ids[first:]
-        elif len(ids) - first > 1 and ids[-2] == t:
-            path = ids[first:-1]
-        elif t - end in self._corners:
-            path = [*ids[first:], t]
-        else:
-            return None
         blocked = self.grid.blocked
         corners = self._corners
-        straight_deltas = self._straight_deltas
-        if changed_cells or path[-1] != end:
-            # The new edge always, the others only if cells changed since they were checked.
-            checked = path if changed_cells else path[-2:]
-            for p, q in pairwise(checked):
+        if t == end:
+            ids, cells = ids[first:], cells[first:]
+        elif len(ids) - first > 1 and ids[-2] == t:
+            cost -= STRAIGHT_COST if end - t in straight_deltas else DIAGONAL_COST
+            ids, cells = ids[first:-1], cells[first:-1]
+        elif t - end in corners:
+            ca, cb = corners[t - end]
+            if blocked[t] or blocked[end + ca] or blocked[end + cb]:
+                return None
+            cost += STRAIGHT_COST if t - end in straight_deltas else DIAGONAL_COST
+            stride = self.grid.stride
+            ids, cells = (*ids[first:], t), (*cells[first:], (t % stride - 1, t // stride - 1))
+        else:
+            return None
+        if cost != self._octile(s, t):
+            return None
+        if changed_cells:
+            # Cells changed since the path was checked: check it again, move by move.
+            if blocked[s]:
+                return None
+            for p, q in pairwise(ids):
                 ca, cb = corners[q - p]
                 if blocked[q] or blocked[p + ca] or blocked[p + cb]:
                     return None
-            if blocked[checked[0]]:
-                return None
-        cost = 0
-        for p, q in pairwise(path):
-            cost += STRAIGHT_COST if q - p in straight_deltas else DIAGONAL_COST
-        if cost != self._octile(s, t):
-            return None
-        self._shortcut = path
-        self._unrepaired.extend(changed_cells)
+            self._unrepaired.extend(changed_cells)
+        self._shortcut = (ids, cells, cost)
         self._new_episode_record()
-        stride = self.grid.stride
-        cells = tuple((i % stride - 1, i // stride - 1) for i in path)
         return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)
 
 
