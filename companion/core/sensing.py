@@ -33,10 +33,19 @@ def cast_ray(
     leaves the map without a hit returns None, as does one with no hit within range.
     """
     theta = math.radians(bearing_deg)
-    dx, dy = math.sin(theta), math.cos(theta)
+    return _traverse(grid, x, y, math.sin(theta), math.cos(theta), max_range_cells)
+
+
+def _traverse(
+    grid: Grid, x: float, y: float, dx: float, dy: float, max_range_cells: float
+) -> float | None:
+    # The grid's bounds and padded ids are inlined: this loop is the lockstep's hottest.
+    width, height, stride, blocked = grid.width, grid.height, grid.stride, grid.blocked
     cx, cy = math.floor(x), math.floor(y)
-    if grid.is_blocked((cx, cy)):
-        return 0.0 if grid.in_bounds((cx, cy)) else None
+    if not (0 <= cx < width and 0 <= cy < height):
+        return None
+    if blocked[(cy + 1) * stride + cx + 1]:
+        return 0.0
     step_x = 1 if dx > 0 else -1
     step_y = 1 if dy > 0 else -1
     inf = math.inf
@@ -55,9 +64,9 @@ def cast_ray(
             t_max_y += t_delta_y
         if t > max_range_cells:
             return None
-        if not grid.in_bounds((cx, cy)):
+        if not (0 <= cx < width and 0 <= cy < height):
             return None
-        if grid.is_blocked((cx, cy)):
+        if blocked[(cy + 1) * stride + cx + 1]:
             return t
 
 
@@ -69,8 +78,21 @@ def cast_rays(
     sectors: int = SECTORS,
 ) -> list[float | None]:
     """One ray per sector, sector ``i`` at bearing ``i * 360 / sectors``; None = nothing seen."""
+    directions = _SECTOR_DIRECTIONS if sectors == SECTORS else _directions(sectors)
+    return [_traverse(grid, x, y, dx, dy, max_range_cells) for dx, dy in directions]
+
+
+def _directions(sectors: int) -> list[tuple[float, float]]:
+    """``(sin, cos)`` of each sector's bearing, computed as ``cast_ray`` computes them."""
     increment = 360.0 / sectors
-    return [cast_ray(grid, x, y, i * increment, max_range_cells) for i in range(sectors)]
+    return [
+        (math.sin(math.radians(i * increment)), math.cos(math.radians(i * increment)))
+        for i in range(sectors)
+    ]
+
+
+#: The default sensor's directions, computed once instead of for every ray of every cast.
+_SECTOR_DIRECTIONS = _directions(SECTORS)
 
 
 def cells_from_rays(
@@ -146,6 +168,8 @@ def free_cells_from_rays(
     """
     tol = grid_line_tolerance_cells
     cells: set[Cell] = {(math.floor(x), math.floor(y))}
+    bounded = width is not None and height is not None
+    map_width, map_height = width or 0, height or 0
     for i, distance in enumerate(distances):
         if distance is None:
             reach = max_range_cells
@@ -171,9 +195,12 @@ def free_cells_from_rays(
             else None
         )
         while True:
-            if abs(t_max_x - t_max_y) <= tol:
+            # (t_max_x < t_max_y exactly when gap < 0: the subtraction of two floats is 0
+            # only when they are equal, and at most one of them is infinite)
+            gap = t_max_x - t_max_y
+            if -tol <= gap <= tol:
                 break  # through a corner: either neighbour may be the cell crossed
-            if t_max_x < t_max_y:
+            if gap < 0:
                 t = t_max_x
                 cx += step_x
                 t_max_x += t_delta_x
@@ -183,12 +210,13 @@ def free_cells_from_rays(
                 t_max_y += t_delta_y
             if t >= reach:
                 break
-            bounded = width is not None and height is not None
-            if bounded and not (0 <= cx < (width or 0) and 0 <= cy < (height or 0)):
+            if bounded and not (0 <= cx < map_width and 0 <= cy < map_height):
                 break  # a ray that left the map never comes back onto it
-            if (cx, cy) == hit_cell:
+            cell = (cx, cy)
+            if cell == hit_cell:
                 break
-            cells.add((cx, cy))
-    if width is not None and height is not None:
-        cells = {c for c in cells if 0 <= c[0] < width and 0 <= c[1] < height}
+            cells.add(cell)
+    own = (math.floor(x), math.floor(y))
+    if bounded and not (0 <= own[0] < map_width and 0 <= own[1] < map_height):
+        cells.discard(own)  # the rays only add cells on the map
     return cells

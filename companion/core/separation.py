@@ -278,17 +278,21 @@ class SeparationGuard:
         base = min(threshold, now)
         rate = CONE_RATE * self.speed_cells_per_step
         best = math.inf
+        px, py, pvx, pvy = peer.x, peer.y, peer.vx, peer.vy
+        hypot = math.hypot
         for k in range(CONE_SAMPLES + 1):
             t = HORIZON_STEPS * k / CONE_SAMPLES
             x, y = _position_at(motion, t)
-            d = math.hypot(peer.x + peer.vx * t - x, peer.y + peer.vy * t - y)
-            best = min(best, d - base - rate * t)
+            margin = hypot(px + pvx * t - x, py + pvy * t - y) - base - rate * t
+            if margin < best:
+                best = margin
         return best
 
 
 def _position_at(motion: Motion, t: float) -> Point:
     prev = motion[0]
-    for cur in motion[1:]:
+    for i in range(1, len(motion)):
+        cur = motion[i]
         if t <= cur[0]:
             span = cur[0] - prev[0]
             f = 0.0 if span <= 0 else (t - prev[0]) / span
