@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from companion.core.any_angle import FlyableMap
 from companion.core.geometry import Point, cell_centre
@@ -23,6 +24,11 @@ from companion.core.grid import INFINITE_COST, Cell, Grid
 
 #: Slack on the time test (cells): float rounding must not push a reachable point past the bound.
 _TOLERANCE_CELLS = 1e-7
+#: Maps whose visibility graph and corner distances are kept between bounds. A sweep computes
+#: the bound of hundreds of runs on a few maps from a few starts, and the corner distances are
+#: most of a bound's cost; the kept values are the ones a fresh computation would give.
+_FLYABLE_CACHE_SIZE = 16
+_flyable_cache: dict[bytes, tuple[FlyableMap, dict[Point, NDArray[np.float64]]]] = {}
 
 
 def distance_field(grid: Grid, source: Cell) -> list[int]:
@@ -81,14 +87,14 @@ def clairvoyant_bound_steps(
     """
     if not target_track or not starts:
         return None
-    flyable = FlyableMap(grid)
+    flyable, corner_cache = _flyable_map(grid)
     track = np.asarray(target_track, dtype=np.float64)
     if target_speed_cells_per_step is None:
         steps = np.diff(track, axis=0)
         target_speed_cells_per_step = float(np.hypot(steps[:, 0], steps[:, 1]).max(initial=0.0))
     outer = capture_radius_cells + target_speed_cells_per_step
     trackers = [
-        _Tracker(flyable, cell_centre(cell), speeds_cells_per_step[sysid])
+        _Tracker(flyable, cell_centre(cell), speeds_cells_per_step[sysid], corner_cache)
         for sysid, cell in sorted(starts.items())
         if grid.is_free(cell)
     ]
@@ -108,6 +114,18 @@ def clairvoyant_bound_steps(
             if tracker.can_reach(point, edges, capture_radius_cells, outer, budget):
                 return float(k)
     return None
+
+
+def _flyable_map(grid: Grid) -> tuple[FlyableMap, dict[Point, NDArray[np.float64]]]:
+    """The grid's ``FlyableMap`` and its corner distances by start, kept per occupancy."""
+    key = f"{grid.width}x{grid.height}:".encode() + bytes(grid.blocked)
+    entry = _flyable_cache.pop(key, None)
+    if entry is None:
+        entry = (FlyableMap(grid), {})
+        if len(_flyable_cache) >= _FLYABLE_CACHE_SIZE:
+            del _flyable_cache[next(iter(_flyable_cache))]  # the least recently used
+    _flyable_cache[key] = entry
+    return entry
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,11 +177,21 @@ def _edges_near(grid: Grid, point: Point, radius: float) -> list[_EdgeNearTarget
 class _Tracker:
     """One tracker's distances: to every corner once, to lattice points on demand."""
 
-    def __init__(self, flyable: FlyableMap, start: Point, speed: float) -> None:
+    def __init__(
+        self,
+        flyable: FlyableMap,
+        start: Point,
+        speed: float,
+        corner_cache: dict[Point, NDArray[np.float64]],
+    ) -> None:
         self.flyable = flyable
         self.start = start
         self.speed = speed
-        self.corner_dist = flyable.corner_distances(start)
+        if start not in corner_cache:
+            distances = flyable.corner_distances(start)
+            distances.setflags(write=False)
+            corner_cache[start] = distances
+        self.corner_dist = corner_cache[start]
         self._places = np.vstack([flyable.corners, np.asarray(start)[None, :]])
         self._dist = np.append(self.corner_dist, 0.0)
         self._lattice: dict[Point, float] = {}
