@@ -50,7 +50,7 @@ def target_route(mission: Mission, grid: Grid) -> list[Point]:
                 "target.route.waypoints",
                 f"waypoint {list(b)} is an obstacle on the true map",
             )
-        leg = shortest_path(grid, a, b)
+        leg = _planned_leg(grid, a, b)
         if leg is None:
             raise ConfigError(
                 mission.mission.name,
@@ -74,6 +74,25 @@ def _exit_cell(mission: Mission, grid: Grid, start: Cell) -> Cell:
     raise ConfigError(
         mission.mission.name, "target.route", f"the exit column x={x} is fully blocked"
     )
+
+
+#: Legs already planned, by map occupancy and end points: a lockstep run plans its route twice
+#: (the world and the bound's preview) and a sweep flies the same routes on the same maps.
+_LEG_CACHE_SIZE = 256
+_leg_cache: dict[tuple[bytes, int, Cell, Cell], tuple[Cell, ...] | None] = {}
+
+
+def _planned_leg(grid: Grid, start: Cell, goal: Cell) -> tuple[Cell, ...] | None:
+    """``shortest_path``, kept per map and end points (the same path every time)."""
+    key = (bytes(grid.blocked), grid.width, start, goal)
+    if key in _leg_cache:
+        return _leg_cache[key]
+    path = shortest_path(grid, start, goal)
+    leg = None if path is None else tuple(path)
+    if len(_leg_cache) >= _LEG_CACHE_SIZE:
+        del _leg_cache[next(iter(_leg_cache))]  # the oldest
+    _leg_cache[key] = leg
+    return leg
 
 
 def shortest_path(grid: Grid, start: Cell, goal: Cell) -> list[Cell] | None:

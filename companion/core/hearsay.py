@@ -56,13 +56,15 @@ class HearsayLedger:
     def own_free(self, cells: Iterable[Cell]) -> list[Cell]:
         """Our sensor saw these cells free; returns the hearsay cells it unblocked."""
         cleared: list[Cell] = []
+        belief, seen_free, hearsay = self._belief, self.seen_free, self.hearsay
+        width, height = belief.width, belief.height
         for cell in cells:
-            if not self._belief.in_bounds(cell):
+            if not (0 <= cell[0] < width and 0 <= cell[1] < height):
                 continue
-            self.seen_free.add(cell)
-            if cell in self.hearsay:
-                self.hearsay.discard(cell)
-                cleared.extend(self._belief.set_blocked((cell,), blocked=False))
+            seen_free.add(cell)
+            if cell in hearsay:
+                hearsay.discard(cell)
+                cleared.extend(belief.set_blocked((cell,), blocked=False))
         return cleared
 
     def apply_reports(

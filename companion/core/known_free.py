@@ -76,9 +76,11 @@ class KnownFree:
     def mark_seen_free(self, cells: Iterable[Cell]) -> None:
         """Our own sensor saw these cells free (cells off the map are ignored)."""
         belief, free = self._belief, self._free
-        for cell in cells:
-            if belief.in_bounds(cell):
-                free[belief.index(*cell)] = 1
+        # Bounds and padded ids inlined: a lockstep tick marks every cell of 72 rays.
+        width, height, stride = belief.width, belief.height, belief.stride
+        for x, y in cells:
+            if 0 <= x < width and 0 <= y < height:
+                free[(y + 1) * stride + x + 1] = 1
 
     def forget(self, cells: Iterable[Cell]) -> None:
         """These cells were sensed or reported blocked: no longer known free."""

@@ -170,6 +170,8 @@ def free_cells_from_rays(
     cells: set[Cell] = {(math.floor(x), math.floor(y))}
     bounded = width is not None and height is not None
     map_width, map_height = width or 0, height or 0
+    # The default sensor's directions are the cached ones (0.0 + a == a: the same floats).
+    default = increment_deg == INCREMENT_DEG and angle_offset_deg == 0.0
     for i, distance in enumerate(distances):
         if distance is None:
             reach = max_range_cells
@@ -177,8 +179,11 @@ def free_cells_from_rays(
             reach = min(distance, max_range_cells) - tol
         else:
             continue
-        theta = math.radians(angle_offset_deg + i * increment_deg)
-        dx, dy = math.sin(theta), math.cos(theta)
+        if default and i < SECTORS:
+            dx, dy = _SECTOR_DIRECTIONS[i]
+        else:
+            theta = math.radians(angle_offset_deg + i * increment_deg)
+            dx, dy = math.sin(theta), math.cos(theta)
         cx, cy = math.floor(x), math.floor(y)
         step_x = 1 if dx > 0 else -1
         step_y = 1 if dy > 0 else -1
