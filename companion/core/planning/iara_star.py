@@ -86,8 +86,11 @@ class IARAStar:
     _skip_offset_in_cost = False
     _shallow_repair = False
     #: Whether a proven-optimal continuation of the last path skips the search (tests of the
-    #: tree reuse switch it off).
+    #: tree reuse switch it off), whether OPEN's heap is kept across calls at ε = 1 (else every
+    #: call re-keys all of OPEN), and whether a repair re-hangs broken states at equal g.
     _use_shortcut = True
+    _keep_heap = True
+    _rehang_orphans = True
 
     def __init__(self, grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> None:
         if not (math.isfinite(epsilon_start) and epsilon_start >= 1.0):
@@ -299,7 +302,7 @@ class IARAStar:
             gs, s = heappop(heap)
             if g[s] != gs:
                 continue  # deleted already (a state can be orphaned twice)
-            if not blocked[s]:
+            if self._rehang_orphans and not blocked[s]:
                 for delta, cost, ca, cb in moves:
                     q = s + delta
                     if v[q] + cost == gs and not (blocked[q] or blocked[s + ca] or blocked[s + cb]):
@@ -384,7 +387,7 @@ class IARAStar:
         self.iteration += 1
         g_goal = self.g[goal]
         open_set = self.open_set
-        if self.epsilon == 1.0 and (restart_epsilon == 1.0 or g_goal < INF):
+        if self._keep_heap and self.epsilon == 1.0 and (restart_epsilon == 1.0 or g_goal < INF):
             self._km += self._octile(old_goal, goal)
             self._epoch += 1
             # INCONS and the states re-rooting or repair opened join OPEN with current keys.
