@@ -10,7 +10,7 @@ the ticks whose path cost differs from A*'s (0: the same optimal costs). Every t
 processes on a shared machine disturbs the ratios less.
 
 Usage: ``python tools/bench_planners.py [--quick] [--sizes paper,256,1024] [--ticks N]
-[--repeats N]``
+[--repeats N] [--cpu-time]``
 """
 
 from __future__ import annotations
@@ -171,6 +171,12 @@ def main(argv: list[str] | None = None) -> int:
         "(3 or more on a loaded machine; each repeat adds a replay of every trace)",
     )
     parser.add_argument("--no-networkx", action="store_true", help="skip the networkx comparison")
+    parser.add_argument(
+        "--cpu-time",
+        action="store_true",
+        help="time calls in this thread's CPU time (time.thread_time), not wall time: on a "
+        "shared machine the time other processes hold the core is then not counted",
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
@@ -181,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [s for s in sizes if s not in SIZES]
     if unknown:
         parser.error(f"unknown sizes {unknown}; choose from {', '.join(SIZES)}")
+    clock = time.thread_time if args.cpu_time else time.perf_counter
     print(HEADER)
     print("-" * len(HEADER))
     rows: list[Row] = []
@@ -188,13 +195,15 @@ def main(argv: list[str] | None = None) -> int:
         ticks = args.ticks or (QUICK_TICKS if args.quick else DEFAULT_TICKS[size])
         for workload in make_workloads(size, ticks, args.seed):
             for name in ("astar", "mtdstar", "iara"):
-                first = run_pursuit(name, workload)
-                extra = [replay(name, workload, first) for _ in range(args.repeats - 1)]
+                first = run_pursuit(name, workload, clock)
+                extra = [replay(name, workload, first, clock) for _ in range(args.repeats - 1)]
                 run = fastest([first, *extra])
                 if name == "astar":
                     baseline = run
                 else:
-                    baseline = fastest([replay_astar(workload, first) for _ in range(args.repeats)])
+                    baseline = fastest(
+                        [replay_astar(workload, first, clock) for _ in range(args.repeats)]
+                    )
                 row = summarise(run, baseline)
                 rows.append(row)
                 print(format_row(row), flush=True)

@@ -29,3 +29,8 @@ def test_replay_follows_the_recorded_trace() -> None:
 def test_unknown_size_is_a_usage_error() -> None:
     with pytest.raises(SystemExit):
         main(["--sizes", "512"])
+
+
+def test_cpu_time_clock_runs_the_table(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--sizes", "paper", "--ticks", "4", "--no-networkx", "--cpu-time"]) == 0
+    assert "paper-far-sensed" in capsys.readouterr().out
