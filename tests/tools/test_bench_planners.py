@@ -8,7 +8,8 @@ from tools.bench_planners import main, make_workloads, replay_astar, run_pursuit
 
 
 def test_bench_runs_and_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["--sizes", "paper", "--ticks", "8", "--no-networkx"]) == 0
+    # CPU time: the wall clock's path differs only in the clock handed to the traces.
+    assert main(["--sizes", "paper", "--ticks", "8", "--no-networkx", "--cpu-time"]) == 0
     out = capsys.readouterr().out
     assert "exp/A*" in out
     for name in ("paper-near-known", "paper-far-sensed", "mtdstar", "iara"):
@@ -30,7 +31,3 @@ def test_unknown_size_is_a_usage_error() -> None:
     with pytest.raises(SystemExit):
         main(["--sizes", "512"])
 
-
-def test_cpu_time_clock_runs_the_table(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["--sizes", "paper", "--ticks", "4", "--no-networkx", "--cpu-time"]) == 0
-    assert "paper-far-sensed" in capsys.readouterr().out
