@@ -30,4 +30,3 @@ def test_replay_follows_the_recorded_trace() -> None:
 def test_unknown_size_is_a_usage_error() -> None:
     with pytest.raises(SystemExit):
         main(["--sizes", "512"])
-
