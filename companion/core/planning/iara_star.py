@@ -27,6 +27,8 @@ from companion.core.planning.astar import (
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 
 INF = INFINITE_COST
+#: Episodes that re-key all of OPEN after one that re-keyed most of it lazily.
+FULL_REKEY_CALLS = 8
 
 
 class _Search(enum.Enum):
@@ -128,6 +130,10 @@ class IARAStar:
         self._km = 0
         # Bumped whenever the goal or ε changes: entries of an older epoch may be re-keyed.
         self._epoch = 0
+        # Entries re-keyed one at a time since the episode began, and how many more episodes
+        # re-key all of OPEN instead (see ``_begin_episode``).
+        self._rekeyed = 0
+        self._full_rekeys_left = 0
         # States put on OPEN by re-rooting or repair since the last heap update.
         self._fresh: list[int] = []
         # The path the last call returned (ids and cells, start first, and its cost), and the
@@ -387,7 +393,14 @@ class IARAStar:
         self.iteration += 1
         g_goal = self.g[goal]
         open_set = self.open_set
-        if self._keep_heap and self.epsilon == 1.0 and (restart_epsilon == 1.0 or g_goal < INF):
+        if self._rekeyed * 2 > len(open_set):
+            # The last call re-keyed most of OPEN one entry at a time (OPEN hugs the path, as
+            # on a short chase): a full re-key is cheaper for a while.
+            self._full_rekeys_left = FULL_REKEY_CALLS
+        self._rekeyed = 0
+        lazy = self._keep_heap and self._full_rekeys_left == 0
+        self._full_rekeys_left = max(0, self._full_rekeys_left - 1)
+        if lazy and self.epsilon == 1.0 and (restart_epsilon == 1.0 or g_goal < INF):
             self._km += self._octile(old_goal, goal)
             self._epoch += 1
             # INCONS and the states re-rooting or repair opened join OPEN with current keys.
@@ -409,8 +422,10 @@ class IARAStar:
             self.incons = set()
             self._fresh = []
             # Unless the goal is reached and the kept tree already proves the current ε for
-            # it, the schedule restarts.
-            if g_goal < INF and g_goal <= self._rekey(self.epsilon):
+            # it, the schedule restarts (a restart at the same ε needs no second re-key).
+            if g_goal < INF and (
+                g_goal <= self._rekey(self.epsilon) or restart_epsilon == self.epsilon
+            ):
                 self._new_episode_record()
                 return
             self.epsilon = restart_epsilon
@@ -476,6 +491,7 @@ class IARAStar:
                 return f - epsilon * km
             h = hval[s] = self._h(s)
             heapreplace(heap, (-neg_g + epsilon * (h + km), neg_g, s, epoch))
+            self._rekeyed += 1
         return math.inf
 
     def _next_iteration(self) -> None:
@@ -522,11 +538,11 @@ class IARAStar:
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         stride = self.grid.stride
         straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
-        root, goal = self._root, self._goal
+        goal = self._goal
         epsilon, iteration = self.epsilon, self.iteration
         # Keys hold the drift: ``g[goal] <= g + ε·h`` reads ``g[goal] + shift <= key``.
         shift = epsilon * km
-        count = 0
+        count = rekeyed = 0
         while heap:
             f, neg_g, s, e = heap[0]
             if s not in open_set or -neg_g != g[s]:
@@ -539,12 +555,14 @@ class IARAStar:
                 h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
                 hval[s] = h
                 heapreplace(heap, (-neg_g + epsilon * (h + km), neg_g, s, epoch))
+                rekeyed += 1
                 continue
             if g[goal] + shift <= f:
                 break
             if count >= limit or (
                 clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
             ):
+                self._rekeyed += rekeyed
                 return _Search.TIMEOUT, count
             heappop(heap)
             open_set.discard(s)
@@ -554,13 +572,14 @@ class IARAStar:
             row, col = divmod(s, stride)
             row -= goal_row
             col -= goal_col
-            # The cheap test first (a blocked cell's g stays ∞, so the move test follows).
+            # The cheap test first (a blocked cell's g stays ∞, so the move test follows). The
+            # root never improves: every g in the tree exceeds g[root], so does every value.
             # Straight moves have no corner cells to test (s itself is free); diagonal ones
             # test both.
             value = v_s + straight
             for delta, mdx, mdy in straight_moves:
                 t = s + delta
-                if value < g[t] and not blocked[t] and t != root:
+                if value < g[t] and not blocked[t]:
                     g[t] = value
                     bp[t] = s
                     if closed[t] != iteration:
@@ -574,11 +593,7 @@ class IARAStar:
             value = v_s + diagonal
             for delta, ca, cb, mdx, mdy in diagonal_moves:
                 t = s + delta
-                if (
-                    value < g[t]
-                    and not (blocked[t] or blocked[s + ca] or blocked[s + cb])
-                    and t != root
-                ):
+                if value < g[t] and not (blocked[t] or blocked[s + ca] or blocked[s + cb]):
                     g[t] = value
                     bp[t] = s
                     if closed[t] != iteration:
@@ -589,6 +604,7 @@ class IARAStar:
                         heappush(heap, (value + epsilon * (h + km), -value, t, epoch))
                     else:
                         incons.add(t)
+        self._rekeyed += rekeyed
         return (_Search.FOUND if g[goal] < INF else _Search.NO_PATH), count
 
     def eps_prime(self) -> float:
