@@ -77,7 +77,13 @@ class IARAStar:
     goal moved is added to all keys (``_km``, as in D* Lite). Each entry carries the goal
     ``epoch`` it was keyed for, and an entry keyed for an older goal is re-keyed when it reaches
     the top, so the expansions are those of a full re-key (see ``_current_top``) while a call
-    pays only for the entries it touches, not for all of OPEN.
+    pays only for the entries it touches, not for all of OPEN (unless it touched most of them
+    last time, when re-keying all at once is cheaper).
+
+    Two savings beyond the papers: a call whose tracker and target moved one cell along and
+    beyond the last path is answered without a search when the moved path costs the octile
+    distance, which no path beats (``_shortcut_plan``); a restart clears only the states the
+    old tree reached, not the whole map (``_clear_tree``).
     """
 
     name = "iara"
