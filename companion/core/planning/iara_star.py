@@ -5,7 +5,8 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable, Sequence
-from heapq import heapify, heappop, heappush
+from heapq import heapify, heappop, heappush, heapreplace
+from itertools import pairwise
 
 from companion.core.grid import (
     DIAGONAL_COST,
@@ -26,6 +27,8 @@ from companion.core.planning.astar import (
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 
 INF = INFINITE_COST
+#: Episodes that re-key all of OPEN after one that re-keyed most of it lazily.
+FULL_REKEY_CALLS = 8
 
 
 class _Search(enum.Enum):
@@ -68,6 +71,19 @@ class IARAStar:
     legal edge and ``g(s) <= v(p) + c(p, s)`` for every predecessor, ``v >= g``, every
     over-consistent state on OPEN ∪ INCONS), so step 4 and the ε′ bound hold unchanged; only a
     change that blocks the root restarts the search.
+
+    OPEN's heap persists across calls at ε = 1, the only ε unlimited calls run at: a goal that
+    moves leaves every stored key a lower bound of the new one once the octile distance the
+    goal moved is added to all keys (``_km``, as in D* Lite). Each entry carries the goal
+    ``epoch`` it was keyed for, and an entry keyed for an older goal is re-keyed when it reaches
+    the top, so the expansions are those of a full re-key (see ``_current_top``) while a call
+    pays only for the entries it touches, not for all of OPEN (unless it touched most of them
+    last time, when re-keying all at once is cheaper).
+
+    Two savings beyond the papers: a call whose tracker and target moved one cell along and
+    beyond the last path is answered without a search when the moved path costs the octile
+    distance, which no path beats (``_shortcut_plan``); a restart clears only the states the
+    old tree reached, not the whole map (``_clear_tree``).
     """
 
     name = "iara"
@@ -77,6 +93,12 @@ class IARAStar:
     _skip_offset_in_bound = False
     _skip_offset_in_cost = False
     _shallow_repair = False
+    #: Whether a proven-optimal continuation of the last path skips the search (tests of the
+    #: tree reuse switch it off), whether OPEN's heap is kept across calls at ε = 1 (else every
+    #: call re-keys all of OPEN), and whether a repair re-hangs broken states at equal g.
+    _use_shortcut = True
+    _keep_heap = True
+    _rehang_orphans = True
 
     def __init__(self, grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> None:
         if not (math.isfinite(epsilon_start) and epsilon_start >= 1.0):
@@ -107,12 +129,30 @@ class IARAStar:
         self._allocate()
         self.open_set: set[int] = set()
         self.incons: set[int] = set()
-        self._heap: list[tuple[float, int, int]] = []
+        # Entries (key, -g, id, epoch); every OPEN member has one, and stale ones (a state no
+        # longer on OPEN, or with another g) are dropped when they reach the top.
+        self._heap: list[tuple[float, int, int, int]] = []
+        # Octile distance the goal moved since the keys were last all recomputed (then 0).
+        self._km = 0
+        # Bumped whenever the goal or ε changes: entries of an older epoch may be re-keyed.
+        self._epoch = 0
+        # Entries re-keyed one at a time since the episode began, and how many more episodes
+        # re-key all of OPEN instead (see ``_begin_episode``).
+        self._rekeyed = 0
+        self._full_rekeys_left = 0
+        # States put on OPEN by re-rooting or repair since the last heap update.
+        self._fresh: list[int] = []
+        # The path the last call returned (ids and cells, start first, and its cost), and the
+        # cells changed since the tree was last repaired (calls answered by ``_shortcut_plan``
+        # do not touch the tree).
+        self._shortcut: tuple[tuple[int, ...], tuple[Cell, ...], int] | None = None
+        self._unrepaired: list[Cell] = []
         self.iteration = 0
         self.epsilon = self.epsilon_start
         self._root = -1
         self._goal = -1
         self._ab, self._ab_offset = distance_table(grid)
+        self._straight_deltas = frozenset((1, -1, grid.stride, -grid.stride))
         # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
         self._goal_row = self._goal_col = 0
         self._best: tuple[int, list[int]] | None = None
@@ -132,6 +172,10 @@ class IARAStar:
         """Forget all search state (the next call starts a fresh search)."""
         self._allocate()
         self.open_set, self.incons, self._heap = set(), set(), []
+        self._fresh = []
+        self._km = 0
+        self._shortcut = None
+        self._unrepaired = []
         self._root = self._goal = -1
         self._new_episode_record()
 
@@ -165,18 +209,36 @@ class IARAStar:
 
     def _initialize(self, start: int, goal: int, epsilon: float) -> None:
         if not self._clean:
-            self._allocate()
+            self._clear_tree()
         self._clean = False
-        self.iteration = 1
+        # Monotonic, so CLOSED marks of earlier searches never match a new iteration.
+        self.iteration += 1
         self.epsilon = epsilon
         self._root = start
         self._set_goal(goal)
         self.g[start] = 0
         self.open_set = {start}
         self.incons = set()
+        self._fresh = []
+        self._km = 0
+        self._epoch += 1
         h = self._hval[start] = self._h(start)
-        self._heap = [(self.epsilon * h, 0, start)]
+        self._heap = [(self.epsilon * h, 0, start, self._epoch)]
         self._new_episode_record()
+
+    def _clear_tree(self) -> None:
+        """Forget g, v and bp of every reached state: the bp-tree of the root holds them all,
+        and walking it costs the tree, not the map (a restart on a large map stays cheap)."""
+        g, v, bp, deltas = self.g, self.v, self.bp, self._deltas
+        tree = [self._root]
+        for u in tree:
+            if v[u] < INF:
+                for delta in deltas:
+                    w = u + delta
+                    if bp[w] == u:
+                        tree.append(w)
+            g[u] = v[u] = INF
+            bp[u] = -1
 
     def _new_episode_record(self) -> None:
         self._best = None
@@ -199,7 +261,9 @@ class IARAStar:
         bp[start] = -1
         # Step 2: delete the old tree outside the new subtree, walking bp-children from the
         # old root (the list grows while it is read; bp strictly decreases g along a chain, so
-        # each state joins once, from its parent).
+        # each state joins once, from its parent). Re-hanging states at equal g as ``_prune``
+        # does saves almost nothing here: a state behind the old root is nearer to it than to
+        # the new root.
         deleted = [old_root]
         for u in deleted:
             # Only expanded states (finite v) are back-pointer targets: skip the OPEN leaves.
@@ -226,8 +290,50 @@ class IARAStar:
                 g[d] = best
                 bp[d] = best_p
                 open_set.add(d)
+                self._fresh.append(d)
         self._root = start
         self.last_deleted = len(deleted)
+
+    def _prune(self, orphans: list[int]) -> list[int]:
+        """Delete the ``orphans`` (states whose back-pointer edge is gone) and their subtrees,
+        except where an orphan has another legal parent at the same ``g``; returns the deleted.
+
+        An orphan re-hung on an expanded state ``q`` with ``v(q) + c(q, s) = g(s)`` keeps its
+        ``g`` and its subtree, and every invariant still holds. ``q`` is safe to hang on if it
+        is not itself to be deleted: orphans are settled in increasing ``g``, and ``v(q) < g(s)``
+        while every unsettled orphan and its subtree lie at ``g >= g(s)`` (``g`` grows along
+        back-pointers), so the states ``q`` hangs from were all settled before ``s``.
+        """
+        g, v, bp, blocked = self.g, self.v, self.bp, self.grid.blocked
+        moves, deltas = self._grid_moves, self._deltas
+        shallow = self._shallow_repair
+        heap = [(g[o], o) for o in orphans]
+        heapify(heap)
+        deleted: list[int] = []
+        while heap:
+            gs, s = heappop(heap)
+            if g[s] != gs:
+                continue  # deleted already (a state can be orphaned twice)
+            if self._rehang_orphans and not blocked[s]:
+                for delta, cost, ca, cb in moves:
+                    q = s + delta
+                    if v[q] + cost == gs and not (blocked[q] or blocked[s + ca] or blocked[s + cb]):
+                        bp[s] = q
+                        break
+                else:
+                    q = -1
+                if q >= 0:
+                    continue
+            # Only expanded states (finite v) are back-pointer targets: skip the OPEN leaves.
+            if v[s] < INF and not shallow:
+                for delta in deltas:
+                    w = s + delta
+                    if bp[w] == s:
+                        heappush(heap, (g[w], w))
+            deleted.append(s)
+            g[s] = v[s] = INF
+            bp[s] = -1
+        return deleted
 
     def _repair(self, changed_cells: Sequence[Cell]) -> int:
         """Make the tree valid on the changed grid; returns the states it deleted.
@@ -249,28 +355,16 @@ class IARAStar:
             touched.update(x + delta for delta in deltas)
         touched.discard(root)
         corners = self._corners
-        deleted: list[int] = []
+        broken = []
         for s in touched:
             if g[s] >= INF:
                 continue
             p = bp[s]
             ca, cb = corners[s - p]
-            if not (blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]):
-                continue
-            # Step 2 from s: its bp-subtree (s itself included) loses its support.
-            i = len(deleted)
-            deleted.append(s)
-            # The list grows while it is read; each state joins once, from its parent.
-            while i < len(deleted):
-                u = deleted[i]
-                i += 1
-                if v[u] < INF and not self._shallow_repair:
-                    for delta in deltas:
-                        w = u + delta
-                        if bp[w] == u:
-                            deleted.append(w)
-                g[u] = v[u] = INF
-                bp[u] = -1
+            if blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]:
+                broken.append(s)
+        # Step 2 from the broken states: their bp-subtrees lose their support.
+        deleted = self._prune(broken) if broken else []
         if deleted:
             open_set.difference_update(deleted)
             incons.difference_update(deleted)
@@ -290,64 +384,121 @@ class IARAStar:
                 if v[d] > best:
                     incons.discard(d)
                     open_set.add(d)
+                    self._fresh.append(d)
         return len(deleted)
 
     def _begin_episode(self, goal: int, restart_epsilon: float) -> None:
         """Tree reuse step 4: new goal, INCONS into OPEN, choose ε, re-key OPEN.
 
-        The heap holds only entries keyed below ``g[goal]``: ImprovePath stops once the
-        smallest key reaches ``g[goal]``, which only falls during an iteration, so the others
-        would never be popped and leaving them out changes no expansion. They stay in
-        ``open_set``, from which every iteration rebuilds the heap.
+        The schedule restarts unless the kept tree already satisfies ImprovePath's stopping
+        rule for the new goal (``g[goal] <= min key``). At ε = 1 staying at ε = 1 the heap is
+        kept (see the class docstring); otherwise every key is recomputed.
         """
+        old_goal = self._goal
         self._set_goal(goal)
-        open_set = self.open_set
-        open_set |= self.incons
-        self.incons = set()
         self.iteration += 1
+        g_goal = self.g[goal]
+        open_set = self.open_set
+        if self._rekeyed * 2 > len(open_set):
+            # The last call re-keyed most of OPEN one entry at a time (OPEN hugs the path, as
+            # on a short chase): a full re-key is cheaper for a while.
+            self._full_rekeys_left = FULL_REKEY_CALLS
+        self._rekeyed = 0
+        lazy = self._keep_heap and self._full_rekeys_left == 0
+        self._full_rekeys_left = max(0, self._full_rekeys_left - 1)
+        if lazy and self.epsilon == 1.0 and (restart_epsilon == 1.0 or g_goal < INF):
+            self._km += self._octile(old_goal, goal)
+            self._epoch += 1
+            # INCONS and the states re-rooting or repair opened join OPEN with current keys.
+            joining = [*self.incons, *(s for s in self._fresh if s in open_set)]
+            open_set |= self.incons
+            self.incons = set()
+            self._fresh = []
+            self._push_current(joining)
+            if restart_epsilon == 1.0 or g_goal <= self._current_top():
+                self._new_episode_record()
+                if len(self._heap) > 4 * len(open_set) + 256:
+                    # Mostly stale entries: a compact heap of the same keys.
+                    self._rekey(1.0)
+                return
+            # The kept tree does not prove ε = 1 for this goal: the schedule restarts.
+            self.epsilon = restart_epsilon
+        else:
+            open_set |= self.incons
+            self.incons = set()
+            self._fresh = []
+            # Unless the goal is reached and the kept tree already proves the current ε for
+            # it, the schedule restarts (a restart at the same ε needs no second re-key).
+            if g_goal < INF and (
+                g_goal <= self._rekey(self.epsilon) or restart_epsilon == self.epsilon
+            ):
+                self._new_episode_record()
+                return
+            self.epsilon = restart_epsilon
+        self._rekey(self.epsilon)
+        self._new_episode_record()
+
+    def _octile(self, a: int, b: int) -> int:
+        stride = self.grid.stride
+        dy, dx = divmod(a, stride)
+        by, bx = divmod(b, stride)
+        dx, dy = abs(dx - bx), abs(dy - by)
+        if dx > dy:
+            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
+
+    def _push_current(self, states: Sequence[int]) -> None:
+        """Push OPEN members with their keys for the current goal, ε and drift."""
         g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
         goal_row, goal_col = self._goal_row, self._goal_col
         straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
-        g_goal = g[goal]
-        heap = []
-        if g_goal >= INF:
-            # The goal is not reached yet, so the kept tree proves nothing for it: the
-            # schedule restarts, and every key goes on the heap.
-            epsilon = self.epsilon = restart_epsilon
-            for s in open_set:
-                row, col = divmod(s, stride)
-                dx, dy = ab[col - goal_col], ab[row - goal_row]
-                h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-                gs = g[s]
-                heap.append((gs + epsilon * h, -gs, s))
-            heapify(heap)
-            self._heap = heap
-            self._new_episode_record()
-            return
-        epsilon = self.epsilon
-        min_key = math.inf
-        # Keyed below g[goal] at the current ε: a superset of those below it at ε0 >= ε.
-        below = []
-        for s in open_set:
+        epsilon, km, epoch, heap = self.epsilon, self._km, self._epoch, self._heap
+        for s in states:
             row, col = divmod(s, stride)
             dx, dy = ab[col - goal_col], ab[row - goal_row]
             h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-            key = g[s] + epsilon * h
-            if key < g_goal:
-                below.append(s)
-            if key < min_key:
-                min_key = key
-        if g_goal > min_key:
-            # The kept tree does not already prove the current ε for this goal.
-            epsilon = self.epsilon = restart_epsilon
-        for s in below:
             gs = g[s]
-            key = gs + epsilon * hval[s]
-            if key < g_goal:
-                heap.append((key, -gs, s))
+            heappush(heap, (gs + epsilon * (h + km), -gs, s, epoch))
+
+    def _rekey(self, epsilon: float) -> float:
+        """A new heap of every OPEN member keyed ``g + ε·h`` for the current goal (no drift);
+        returns the smallest key (∞ on an empty OPEN)."""
+        self._km = 0
+        self._epoch += 1
+        epoch = self._epoch
+        g, hval, ab, stride = self.g, self._hval, self._ab, self.grid.stride
+        goal_row, goal_col = self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
+        heap = []
+        for s in self.open_set:
+            row, col = divmod(s, stride)
+            dx, dy = ab[col - goal_col], ab[row - goal_row]
+            h = hval[s] = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+            gs = g[s]
+            heap.append((gs + epsilon * h, -gs, s, epoch))
         heapify(heap)
         self._heap = heap
-        self._new_episode_record()
+        return heap[0][0] if heap else math.inf
+
+    def _current_top(self) -> float:
+        """The smallest current key on OPEN, less the drift (∞ on an empty OPEN).
+
+        Drops stale entries and re-keys those of an older epoch until the top is current:
+        stored keys are lower bounds of current ones, so a current top is the true minimum.
+        """
+        heap, open_set, g, hval = self._heap, self.open_set, self.g, self._hval
+        epoch, km, epsilon = self._epoch, self._km, self.epsilon
+        while heap:
+            f, neg_g, s, e = heap[0]
+            if s not in open_set or -neg_g != g[s]:
+                heappop(heap)
+                continue
+            if e == epoch:
+                return f - epsilon * km
+            h = hval[s] = self._h(s)
+            heapreplace(heap, (-neg_g + epsilon * (h + km), neg_g, s, epoch))
+            self._rekeyed += 1
+        return math.inf
 
     def _next_iteration(self) -> None:
         """ARA*: decrease ε, move INCONS into OPEN, logically clear CLOSED, re-key.
@@ -360,20 +511,20 @@ class IARAStar:
         self.open_set |= self.incons
         self.incons = set()
         self.iteration += 1
+        self._km = 0
+        self._epoch += 1
+        epoch = self._epoch
         g, hval = self.g, self._hval
-        g_goal = g[self._goal]
         lower = INF
         heap = []
-        # Same goal as the episode's first iteration, so every member's cached h is current.
+        # An episode at ε > 1 began with a full re-key for its goal, so every cached h is
+        # current.
         for s in self.open_set:
             gs = g[s]
             h = hval[s]
             if gs + h < lower:
                 lower = gs + h
-            key = gs + epsilon * h
-            # As in _begin_episode: keys >= g[goal] would never be popped.
-            if key < g_goal:
-                heap.append((key, -gs, s))
+            heap.append((gs + epsilon * h, -gs, s, epoch))
         heapify(heap)
         self._heap = heap
         if self._pending is not None:
@@ -387,24 +538,37 @@ class IARAStar:
         """Weighted A* with the current ε until ``g[goal] <= min key``; ``(result, expansions)``."""
         g, v, bp, closed, hval = self.g, self.v, self.bp, self.closed, self._hval
         open_set, incons, heap = self.open_set, self.incons, self._heap
+        epoch, km = self._epoch, self._km
         blocked = self.grid.blocked
         straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         stride = self.grid.stride
         straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
-        root, goal = self._root, self._goal
+        goal = self._goal
         epsilon, iteration = self.epsilon, self.iteration
-        count = 0
+        # Keys hold the drift: ``g[goal] <= g + ε·h`` reads ``g[goal] + shift <= key``.
+        shift = epsilon * km
+        count = rekeyed = 0
         while heap:
-            f, neg_g, s = heap[0]
+            f, neg_g, s, e = heap[0]
             if s not in open_set or -neg_g != g[s]:
                 heappop(heap)
                 continue
-            if g[goal] <= f:
+            if e != epoch:
+                # Keyed for an older goal: a lower bound, so re-key it and look again.
+                row, col = divmod(s, stride)
+                dx, dy = ab[col - goal_col], ab[row - goal_row]
+                h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                hval[s] = h
+                heapreplace(heap, (-neg_g + epsilon * (h + km), neg_g, s, epoch))
+                rekeyed += 1
+                continue
+            if g[goal] + shift <= f:
                 break
             if count >= limit or (
                 clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
             ):
+                self._rekeyed += rekeyed
                 return _Search.TIMEOUT, count
             heappop(heap)
             open_set.discard(s)
@@ -414,13 +578,14 @@ class IARAStar:
             row, col = divmod(s, stride)
             row -= goal_row
             col -= goal_col
-            # The cheap test first (a blocked cell's g stays ∞, so the move test follows).
+            # The cheap test first (a blocked cell's g stays ∞, so the move test follows). The
+            # root never improves: every g in the tree exceeds g[root], so does every value.
             # Straight moves have no corner cells to test (s itself is free); diagonal ones
             # test both.
             value = v_s + straight
             for delta, mdx, mdy in straight_moves:
                 t = s + delta
-                if value < g[t] and not blocked[t] and t != root:
+                if value < g[t] and not blocked[t]:
                     g[t] = value
                     bp[t] = s
                     if closed[t] != iteration:
@@ -428,17 +593,13 @@ class IARAStar:
                         dx, dy = ab[col + mdx], ab[row + mdy]
                         h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
                         hval[t] = h
-                        heappush(heap, (value + epsilon * h, -value, t))
+                        heappush(heap, (value + epsilon * (h + km), -value, t, epoch))
                     else:
                         incons.add(t)
             value = v_s + diagonal
             for delta, ca, cb, mdx, mdy in diagonal_moves:
                 t = s + delta
-                if (
-                    value < g[t]
-                    and not (blocked[t] or blocked[s + ca] or blocked[s + cb])
-                    and t != root
-                ):
+                if value < g[t] and not (blocked[t] or blocked[s + ca] or blocked[s + cb]):
                     g[t] = value
                     bp[t] = s
                     if closed[t] != iteration:
@@ -446,9 +607,10 @@ class IARAStar:
                         dx, dy = ab[col + mdx], ab[row + mdy]
                         h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
                         hval[t] = h
-                        heappush(heap, (value + epsilon * h, -value, t))
+                        heappush(heap, (value + epsilon * (h + km), -value, t, epoch))
                     else:
                         incons.add(t)
+        self._rekeyed += rekeyed
         return (_Search.FOUND if g[goal] < INF else _Search.NO_PATH), count
 
     def eps_prime(self) -> float:
@@ -480,7 +642,7 @@ class IARAStar:
     def _extract(self) -> tuple[int, list[int]]:
         """The back-pointer path (ids, root first) and its cost summed edge by edge."""
         bp, root = self.bp, self._root
-        straight_deltas = {1, -1, self.grid.stride, -self.grid.stride}
+        straight_deltas = self._straight_deltas
         ids = [self._goal]
         u = ids[0]
         cost = 0
@@ -524,6 +686,14 @@ class IARAStar:
         grid = self.grid
         s = checked_index(grid, start, "start")
         t = checked_index(grid, goal, "goal")
+        if self._shortcut is not None and self._use_shortcut:
+            plan = self._shortcut_plan(s, t, changed_cells)
+            if plan is not None:
+                return plan
+        self._shortcut = None
+        if self._unrepaired:
+            changed_cells = [*self._unrepaired, *changed_cells]
+            self._unrepaired = []
         if s == t or grid.blocked[s] or grid.blocked[t]:
             # No search: this call's episode publishes nothing; the tree stays for later calls
             # (rare enough that changes here are not worth repairing).
@@ -581,7 +751,59 @@ class IARAStar:
         cost, ids = self._best
         stride = self.grid.stride
         path = tuple((i % stride - 1, i // stride - 1) for i in ids)
+        self._shortcut = (tuple(ids), path, cost)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
+
+    def _shortcut_plan(self, s: int, t: int, changed_cells: Sequence[Cell]) -> Plan | None:
+        """The last path, advanced to ``s`` and moved to ``t``, if that provably is optimal.
+
+        ``s`` must be the path's first or second cell and ``t`` its last cell, the one before,
+        or a legal move beyond it; the result is returned only if it costs the octile distance,
+        which no path can beat, and every cell and corner on it is free. The tree is left as
+        it is: a later search re-roots it at once (a subtree of a subtree is one) and repairs
+        the cells changed meanwhile (``_unrepaired``).
+        """
+        assert self._shortcut is not None
+        ids, cells, cost = self._shortcut
+        straight_deltas = self._straight_deltas
+        if ids[0] == s:
+            first = 0
+        elif len(ids) > 1 and ids[1] == s:
+            first = 1
+            cost -= STRAIGHT_COST if s - ids[0] in straight_deltas else DIAGONAL_COST
+        else:
+            return None
+        end = ids[-1]
+        blocked = self.grid.blocked
+        corners = self._corners
+        if t == end:
+            ids, cells = ids[first:], cells[first:]
+        elif len(ids) - first > 1 and ids[-2] == t:
+            cost -= STRAIGHT_COST if end - t in straight_deltas else DIAGONAL_COST
+            ids, cells = ids[first:-1], cells[first:-1]
+        elif t - end in corners:
+            ca, cb = corners[t - end]
+            if blocked[t] or blocked[end + ca] or blocked[end + cb]:
+                return None
+            cost += STRAIGHT_COST if t - end in straight_deltas else DIAGONAL_COST
+            stride = self.grid.stride
+            ids, cells = (*ids[first:], t), (*cells[first:], (t % stride - 1, t // stride - 1))
+        else:
+            return None
+        if cost != self._octile(s, t):
+            return None
+        if changed_cells:
+            # Cells changed since the path was checked: check it again, move by move.
+            if blocked[s]:
+                return None
+            for p, q in pairwise(ids):
+                ca, cb = corners[q - p]
+                if blocked[q] or blocked[p + ca] or blocked[p + cb]:
+                    return None
+            self._unrepaired.extend(changed_cells)
+        self._shortcut = (ids, cells, cost)
+        self._new_episode_record()
+        return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)
 
 
 def make_iara(grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> IARAStar:
