@@ -9,7 +9,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from companion.core.any_angle import FlyableMap
@@ -196,6 +196,8 @@ def test_line_of_sight_matches_the_exact_test(
     # Any two points of the map with quarter-cell coordinates, lattice points included.
     w, h = Fraction(grid.width), Fraction(grid.height)
     a, b = (min(ax, w), min(ay, h)), (min(bx, w), min(by, h))
+    # a point is no segment: see test_a_point_on_an_obstacles_face_is_visible
+    assume(a != b)
     clear = FlyableMap(grid).segments_clear(
         np.array([float(a[0])]),
         np.array([float(a[1])]),
@@ -203,3 +205,12 @@ def test_line_of_sight_matches_the_exact_test(
         np.array([float(b[1])]),
     )
     assert bool(clear[0]) == _oracle_clear(grid, a, b)
+
+
+def test_a_point_on_an_obstacles_face_is_visible() -> None:
+    # Where the oracle needs a free cell beside a piece of the segment, a zero-length one on the
+    # face between a blocked cell and the map's edge has no piece at all: the flyable map errs
+    # towards visible there, which keeps every distance a lower bound.
+    grid = Grid(3, 3, [(0, 0)])
+    x, y = np.array([0.0]), np.array([0.25])
+    assert bool(FlyableMap(grid).segments_clear(x, y, x, y)[0])
