@@ -39,7 +39,7 @@ def test_a_family_mission_is_seeded_evasive_and_nobody_is_walled_in(
     target = tuple(mission.target.start)
     for start in mission.pursuers.starts:
         assert connected(grid, target, tuple(start))
-        assert math.dist(start, target) >= tool.MIN_START_CELLS
+        assert math.dist(start, target) >= load_tool("evasive_missions").MIN_START_CELLS
 
 
 def test_every_registered_strategy_and_the_plain_chase_are_flown(tool: ModuleType) -> None:
