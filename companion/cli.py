@@ -33,7 +33,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from companion import exit_codes
+from companion import exit_codes, view_options
 from companion.adapters.broker import SIM_EXTRA_HINT
 from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import (
@@ -46,8 +46,7 @@ from companion.mock_autopilot import MOCK_KEY_FILE, default_mock_mission, mock_a
 from companion.processes import (
     kill_pids,
 )
-from companion.view import mock_options as view_options
-from companion.view.terminal import show_progress
+from companion.terminal_progress import show_progress
 
 if TYPE_CHECKING:
     from companion.adapters.fleet_keys import BusAuth

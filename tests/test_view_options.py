@@ -1,4 +1,4 @@
-"""companion.view.mock_options and companion.view.terminal: --view/--gcs and the progress line."""
+"""companion.view_options and companion.terminal_progress: --view/--gcs and the progress line."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 
 from companion.cli import build_parser
 from companion.core.mission import ConfigError
-from companion.view.mock_options import check, serve_arguments
-from companion.view.terminal import show_progress
+from companion.terminal_progress import show_progress
+from companion.view_options import check, serve_arguments
 
 
 @pytest.mark.parametrize(
