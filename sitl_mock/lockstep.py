@@ -30,6 +30,7 @@ from companion.core.outcome import Outcome
 from companion.core.pursuer import Pursuer
 from companion.core.recorder import RunRecorder
 from companion.core.result import RunResult, RunTimings
+from companion.core.run_out import RunOut
 from companion.core.sensing import cells_from_rays, free_cells_from_rays
 from companion.core.separation import SeparationGuard
 from companion.core.vtbt import VtAssignment
@@ -101,6 +102,7 @@ def run_lockstep(
     max_steps = mission.mission.max_steps
     changing = bool(world.changes)
     meet = rendezvous_speed_cells(mission)
+    run_out = RunOut.for_mission(mission)
 
     recorder = RunRecorder(mission, sysids, mode="lockstep")
     guard = SeparationGuard.for_mission(mission) if separation_guard else None
@@ -194,6 +196,8 @@ def run_lockstep(
                     # flying on through that point at the target's speed would carry it into
                     # cells nobody checked, or over the fence
                     end_speed = 0.0
+            if run_out.stops((v.x, v.y), waypoints, pursuers[s].known_free.corridor_clear):
+                end_speed = 0.0  # flying on past the end would enter cells nobody checked
             if waypoints:
                 world.set_waypoints(s, list(waypoints), end_speed_cells_per_step=end_speed)
             recorder.record_decision(s, planner=decision.planner, role=decision.role)

@@ -26,6 +26,7 @@ from companion.core.observation import Observation, VehicleObs
 from companion.core.outcome import Outcome
 from companion.core.path_following import from_where_it_sensed
 from companion.core.pursuer import Pursuer
+from companion.core.run_out import RunOut
 from companion.core.separation import SeparationGuard
 from companion.errors import LinkLost
 from companion.flight.end_watch import EscapeWatch
@@ -310,8 +311,11 @@ class TrackingLoop:
         if waypoints:
             self.streamer.set_waypoints(
                 from_where_it_sensed(own, waypoints),
-                # yielding, or at the fence: stop there, do not fly on past it
-                stop_at_end=verdict.action != "clear",
+                # yielding, at the fence, or with unchecked cells past the end: stop there
+                stop_at_end=verdict.action != "clear"
+                or RunOut.for_mission(self.mission).stops(
+                    own, waypoints, self.pursuer.known_free.corridor_clear
+                ),
             )
         self.log.record(step, own, decision, None if target is None else (target.x, target.y))
         if decision.caught:
