@@ -15,11 +15,19 @@ makes two promises:
 The right of way is a strict total order, the same on every tracker given the same view: the
 tracker nearer the target (by whole ``RANK_BUCKET_CELLS``) goes first, and within a bucket the
 lower sysid. Only the one of a pair that is later in that order yields, so two trackers never
-both wait for each other, and the first in the order never yields at all: the tracker closest
-to the target, which is the one about to catch it, is never held back. Only trackers are kept
+both wait for each other, and the first in the order never yields for the separation: the
+tracker closest to the target, which is the one about to catch it, is not held back by a peer
+it is not about to touch. Only trackers are kept
 apart; the target is no obstacle to them, so the capture radius and the separation do not
 interact except through that order (two trackers both within the capture radius of the target
 is a capture either way).
+
+Yielding alone does not keep two trackers apart: the one that yields accelerates from rest, and
+a wall, the fence or a third tracker may hem it in, so a tracker with the right of way flying
+straight at it (down a corridor one cell wide, say) can run into it. So every tracker, whatever
+its place in the order, also keeps out of ``KEEP_OUT_FRACTION`` of the separation around every
+peer, around where the peer is now and where its velocity takes it; that is the only thing
+that ever holds back the first in the order, and only when it is about to touch a peer.
 
 Yielding is deterministic: if the decided waypoints keep the separation (with
 ``BUFFER_CELLS`` for the peers' projections being off), they pass unchanged. Otherwise the guard
@@ -27,7 +35,7 @@ tries holding where it is and short moves in ``SIDESTEP_DIRECTIONS`` directions,
 fence and, when the caller gives one, along a corridor it knows to be free; of those that keep
 the separation it takes the one ending nearest where the decided path would have taken it.
 If none does (a peer already too close, cornered against a wall), it takes the move that leaves
-the most room. A pair already closer than the threshold is only required not to close further.
+the most room, out of every peer's keep-out if any move is. A pair already closer than the threshold is only required not to close further.
 The peer's projection is widened into a cone growing by ``CONE_RATE`` of the speed per step
 ahead: a peer that was holding may start again, one that flew straight may turn. So a yielding
 tracker stops about the separation plus a tick of flight from a peer with the right of way; a
@@ -64,6 +72,10 @@ CONE_SAMPLES = 24
 RANK_BUCKET_CELLS = 0.5
 #: Directions a yielding tracker tries, evenly spaced, each at a full and a half step.
 SIDESTEP_DIRECTIONS = 16
+#: Every tracker, whatever its place in the order, keeps out of this fraction of the separation
+#: around every peer: the one that yields may not get out of the way in time (it accelerates
+#: from rest, or a wall or another tracker hems it in).
+KEEP_OUT_FRACTION = 0.5
 #: Float slack in the geometric comparisons, cells.
 EPS_CELLS = 1e-9
 
@@ -193,38 +205,49 @@ class SeparationGuard:
             return GuardVerdict(fenced, action)
         mine = rank(sysid, own, target)
         reach = self.separation_cells + BUFFER_CELLS + 2 * self.speed_cells_per_step * HORIZON_STEPS
-        first = [
+        near = [
             p
             for p in peers
             if p.sysid != sysid
-            and rank(p.sysid, (p.x, p.y), target) < mine
             and math.hypot(p.x - own[0], p.y - own[1])
             <= reach + math.hypot(p.vx, p.vy) * HORIZON_STEPS
         ]
-        if not first:
+        if not near:
             return GuardVerdict(fenced, action)
+        first = [p for p in near if rank(p.sysid, (p.x, p.y), target) < mine]
         threshold = self.separation_cells + BUFFER_CELLS
         planned = self._motion(own, fenced)
-        margins = [self._margin(planned, p, threshold) for p in first]
-        if min(margins) >= -EPS_CELLS:
+        room = {
+            p.sysid: min(
+                self._keep_out(planned, p),
+                self._margin(planned, p, threshold) if p in first else math.inf,
+            )
+            for p in near
+        }
+        if min(room.values()) >= -EPS_CELLS:
             return GuardVerdict(fenced, action)
-        blocking = tuple(p.sysid for p, m in zip(first, margins, strict=True) if m < -EPS_CELLS)
+        blocking = tuple(s for s, m in room.items() if m < -EPS_CELLS)
         intended = _position_at(planned, 1.0)
-        # Moves that keep the separation: the one ending nearest the intended point; else the
-        # one with the most room. Ties go to the earlier candidate (holding first).
+        # Moves that keep out of contact and keep the separation: the one ending nearest the
+        # intended point; else the one with the most room, out of contact if any is. Ties go
+        # to the earlier candidate (holding first).
         best: tuple[int, float, int] | None = None
         point = own
         for order, candidate in enumerate(self._candidates(own, corridor)):
-            margin = min(self._margin(self._motion(own, (candidate,)), p, threshold) for p in first)
-            if margin >= -EPS_CELLS:
+            motion = self._motion(own, (candidate,))
+            keep = min(self._keep_out(motion, p) for p in near)
+            margin = min((self._margin(motion, p, threshold) for p in first), default=math.inf)
+            if keep < -EPS_CELLS:
+                key = (2, -keep, order)
+            elif margin < -EPS_CELLS:
+                key = (1, -margin, order)
+            else:
                 away = math.hypot(candidate[0] - intended[0], candidate[1] - intended[1])
                 key = (0, away, order)
-            else:
-                key = (1, -margin, order)
             if best is None or key < best:
                 best, point = key, candidate
         assert best is not None  # holding is always a candidate
-        if best[0] == 1:
+        if best[0] > 0:
             return GuardVerdict((point,), "evade", blocking)
         return GuardVerdict((point,), "hold" if point == own else "sidestep", blocking)
 
@@ -266,6 +289,25 @@ class SeparationGuard:
             x, y = wx, wy
             motion.append((t, x, y))
         return motion
+
+    def _keep_out(self, motion: Motion, peer: Neighbour) -> float:
+        """How far this motion stays outside the peer's keep-out (negative: inside).
+
+        The keep-out is ``KEEP_OUT_FRACTION`` of the separation around the peer, both where it
+        is now (it may stop at once) and where its velocity takes it; a pair already closer
+        than that is held to not closing any further.
+        """
+        keep_out = KEEP_OUT_FRACTION * self.separation_cells
+        now = math.hypot(motion[0][1] - peer.x, motion[0][2] - peer.y)
+        base = min(keep_out, now)
+        best = math.inf
+        for k in range(CONE_SAMPLES + 1):
+            t = HORIZON_STEPS * k / CONE_SAMPLES
+            x, y = _position_at(motion, t)
+            held = math.hypot(peer.x - x, peer.y - y)
+            moving = math.hypot(peer.x + peer.vx * t - x, peer.y + peer.vy * t - y)
+            best = min(best, held - base, moving - base)
+        return best
 
     def _margin(self, motion: Motion, peer: Neighbour, threshold: float) -> float:
         """How far this motion stays outside the peer's cone (negative: inside).

@@ -34,9 +34,10 @@ def test_the_default_follower_never_collides_on_random_maps(sweep_tool: ModuleTy
     assert len(rows) == SEEDS
     crashed = [(r.seed, r.crash) for r in rows if r.collisions]
     assert crashed == []
-    # the maps are chases, not walkovers: most are caught, some are not
+    # the maps are chases, not walkovers: many are caught, some are not (a tracker brakes
+    # before cells it has not seen, companion.core.run_out, so short sensors catch fewer)
     caught = sum(r.caught_step is not None for r in rows)
-    assert SEEDS // 2 < caught < SEEDS
+    assert SEEDS // 3 < caught < SEEDS
 
 
 def test_the_table_has_a_line_per_mode_and_method(
