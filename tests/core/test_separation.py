@@ -9,7 +9,13 @@ import pytest
 
 from companion.core.geometry import Point
 from companion.core.mission_loader import load_mission, shipped_missions_dir
-from companion.core.separation import Fence, Neighbour, SeparationGuard, rank
+from companion.core.separation import (
+    KEEP_OUT_FRACTION,
+    Fence,
+    Neighbour,
+    SeparationGuard,
+    rank,
+)
 
 FENCE = Fence.for_map(40, 30, 1.0)
 SPEED = 1.0
@@ -106,6 +112,32 @@ def test_the_tracker_nearest_the_target_is_never_held_back() -> None:
     verdict = GUARD.apply(2, main, [target], [Neighbour(3, *support)], target)
     assert verdict.action == "clear"
     assert verdict.waypoints == (target,)
+
+
+@pytest.mark.parametrize(
+    ("peer", "velocity"),
+    [
+        pytest.param((11.5, 10.0), (0.0, 0.0), id="holding-in-the-way"),
+        pytest.param((12.5, 10.0), (-1.0, 0.0), id="coming-head-on"),
+        pytest.param((11.5, 10.0), (1.0, 0.0), id="moving-off-but-may-stop"),
+    ],
+)
+def test_the_first_in_order_does_not_fly_into_a_peer_behind_it(
+    peer: Point, velocity: Point
+) -> None:
+    """A tracker with the right of way heading through a peer that yields to it (down a
+    corridor one cell wide, where the peer cannot step aside) keeps out of contact with it."""
+    own, goal = (10.0, 10.0), (16.0, 10.0)
+    neighbour = Neighbour(3, *peer, *velocity)
+    verdict = GUARD.apply(2, own, [goal], [neighbour], None, corridor=lambda _a, _b: False)
+    assert verdict.action != "clear"
+    assert verdict.yielded_to == (3,)
+    keep_out = KEEP_OUT_FRACTION * GUARD.separation_cells
+    end = verdict.waypoints[-1]
+    assert math.dist(end, peer) >= min(keep_out, math.dist(own, peer)) - 1e-9
+    # the peer's guard, for its part, does not close on the first either
+    back = GUARD.apply(3, peer, [own], [Neighbour(2, *own)], None, corridor=lambda _a, _b: False)
+    assert back.waypoints == (peer,)
 
 
 @pytest.mark.parametrize(
