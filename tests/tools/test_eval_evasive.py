@@ -44,7 +44,8 @@ def test_a_family_mission_is_seeded_evasive_and_nobody_is_walled_in(
 
 def test_every_registered_strategy_and_the_plain_chase_are_flown(tool: ModuleType) -> None:
     names = tool.strategies()
-    assert names[:3] == ["paper", "chase", "voronoi"]
+    assert names[:2] == ["paper", "chase"]
+    assert {"voronoi", "intercept"} <= set(names[2:])
     mission = tool.family_mission(tool.FAMILIES[0], 0)
     chase = tool.with_strategy(mission, "chase").pursuers
     assert (chase.strategy, chase.vtbt) == ("paper", False)
@@ -90,3 +91,24 @@ def test_quick_mode_on_one_small_family_writes_table_csv_and_plot(
     assert table.startswith("| family | strategy |")
     assert "| open-2 | paper |" in table.split("voronoi against")[1]
     assert (tmp_path / "capture.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("family", "seed"),
+    [
+        # flew on past its last waypoint at the meeting speed into an obstacle it had not seen
+        pytest.param("dense-4", 2, id="unseen-obstacle-past-the-end"),
+        # ... and off the map, past a virtual target on the fence
+        pytest.param("blocks-5", 6, id="off-the-map-past-the-fence"),
+        # the tracker with the right of way flew into the one yielding to it in a corridor
+        pytest.param("blocks-5", 14, id="trackers-touch-head-on"),
+        # ... and from behind, along the fence
+        pytest.param("blocks-5", 18, id="trackers-touch-from-behind"),
+    ],
+)
+def test_paper_runs_that_collided_fly_clean(tool: ModuleType, family: str, seed: int) -> None:
+    """Paper-strategy runs of the benchmark in which a tracker hit an obstacle or another
+    tracker (companion.core.run_out, companion.core.separation); about 3 s each."""
+    row = tool.fly(next(f for f in tool.FAMILIES if f.name == family), seed, "paper")
+    assert row.collisions == 0
+    assert row.outcome == "caught"
