@@ -233,6 +233,16 @@ class MavlinkLink(VehicleVerbs):
         return self._session.state
 
     @property
+    def round_trip_s(self) -> float:
+        """The radio's smoothed round trip (wall seconds, TIMESYNC), 0 before a reply."""
+        return self._session.round_trip.smoothed_s
+
+    def position_age_s(self) -> float | None:
+        """Wall seconds since the latest LOCAL_POSITION_NED arrived, None before one."""
+        received_s = self._session.position_received_s
+        return None if received_s is None else self._clock() - received_s
+
+    @property
     def latest_sighting(self) -> TargetSighting | None:
         """The most recent ADSB target sighting (latest wins)."""
         return self._session.latest_sighting
@@ -352,6 +362,7 @@ class MavlinkLink(VehicleVerbs):
     async def _heartbeat_loop(self) -> None:
         while True:
             self._transmit(self._session.heartbeat())
+            self._transmit(self._session.timesync_request(self._clock()))
             await asyncio.sleep(self.heartbeat_period_s)
 
     async def _watchdog_loop(self) -> None:

@@ -20,6 +20,8 @@ from typing import Any, Protocol, Self
 from companion.adapters.tasks import cancel_and_wait
 from companion.core.geometry import LocalNED
 from companion.core.grid import Cell
+from companion.core.link_delay import carrot_lead_s
+from companion.core.pace import LOOKAHEAD_S
 from companion.protocol.setpoint import Point, SetpointChoice, WaypointFollower
 from companion.protocol.vehicle_state import VehicleState
 
@@ -40,6 +42,15 @@ class SetpointSink(Protocol):
 
     def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
         """Run ``coro`` under the link's supervision (a crash fails the link)."""
+        ...
+
+    @property
+    def round_trip_s(self) -> float:
+        """The radio's round trip (wall seconds), 0 if unknown."""
+        ...
+
+    def position_age_s(self) -> float | None:
+        """Wall seconds since the state's position arrived, None if unknown."""
         ...
 
 
@@ -79,6 +90,7 @@ class SetpointStreamer:
             raise ValueError(f"speed must be > 0, got {speed}")
         self.link = link
         self.follower = follower
+        self.speed = speed
         self.period_s = 1.0 / (rate_hz * speed)
         self.sent = 0
         self.last_choice: SetpointChoice | None = None
@@ -112,7 +124,10 @@ class SetpointStreamer:
 
     def step(self) -> SetpointChoice:
         """One streaming cycle: choose and send (public for deterministic tests)."""
-        choice = self.follower.next_setpoint(self.link.state.position_ned)
+        lead_s = carrot_lead_s(
+            LOOKAHEAD_S, self.link.position_age_s(), self.link.round_trip_s, self.speed
+        )
+        choice = self.follower.next_setpoint(self.link.state.position_ned, lead_s)
         self.last_choice = choice
         if choice.position is not None and self.link.send_position_target(
             choice.position, choice.velocity_ned

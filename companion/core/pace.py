@@ -71,6 +71,12 @@ class Pace:
         lookahead = speed * LOOKAHEAD_S / mission.map.cell_m
         return cls(speed, min(target, speed), mission_acceleration_mps2(mission), lookahead)
 
+    def lookahead_cells_for(self, lead_s: float) -> float:
+        """The carrot's distance for a lead of ``lead_s`` seconds of travel (``lookahead_cells``
+        is ``LOOKAHEAD_S``'s worth; ``companion.core.link_delay`` says how much a delayed link
+        needs)."""
+        return self.lookahead_cells * lead_s / LOOKAHEAD_S
+
 
 @dataclass(frozen=True, slots=True)
 class Carrot:

@@ -218,6 +218,10 @@ class MavlinkEncoder:
             )
         )
 
+    def timesync_request(self, ts1_ns: int) -> bytes:
+        """A TIMESYNC request (``tc1`` = 0): the autopilot answers with ``ts1`` echoed."""
+        return self._pack(self._mav.timesync_encode(0, ts1_ns))
+
     def command_long(
         self,
         target_system: int,

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Sequence
 
 from companion.core.geometry import GridFrame, LocalNED
+from companion.core.link_delay import RoundTrip
 from companion.core.local_frame import LocalFrame, frame_from_home, frame_from_origin
 from companion.errors import LinkLost
 from companion.mavlink_facts import MAV_AUTOPILOT_INVALID
@@ -43,6 +44,10 @@ from companion.protocol.session_outputs import (
 )
 from companion.protocol.source_lock import SourceLock, WireAddress
 from companion.protocol.vehicle_state import VehicleState, check_link, fold, reframe
+
+_NS_PER_S = 1_000_000_000
+#: TIMESYNC requests remembered for their replies (a few periods of a lossy radio)
+_TIMESYNC_PENDING = 8
 
 __all__ = [
     "Heard",
@@ -125,6 +130,12 @@ class MavlinkSession:
         self.closed_reason: str | None = None
         self.other_autopilots: Counter[int] = Counter()
         self._start_s = now_s
+        #: the radio's round trip, from TIMESYNC replies
+        self.round_trip = RoundTrip()
+        # the stamps of the TIMESYNC requests still unanswered: only their echoes are ours
+        self._timesync_sent_ns: deque[int] = deque(maxlen=_TIMESYNC_PENDING)
+        #: when the latest LOCAL_POSITION_NED arrived (the caller's clock), None before one
+        self.position_received_s: float | None = None
 
     @property
     def local_frame(self) -> LocalFrame:
@@ -255,6 +266,11 @@ class MavlinkSession:
                 return []
             self.latest_sighting = sighting
             return [sighting]
+        if kind == "TIMESYNC":
+            self._on_timesync(msg, now_s)
+            return []
+        if kind == "LOCAL_POSITION_NED":
+            self.position_received_s = now_s
         was_alive = self.state.link_alive
         self.state = new = fold(self.state, msg, now_s)
         if self.learn_frame and kind in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION"):
@@ -265,6 +281,12 @@ class MavlinkSession:
         if kind == "STATUSTEXT" and new.last_statustext is not None:
             return [StatusText(msg.severity, new.last_statustext, now_s)]
         return []
+
+    def _on_timesync(self, msg: MAVLinkMessage, now_s: float) -> None:
+        # a reply echoes our request's time in ts1; tc1 == 0 is the autopilot's own request
+        if msg.tc1 != 0 and msg.ts1 in self._timesync_sent_ns:
+            self._timesync_sent_ns.remove(msg.ts1)
+            self.round_trip.add(now_s - msg.ts1 / _NS_PER_S)
 
     def _on_ack(self, msg: MAVLinkMessage, now_s: float) -> list[SessionOutput]:
         # target_* are MAVLink 2 extensions: 0 from senders that leave them out
@@ -323,6 +345,12 @@ class MavlinkSession:
     def heartbeat(self) -> Transmit:
         """Our HEARTBEAT: an onboard controller, not an autopilot."""
         return Transmit(self._encoder.heartbeat(), "HEARTBEAT")
+
+    def timesync_request(self, now_s: float) -> Transmit:
+        """A TIMESYNC request stamped ``now_s``: its reply measures the round trip."""
+        stamp_ns = int(now_s * _NS_PER_S)
+        self._timesync_sent_ns.append(stamp_ns)
+        return Transmit(self._encoder.timesync_request(stamp_ns), "TIMESYNC")
 
     def position_target(
         self,

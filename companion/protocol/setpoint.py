@@ -136,13 +136,16 @@ class WaypointFollower:
     def _valid(self, ned: LocalNED | None) -> bool:
         return ned is not None and self.frame.contains_ned(ned)
 
-    def _paced(self, vehicle: LocalNED | None) -> SetpointChoice | None:
+    def _paced(self, vehicle: LocalNED | None, lead_s: float | None) -> SetpointChoice | None:
         """The carrot along the queue with its feed-forward, None without a pace or position
         (or if the carrot fails the guard)."""
         if self.pace is None or vehicle is None:
             return None
         own = self.frame.ned_to_point(vehicle)
-        ahead = carrot(own, tuple(self._queue), self.pace.lookahead_cells)
+        lookahead = (
+            self.pace.lookahead_cells if lead_s is None else self.pace.lookahead_cells_for(lead_s)
+        )
+        ahead = carrot(own, tuple(self._queue), lookahead)
         position = self._to_ned(ahead.point)
         if not self._valid(position):
             return None
@@ -153,8 +156,12 @@ class WaypointFollower:
             velocity = (ahead.direction[1] * speed, ahead.direction[0] * speed, 0.0)
         return SetpointChoice(position, "waypoint", self._passed, velocity)
 
-    def next_setpoint(self, vehicle: LocalNED | None) -> SetpointChoice:
-        """Decide this cycle's setpoint from the vehicle's current NED position (or None)."""
+    def next_setpoint(
+        self, vehicle: LocalNED | None, lead_s: float | None = None
+    ) -> SetpointChoice:
+        """Decide this cycle's setpoint from the vehicle's current NED position (or None);
+        ``lead_s`` is how far ahead the carrot goes in seconds of travel (None: the pace's
+        ``LOOKAHEAD_S``; ``companion.core.link_delay.carrot_lead_s`` for a delayed link)."""
         if vehicle is not None and not all(
             math.isfinite(v) for v in (vehicle.north_m, vehicle.east_m, vehicle.down_m)
         ):
@@ -172,7 +179,7 @@ class WaypointFollower:
         while self._queue:
             candidate = self._to_ned(self._queue[0])
             if self._valid(candidate):
-                paced = self._paced(vehicle)
+                paced = self._paced(vehicle, lead_s)
                 if paced is not None:
                     self._last_valid = paced.position
                     return paced

@@ -55,11 +55,13 @@ class BrokenFollower(WaypointFollower):
         self.calls = 0
         self.fail_at = fail_at
 
-    def next_setpoint(self, vehicle: LocalNED | None) -> SetpointChoice:
+    def next_setpoint(
+        self, vehicle: LocalNED | None, lead_s: float | None = None
+    ) -> SetpointChoice:
         self.calls += 1
         if self.calls >= self.fail_at:
             raise ZeroDivisionError("planner bug")
-        return super().next_setpoint(vehicle)
+        return super().next_setpoint(vehicle, lead_s)
 
 
 async def _until(predicate: Any) -> None:

@@ -44,6 +44,11 @@ class BlockingSink:
     def start_task(self, name: str, coro: Coroutine[Any, Any, None]) -> asyncio.Task[None]:
         return asyncio.get_running_loop().create_task(coro, name=name)
 
+    round_trip_s = 0.0
+
+    def position_age_s(self) -> float | None:
+        return None
+
 
 def test_a_short_stall_does_not_hide_the_long_one_before_it() -> None:
     mission = load_mission(shipped_missions_dir() / "open_field.toml")
