@@ -108,6 +108,8 @@ class Pursuer:
             raise ValueError(f"sysid {sysid} is not a tracker of this mission (sysids {sysids})")
         self.mission = mission
         self.sysid = sysid
+        #: the distance to the target at which this pursuer declares a capture
+        self.capture_radius_cells = radius - capture_margin_cells
         self.method = mission.pursuers.method
         width, height = mission.map.width, mission.map.height
         self._width, self._height = width, height

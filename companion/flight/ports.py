@@ -25,6 +25,10 @@ class VehicleLink(Protocol):
         """The latest folded vehicle state."""
         ...
 
+    def position_age_s(self) -> float | None:
+        """Wall seconds since the state's position arrived, None before one."""
+        ...
+
     async def wait_for_state(self, predicate: Callable[[VehicleState], bool]) -> VehicleState:
         """Wait until the state satisfies ``predicate``."""
         ...

@@ -15,9 +15,10 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from companion.adapters.bus_api import PeerBus
+from companion.core.capture_judgement import DatedPosition, Verdict, judge_capture
 from companion.core.decision import Decision
 from companion.core.geometry import Point
 from companion.core.grid import Cell
@@ -289,7 +290,7 @@ class TrackingLoop:
             free_cells=tuple(sorted(seen_free)),
             vt_assignment=self.exchange.assignment(step),
         )
-        decision = self.pursuer.tick(observation)
+        decision = self._vet_capture(step, self.pursuer.tick(observation), own, observation)
         inputs = DecisionInputs.of(observation.target, observation.vt_assignment)
         if redecision:
             self.reaction.redecided(step, inputs)
@@ -333,6 +334,34 @@ class TrackingLoop:
                 f"{tx:.1f},{ty:.1f}"
             )
         return decision, None
+
+    def _vet_capture(
+        self, step: int, decision: Decision, own: Point, observation: Observation
+    ) -> Decision:
+        """The decision, or, if it declares a capture that a fresh same-instant view does not
+        bear out, the same decision flying at the target instead (``core.capture_judgement``)."""
+        target = observation.target
+        if not decision.caught or target is None:
+            return decision
+        sighting = self.exchange.fresh_sighting()
+        age_s = self.link.position_age_s()
+        reason = "no dated view"
+        if sighting is not None and age_s is not None:
+            now_s = self.exchange.now_s()
+            tick_s = self.mission.mission.tick_s
+            judgement = judge_capture(
+                DatedPosition(own[0], own[1], now_s - age_s * tick_s / self.tick_wall_s),
+                DatedPosition(sighting.x, sighting.y, sighting.as_of_s, sighting.vx, sighting.vy),
+                now_s,
+                tick_s=tick_s,
+                radius_cells=self.pursuer.capture_radius_cells,
+                target_speed_cells_per_step=self.mission.target.speed_cells_per_step,
+            )
+            if judgement.verdict is Verdict.CAUGHT:
+                return decision
+            reason = judgement.reason
+        self.say(f"step {step}: no capture yet ({reason})")
+        return replace(decision, caught_by=None, waypoints=((target.x, target.y),))
 
     def _own(self, state: VehicleState) -> Point | None:
         if state.position_ned is None:
