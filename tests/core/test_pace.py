@@ -88,3 +88,11 @@ def test_the_missions_pace() -> None:
     ideal = mission.with_overrides(pursuers={"acceleration_mps2": "unlimited"})
     assert mission_acceleration_mps2(ideal) is None
     assert mission_acceleration_mps2(mission.with_overrides(pursuers={"acceleration_mps2": 1.5}))
+
+
+@pytest.mark.parametrize(
+    ("lead_s", "cells"), [pytest.param(0.1, 1.0, id="lookahead"), pytest.param(0.4, 4.0, id="x4")]
+)
+def test_a_longer_lead_puts_the_carrot_proportionally_further(lead_s: float, cells: float) -> None:
+    pace = Pace(speed_mps=10.0, meet_speed_mps=5.0, acceleration_mps2=3.0, lookahead_cells=1.0)
+    assert pace.lookahead_cells_for(lead_s) == pytest.approx(cells)
