@@ -109,9 +109,8 @@ SCALED_OFFBOARD_LOSS = (f"--param=COM_OF_LOSS_T={SPEED:g}", f"--param=COM_FAIL_A
 
 @pytest.mark.integration
 def test_three_trackers_chase_over_lossy_delayed_links_on_their_own_hosts(tmp_path: Path) -> None:
-    """The chase is flown to an end the truth judges; whether it is caught is not asserted: over
-    delayed links the setpoint carrot falls behind the vehicle and the capture is late or missed
-    (docs/across-hosts.md, "What the runs show"), so the capture waits for that fix."""
+    """The fleet catches the target over delayed, lossy links: the carrot leads by the radio's
+    round trip and a capture is declared only from a fresh view (docs/across-hosts.md)."""
     before = _namespaces()
     out = tmp_path / "run"
     try:
@@ -136,8 +135,8 @@ def test_three_trackers_chase_over_lossy_delayed_links_on_their_own_hosts(tmp_pa
                 subprocess.run(["ip", "netns", "del", namespace], check=False)
     assert proc.returncode in (0, 1), proc.stderr[-3000:]
     result = json.loads((out / "result.json").read_text())
-    assert result["outcome"] in ("caught", "escaped"), proc.stdout
-    assert f"open_3uav: {result['outcome']}" in proc.stdout
+    assert result["outcome"] == "caught", proc.stdout
+    assert "open_3uav: caught" in proc.stdout
     assert "every link 50±15 ms, 5 % loss by " in proc.stderr
     links = json.loads((out / "links.json").read_text())
     stats = json.loads((out / "links-stats.json").read_text())
