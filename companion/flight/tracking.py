@@ -237,7 +237,7 @@ class TrackingLoop:
                 self.log.end(Outcome.ABORTED, step, verdict.reason, self._own(state))
                 return
             announced = self.exchange.ended
-            if announced is not None:
+            if announced is not None and not self._behind_the_capture(step):
                 outcome, by = announced
                 self.log.caught_by = by
                 self.log.end(
@@ -260,6 +260,18 @@ class TrackingLoop:
                 return
             if await self._wait_for_step(steps, step + 1, escape) is not None:
                 return
+
+    def _behind_the_capture(self, step: int) -> bool:
+        """A capture was announced at a step our clock has not reached yet (it lags the
+        catcher's by up to ``MAX_RELAY_STEPS``): fly on to that step, so the capture is recorded
+        where it happened, not before the truth saw it."""
+        announced, said = self.exchange.ended, self.exchange.ended_step
+        return (
+            announced is not None
+            and announced[0] == Outcome.CAUGHT.value
+            and said is not None
+            and step < said <= step + MAX_RELAY_STEPS
+        )
 
     def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
         own = steps.step_at(time_ms)
