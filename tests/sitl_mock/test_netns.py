@@ -155,7 +155,7 @@ def test_three_trackers_chase_over_lossy_delayed_links_on_their_own_hosts(tmp_pa
     # Over lossy links the companions' step counts drift from the world's by up to three steps
     # (each counts from its own start of tracking, and a catcher's announcement can reach a
     # bystander a few steps late over TCP): a companion's capture step or decision count may
-    # then be off the truth's by more than these two checks allow (4 of 12 runs,
+    # then be off the truth's by more than these two checks allow (4 of 15 runs,
     # docs/across-hosts.md). Every other check holds.
     late_news = {"companions", "figures"}
     failed = [c.line() for c in report.checks if c.status != "PASS" and c.name not in late_news]
