@@ -302,13 +302,15 @@ class TrackingLoop:
             free_cells=tuple(sorted(seen_free)),
             vt_assignment=self.exchange.assignment(step),
         )
-        decision = self._vet_capture(step, self.pursuer.tick(observation), own, observation)
+        decision = self.pursuer.tick(observation)
         inputs = DecisionInputs.of(observation.target, observation.vt_assignment)
         if redecision:
             self.reaction.redecided(step, inputs)
         else:
             self.reaction.decided(step, inputs)
+        # logged as the core made it (a replay re-runs the core), flown as the veto leaves it
         self.log.decided(observation, decision, state, self.exchange.table, self.clock.now())
+        decision = self._vet_capture(step, decision, own, observation)
         target = observation.target
         # the same guard as the lockstep's, between the decision and the wire
         verdict = SeparationGuard.for_mission(self.mission).apply(
