@@ -15,9 +15,10 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from companion.adapters.bus_api import PeerBus
+from companion.core.capture_judgement import DatedPosition, Verdict, judge_capture
 from companion.core.decision import Decision
 from companion.core.geometry import Point
 from companion.core.grid import Cell
@@ -237,7 +238,7 @@ class TrackingLoop:
                 self.log.end(Outcome.ABORTED, step, verdict.reason, self._own(state))
                 return
             announced = self.exchange.ended
-            if announced is not None:
+            if announced is not None and not self._behind_the_capture(step):
                 outcome, by = announced
                 self.log.caught_by = by
                 self.log.end(
@@ -260,6 +261,18 @@ class TrackingLoop:
                 return
             if await self._wait_for_step(steps, step + 1, escape) is not None:
                 return
+
+    def _behind_the_capture(self, step: int) -> bool:
+        """A capture was announced at a step our clock has not reached yet (it lags the
+        catcher's by up to ``MAX_RELAY_STEPS``): fly on to that step, so the capture is recorded
+        where it happened, not before the truth saw it."""
+        announced, said = self.exchange.ended, self.exchange.ended_step
+        return (
+            announced is not None
+            and announced[0] == Outcome.CAUGHT.value
+            and said is not None
+            and step < said <= step + MAX_RELAY_STEPS
+        )
 
     def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
         own = steps.step_at(time_ms)
@@ -296,7 +309,9 @@ class TrackingLoop:
             self.reaction.redecided(step, inputs)
         else:
             self.reaction.decided(step, inputs)
+        # logged as the core made it (a replay re-runs the core), flown as the veto leaves it
         self.log.decided(observation, decision, state, self.exchange.table, self.clock.now())
+        decision = self._vet_capture(step, decision, own, observation)
         target = observation.target
         # the same guard as the lockstep's, between the decision and the wire
         verdict = SeparationGuard.for_mission(self.mission).apply(
@@ -337,6 +352,34 @@ class TrackingLoop:
                 f"{tx:.1f},{ty:.1f}"
             )
         return decision, None
+
+    def _vet_capture(
+        self, step: int, decision: Decision, own: Point, observation: Observation
+    ) -> Decision:
+        """The decision, or, if it declares a capture that a fresh same-instant view does not
+        bear out, the same decision flying at the target instead (``core.capture_judgement``)."""
+        target = observation.target
+        if not decision.caught or target is None:
+            return decision
+        sighting = self.exchange.fresh_sighting()
+        age_s = self.link.position_age_s()
+        reason = "no dated view"
+        if sighting is not None and age_s is not None:
+            now_s = self.exchange.now_s()
+            tick_s = self.mission.mission.tick_s
+            judgement = judge_capture(
+                DatedPosition(own[0], own[1], now_s - age_s * tick_s / self.tick_wall_s),
+                DatedPosition(sighting.x, sighting.y, sighting.as_of_s, sighting.vx, sighting.vy),
+                now_s,
+                tick_s=tick_s,
+                radius_cells=self.pursuer.capture_radius_cells,
+                target_speed_cells_per_step=self.mission.target.speed_cells_per_step,
+            )
+            if judgement.verdict is Verdict.CAUGHT:
+                return decision
+            reason = judgement.reason
+        self.say(f"step {step}: no capture yet ({reason})")
+        return replace(decision, caught_by=None, waypoints=((target.x, target.y),))
 
     def _own(self, state: VehicleState) -> Point | None:
         if state.position_ned is None:
