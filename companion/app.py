@@ -33,6 +33,7 @@ from companion.core.outcome import Outcome
 from companion.core.pace import Pace
 from companion.core.pursuer import Pursuer
 from companion.errors import CompanionError
+from companion.flight.event_pump import LinkEventPump
 from companion.flight.failsafe import FailsafeMonitor
 from companion.flight.flight_log import FlightLog
 from companion.flight.input_trail import InputTrail, RecordingClock
@@ -40,7 +41,7 @@ from companion.flight.local_origin import learn_local_frame
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, LoopClock
 from companion.flight.sequence import Sequencer
-from companion.flight.tracking import LinkEventPump, TrackingLoop
+from companion.flight.tracking import TrackingLoop
 from companion.mavlink_facts import (
     MSG_ID_ADSB_VEHICLE,
     MSG_ID_GLOBAL_POSITION_INT,

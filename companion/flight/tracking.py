@@ -21,7 +21,6 @@ from companion.adapters.bus_api import PeerBus
 from companion.core.capture_judgement import DatedPosition, Verdict, judge_capture
 from companion.core.decision import Decision
 from companion.core.geometry import Point
-from companion.core.grid import Cell
 from companion.core.mission import Mission
 from companion.core.observation import Observation, VehicleObs
 from companion.core.outcome import Outcome
@@ -31,12 +30,11 @@ from companion.core.run_out import RunOut
 from companion.core.separation import SeparationGuard
 from companion.errors import LinkLost
 from companion.flight.end_watch import EscapeWatch
+from companion.flight.event_pump import LinkEventPump
 from companion.flight.failsafe import (
     Action,
     FailsafeMonitor,
-    FailsafeText,
     VehicleView,
-    is_offboard_loss_text,
 )
 from companion.flight.flight_log import FlightLog
 from companion.flight.peer_exchange import PeerExchange
@@ -45,15 +43,10 @@ from companion.flight.reaction import DecisionInputs, Reaction, news_first
 from companion.flight.sequence import Sequencer
 from companion.flight.steps import StepClock
 from companion.mavlink_facts import (
-    MAV_SEVERITY_CRITICAL,
-    MAV_SEVERITY_WARNING,
     Flavour,
     FlightMode,
     custom_mode_for,
 )
-from companion.protocol.mavlink_session import LinkStatusChanged, StatusText
-from companion.protocol.sensing import ObstacleScan, TargetSighting
-from companion.protocol.source_lock import ForeignSetpoint
 from companion.protocol.vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)
@@ -95,56 +88,6 @@ def vehicle_view(state: VehicleState) -> VehicleView:
         last_outage_end_s=state.last_outage_end_s,
         last_outage_s=state.last_outage_s,
     )
-
-
-@dataclass
-class LinkEventPump:
-    """The link's sensing and status events, into the peer exchange and the flight log.
-
-    Attributes:
-        failsafe_text: the last STATUSTEXT (WARNING or worse) that reported an offboard-loss
-            failsafe, with its receive time: the failsafe rules' evidence that a Hold is the
-            autopilot's reaction to a starved stream, not a pilot's.
-    """
-
-    exchange: PeerExchange
-    log: FlightLog
-    sysid: int
-    say: Callable[[str], None]
-    own_sensed: set[Cell] = field(default_factory=set)
-    own_free: set[Cell] = field(default_factory=set)
-    failsafe_text: FailsafeText | None = None
-
-    async def run(self, link: EventLink) -> None:
-        async for event in link.events():
-            if isinstance(event, ObstacleScan):
-                self.own_sensed |= event.cells
-                self.own_free |= event.free_cells
-                self.exchange.sensed(event.cells)
-            elif isinstance(event, TargetSighting):
-                self.exchange.own_sighting(event)
-            elif isinstance(event, ForeignSetpoint):
-                self.say(event.describe())  # once per sender: someone else steers our vehicle
-            elif isinstance(event, LinkStatusChanged):
-                self.say(f"autopilot link {'up' if event.alive else 'lost'}")
-            elif isinstance(event, StatusText):
-                log.info("uav %d autopilot: %s", self.sysid, event.text)
-                offboard_loss = event.severity <= MAV_SEVERITY_WARNING and is_offboard_loss_text(
-                    event.text
-                )
-                if offboard_loss:
-                    self.failsafe_text = (event.time_s, event.text)
-                if event.severity <= MAV_SEVERITY_CRITICAL:
-                    self.log.critical_text = event.text
-                if event.severity <= MAV_SEVERITY_CRITICAL or offboard_loss:
-                    self.say(f"autopilot: {event.text}")
-            self.log.heard(event)
-
-    def take_sensed(self) -> tuple[set[Cell], set[Cell]]:
-        """Our own sensor's obstacle cells and free cells since the last call."""
-        cells, self.own_sensed = self.own_sensed, set()
-        free, self.own_free = self.own_free - cells, set()
-        return cells, free
 
 
 @dataclass
