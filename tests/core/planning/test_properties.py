@@ -105,4 +105,9 @@ def test_iara_repaired_tree_equals_a_fresh_search(
         assert plan.cost == optimal_cost(grid, start, goal)
         if plan.ok:
             assert path_problems(grid, plan.path, start, goal) == []
-        assert iara_tree_problems(planner) == []
+        if not planner._unrepaired:  # a shortcut answer leaves the repair to the next search
+            assert iara_tree_problems(planner) == []
+    planner._use_shortcut = False  # the next search makes every repair left pending
+    planner.replan(start, goal)
+    assert not planner._unrepaired
+    assert iara_tree_problems(planner) == []
