@@ -41,6 +41,12 @@ JITTER_FLOOR_WALL_S = 0.5
 MAX_PENDING_OBSTACLES = 16_384
 
 
+#: How long (simulated seconds) a peer that went silent is still kept away from where it last
+#: was: PX4 holds after its offboard-loss timeout and lands only on a later failsafe, ArduPilot
+#: stops in GUIDED; half a minute covers a frozen companion's wake-up and a killed one's hover.
+GHOST_S = 30.0
+
+
 @dataclass(frozen=True, slots=True)
 class Freshness:
     """How long peer data stays usable, in seconds of simulated time.
@@ -120,6 +126,10 @@ class PeerTable:
     own_sysid: int
     freshness: Freshness
     peers: dict[int, PeerState] = field(default_factory=dict)
+    #: every peer's last state, kept when it goes stale or offline: its vehicle may still be in
+    #: the air where it was (a frozen or killed companion's vehicle holds), so the separation
+    #: guard keeps away from it for ``GHOST_S`` (``ghosts``)
+    last_states: dict[int, PeerState] = field(default_factory=dict)
     offline: set[int] = field(default_factory=set)
     sighting: Sighting | None = None
     assignment: VtAssignment | None = None
@@ -151,7 +161,9 @@ class PeerTable:
         as_of_s = now_s - age_s
         if sysid == self.own_sysid or not self._fresh(as_of_s, now_s, self.freshness.live_s):
             return
-        self.peers[sysid] = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1], step)
+        state = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1], step)
+        self.peers[sysid] = state
+        self.last_states[sysid] = state
         self.offline.discard(sysid)
 
     def set_offline(self, sysid: int) -> None:
@@ -234,6 +246,16 @@ class PeerTable:
                 )
             )
         return tuple(out)
+
+    def ghosts(self, now_s: float) -> tuple[PeerState, ...]:
+        """Peers gone silent (stale or offline) less than ``GHOST_S`` ago, by sysid, where they
+        last said they were: a companion that froze or died leaves its vehicle holding there."""
+        return tuple(
+            p
+            for sysid, p in sorted(self.last_states.items())
+            if not self._fresh(p.as_of_s, now_s, self.freshness.live_s) or sysid not in self.peers
+            if now_s - p.as_of_s <= GHOST_S
+        )
 
     def fresh_sighting(self, now_s: float) -> Sighting | None:
         """The newest sighting if it is still fresh at ``now_s``, as it was reported."""

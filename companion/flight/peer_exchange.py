@@ -252,15 +252,19 @@ class PeerExchange:
         return self.table.live_peers(self.now_s())
 
     def neighbours(self) -> tuple[Neighbour, ...]:
-        """The fresh peers as the separation guard sees them: moved on to now, with the
-        velocity they reported (cells per step)."""
+        """The peers as the separation guard sees them: the fresh ones moved on to now, with the
+        velocity they reported (cells per step), and the ones gone silent (``PeerTable.ghosts``)
+        standing where they last were, moved on by at most a tick of their velocity (their
+        vehicle brakes to a hold)."""
         now_s, tick_s = self.now_s(), self._tick_s
-        return tuple(
+        fresh = tuple(
             Neighbour(p.sysid, p.x + p.vx * steps, p.y + p.vy * steps, p.vx, p.vy)
             for p in sorted(self.table.peers.values(), key=lambda p: p.sysid)
             if now_s - p.as_of_s <= self.table.freshness.live_s
             for steps in (max(0.0, now_s - p.as_of_s) / tick_s,)
         )
+        ghosts = tuple(Neighbour(p.sysid, p.x + p.vx, p.y + p.vy) for p in self.table.ghosts(now_s))
+        return fresh + ghosts
 
     def assignment(self, step: int) -> VtAssignment | None:
         """The main hunter's assignment if still fresh, stamped with ``step``."""

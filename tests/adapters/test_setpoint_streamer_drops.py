@@ -26,6 +26,13 @@ class RecordingSink:
     def state(self) -> VehicleState:
         return VehicleState(sysid=2, position_ned=LocalNED(100.0, 100.0, -20.0))
 
+    @property
+    def round_trip_s(self) -> float:
+        return 0.0
+
+    def position_age_s(self) -> float | None:
+        return 0.0
+
     def send_position_target(
         self, position: LocalNED, velocity_ned: tuple[float, float, float] | None = None
     ) -> bool:

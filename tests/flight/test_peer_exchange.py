@@ -17,6 +17,7 @@ from companion.core.geometry import LocalNED
 from companion.core.mission import Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.observation import ReportedCells
+from companion.core.peers import GHOST_S
 from companion.core.vtbt import VtAssignment
 from companion.flight.peer_exchange import PeerExchange
 from companion.protocol.peer_auth import Roster, sign
@@ -185,10 +186,30 @@ async def test_the_separation_guard_sees_a_peer_moved_on_with_its_velocity(
         await settle()
         f.clock.t += 0.5
         (peer,) = f.us.neighbours()
-        f.clock.t += 10.0  # stale: no longer a neighbour
-        assert f.us.neighbours() == ()
     assert peer.sysid == PEER
     assert (peer.x, peer.y, peer.vx, peer.vy) == pytest.approx((4.5, 2.0, 1.0, 0.0))
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("offline", [False, True], ids=["silent", "offline"])
+async def test_a_peer_gone_silent_is_kept_away_from_where_it_last_was(
+    mission: Mission, offline: bool
+) -> None:
+    """A frozen or killed companion's vehicle holds where it was: the guard still sees it there
+    (braked within a tick of its velocity), for GHOST_S, even after its will said offline."""
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        if offline:
+            f.us.table.set_offline(PEER)
+        f.clock.t += 10.0
+        assert f.us.peers() == ()  # no longer a peer for the election or VTB-T
+        (ghost,) = f.us.neighbours()
+        f.clock.t += GHOST_S
+        assert f.us.neighbours() == ()
+    assert (ghost.sysid, ghost.x, ghost.y, ghost.vx, ghost.vy) == pytest.approx(
+        (PEER, 5.0, 2.0, 0.0, 0.0)
+    )
 
 
 @pytest.mark.parametrize("speed", [1.0, 10.0], ids=["real-time", "speed-10"])
