@@ -348,8 +348,10 @@ def test_survivors_finish_the_chase_when_a_tracker_is_killed(tmp_path: Path) -> 
     for s in (2, 4):
         assert procs[s].returncode == 0, outputs[s][1][-2000:]
     assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
-    # Assignments the survivors received well after the kill leave the dead tracker out.
-    grace_s = 2.0
+    # Assignments the survivors received well after the kill leave the dead tracker out. The will
+    # comes at once (kill -9 closes the socket): tools/reliability.py measures the reassignment
+    # within 0.75 s; a longer grace leaves too few steps before the capture at 8x.
+    grace_s = 1.0
     early, late = [], []
     for s in (2, 4):
         for m in mqtt_log(tmp_path / f"uav{s}", s):
