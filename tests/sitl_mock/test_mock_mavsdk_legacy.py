@@ -4,7 +4,7 @@ mavsdk 3.x (``System()``, which starts the bundled ``mavsdk_server``) and the na
 cannot share a virtualenv, so each example runs as ``mavsdk_legacy_examples.py`` in the
 interpreter named by ``UAVTRACK_MAVSDK3_PYTHON`` (``.ci/run`` makes one), against a mock started
 here as test_mock_mavsdk_examples.py starts it for 4.x: the bundled mission ``single`` (sysid 1)
-at ``MAVSDK_EXAMPLES_SPEED``, with the local origin at home. The script exits 0 when the example
+at ``LEGACY_SPEED``, with the local origin at home. The script exits 0 when the example
 did what it does on PX4 SITL, 1 with a one-line reason on stderr when not.
 
 The examples mostly sleep, so ``LANES`` of them fly at once, each with its own mock, interpreter
@@ -44,6 +44,12 @@ if not PYTHON:
     )
 
 pytestmark = pytest.mark.integration
+
+#: The legacy examples sleep in wall time (as MAVSDK's own examples do against a real-time SITL),
+#: so they judge distances against the nominal speed; a mock that falls behind on a loaded box
+#: slips simulated time (sitl_mock/serve.py) and they see less motion. Half the mavsdk 4
+#: examples' speed leaves the mock twice the wall time per simulated second.
+LEGACY_SPEED = MAVSDK_EXAMPLES_SPEED / 2
 
 SCRIPT = Path(__file__).with_name("mavsdk_legacy_examples.py")
 SYSID = 1
@@ -94,7 +100,9 @@ async def _fly(flavour: Flavour, example: str, out_dir: Path, lanes: asyncio.Sem
     async with lanes:
         port = free_udp_port()
         config = mavsdk_example_config(out_dir, flavour, port)
-        config = dataclasses.replace(config, autopilot_params=AUTOPILOT_PARAMS[flavour])
+        config = dataclasses.replace(
+            config, autopilot_params=AUTOPILOT_PARAMS[flavour], speed=LEGACY_SPEED
+        )
         async with running_server(config) as server:
             start_s = time.monotonic()
             # A session of its own, so a kill reaches the mavsdk_server the script started.
@@ -104,7 +112,7 @@ async def _fly(flavour: Flavour, example: str, out_dir: Path, lanes: asyncio.Sem
                 "--flavour",
                 flavour.value,
                 "--speed",
-                str(MAVSDK_EXAMPLES_SPEED),
+                str(LEGACY_SPEED),
                 "--target-icao",
                 str(TARGET_ICAO),
                 "--timeout-s",
