@@ -120,6 +120,8 @@ class ViewServer:
         self.host = host
         self.port = port
         self.requests = 0
+        #: browsers that went away before their answer was written (counted, not an error)
+        self.disconnects = 0
         self._server: asyncio.Server | None = None
         # open connections, closed by ``stop``: a browser's idle pre-connect would otherwise
         # hold ``wait_closed`` for the request timeout
@@ -201,7 +203,7 @@ class ViewServer:
             writer.write(headers.encode("latin-1") + (body if method != "HEAD" else b""))
             await writer.drain()
         except ConnectionError:
-            pass
+            self.disconnects += 1
 
 
 async def serve(content: ViewContent, host: str, port: int) -> None:
