@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from companion.processes import (
     SERVE_READY_PREFIX,
     BrokerChild,
@@ -357,3 +359,32 @@ def assert_replays_identically(run_dir: Path) -> None:
     for folder in companion_folders(run_dir):
         report = replay_companion(folder, stop_at_first=True)
         assert report.identical, report.text()
+
+
+def assert_fleet_coordinated(folders: dict[int, Path], mock_dir: Path) -> None:
+    """A fleet's companions (run folders by sysid) caught the target together: one main
+    hunter, the others supports flying virtual targets received from it over MQTT, and every
+    obstacle they shared a real one (scans placed where the vehicle was when it took them)."""
+    results = {s: json.loads((folder / "result.json").read_text()) for s, folder in folders.items()}
+    assert {r["outcome"] for r in results.values()} == {"caught"}
+    roles = {s: r["uavs"][str(s)]["roles"] for s, r in results.items()}
+    mains = [s for s, r in roles.items() if r.get("main", 0) > r.get("support", 0)]
+    supports = [s for s, r in roles.items() if r.get("support", 0) > r.get("main", 0)]
+    assert len(mains) == 1, roles
+    assert len(supports) == len(folders) - 1, roles
+    for s in supports:
+        assert results[s]["uavs"][str(s)]["vt_followed_ticks"] > 0
+        assignments = [
+            m
+            for m in mqtt_log(folders[s], s)
+            if m["dir"] == "in" and m["topic"].endswith("/vt") and m["drop"] is None
+        ]
+        assert assignments
+        assert {m["payload"]["main_sysid"] for m in assignments} >= {mains[0]}
+        assert str(s) in assignments[-1]["payload"]["targets"]
+    with np.load(mock_dir / "world.npz") as world:
+        truth = world["truth"]
+    for s, folder in folders.items():
+        for message in mqtt_log(folder, s):
+            if message["dir"] == "out" and message["topic"].endswith("/obstacles"):
+                assert all(truth[y, x] for x, y in message["payload"]["cells"]), message

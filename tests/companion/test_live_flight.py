@@ -17,12 +17,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from sitl_mock.check import check_run
 from tests.companion.live import (
     MISSIONS,
+    assert_fleet_coordinated,
     assert_replays_identically,
     broker,
     companion_cmd,
@@ -65,6 +65,39 @@ def _assert_folder_valid(folder: Path) -> None:
     assert_replays_identically(folder)
 
 
+def _assert_agrees_with_the_truth(out: Path) -> None:
+    """One companion's result.json against the mock's own truth, and its tlog."""
+    result = _result(out)
+    truth = truth_summary(out / "mock")
+    assert result["schema"] == "uavtrack.result/1"
+    assert result["mode"] == "live"
+    assert result["outcome"] == truth["outcome"] == "caught"
+    caught = next(e for e in truth["events"] if e["kind"] == "caught")
+    assert result["caught_by"] == caught["sysid"] == 2
+    # Both count steps on the autopilot's (simulated) clock from the mission altitude; the
+    # companion declares a capture a margin inside the radius, so it may be a step later.
+    assert caught["step"] <= result["caught_step"] <= caught["step"] + 1
+    track = result["uavs"]["2"]["track"]
+    assert len(track) == len(result["target_track"]) == result["steps"] + 1
+    # Where the companion thought it was when it declared the catch vs where the world had it.
+    snapshots = [
+        json.loads(line)
+        for line in (out / "mock" / "truth.jsonl").read_text().splitlines()
+        if '"snapshot"' in line
+    ]
+    at_catch = next(s for s in snapshots if s["step"] == caught["step"])
+    vehicle = at_catch["vehicles"]["2"]
+    assert abs(track[-1][0] - vehicle["x"]) <= 2.5
+    assert abs(track[-1][1] - vehicle["y"]) <= 1.5
+    # the tlog replays with pymavlink and holds both directions
+    seen = {(m.get_type(), m.get_srcComponent()) for m in tlog_messages(out / "uav2.tlog")}
+    assert ("HEARTBEAT", 1) in seen  # from the autopilot
+    assert ("ADSB_VEHICLE", 1) in seen
+    assert ("HEARTBEAT", 191) in seen  # ours, as MAV_COMP_ID_ONBOARD_COMPUTER
+    assert ("SET_POSITION_TARGET_LOCAL_NED", 191) in seen
+    assert ("COMMAND_LONG", 191) in seen
+
+
 def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     exe = shutil.which("companion")
     cmd = [exe] if exe else companion_cmd()
@@ -81,6 +114,7 @@ def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     assert f"run folder: {tmp_path / 'run'}" in proc.stdout
     assert "Traceback" not in proc.stderr
     _assert_folder_valid(tmp_path / "run")
+    _assert_agrees_with_the_truth(tmp_path / "run")
     # signed by default: a fresh key of this run's own (never left in the run folder), and
     # every packet both ways signed; peer messages signed with keys made for the run too
     assert not list((tmp_path / "run").rglob("*.key"))
@@ -94,22 +128,6 @@ def test_readme_demo_command_exits_0(tmp_path: Path) -> None:
     # its own broker admits only it, with a password made for the run (and left nowhere)
     assert "(password protected, pid" in proc.stderr
     assert not list((tmp_path / "run").rglob("broker-*"))
-
-
-def test_an_insecure_demo_flight_is_unsigned(tmp_path: Path) -> None:
-    proc = subprocess.run(
-        companion_cmd("--sysid", "2", "--mock", "--speed", "8", "--insecure",
-                      "--out", str(tmp_path / "run")),
-        capture_output=True, text=True, timeout=150, check=False,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert ", signed" not in proc.stderr
-    assert "keys made for this run" not in proc.stderr
-    assert "(anonymous, pid" in proc.stderr
-    assert _signing_by_direction(tmp_path / "run" / "uav2.tlog") == {
-        "to vehicle": (False,),
-        "from vehicle": (False,),
-    }
 
 
 def test_insecure_contradicts_a_key_file(tmp_path: Path) -> None:
@@ -150,24 +168,6 @@ def _signing_by_direction(tlog: Path) -> dict[str, tuple[bool, ...]]:
     return {d: tuple(sorted(flags)) for d, flags in seen.items()}
 
 
-def test_a_signed_demo_flight_signs_every_packet_both_ways(tmp_path: Path) -> None:
-    key_file = tmp_path / "fleet.key"
-    key_file.write_text("correct horse battery staple\n")
-    proc = subprocess.run(
-        companion_cmd(
-            "--sysid", "2", "--mock", "--speed", "8", "--signing-key-file", str(key_file),
-            "--out", str(tmp_path / "run"),
-        ),
-        capture_output=True, text=True, timeout=150, check=False,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert ", signed" in proc.stderr
-    signed, unsigned = _signed_share(tmp_path / "run" / "uav2.tlog")
-    assert signed > 100
-    assert unsigned == 0
-    assert "correct horse" not in (tmp_path / "run" / "result.json").read_text()
-
-
 def test_a_companion_with_the_wrong_key_hears_nothing_and_commands_nothing(
     tmp_path: Path,
 ) -> None:
@@ -197,55 +197,15 @@ def test_a_companion_with_the_wrong_key_hears_nothing_and_commands_nothing(
     assert stats["accepted_setpoints"] == 0
 
 
-def test_one_companion_agrees_with_the_mock_truth_and_its_tlog_replays(tmp_path: Path) -> None:
-    out = tmp_path / "run"
-    proc = subprocess.run(
-        companion_cmd("--sysid", "2", "--mock", "--speed", "5", "--out", str(out), "--quiet"),
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    result = _result(out)
-    truth = truth_summary(out / "mock")
-    assert result["schema"] == "uavtrack.result/1"
-    assert result["mode"] == "live"
-    assert result["outcome"] == truth["outcome"] == "caught"
-    caught = next(e for e in truth["events"] if e["kind"] == "caught")
-    assert result["caught_by"] == caught["sysid"] == 2
-    # Both count steps on the autopilot's (simulated) clock from the mission altitude; the
-    # companion declares a capture a margin inside the radius, so it may be a step later.
-    assert caught["step"] <= result["caught_step"] <= caught["step"] + 1
-    track = result["uavs"]["2"]["track"]
-    assert len(track) == len(result["target_track"]) == result["steps"] + 1
-    _assert_folder_valid(out)
-    # Where the companion thought it was when it declared the catch vs where the world had it.
-    snapshots = [
-        json.loads(line)
-        for line in (out / "mock" / "truth.jsonl").read_text().splitlines()
-        if '"snapshot"' in line
-    ]
-    at_catch = next(s for s in snapshots if s["step"] == caught["step"])
-    vehicle = at_catch["vehicles"]["2"]
-    assert abs(track[-1][0] - vehicle["x"]) <= 2.5
-    assert abs(track[-1][1] - vehicle["y"]) <= 1.5
-    # the tlog replays with pymavlink and holds both directions
-    seen = {(m.get_type(), m.get_srcComponent()) for m in tlog_messages(out / "uav2.tlog")}
-    assert ("HEARTBEAT", 1) in seen  # from the autopilot
-    assert ("ADSB_VEHICLE", 1) in seen
-    assert ("HEARTBEAT", 191) in seen  # ours, as MAV_COMP_ID_ONBOARD_COMPUTER
-    assert ("SET_POSITION_TARGET_LOCAL_NED", 191) in seen
-    assert ("COMMAND_LONG", 191) in seen
-
-
-@pytest.mark.parametrize("broker_kind", BROKERS)
-def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_kind: str) -> None:
+@pytest.mark.skipif(shutil.which("mosquitto") is None, reason="mosquitto absent")
+def test_three_companions_round_up_the_target_over_mosquitto(tmp_path: Path) -> None:
+    """Three companion processes, the mock, and mosquitto. The same fleet on the embedded amqtt
+    broker is ``tests/sitl_mock/test_harness_run.py``'s signed ``sitl-mock run``."""
     mission = MISSIONS / "open_3uav.toml"
     base = free_udp_base(5)
     speed = 8.0
     with (
-        broker(broker_kind, tmp_path) as url,
+        broker("mosquitto", tmp_path) as url,
         serve(mission, base, tmp_path / "mock", speed),
     ):
         procs = {
@@ -255,37 +215,10 @@ def test_three_companions_round_up_the_target_over_mqtt(tmp_path: Path, broker_k
         outputs = {s: p.communicate(timeout=150) for s, p in procs.items()}
     for s, p in procs.items():
         assert p.returncode == 0, outputs[s][1][-2000:]
-    truth = truth_summary(tmp_path / "mock")
-    assert truth["outcome"] == "caught"
-    results = {s: _result(tmp_path / f"uav{s}") for s in procs}
-    assert {r["outcome"] for r in results.values()} == {"caught"}
+    assert truth_summary(tmp_path / "mock")["outcome"] == "caught"
     for s in procs:
         _assert_folder_valid(tmp_path / f"uav{s}")
-    roles = {s: r["uavs"][str(s)]["roles"] for s, r in results.items()}
-    mains = [s for s, r in roles.items() if r.get("main", 0) > r.get("support", 0)]
-    supports = [s for s, r in roles.items() if r.get("support", 0) > r.get("main", 0)]
-    assert len(mains) == 1, roles
-    assert len(supports) == 2, roles
-    # The supports flew to virtual targets that came from the main hunter over MQTT.
-    for s in supports:
-        assert results[s]["uavs"][str(s)]["vt_followed_ticks"] > 0
-        received = mqtt_log(tmp_path / f"uav{s}", s)
-        assignments = [
-            m
-            for m in received
-            if m["dir"] == "in" and m["topic"].endswith("/vt") and m["drop"] is None
-        ]
-        assert assignments
-        assert {m["payload"]["main_sysid"] for m in assignments} >= {mains[0]}
-        assert str(s) in assignments[-1]["payload"]["targets"]
-    # Obstacles shared on uav/<S>/obstacles are real ones: scans are placed where the vehicle was
-    # when it took them, so no phantom obstacle lands in a free cell.
-    with np.load(tmp_path / "mock" / "world.npz") as world:
-        truth = world["truth"]
-    for s in procs:
-        for message in mqtt_log(tmp_path / f"uav{s}", s):
-            if message["dir"] == "out" and message["topic"].endswith("/obstacles"):
-                assert all(truth[y, x] for x, y in message["payload"]["cells"]), message
+    assert_fleet_coordinated({s: tmp_path / f"uav{s}" for s in procs}, tmp_path / "mock")
 
 
 def test_a_frozen_main_hunter_wakes_up_as_a_follower(tmp_path: Path) -> None:
@@ -462,10 +395,15 @@ def test_unreachable_broker_exits_4(tmp_path: Path) -> None:
 
 
 def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) -> None:
+    """SIGTERM mid-flight: exit 130 within 2.5 s, no child left, ``offline`` last on MQTT.
+
+    The flight is ``--insecure`` too: nothing on the link is signed either way and its broker
+    takes anonymous clients (one flight for both, to keep the live suite short)."""
     out = tmp_path / "run"
     children: list[int] = []
+    seen: list[str] = []
     with subprocess.Popen(
-        companion_cmd("--sysid", "2", "--mock", "--out", str(out)),
+        companion_cmd("--sysid", "2", "--mock", "--insecure", "--out", str(out)),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -473,6 +411,7 @@ def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) ->
         assert proc.stderr is not None
         deadline = time.monotonic() + 60
         for line in proc.stderr:
+            seen.append(line)
             children += [int(p) for p in re.findall(r"pid (\d+)", line)]
             if "tracking with" in line or time.monotonic() > deadline:
                 break
@@ -482,6 +421,7 @@ def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) ->
         proc.wait(timeout=10)
         assert time.monotonic() - start < 2.5
         assert proc.returncode == 130
+        seen.append(proc.stderr.read())
     for pid in children:
         assert not pid_alive(pid), f"child {pid} survived"
     result = _result(out)
@@ -490,6 +430,14 @@ def test_sigterm_holds_reports_offline_and_leaves_no_children(tmp_path: Path) ->
     log = (out / "mqtt-uav2.jsonl").read_text().splitlines()
     statuses = [json.loads(x)["payload"] for x in log if '"status"' in x and '"out"' in x]
     assert statuses[-1]["status"] == "offline"
+    stderr = "".join(seen)
+    assert ", signed" not in stderr
+    assert "keys made for this run" not in stderr
+    assert "(anonymous, pid" in stderr
+    assert _signing_by_direction(out / "uav2.tlog") == {
+        "to vehicle": (False,),
+        "from vehicle": (False,),
+    }
 
 
 def test_a_stalled_companion_takes_offboard_back(tmp_path: Path) -> None:
@@ -516,12 +464,18 @@ def test_a_stalled_companion_takes_offboard_back(tmp_path: Path) -> None:
     assert_replays_identically(out)
 
 
-def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:
+def test_an_ardupilot_demo_with_a_key_file_is_caught_and_signs_every_packet(
+    tmp_path: Path,
+) -> None:
+    """The ArduPilot flavour (GUIDED), and a fleet key file: every packet both ways is signed
+    and the passphrase is nowhere in the result (one flight for both)."""
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text("correct horse battery staple\n")
     out = tmp_path / "run"
     proc = subprocess.run(
         companion_cmd(
             *("--sysid", "2", "--mock", "--flavour", "ardupilot", "--speed", "5"),
-            *("--out", str(out), "--quiet"),
+            *("--signing-key-file", str(key_file), "--out", str(out)),
         ),
         capture_output=True,
         text=True,
@@ -535,3 +489,8 @@ def test_ardupilot_flavour_demo_is_caught(tmp_path: Path) -> None:
     modes = (out / "mock" / "autopilot.jsonl").read_text()
     assert '"new": "GUIDED"' in modes
     assert_replays_identically(out)
+    assert ", signed" in proc.stderr
+    signed, unsigned = _signed_share(out / "uav2.tlog")
+    assert signed > 100
+    assert unsigned == 0
+    assert "correct horse" not in (out / "result.json").read_text()

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from sitl_mock.check import check_run
-from tests.companion.live import assert_replays_identically
+from tests.companion.live import assert_fleet_coordinated, assert_replays_identically
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,6 +110,8 @@ def test_run_config_error_exits_2(tmp_path: Path) -> None:
 
 @pytest.mark.integration
 def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
+    """A signed fleet of three on the embedded broker: every link signed with one key file, and
+    the trackers coordinate over amqtt under its ACL."""
     key_file = tmp_path / "fleet.key"
     key_file.write_text("ab" * 32 + "\n")  # 64 hex digits: the key itself
     out = tmp_path / "run"
@@ -133,3 +135,8 @@ def test_run_signs_every_link_with_one_key_file(tmp_path: Path) -> None:
     for s in (2, 3, 4):
         assert_every_packet_signed(out / f"uav{s}" / f"uav{s}.tlog")
     assert not (out / "mavlink.key").exists()  # the given key is used, none is made
+    # the fleet on the embedded amqtt broker (mosquitto: tests/companion/test_live_flight.py)
+    assert_fleet_coordinated({s: out / f"uav{s}" for s in (2, 3, 4)}, out / "mock")
+    for s in (2, 3, 4):
+        assert check_run(out / f"uav{s}").passed
+    assert_replays_identically(out)
