@@ -66,6 +66,14 @@ def test_quick_sweep_writes_runs_plots_claims_and_examples(tmp_path: Path) -> No
     assert text.endswith(f"{tool.END}\nmore prose\n")
     assert "old numbers" not in text
     assert "### The claims, tested" in text
+    # the same sweep on a Dask local cluster (`distributed`: the test extras) writes the same
+    # CSV as the process pool did
+    sweep = load_tool("paper_sweep")
+    dask_rows = sweep.run_all(sweep.sweep_configs(quick=True), 2, True, "local")
+    tool.write_csv(dask_rows, tmp_path / "dask.csv")
+    pool_csv = (out / "runs.csv").read_text(encoding="utf-8")
+    assert pool_csv.count("\n") == len(dask_rows) + 1
+    assert (tmp_path / "dask.csv").read_text(encoding="utf-8") == pool_csv
 
 
 def test_committed_doc_embeds_the_committed_claims_table() -> None:

@@ -1,10 +1,13 @@
-"""tools/sweep_runner.py: the same results in the jobs' order on a process pool and on Dask."""
+"""tools/sweep_runner.py: the same results in the jobs' order on a process pool and on Dask.
+
+The quick sweep on a Dask local cluster against the process pool's CSV is in
+``tests/tools/test_reproduce_paper.py`` (it reuses that test's pool run).
+"""
 
 from __future__ import annotations
 
 import time
 from functools import partial
-from pathlib import Path
 from types import ModuleType
 
 import pytest
@@ -42,18 +45,3 @@ def test_the_tools_a_cluster_needs_are_the_jobs_modules_under_tools(runner: Modu
     config = sweep.sweep_configs(quick=True)[0]
     jobs = [partial(sweep.run_one, config), partial(partial(_slow_square), 2)]
     assert [p.name for p in runner.tool_modules(jobs)] == ["paper_sweep.py"]
-
-
-@pytest.mark.integration
-def test_the_quick_sweep_writes_the_same_csv_on_a_dask_local_cluster(tmp_path: Path) -> None:
-    pytest.importorskip("distributed")
-    tool = load_tool("reproduce_paper")
-    sweep = load_tool("paper_sweep")
-    configs = sweep.sweep_configs(quick=True)
-    pool_rows = sweep.run_all(configs, 2, True)
-    dask_rows = sweep.run_all(configs, 2, True, "local")
-    tool.write_csv(pool_rows, tmp_path / "pool.csv")
-    tool.write_csv(dask_rows, tmp_path / "dask.csv")
-    pool_csv = (tmp_path / "pool.csv").read_text(encoding="utf-8")
-    assert pool_csv.count("\n") == len(configs) + 1
-    assert (tmp_path / "dask.csv").read_text(encoding="utf-8") == pool_csv
