@@ -1,6 +1,9 @@
-"""docs/architecture.md §9 (T10) (docs/architecture.md) at the companion's own MAVLink port: 100 000
-hostile datagrams while it streams setpoints. It survives, counts what it drops, and never sends
-a bad setpoint."""
+"""docs/architecture.md §9 (T10) at the companion's own MAVLink port: 20 000 hostile datagrams
+while it streams setpoints. It survives, counts what it drops, and never sends a bad setpoint.
+
+The matrix's full dose (10^5 of each kind, with RSS and loop-lag figures) is
+``tools/bench_fuzz.py``'s default; this test checks the behaviour on every kind of input, so a
+fifth of the dose is enough and keeps CI short."""
 
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ pytestmark = pytest.mark.integration
 
 SYSID = 2
 FRAME = GridFrame(cell_m=5.0, width=20, height=10, origin=GlobalPosition(47.0, 8.0, 488.0))
-DATAGRAMS = 100_000
+DATAGRAMS = 20_000
 #: Datagrams per burst before yielding to the link: the socket buffer never overflows.
 BURST = 50
 
