@@ -22,25 +22,42 @@ settings.register_profile(
 settings.register_profile("dev", deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
-#: Whole flights of several processes, at a multiple of real time: they run one after another on
-#: one pytest-xdist worker (``--dist loadgroup``), so two of them never share the two cores,
-#: while the other worker takes the rest of the suite.
-FLIGHTS = (
-    "tests/companion/",
-    "tests/sitl_mock/test_harness_run.py",
-    "tests/sitl_mock/test_netns.py",
-    "tests/sitl_mock/test_bridge_run.py",
-    "tests/sitl_mock/test_mock_mavsdk_examples.py",
-    "tests/sitl_mock/test_mock_mavsdk_legacy.py",
-    "tests/view/test_live_map.py",
-)
+#: Whole flights of several processes, at a multiple of real time, in two groups: each group runs
+#: one flight after another on one pytest-xdist worker (``--dist loadgroup``), so at most two
+#: flights share the machine at a time. A flight mostly waits on its simulated clock (about 0.4
+#: of a core on average), so two extra workers (``pytest_xdist_auto_num_workers``) carry them
+#: while one worker per core runs the rest of the suite. The groups are balanced by duration.
+FLIGHT_GROUPS: dict[str, tuple[str, ...]] = {
+    "flights-a": (
+        "tests/companion/test_live_flight.py",
+        "tests/companion/test_live_frame.py",
+        "tests/sitl_mock/test_bridge_run.py",
+        "tests/view/test_live_map.py",
+    ),
+    "flights-b": (
+        "tests/companion/test_live_attacks.py",
+        "tests/companion/test_live_spoofing.py",
+        "tests/sitl_mock/test_harness_run.py",
+        "tests/sitl_mock/test_netns.py",
+        "tests/sitl_mock/test_mock_mavsdk_examples.py",
+        "tests/sitl_mock/test_mock_mavsdk_legacy.py",
+    ),
+}
+#: Extra xdist workers for the flight groups, beyond one per core.
+FLIGHT_WORKERS = len(FLIGHT_GROUPS)
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """``-n auto``: a worker per core for the CPU-bound tests, plus one per flight group."""
+    return (os.cpu_count() or 1) + FLIGHT_WORKERS
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         path = item.path.as_posix()
-        if any(f"/{prefix}" in path or path.endswith(prefix) for prefix in FLIGHTS):
-            item.add_marker(pytest.mark.xdist_group("flights"))
+        for group, files in FLIGHT_GROUPS.items():
+            if any(path.endswith(f) for f in files):
+                item.add_marker(pytest.mark.xdist_group(group))
 
 
 #: ``UAVTRACK_CPU_HOG=N``: the session runs beside ``stress-ng --cpu N`` (N busy workers), so
