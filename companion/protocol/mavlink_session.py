@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Sequence
 
 from companion.core.geometry import GridFrame, LocalNED
-from companion.core.link_delay import RoundTrip
-from companion.core.local_frame import LocalFrame, frame_from_home, frame_from_origin
+from companion.core.local_frame import LocalFrame
 from companion.errors import LinkLost
 from companion.mavlink_facts import MAV_AUTOPILOT_INVALID
 from companion.protocol.command_state import CommandKey, CommandTracker, SendCommand
@@ -43,11 +42,14 @@ from companion.protocol.session_outputs import (
     Transmit,
 )
 from companion.protocol.source_lock import SourceLock, WireAddress
-from companion.protocol.vehicle_state import VehicleState, check_link, fold, reframe
-
-_NS_PER_S = 1_000_000_000
-#: TIMESYNC requests remembered for their replies (a few periods of a lossy radio)
-_TIMESYNC_PENDING = 8
+from companion.protocol.timesync import TimesyncProbe
+from companion.protocol.vehicle_state import (
+    VehicleState,
+    check_link,
+    fold,
+    reframe,
+    reported_frame,
+)
 
 __all__ = [
     "Heard",
@@ -130,10 +132,9 @@ class MavlinkSession:
         self.closed_reason: str | None = None
         self.other_autopilots: Counter[int] = Counter()
         self._start_s = now_s
+        self._timesync = TimesyncProbe()
         #: the radio's round trip, from TIMESYNC replies
-        self.round_trip = RoundTrip()
-        # the stamps of the TIMESYNC requests still unanswered: only their echoes are ours
-        self._timesync_sent_ns: deque[int] = deque(maxlen=_TIMESYNC_PENDING)
+        self.round_trip = self._timesync.round_trip
         #: when the latest LOCAL_POSITION_NED arrived (the caller's clock), None before one
         self.position_received_s: float | None = None
 
@@ -184,19 +185,10 @@ class MavlinkSession:
     # -- receive ---------------------------------------------------------------------------
 
     def _adopt_reported_frame(self) -> None:
-        """The vehicle's frame from what it reported: its origin, else its home (the rule
-        ``companion.core.local_frame.resolve_frame`` checks against)."""
         if self.frame is None:
             return
-        evidence = self.state.frame_evidence()
-        source = self.state.frame.source
-        if evidence.origin is not None:
-            frame = frame_from_origin(self.frame, evidence.origin)
-        elif source == "map" and evidence.home is not None and evidence.home_local is not None:
-            frame = frame_from_home(self.frame, evidence.home, evidence.home_local)
-        else:
-            return
-        if frame != self.state.frame:
+        frame = reported_frame(self.state, self.frame)
+        if frame is not None and frame != self.state.frame:
             self.set_local_frame(frame)
 
     def receive(
@@ -267,7 +259,7 @@ class MavlinkSession:
             self.latest_sighting = sighting
             return [sighting]
         if kind == "TIMESYNC":
-            self._on_timesync(msg, now_s)
+            self._timesync.on_timesync(msg, now_s)
             return []
         if kind == "LOCAL_POSITION_NED":
             self.position_received_s = now_s
@@ -281,12 +273,6 @@ class MavlinkSession:
         if kind == "STATUSTEXT" and new.last_statustext is not None:
             return [StatusText(msg.severity, new.last_statustext, now_s)]
         return []
-
-    def _on_timesync(self, msg: MAVLinkMessage, now_s: float) -> None:
-        # a reply echoes our request's time in ts1; tc1 == 0 is the autopilot's own request
-        if msg.tc1 != 0 and msg.ts1 in self._timesync_sent_ns:
-            self._timesync_sent_ns.remove(msg.ts1)
-            self.round_trip.add(now_s - msg.ts1 / _NS_PER_S)
 
     def _on_ack(self, msg: MAVLinkMessage, now_s: float) -> list[SessionOutput]:
         # target_* are MAVLink 2 extensions: 0 from senders that leave them out
@@ -348,8 +334,7 @@ class MavlinkSession:
 
     def timesync_request(self, now_s: float) -> Transmit:
         """A TIMESYNC request stamped ``now_s``: its reply measures the round trip."""
-        stamp_ns = int(now_s * _NS_PER_S)
-        self._timesync_sent_ns.append(stamp_ns)
+        stamp_ns = self._timesync.stamp(now_s)
         return Transmit(self._encoder.timesync_request(stamp_ns), "TIMESYNC")
 
     def position_target(

@@ -11,8 +11,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from companion.core.geometry import GlobalPosition, LocalNED
-from companion.core.local_frame import MAP_FRAME, FrameEvidence, LocalFrame
+from companion.core.geometry import GlobalPosition, GridFrame, LocalNED
+from companion.core.local_frame import (
+    MAP_FRAME,
+    FrameEvidence,
+    LocalFrame,
+    frame_from_home,
+    frame_from_origin,
+)
 from companion.mavlink_facts import (
     MAV_AUTOPILOT_INVALID,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -110,6 +116,23 @@ def reframe(state: VehicleState, frame: LocalFrame) -> VehicleState:
         position_ned=None if state.position_local is None else frame.to_map(state.position_local),
         home_ned=None if state.home_local is None else frame.to_map(state.home_local),
     )
+
+
+def reported_frame(state: VehicleState, map_frame: GridFrame) -> LocalFrame | None:
+    """The vehicle's local frame from what it reported: its origin (GPS_GLOBAL_ORIGIN), else
+    its home with the home's local position while the frame is still the map's; None when
+    neither says anything (the rule ``companion.core.local_frame.resolve_frame`` checks
+    against)."""
+    evidence = state.frame_evidence()
+    if evidence.origin is not None:
+        return frame_from_origin(map_frame, evidence.origin)
+    if (
+        state.frame.source == "map"
+        and evidence.home is not None
+        and evidence.home_local is not None
+    ):
+        return frame_from_home(map_frame, evidence.home, evidence.home_local)
+    return None
 
 
 def fold(state: VehicleState, msg: MAVLinkMessage, now_s: float) -> VehicleState:
