@@ -28,8 +28,8 @@ from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_ce
 from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
 from sitl_mock.evasion import is_evasive
 from sitl_mock.evasion_check import evasive_end_problems
+from sitl_mock.harness_result import TRUTH_SOURCE
 from sitl_mock.proximity import CONTACT_M
-from sitl_mock.run import TRUTH_SOURCE
 
 Kind = Literal["lockstep", "harness", "companion"]
 #: Whether tracker ``sysid`` was flying (active, not crashed) at a step, so it could catch.

@@ -15,8 +15,8 @@ from companion.core.result import RunResult, RunTimings
 from sitl_mock.check import check_run
 from sitl_mock.check_report import Report
 from sitl_mock.cli import main
+from sitl_mock.harness_result import result_from_truth
 from sitl_mock.lockstep import LockstepRun, run_lockstep, write_run
-from sitl_mock.run import result_from_truth
 
 Edit = Callable[[Path], None]
 
