@@ -25,9 +25,15 @@ from dataclasses import dataclass
 
 from companion.core.geometry import Point, cell_centre
 from companion.core.grid import Cell, Grid
+from companion.core.line_of_sight import segment_clear
 from companion.core.strategies.arrival import ArrivalTimes
 from companion.core.strategies.bottleneck import bottleneck_assignment
-from companion.core.strategies.target_prediction import PredictedTrack
+from companion.core.strategies.target_prediction import (
+    PREDICTION_HORIZON_STEPS,
+    PredictedTrack,
+    Quality,
+)
+from companion.core.vtbt import intercept_point
 
 __all__ = ["Meeting", "arrival_times", "best_meeting", "cut_off_points", "support_slots"]
 
@@ -122,9 +128,44 @@ def best_meeting(
             late_by = arrival - k
             late = Meeting(point, k, length + late_by, in_time=False)
     assert late is not None  # a track has at least its first point
-    # Too late everywhere: chase the target itself. Aiming at the least-late point instead
-    # flies parallel to the target at equal speed and never closes in (three_areas, a = 1).
-    return Meeting(track.points[0], 0, late.time_steps, in_time=False)
+    return Meeting(_late_aim(arrivals, track), 0, late.time_steps, in_time=False)
+
+
+def _late_aim(arrivals: ArrivalTimes, track: PredictedTrack) -> Point:
+    """Where a tracker that meets the target nowhere on the track aims: the lead point of
+    constant-bearing pursuit where the way there is straight and clear, else the target itself
+    (pure pursuit).
+
+    Late everywhere (typically at equal speed from behind) no pursuit closes in on a straight
+    leg: the target is caught when it turns. Pure pursuit falls in on the target's line behind
+    it, where a turn either way leaves the tracker behind again. The lead point
+    (``companion.core.vtbt.intercept_point``: the point of the target's line, up to the
+    prediction's horizon, where both times to it differ least, clamped onto the map) keeps the
+    tracker abreast of the target rather than behind it, so the turn the map's edge forces
+    sooner or later may bring the target to it. The horizon bounds the lead as it bounds the
+    track: beyond it the clamp onto the map would swing the bearing round.
+    A bearing is a straight flight: where the belief blocks the straight line to the lead
+    point the planner's way round loses it, and pure pursuit is kept (among obstacles,
+    ``three_areas``, the lead escaped where pure pursuit caught). The track's own points do
+    not serve: the least-late one is its far end, and flying there at equal speed runs
+    parallel to the target and never closes in.
+    """
+    start = track.points[0]
+    if track.quality is not Quality.GOOD or len(track.points) < 2:
+        return start
+    belief = arrivals.belief
+    lead = intercept_point(
+        start,
+        track.velocity_cells_per_step,
+        arrivals.position,
+        arrivals.speed_cells_per_step,
+        belief.width,
+        belief.height,
+        max_lead_steps=PREDICTION_HORIZON_STEPS,
+    ).point
+    # The tracker flies to the lead point's cell: its centre, clear of the map's edge.
+    aim = cell_centre((math.floor(lead[0]), math.floor(lead[1])))
+    return lead if segment_clear(belief, arrivals.position, aim) else start
 
 
 def cut_off_points(

@@ -11,7 +11,9 @@ free the track stops.
 
 The prediction is poor, and the track is only the target's own position (so the trackers fall
 back to pure pursuit), when the target turned by more than ``MAX_TURN_DEG`` between the last
-two windows, or slowed below ``MIN_SPEED_FRACTION`` of its recent top speed, or has not moved.
+two windows and has not yet settled on its new heading (its last two steps agree within
+``MAX_TURN_DEG``), or slowed below ``MIN_SPEED_FRACTION`` of its recent top speed, or has not
+moved.
 Nothing here knows the target's route file.
 """
 
@@ -102,9 +104,9 @@ class TargetHistory:
         """The sightings as a hashable value (equal histories predict equal tracks)."""
         return tuple(self._sightings)
 
-    def window_velocity(self, end: int) -> Point | None:
-        """Mean velocity over the ``VELOCITY_WINDOW_STEPS`` sightings ending ``end`` entries
-        from the newest (0 = the newest); None without enough sightings.
+    def window_velocity(self, end: int, steps: int = VELOCITY_WINDOW_STEPS) -> Point | None:
+        """Mean velocity over the ``steps`` sightings ending ``end`` entries from the newest
+        (0 = the newest); None without enough sightings.
 
         The sightings' own velocities where every one in the window has one (live: the ADS-B
         report's, whose position is sampled at any moment within a step, so position
@@ -113,7 +115,7 @@ class TargetHistory:
         """
         items = self._sightings
         last = len(items) - 1 - end
-        first = last - VELOCITY_WINDOW_STEPS
+        first = last - steps
         if first + 1 < 0:
             return None
         window = [items[i][2] for i in range(first + 1, last + 1)]
@@ -147,6 +149,24 @@ def _turn_deg(a: Point, b: Point) -> float:
     return abs((angle + 180.0) % 360.0 - 180.0)
 
 
+def _settled(history: TargetHistory) -> bool:
+    """Whether the target has settled on a heading after a turn: its last two steps'
+    velocities agree within ``MAX_TURN_DEG``.
+
+    The window comparison alone keeps a turn "turning" until the previous window has left the
+    turn behind, ``2 * VELOCITY_WINDOW_STEPS - 1`` steps after it, while the target flies its
+    new leg. Two agreeing single steps say the new leg has begun; a planned route's staircase
+    (steps alternating by 45°) never passes this test, so its jitter still counts as turning.
+    """
+    newest = history.window_velocity(0, steps=1)
+    before = history.window_velocity(1, steps=1)
+    if newest is None or before is None:
+        return False
+    if math.hypot(*newest) < _STILL_CELLS_PER_STEP or math.hypot(*before) < _STILL_CELLS_PER_STEP:
+        return False
+    return _turn_deg(before, newest) <= MAX_TURN_DEG
+
+
 def predict_track(
     belief: Grid,
     target: TargetObs,
@@ -162,7 +182,8 @@ def predict_track(
     if speed < _STILL_CELLS_PER_STEP or speed < MIN_SPEED_FRACTION * history.top_speed():
         return PredictedTrack((start,), velocity, Quality.SLOWED)
     previous = history.window_velocity(VELOCITY_WINDOW_STEPS)
-    if previous is not None and _turn_deg(previous, velocity) > MAX_TURN_DEG:
+    turned = previous is not None and _turn_deg(previous, velocity) > MAX_TURN_DEG
+    if turned and not _settled(history):
         return PredictedTrack((start,), velocity, Quality.TURNING)
     points = [start]
     vx, vy = velocity

@@ -119,13 +119,24 @@ def test_alone_a_tracker_meets_the_target_ahead_with_a_lead() -> None:
     assert choice.goal[0] > EASTBOUND[-1][0] + 5
 
 
-def test_after_a_sharp_turn_every_tracker_chases_the_target_itself() -> None:
-    turned = EASTBOUND[:5] + [(8.5, 20.5 + k) for k in range(1, 4)]  # east, then north
+def test_in_a_sharp_turn_every_tracker_chases_the_target_itself() -> None:
+    turned = [*EASTBOUND[:5], (8.5, 21.5)]  # east, then a step north
     strategy = InterceptStrategy(mission(2), 3, Grid(WIDTH, HEIGHT))
     choice = observe(strategy, FLANKERS[1], [FLANKERS[0]], turned)
     assert choice.notes.prediction == "turning"
-    assert choice.goal == (8, 23)  # the target's own cell: pure pursuit
+    assert choice.goal == (8, 21)  # the target's own cell: pure pursuit
     assert choice.notes.lead_steps == 0
+
+
+def test_a_tracker_late_everywhere_leads_the_target_instead_of_falling_in_behind() -> None:
+    # Equal speed, behind and beside an eastbound target: no point of its track is reached in
+    # time. Aiming at the target itself would end in a tail chase; the lead point of
+    # constant-bearing pursuit (up to the prediction's horizon, clamped onto the map) is far
+    # ahead of it on its line.
+    strategy = InterceptStrategy(mission(1, speed_ratio=1.0), 2, Grid(WIDTH, HEIGHT))
+    choice = observe(strategy, (2, 4.5, 26.5), [], EASTBOUND)
+    assert choice.notes.prediction == "good"
+    assert choice.goal == (WIDTH - 1, 20)
 
 
 def test_a_support_flies_the_main_hunters_fresh_plan_and_drops_a_stale_one() -> None:

@@ -69,9 +69,14 @@ def test_the_track_slides_along_a_wall_and_ends_where_the_target_leaves_the_map(
     ("points", "quality"),
     [
         pytest.param(
-            straight((5.5, 5.5), (1.0, 0.0), 4) + straight((9.5, 5.5), (0.0, 1.0), 4)[1:],
+            [*straight((5.5, 5.5), (1.0, 0.0), 4), (8.5, 6.5)],
             Quality.TURNING,
-            id="turned-90-degrees",
+            id="turning-90-degrees",
+        ),
+        pytest.param(
+            [*straight((5.5, 5.5), (1.0, 0.0), 4), (8.5, 6.5), (9.5, 7.5)],
+            Quality.TURNING,
+            id="two-steps-that-disagree",
         ),
         pytest.param(
             straight((5.5, 5.5), (1.0, 0.0), 8) + straight((12.5, 5.5), (0.2, 0.0), 5)[1:],
@@ -86,6 +91,29 @@ def test_a_poor_prediction_is_only_the_target_itself(points: list[Point], qualit
     track = predict_track(Grid(50, 50), target, history)
     assert track.quality is quality
     assert track.points == ((target.x, target.y),)
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        pytest.param(
+            straight((5.5, 5.5), (1.0, 0.0), 4) + straight((9.5, 5.5), (0.0, 1.0), 4)[1:],
+            id="after-a-diagonal-step",
+        ),
+        pytest.param(
+            straight((5.5, 5.5), (1.0, 0.0), 4) + straight((8.5, 5.5), (0.0, 1.0), 3)[1:],
+            id="two-steps-after-the-turn",
+        ),
+    ],
+)
+def test_a_target_settled_on_its_new_leg_is_predicted_along_it(points: list[Point]) -> None:
+    # The windows still straddle the 90-degree turn, but its last two steps agree: the target
+    # flies its new leg, and waiting for the windows would chase it for two more steps.
+    history, target = history_of(points)
+    track = predict_track(Grid(50, 50), target, history)
+    assert track.quality is Quality.GOOD
+    assert track.velocity_cells_per_step == pytest.approx((0.0, 1.0))
+    assert len(track.points) > 1
 
 
 def test_with_one_sighting_the_sighting_velocity_is_used() -> None:
