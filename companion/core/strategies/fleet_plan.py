@@ -175,9 +175,11 @@ def cut_off_points(
     the target is predicted abreast of it.
 
     Level ``j`` (1, 2, ...) is ``j * gap`` steps further along the track, ``gap`` being the
-    steps the target needs for ``spacing_cells``; each level offers the track point and the two
-    points ``spacing_cells`` to its left and right. Levels run until there are at least
-    ``count`` candidates per support (3 per level) or the track ends.
+    steps the target needs for ``spacing_cells``; each level offers the track point and the
+    points one and two ``spacing_cells`` to its left and right. The outer pair gives a support
+    coming from behind a way to the front that keeps clear of the main hunter's
+    (``support_slots``). Levels run until there are ``count`` of them (a support each) or the
+    track ends.
     """
     points = track.points
     vx, vy = track.velocity_cells_per_step
@@ -194,8 +196,9 @@ def cut_off_points(
             k = last
         px, py = points[k]
         out.append(((px, py), k))
-        out.append(((px + spacing_cells * nx, py + spacing_cells * ny), k))
-        out.append(((px - spacing_cells * nx, py - spacing_cells * ny), k))
+        for offset in (spacing_cells, 2 * spacing_cells):
+            out.append(((px + offset * nx, py + offset * ny), k))
+            out.append(((px - offset * nx, py - offset * ny), k))
         if k == last:
             break
     return out
@@ -209,6 +212,7 @@ def support_slots(
     own_meetings: Mapping[int, Meeting],
     main_approach: tuple[Point, Point],
     clearance_cells: float,
+    passing_cells: float = 0.0,
 ) -> dict[int, tuple[Point, int]]:
     """Each support's cut-off point and the target's step there: the bottleneck assignment of
     supports to the reachable, distinct candidate cells (cost: the meeting time there; among
@@ -218,7 +222,13 @@ def support_slots(
     A candidate closer than ``clearance_cells`` to the main hunter's approach (the segment from
     its position to its meeting point) costs the track's length more: a support waiting there
     would make the main hunter give way to it (head-on, the track beyond the meeting point is
-    the main hunter's own way in), so it is used only when nothing else is left.
+    the main hunter's own way in), so it is used only when nothing else is left. So is a
+    candidate whose straight way from the support passes the main hunter on its way in closer
+    than ``passing_cells`` and closer than the two start (both flying at their speed,
+    ``_closes_in``): the separation
+    guard gives the right of way to the tracker nearer the target, which on the way to a
+    cut-off point ahead is often the support, so the main hunter would give way to it and
+    meet the target late (without the guard the two would not touch).
     """
     seen: set[Cell] = set()
     usable: list[tuple[Point, int]] = []
@@ -228,16 +238,26 @@ def support_slots(
             continue
         seen.add(cell)
         usable.append((cell_centre(cell), k))
-    penalty = [
-        float(1 + max((k for _, k in usable), default=0))
-        if _segment_distance(p, *main_approach) < clearance_cells
-        else 0.0
-        for p, _k in usable
-    ]
+    last_resort = float(1 + max((k for _, k in usable), default=0))
+    near_approach = [_segment_distance(p, *main_approach) < clearance_cells for p, _k in usable]
     arrival = [[arrivals[s].steps_to(p) for p, _k in usable] for s in supports]
     cost = [
-        [max(t, float(k)) + extra for t, (_p, k), extra in zip(row, usable, penalty, strict=True)]
-        for row in arrival
+        [
+            max(t, float(k))
+            + (
+                last_resort
+                if near
+                or _closes_in(
+                    (arrivals[s].position, p),
+                    main_approach,
+                    arrivals[s].speed_cells_per_step,
+                    passing_cells,
+                )
+                else 0.0
+            )
+            for t, (p, k), near in zip(row, usable, near_approach, strict=True)
+        ]
+        for s, row in zip(supports, arrival, strict=True)
     ]
     slots: dict[int, tuple[Point, int]] = {}
     reachable = [j for j in range(len(usable)) if any(math.isfinite(row[j]) for row in cost)]
@@ -256,6 +276,45 @@ def support_slots(
             meeting = own_meetings[sysid]
             slots[sysid] = (meeting.point, meeting.lead_steps)
     return slots
+
+
+#: Time resolution (steps) of the closest approach of two straight flights.
+_PASSING_SAMPLE_STEPS = 0.25
+
+
+def _closes_in(
+    first: tuple[Point, Point],
+    second: tuple[Point, Point],
+    speed_cells_per_step: float,
+    passing_cells: float,
+) -> bool:
+    """Whether two trackers flying straight from the start to the end of ``first`` and
+    ``second`` at the same speed (each waiting at its end once there) come closer than
+    ``passing_cells`` and closer than they start: the guard lets a pair that is already close
+    stay so, it only stops it closing in further."""
+    start = math.dist(first[0], second[0])
+    return _closest_approach(first, second, speed_cells_per_step) < min(passing_cells, start)
+
+
+def _closest_approach(
+    first: tuple[Point, Point], second: tuple[Point, Point], speed_cells_per_step: float
+) -> float:
+    """The least distance between two trackers flying straight from the start to the end of
+    ``first`` and ``second`` at the same speed, each waiting at its end once there; sampled
+    every ``_PASSING_SAMPLE_STEPS`` after the start."""
+    (a0, a1), (b0, b1) = first, second
+    la, lb = math.dist(a0, a1), math.dist(b0, b1)
+    duration = max(la, lb) / speed_cells_per_step
+    samples = max(1, math.ceil(duration / _PASSING_SAMPLE_STEPS))
+    least = math.inf
+    for i in range(1, samples + 1):
+        flown = min(i * _PASSING_SAMPLE_STEPS, duration) * speed_cells_per_step
+        ta = 1.0 if la <= flown else flown / la
+        tb = 1.0 if lb <= flown else flown / lb
+        pa = (a0[0] + ta * (a1[0] - a0[0]), a0[1] + ta * (a1[1] - a0[1]))
+        pb = (b0[0] + tb * (b1[0] - b0[0]), b0[1] + tb * (b1[1] - b0[1]))
+        least = min(least, math.dist(pa, pb))
+    return least
 
 
 def _segment_distance(point: Point, a: Point, b: Point) -> float:

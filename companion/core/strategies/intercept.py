@@ -34,6 +34,7 @@ from companion.core.plausibility.assignments import (
     min_slot_separation_cells,
 )
 from companion.core.plausibility.obey_rule import ObeyRule
+from companion.core.separation import BUFFER_CELLS, CONE_RATE, HORIZON_STEPS, SeparationGuard
 from companion.core.strategies.arrival import ArrivalTimes
 from companion.core.strategies.fleet_plan import (
     Meeting,
@@ -125,6 +126,13 @@ class InterceptStrategy:
         self._spacing_cells = float(mission.pursuers.vt_spacing_cells)
         self._min_separation_cells = min_slot_separation_cells(mission)
         self._reach_cells = mission.mission.capture_radius_cells
+        # Where the separation guard starts making the later of two trackers in its order give
+        # way: the separation, its buffer, and the growth of the peer's cone over its horizon.
+        self._passing_cells = (
+            SeparationGuard.for_mission(mission).separation_cells
+            + BUFFER_CELLS
+            + CONE_RATE * self._speed_cells_per_step * HORIZON_STEPS
+        )
         self._history = TargetHistory()
         self.election = MeetingElection()
         self._obey = ObeyRule(sysid, belief, self._min_separation_cells)
@@ -232,6 +240,7 @@ class InterceptStrategy:
             meetings,
             (arrivals[main].position, meetings[main].point),
             APPROACH_CLEARANCE_SHARE * self._spacing_cells,
+            self._passing_cells,
         )
         targets: dict[int, Cell] = {main: main_goal}
         for sysid, (point, _k) in slots.items():
