@@ -225,10 +225,9 @@ def support_slots(
     the main hunter's own way in), so it is used only when nothing else is left. So is a
     candidate whose straight way from the support passes the main hunter on its way in closer
     than ``passing_cells`` and closer than the two start (both flying at their speed,
-    ``_closes_in``): the separation
-    guard gives the right of way to the tracker nearer the target, which on the way to a
-    cut-off point ahead is often the support, so the main hunter would give way to it and
-    meet the target late (without the guard the two would not touch).
+    ``_closes_in``): the separation guard gives the right of way to the tracker nearer the
+    target, which on the way to a cut-off point ahead is often the support, so the main hunter
+    would give way to it and meet the target late (without the guard the two would not touch).
     """
     seen: set[Cell] = set()
     usable: list[tuple[Point, int]] = []

@@ -155,8 +155,8 @@ def _settled(history: TargetHistory) -> bool:
 
     The window comparison alone keeps a turn "turning" until the previous window has left the
     turn behind, ``2 * VELOCITY_WINDOW_STEPS - 1`` steps after it, while the target flies its
-    new leg. Two agreeing single steps say the new leg has begun; a planned route's staircase
-    (steps alternating by 45°) never passes this test, so its jitter still counts as turning.
+    new leg. Two agreeing single steps say the new leg has begun. A planned route's staircase
+    (single steps alternating by 45°) never passes this test, so there the windows alone decide.
     """
     newest = history.window_velocity(0, steps=1)
     before = history.window_velocity(1, steps=1)
