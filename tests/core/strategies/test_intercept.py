@@ -139,6 +139,17 @@ def test_a_tracker_late_everywhere_leads_the_target_instead_of_falling_in_behind
     assert choice.goal == (WIDTH - 1, 20)
 
 
+def test_a_tracker_late_everywhere_chases_the_target_when_a_wall_blocks_the_lead() -> None:
+    # A wall across the way to the lead point: the planner would fly round it and lose the
+    # bearing, so the tracker chases the target itself.
+    wall = [(30, y) for y in range(10, 31)]
+    belief = Grid(WIDTH, HEIGHT, wall)
+    strategy = InterceptStrategy(mission(1, speed_ratio=1.0), 2, belief)
+    choice = observe(strategy, (2, 4.5, 26.5), [], EASTBOUND)
+    assert choice.notes.prediction == "good"
+    assert choice.goal == (11, 20)  # the target's own cell
+
+
 def test_a_support_flies_the_main_hunters_fresh_plan_and_drops_a_stale_one() -> None:
     own, peer = FLANKERS
     probe = InterceptStrategy(mission(2), 2, Grid(WIDTH, HEIGHT))
