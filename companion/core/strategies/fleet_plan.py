@@ -25,9 +25,15 @@ from dataclasses import dataclass
 
 from companion.core.geometry import Point, cell_centre
 from companion.core.grid import Cell, Grid
+from companion.core.line_of_sight import segment_clear
 from companion.core.strategies.arrival import ArrivalTimes
 from companion.core.strategies.bottleneck import bottleneck_assignment
-from companion.core.strategies.target_prediction import PredictedTrack
+from companion.core.strategies.target_prediction import (
+    PREDICTION_HORIZON_STEPS,
+    PredictedTrack,
+    Quality,
+)
+from companion.core.vtbt import intercept_point
 
 __all__ = ["Meeting", "arrival_times", "best_meeting", "cut_off_points", "support_slots"]
 
@@ -122,9 +128,44 @@ def best_meeting(
             late_by = arrival - k
             late = Meeting(point, k, length + late_by, in_time=False)
     assert late is not None  # a track has at least its first point
-    # Too late everywhere: chase the target itself. Aiming at the least-late point instead
-    # flies parallel to the target at equal speed and never closes in (three_areas, a = 1).
-    return Meeting(track.points[0], 0, late.time_steps, in_time=False)
+    return Meeting(_late_aim(arrivals, track), 0, late.time_steps, in_time=False)
+
+
+def _late_aim(arrivals: ArrivalTimes, track: PredictedTrack) -> Point:
+    """Where a tracker that meets the target nowhere on the track aims: the lead point of
+    constant-bearing pursuit where the way there is straight and clear, else the target itself
+    (pure pursuit).
+
+    Late everywhere (typically at equal speed from behind) no pursuit closes in on a straight
+    leg: the target is caught when it turns. Pure pursuit falls in on the target's line behind
+    it, where a turn either way leaves the tracker behind again. The lead point
+    (``companion.core.vtbt.intercept_point``: the point of the target's line, up to the
+    prediction's horizon, where both times to it differ least, clamped onto the map) keeps the
+    tracker abreast of the target rather than behind it, so the turn the map's edge forces
+    sooner or later may bring the target to it. The horizon bounds the lead as it bounds the
+    track: beyond it the clamp onto the map would swing the bearing round.
+    A bearing is a straight flight: where the belief blocks the straight line to the lead
+    point the planner's way round loses it, and pure pursuit is kept (among obstacles,
+    ``three_areas``, the lead escaped where pure pursuit caught). The track's own points do
+    not serve: the least-late one is its far end, and flying there at equal speed runs
+    parallel to the target and never closes in.
+    """
+    start = track.points[0]
+    if track.quality is not Quality.GOOD or len(track.points) < 2:
+        return start
+    belief = arrivals.belief
+    lead = intercept_point(
+        start,
+        track.velocity_cells_per_step,
+        arrivals.position,
+        arrivals.speed_cells_per_step,
+        belief.width,
+        belief.height,
+        max_lead_steps=PREDICTION_HORIZON_STEPS,
+    ).point
+    # The tracker flies to the lead point's cell: its centre, clear of the map's edge.
+    aim = cell_centre((math.floor(lead[0]), math.floor(lead[1])))
+    return lead if segment_clear(belief, arrivals.position, aim) else start
 
 
 def cut_off_points(
@@ -134,9 +175,11 @@ def cut_off_points(
     the target is predicted abreast of it.
 
     Level ``j`` (1, 2, ...) is ``j * gap`` steps further along the track, ``gap`` being the
-    steps the target needs for ``spacing_cells``; each level offers the track point and the two
-    points ``spacing_cells`` to its left and right. Levels run until there are at least
-    ``count`` candidates per support (3 per level) or the track ends.
+    steps the target needs for ``spacing_cells``; each level offers the track point and the
+    points one and two ``spacing_cells`` to its left and right. The outer pair gives a support
+    coming from behind a way to the front that keeps clear of the main hunter's
+    (``support_slots``). Levels run until there are ``count`` of them (a support each) or the
+    track ends.
     """
     points = track.points
     vx, vy = track.velocity_cells_per_step
@@ -153,8 +196,9 @@ def cut_off_points(
             k = last
         px, py = points[k]
         out.append(((px, py), k))
-        out.append(((px + spacing_cells * nx, py + spacing_cells * ny), k))
-        out.append(((px - spacing_cells * nx, py - spacing_cells * ny), k))
+        for offset in (spacing_cells, 2 * spacing_cells):
+            out.append(((px + offset * nx, py + offset * ny), k))
+            out.append(((px - offset * nx, py - offset * ny), k))
         if k == last:
             break
     return out
@@ -168,6 +212,7 @@ def support_slots(
     own_meetings: Mapping[int, Meeting],
     main_approach: tuple[Point, Point],
     clearance_cells: float,
+    passing_cells: float = 0.0,
 ) -> dict[int, tuple[Point, int]]:
     """Each support's cut-off point and the target's step there: the bottleneck assignment of
     supports to the reachable, distinct candidate cells (cost: the meeting time there; among
@@ -177,7 +222,12 @@ def support_slots(
     A candidate closer than ``clearance_cells`` to the main hunter's approach (the segment from
     its position to its meeting point) costs the track's length more: a support waiting there
     would make the main hunter give way to it (head-on, the track beyond the meeting point is
-    the main hunter's own way in), so it is used only when nothing else is left.
+    the main hunter's own way in), so it is used only when nothing else is left. So is a
+    candidate whose straight way from the support passes the main hunter on its way in closer
+    than ``passing_cells`` and closer than the two start (both flying at their speed,
+    ``_closes_in``): the separation guard gives the right of way to the tracker nearer the
+    target, which on the way to a cut-off point ahead is often the support, so the main hunter
+    would give way to it and meet the target late (without the guard the two would not touch).
     """
     seen: set[Cell] = set()
     usable: list[tuple[Point, int]] = []
@@ -187,16 +237,26 @@ def support_slots(
             continue
         seen.add(cell)
         usable.append((cell_centre(cell), k))
-    penalty = [
-        float(1 + max((k for _, k in usable), default=0))
-        if _segment_distance(p, *main_approach) < clearance_cells
-        else 0.0
-        for p, _k in usable
-    ]
+    last_resort = float(1 + max((k for _, k in usable), default=0))
+    near_approach = [_segment_distance(p, *main_approach) < clearance_cells for p, _k in usable]
     arrival = [[arrivals[s].steps_to(p) for p, _k in usable] for s in supports]
     cost = [
-        [max(t, float(k)) + extra for t, (_p, k), extra in zip(row, usable, penalty, strict=True)]
-        for row in arrival
+        [
+            max(t, float(k))
+            + (
+                last_resort
+                if near
+                or _closes_in(
+                    (arrivals[s].position, p),
+                    main_approach,
+                    arrivals[s].speed_cells_per_step,
+                    passing_cells,
+                )
+                else 0.0
+            )
+            for t, (p, k), near in zip(row, usable, near_approach, strict=True)
+        ]
+        for s, row in zip(supports, arrival, strict=True)
     ]
     slots: dict[int, tuple[Point, int]] = {}
     reachable = [j for j in range(len(usable)) if any(math.isfinite(row[j]) for row in cost)]
@@ -215,6 +275,45 @@ def support_slots(
             meeting = own_meetings[sysid]
             slots[sysid] = (meeting.point, meeting.lead_steps)
     return slots
+
+
+#: Time resolution (steps) of the closest approach of two straight flights.
+_PASSING_SAMPLE_STEPS = 0.25
+
+
+def _closes_in(
+    first: tuple[Point, Point],
+    second: tuple[Point, Point],
+    speed_cells_per_step: float,
+    passing_cells: float,
+) -> bool:
+    """Whether two trackers flying straight from the start to the end of ``first`` and
+    ``second`` at the same speed (each waiting at its end once there) come closer than
+    ``passing_cells`` and closer than they start: the guard lets a pair that is already close
+    stay so, it only stops it closing in further."""
+    start = math.dist(first[0], second[0])
+    return _closest_approach(first, second, speed_cells_per_step) < min(passing_cells, start)
+
+
+def _closest_approach(
+    first: tuple[Point, Point], second: tuple[Point, Point], speed_cells_per_step: float
+) -> float:
+    """The least distance between two trackers flying straight from the start to the end of
+    ``first`` and ``second`` at the same speed, each waiting at its end once there; sampled
+    every ``_PASSING_SAMPLE_STEPS`` after the start."""
+    (a0, a1), (b0, b1) = first, second
+    la, lb = math.dist(a0, a1), math.dist(b0, b1)
+    duration = max(la, lb) / speed_cells_per_step
+    samples = max(1, math.ceil(duration / _PASSING_SAMPLE_STEPS))
+    least = math.inf
+    for i in range(1, samples + 1):
+        flown = min(i * _PASSING_SAMPLE_STEPS, duration) * speed_cells_per_step
+        ta = 1.0 if la <= flown else flown / la
+        tb = 1.0 if lb <= flown else flown / lb
+        pa = (a0[0] + ta * (a1[0] - a0[0]), a0[1] + ta * (a1[1] - a0[1]))
+        pb = (b0[0] + tb * (b1[0] - b0[0]), b0[1] + tb * (b1[1] - b0[1]))
+        least = min(least, math.dist(pa, pb))
+    return least
 
 
 def _segment_distance(point: Point, a: Point, b: Point) -> float:
