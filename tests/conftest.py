@@ -32,11 +32,13 @@ FLIGHT_GROUPS: dict[str, tuple[str, ...]] = {
         "tests/companion/test_live_flight.py",
         "tests/companion/test_live_frame.py",
         "tests/sitl_mock/test_bridge_run.py",
+        "tests/sitl_mock/test_intercept_run.py",
         "tests/view/test_live_map.py",
     ),
     "flights-b": (
         "tests/companion/test_live_attacks.py",
         "tests/companion/test_live_spoofing.py",
+        "tests/sitl_mock/test_evasive_run.py",
         "tests/sitl_mock/test_harness_run.py",
         "tests/sitl_mock/test_netns.py",
         "tests/sitl_mock/test_mock_mavsdk_examples.py",
@@ -52,12 +54,30 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     return (os.cpu_count() or 1) + FLIGHT_WORKERS
 
 
+#: Folders whose tests share one session fixture (tests/replay/: a recorded flight): one group,
+#: so the fixture is made once, not once per worker.
+SHARED_FIXTURE_DIRS = ("tests/replay/",)
+
+
+def _group(path: str) -> str:
+    """The xdist group of a test file: its flight group, its folder's, else the file itself.
+
+    A file is one group so that its module-scoped fixtures (a broker, a lockstep run, a demo
+    mission) are made once on one worker; ``--dist loadgroup`` would otherwise hand a file's
+    tests to every worker, and each would make them again.
+    """
+    for group, files in FLIGHT_GROUPS.items():
+        if any(path.endswith(f) for f in files):
+            return group
+    for folder in SHARED_FIXTURE_DIRS:
+        if f"/{folder}" in path:
+            return folder
+    return path.rsplit("/tests/", 1)[-1]
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
-        path = item.path.as_posix()
-        for group, files in FLIGHT_GROUPS.items():
-            if any(path.endswith(f) for f in files):
-                item.add_marker(pytest.mark.xdist_group(group))
+        item.add_marker(pytest.mark.xdist_group(_group(item.path.as_posix())))
 
 
 #: ``UAVTRACK_CPU_HOG=N``: the session runs beside ``stress-ng --cpu N`` (N busy workers), so
