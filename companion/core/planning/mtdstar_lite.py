@@ -22,6 +22,7 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+from companion.core.planning.path_reuse import ReusedPath
 
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
@@ -29,6 +30,10 @@ UNDER = 2 * INFINITE_COST
 #: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
 #: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
 REKEY_ALL_SHARE = 3
+
+#: A restart resets the states it reached one by one (nine cells each) while they are fewer
+#: than 1 / REACHED_SHARE of the map, else allocates fresh arrays.
+REACHED_SHARE = 64
 
 #: ``(k1, k2, id, epoch)``: the key, the state, and the goal epoch the key was computed in.
 Entry = tuple[int, int, int, int]
@@ -77,6 +82,8 @@ class MTDStarLite:
     _skip_deletion = False
     _basic_deletion = False
     _lazy_repair = False
+    #: Whether a call the last path provably answers skips the search (``path_reuse``).
+    _reuse_path = True
 
     def __init__(self, grid: Grid) -> None:
         self.grid = grid
@@ -95,6 +102,10 @@ class MTDStarLite:
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
+        # States expanded or given an rhs by a repair since the arrays were clean (see
+        # ``_clear_reached``).
+        self._reached: list[int] = []
+        self._reached_overflow = False
         self._clean = False
         self._allocate()
         self.km = 0
@@ -114,6 +125,10 @@ class MTDStarLite:
         self.last_deleted_by_changes = 0
         # Stale entries the last search re-keyed one by one (chooses the next one's re-keying).
         self._rekeys = 0
+        # The last path, and the cells changed since the tree was last repaired (calls the
+        # last path answers leave the tree as it is).
+        self._last_path = ReusedPath(grid)
+        self._unrepaired: list[Cell] = []
 
     def reset(self) -> None:
         """Forget all search state (the next call re-initialises)."""
@@ -122,6 +137,8 @@ class MTDStarLite:
         self._start = self._goal = -1
         self.km = 0
         self._rekeys = 0
+        self._last_path.forget()
+        self._unrepaired = []
 
     # -- the paper's procedures -----------------------------------------------------------------
 
@@ -132,11 +149,38 @@ class MTDStarLite:
         self.rhs = [INF] * size
         self.par = [-1] * size
         self._clean = True
+        self._reached = []
+        self._reached_overflow = False
+
+    def _clear_reached(self) -> None:
+        """Reset g, rhs and par of every state reached since the arrays were last clean.
+
+        Only expanded states relax their neighbours and only a repair sets other states' rhs,
+        and both are listed in ``_reached``: a restart then pays for the states the old search
+        touched, as repeated A* does, not for the whole map. Past ``REACHED_SHARE`` of the map
+        fresh arrays are cheaper (and the list stops growing, see ``_note_reached``).
+        """
+        reached = self._reached
+        if self._reached_overflow or len(reached) * REACHED_SHARE > self._size:
+            self._allocate()
+            return
+        g, rhs, par = self.g, self.rhs, self.par
+        deltas = self._deltas
+        for u in reached:
+            g[u] = rhs[u] = INF
+            par[u] = -1
+            for delta in deltas:
+                v = u + delta
+                g[v] = rhs[v] = INF
+                par[v] = -1
+        reached.clear()
+        self._clean = True
 
     def _initialize(self, start: int, goal: int) -> None:
         if not self._clean:
-            self._allocate()
+            self._clear_reached()
         self._clean = False
+        self._reached.append(start)
         self.km = 0
         self._start = start
         self._set_goal(goal)
@@ -351,6 +395,7 @@ class MTDStarLite:
             if value != rhs[v]:
                 # Same rhs, same g: v's consistency and OPEN membership stand as they are.
                 rhs[v] = value
+                self._reached.append(v)
                 self.update_state(v)
         self.last_deleted_by_changes = len(deleted)
 
@@ -421,6 +466,12 @@ class MTDStarLite:
         paper = self._paper_tie_breaking
         limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
+        reached = self._reached
+        if len(reached) * REACHED_SHARE > self._size:
+            # A restart will allocate anyway: no need to list more (the list stays bounded).
+            self._reached_overflow = True
+            reached.clear()
+        reached_append = reached.append
         count = 0
         # key(goal) changes only when a state is expanded, not when one is re-keyed.
         refresh_goal = True
@@ -472,6 +523,7 @@ class MTDStarLite:
                 self._rekeys = rekeys
                 return False, count
             count += 1
+            reached_append(u)
             refresh_goal = True
             if g_u > rhs_u:
                 g[u] = rhs_u
@@ -559,6 +611,20 @@ class MTDStarLite:
         grid = self.grid
         s = checked_index(grid, start, "start")
         t = checked_index(grid, goal, "goal")
+        last = self._last_path
+        if last.ids:
+            if self._reuse_path:
+                reused = last.follow(s, t, changed_cells)
+                if reused is not None:
+                    # The tree still describes the old start and goal; the next search
+                    # re-roots it and repairs these changes (``replan`` accepts any start
+                    # in the old tree and any goal).
+                    self._unrepaired.extend(changed_cells)
+                    return Plan(PlanStatus.OK, reused[0], reused[1], 0, 1.0, self.name)
+            last.forget()
+        if self._unrepaired:
+            changed_cells = [*self._unrepaired, *changed_cells]
+            self._unrepaired = []
         if self._start < 0:
             self._initialize(s, t)
         else:
@@ -594,22 +660,25 @@ class MTDStarLite:
         rhs = self.rhs
         if rhs[t] >= INF:
             return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
-        return Plan(PlanStatus.OK, self._path(s, t), rhs[t] - rhs[s], count, 1.0, self.name)
+        ids = self._path_ids(s, t)
+        stride = grid.stride
+        path = tuple((i % stride - 1, i // stride - 1) for i in ids)
+        cost = rhs[t] - rhs[s]
+        last.remember(ids, path, cost, shortest=True)
+        return Plan(PlanStatus.OK, path, cost, count, 1.0, self.name)
 
-    def _path(self, s: int, t: int) -> tuple[Cell, ...]:
+    def _path_ids(self, s: int, t: int) -> list[int]:
         par = self.par
-        stride = self.grid.stride
-        cells = []
+        ids = [t]
         u = t
         for _ in range(self._size):
-            row, col = divmod(u, stride)
-            cells.append((col - 1, row - 1))
             if u == s:
-                cells.reverse()
-                return tuple(cells)
+                ids.reverse()
+                return ids
             u = par[u]
             if u < 0:
                 break
+            ids.append(u)
         raise RuntimeError("MT-D* Lite invariant broken: the goal's parents miss the root")
 
 

@@ -1,0 +1,140 @@
+"""The last path a planner returned, and when it still answers the next call without a search.
+
+A tracker re-plans every tick, usually one or two cells further along the path it was given,
+while the target moves by at most a cell. The last path, advanced to the new start and moved to
+the new goal, is then often still a shortest path, and proving it costs a scan of its first
+cells instead of a search:
+
+- it costs the octile distance between its ends, which no path beats on any grid; or
+- it is a subpath of a path proven shortest (the goal stayed at the end or moved back onto
+  the path), no cell has been freed since that proof (a free cell could open a shorter way),
+  and none of its cells or corners has been blocked (blocking only raises other paths' costs).
+
+The planner keeps its search tree as it is meanwhile and repairs it for the changes collected
+here when it next searches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from companion.core.grid import DIAGONAL_COST, DIAGONAL_EXTRA, STRAIGHT_COST, Cell, Grid
+from companion.core.planning.astar import checked_index
+
+#: How far along the last path the new start may be (the tracker's cells per tick, generously).
+MAX_ADVANCE_CELLS = 4
+
+
+class ReusedPath:
+    """The last path (ids and cells, start first) with its cost and whether it is proven
+    shortest; ``follow`` answers a new call from it when that provably gives a shortest path."""
+
+    __slots__ = ("_corners", "_grid", "_straight", "cells", "cost", "ids", "shortest")
+
+    def __init__(self, grid: Grid) -> None:
+        self._grid = grid
+        # The corner cells of the move ``delta``, as offsets from its source.
+        self._corners = {delta: (ca, cb) for delta, _, ca, cb in grid.moves}
+        self._straight = frozenset(delta for delta, cost, _, _ in grid.moves if cost == STRAIGHT_COST)
+        self.ids: tuple[int, ...] = ()
+        self.cells: tuple[Cell, ...] = ()
+        self.cost = 0
+        self.shortest = False
+
+    def remember(
+        self, ids: Sequence[int], cells: tuple[Cell, ...], cost: int, *, shortest: bool
+    ) -> None:
+        """Keep the path a search just returned (``shortest``: proven a shortest path)."""
+        self.ids = tuple(ids)
+        self.cells = cells
+        self.cost = cost
+        self.shortest = shortest
+
+    def forget(self) -> None:
+        """Drop the path (the planner searched, or its last call returned no path)."""
+        self.ids = ()
+        self.cells = ()
+
+    def follow(
+        self, s: int, t: int, changed_cells: Sequence[Cell]
+    ) -> tuple[tuple[Cell, ...], int] | None:
+        """The path from ``s`` to ``t`` and its cost if the last path gives a proven shortest
+        one (it then becomes the last path), else None (the caller searches).
+
+        Args:
+            s: the new start's padded id, one of the last path's first cells.
+            t: the new goal's padded id: the path's end, the cell before it, or one legal move
+                beyond it.
+            changed_cells: cells whose blocked state changed since the last call.
+        """
+        ids = self.ids
+        if len(ids) < 2 or s == t:
+            return None
+        try:
+            first = ids.index(s, 0, MAX_ADVANCE_CELLS)
+        except ValueError:
+            return None
+        corners, straight = self._corners, self._straight
+        cost = self.cost
+        for p, q in zip(ids[:first], ids[1 : first + 1], strict=True):
+            cost -= STRAIGHT_COST if q - p in straight else DIAGONAL_COST
+        # Which path and its cost first (cheap); the checks against changed cells after.
+        end = ids[-1]
+        last = len(ids)
+        extend = t != end
+        if extend:
+            if last - first > 2 and ids[-2] == t:
+                cost -= STRAIGHT_COST if end - t in straight else DIAGONAL_COST
+                last -= 1
+                extend = False
+            elif t - end in corners:
+                cost += STRAIGHT_COST if t - end in straight else DIAGONAL_COST
+            else:
+                return None
+        shortest = self.shortest
+        octile = cost == self._octile(s, t)
+        if not octile and (extend or not shortest):
+            return None
+        grid = self._grid
+        blocked = grid.blocked
+        if blocked[s]:
+            return None
+        if extend:
+            ca, cb = corners[t - end]
+            if blocked[t] or blocked[end + ca] or blocked[end + cb]:
+                return None
+        if changed_cells:
+            hits = False
+            for cell in changed_cells:
+                if blocked[checked_index(grid, cell, "changed cell")]:
+                    hits = True
+                else:
+                    # A freed cell may open a shorter way: only the octile rule still holds.
+                    shortest = False
+            if not (octile or shortest):
+                self.shortest = False
+                return None
+            if hits:
+                # A blocked cell may lie on the path or on a corner of one of its moves.
+                for p, q in zip(ids[first : last - 1], ids[first + 1 : last], strict=True):
+                    ca, cb = corners[q - p]
+                    if blocked[q] or blocked[p + ca] or blocked[p + cb]:
+                        self.forget()
+                        return None
+        if extend:
+            stride = grid.stride
+            new_ids = (*ids[first:], t)
+            new_cells = (*self.cells[first:], (t % stride - 1, t // stride - 1))
+        else:
+            new_ids, new_cells = ids[first:last], self.cells[first:last]
+        self.ids, self.cells, self.cost, self.shortest = new_ids, new_cells, cost, True
+        return new_cells, cost
+
+    def _octile(self, a: int, b: int) -> int:
+        stride = self._grid.stride
+        ay, ax = divmod(a, stride)
+        by, bx = divmod(b, stride)
+        dx, dy = abs(ax - bx), abs(ay - by)
+        if dx > dy:
+            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
+        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
