@@ -316,7 +316,9 @@ class MTDStarLite:
         blocked = self.grid.blocked
         moves = self._grid_moves
         heap = self._heap
-        h = self._h
+        stride = self.grid.stride
+        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
         km, epoch = self.km, self._epoch
         paper = self._paper_tie_breaking
         for u in deleted:
@@ -332,27 +334,42 @@ class MTDStarLite:
                 rhs[u] = best
                 par[u] = best_p
                 # update_state(u): g[u] is ∞ here, so u is over-consistent and goes on OPEN.
-                entry = (best + h(u) + km, best if paper else -best, u, epoch)
+                row, col = divmod(u, stride)
+                dx, dy = ab[col - goal_col], ab[row - goal_row]
+                h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                entry = (best + h + km, best if paper else -best, u, epoch)
                 open_[u] = entry
                 heappush(heap, entry)
         self.last_deleted = len(deleted)
 
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
         """Delete the par-subtrees that hang off a broken edge, then recompute rhs/par of the
-        deleted states and of every state an edge change can touch (each flipped cell and its
-        eight neighbours)."""
+        deleted states and of every state a new edge can touch.
+
+        Every changed edge has both ends in ``{x} ∪ N8(x)`` of a flipped cell ``x``. A cell that
+        became blocked only removes edges, and rhs is the minimum over the remaining ones, so a
+        state there keeps its rhs unless its par edge broke (it is deleted and recomputed). Only
+        a cell that became free adds edges, and only its nine states are recomputed for that.
+        """
+        if not changed_cells:
+            return
         grid = self.grid
         start = self._start
         g, rhs, par = self.g, self.rhs, self.par
         deltas = self._deltas
+        blocked = grid.blocked
+        lazy = self._lazy_repair
         touched: set[int] = set()
+        opened: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            touched.add(x)
-            touched.update(x + d for d in deltas)
+            around = opened if lazy or not blocked[x] else touched
+            around.add(x)
+            around.update(x + d for d in deltas)
+        touched |= opened
         touched.discard(start)
+        opened.discard(start)
         deleted: list[int] = []
-        blocked = grid.blocked
         if not self._lazy_repair:
             corners = self._corners
             open_ = self._open
@@ -382,7 +399,7 @@ class MTDStarLite:
                             if par[w] == u:
                                 deleted.append(w)
         moves = self._grid_moves
-        for v in (*deleted, *touched):
+        for v in (*deleted, *opened):
             # best_pred(v), inlined (this loop runs for every state a change deletes).
             value, best_p = INF, -1
             if not blocked[v]:
@@ -629,8 +646,9 @@ class MTDStarLite:
             self._initialize(s, t)
         else:
             old_start, old_goal = self._start, self._goal
-            if not self._skip_km_update:
-                # Every call, even for a zero move: keys stay lower bounds.
+            if not self._skip_km_update and t != old_goal:
+                # Every goal move, however short, and before any key is made: keys stay
+                # lower bounds.
                 self.km += grid.heuristic(old_goal, t)
             if t != old_goal:
                 self._set_goal(t)
