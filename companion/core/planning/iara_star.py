@@ -338,7 +338,8 @@ class IARAStar:
         """Make the tree valid on the changed grid; returns the states it deleted.
 
         Every changed edge has both ends in ``{x} ∪ N8(x)`` of a flipped cell ``x``, so only
-        states there can hold an illegal back-pointer edge or gain a cheaper predecessor.
+        states there can hold an illegal back-pointer edge or gain a cheaper predecessor; only
+        a cell that became free adds edges, so only its nine states can gain one.
         """
         grid = self.grid
         g, v, bp = self.g, self.v, self.bp
@@ -348,10 +349,13 @@ class IARAStar:
         moves = self._grid_moves
         root = self._root
         touched: set[int] = set()
+        opened: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            touched.add(x)
-            touched.update(x + delta for delta in deltas)
+            around = touched if blocked[x] else opened
+            around.add(x)
+            around.update(x + delta for delta in deltas)
+        touched |= opened
         touched.discard(root)
         corners = self._corners
         broken = []
@@ -369,7 +373,7 @@ class IARAStar:
             incons.difference_update(deleted)
         # Step 3 for the deleted states and the changed neighbourhoods: the best legal move
         # from an expanded state. A kept state's bp edge is still legal, so its g only falls.
-        for d in (*deleted, *touched):
+        for d in (*deleted, *opened):
             if blocked[d] or d == root:
                 continue
             best, best_p = g[d], -1

@@ -31,9 +31,9 @@ UNDER = 2 * INFINITE_COST
 #: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
 REKEY_ALL_SHARE = 3
 
-#: A restart resets the states it reached one by one (nine cells each) while they are fewer
+#: A restart resets the states it reached one by one while they are fewer
 #: than 1 / REACHED_SHARE of the map, else allocates fresh arrays.
-REACHED_SHARE = 64
+REACHED_SHARE = 16
 
 #: ``(k1, k2, id, epoch)``: the key, the state, and the goal epoch the key was computed in.
 Entry = tuple[int, int, int, int]
@@ -155,24 +155,19 @@ class MTDStarLite:
     def _clear_reached(self) -> None:
         """Reset g, rhs and par of every state reached since the arrays were last clean.
 
-        Only expanded states relax their neighbours and only a repair sets other states' rhs,
-        and both are listed in ``_reached``: a restart then pays for the states the old search
-        touched, as repeated A* does, not for the whole map. Past ``REACHED_SHARE`` of the map
-        fresh arrays are cheaper (and the list stops growing, see ``_note_reached``).
+        Every state whose rhs turns finite is listed in ``_reached`` (g only ever takes a
+        value rhs had): a restart then pays for the states the old search touched, as repeated
+        A* does, not for the whole map. Past ``REACHED_SHARE`` of the map fresh arrays are
+        cheaper (and the list stops growing, see ``compute_cost_minimal_path``).
         """
         reached = self._reached
         if self._reached_overflow or len(reached) * REACHED_SHARE > self._size:
             self._allocate()
             return
         g, rhs, par = self.g, self.rhs, self.par
-        deltas = self._deltas
         for u in reached:
             g[u] = rhs[u] = INF
             par[u] = -1
-            for delta in deltas:
-                v = u + delta
-                g[v] = rhs[v] = INF
-                par[v] = -1
         reached.clear()
         self._clean = True
 
@@ -540,7 +535,6 @@ class MTDStarLite:
                 self._rekeys = rekeys
                 return False, count
             count += 1
-            reached_append(u)
             refresh_goal = True
             if g_u > rhs_u:
                 g[u] = rhs_u
@@ -555,6 +549,8 @@ class MTDStarLite:
                 for delta, mdx, mdy in straight_moves:
                     s = u + delta
                     if rhs[s] > value and not blocked[s] and s != start:
+                        if rhs[s] >= INF:
+                            reached_append(s)
                         par[s] = u
                         rhs[s] = value
                         # update_state(s), inlined: s is now inconsistent unless g[s] == value.
@@ -583,6 +579,8 @@ class MTDStarLite:
                         and not (blocked[s] or blocked[u + ca] or blocked[u + cb])
                         and s != start
                     ):
+                        if rhs[s] >= INF:
+                            reached_append(s)
                         par[s] = u
                         rhs[s] = value
                         g_s = g[s]
