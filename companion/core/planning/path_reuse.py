@@ -35,7 +35,9 @@ class ReusedPath:
         self._grid = grid
         # The corner cells of the move ``delta``, as offsets from its source.
         self._corners = {delta: (ca, cb) for delta, _, ca, cb in grid.moves}
-        self._straight = frozenset(delta for delta, cost, _, _ in grid.moves if cost == STRAIGHT_COST)
+        self._straight = frozenset(
+            delta for delta, cost, _, _ in grid.moves if cost == STRAIGHT_COST
+        )
         self.ids: tuple[int, ...] = ()
         self.cells: tuple[Cell, ...] = ()
         self.cost = 0
@@ -76,8 +78,8 @@ class ReusedPath:
             return None
         corners, straight = self._corners, self._straight
         cost = self.cost
-        for p, q in zip(ids[:first], ids[1 : first + 1], strict=True):
-            cost -= STRAIGHT_COST if q - p in straight else DIAGONAL_COST
+        for i in range(first):
+            cost -= STRAIGHT_COST if ids[i + 1] - ids[i] in straight else DIAGONAL_COST
         # Which path and its cost first (cheap); the checks against changed cells after.
         end = ids[-1]
         last = len(ids)
@@ -92,10 +94,19 @@ class ReusedPath:
             else:
                 return None
         shortest = self.shortest
-        octile = cost == self._octile(s, t)
+        grid = self._grid
+        stride = grid.stride
+        # The octile distance between s and t, inlined (this runs on most calls).
+        dy, dx = divmod(s, stride)
+        ty, tx = divmod(t, stride)
+        dx, dy = abs(dx - tx), abs(dy - ty)
+        octile = cost == (
+            STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
+            if dx > dy
+            else STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
+        )
         if not octile and (extend or not shortest):
             return None
-        grid = self._grid
         blocked = grid.blocked
         if blocked[s]:
             return None
@@ -122,19 +133,9 @@ class ReusedPath:
                         self.forget()
                         return None
         if extend:
-            stride = grid.stride
             new_ids = (*ids[first:], t)
             new_cells = (*self.cells[first:], (t % stride - 1, t // stride - 1))
         else:
             new_ids, new_cells = ids[first:last], self.cells[first:last]
         self.ids, self.cells, self.cost, self.shortest = new_ids, new_cells, cost, True
         return new_cells, cost
-
-    def _octile(self, a: int, b: int) -> int:
-        stride = self._grid.stride
-        ay, ax = divmod(a, stride)
-        by, bx = divmod(b, stride)
-        dx, dy = abs(ax - bx), abs(ay - by)
-        if dx > dy:
-            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
-        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
