@@ -56,7 +56,8 @@ def test_a_target_coming_back_along_a_detour_needs_no_search(
     planner = make(grid)
     first = planner.replan((0, 2), (12, 2))
     open_cost = optimal_cost(Grid(14, 10), (0, 2), (12, 2))
-    assert first.cost is not None and open_cost is not None
+    assert first.cost is not None
+    assert open_cost is not None
     assert first.cost > open_cost  # not the octile distance
     start, goal = first.path[2], first.path[-2]
     plan = planner.replan(start, goal)
@@ -73,7 +74,8 @@ def test_a_freed_cell_ends_the_subpath_answer(make: Callable[[Grid], Planner]) -
     gap = grid.set_blocked([(6, 2)], blocked=False)
     plan = planner.replan(first.path[1], (12, 2), gap)
     assert plan.expansions > 0
-    assert plan.cost is not None and first.cost is not None
+    assert plan.cost is not None
+    assert first.cost is not None
     assert plan.cost == optimal_cost(grid, first.path[1], (12, 2))
     assert plan.cost < first.cost
     # Once searched again, the new path is proven shortest and answers the next call.
