@@ -24,7 +24,7 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
-from companion.core.planning.path_reuse import ReusedPath
+from companion.core.planning.path_reuse import ReusedPath, start_goal_ids
 
 INF = INFINITE_COST
 #: Episodes that re-key all of OPEN after one that re-keyed most of it lazily.
@@ -687,8 +687,7 @@ class IARAStar:
     ) -> Plan:
         """Plan from ``start`` to ``goal`` within ``budget``; see ``base.Planner.replan``."""
         grid = self.grid
-        s = checked_index(grid, start, "start")
-        t = checked_index(grid, goal, "goal")
+        s, t = start_goal_ids(grid, start, goal)
         last = self._last_path
         if last.ids:
             if self._use_shortcut:

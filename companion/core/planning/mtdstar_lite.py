@@ -22,7 +22,7 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
-from companion.core.planning.path_reuse import ReusedPath
+from companion.core.planning.path_reuse import ReusedPath, start_goal_ids
 
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
@@ -624,8 +624,7 @@ class MTDStarLite:
     ) -> Plan:
         """Plan from ``start`` to ``goal``, reusing the previous search; see ``Planner.replan``."""
         grid = self.grid
-        s = checked_index(grid, start, "start")
-        t = checked_index(grid, goal, "goal")
+        s, t = start_goal_ids(grid, start, goal)
         last = self._last_path
         if last.ids:
             if self._reuse_path:

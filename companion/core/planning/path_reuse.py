@@ -25,6 +25,23 @@ from companion.core.planning.astar import checked_index
 MAX_ADVANCE_CELLS = 4
 
 
+def start_goal_ids(grid: Grid, start: Cell, goal: Cell) -> tuple[int, int]:
+    """Padded ids of ``start`` and ``goal`` (``checked_index`` for both, in one call: a call
+    the last path answers costs little more than this).
+
+    Raises:
+        ValueError: either cell lies outside the grid.
+    """
+    width, height = grid.width, grid.height
+    sx, sy = start
+    tx, ty = goal
+    if not (0 <= sx < width and 0 <= sy < height and 0 <= tx < width and 0 <= ty < height):
+        checked_index(grid, start, "start")
+        checked_index(grid, goal, "goal")
+    stride = grid.stride
+    return (int(sy) + 1) * stride + int(sx) + 1, (int(ty) + 1) * stride + int(tx) + 1
+
+
 class ReusedPath:
     """The last path (ids and cells, start first) with its cost and whether it is proven
     shortest; ``follow`` answers a new call from it when that provably gives a shortest path."""
