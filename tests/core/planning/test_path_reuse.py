@@ -11,7 +11,7 @@ from companion.core.grid import DIAGONAL_COST, STRAIGHT_COST, Cell, Grid
 from companion.core.planning.base import Planner
 from companion.core.planning.iara_star import IARAStar
 from companion.core.planning.mtdstar_lite import MTDStarLite
-from companion.core.planning.path_reuse import MAX_ADVANCE_CELLS, ReusedPath
+from companion.core.planning.path_reuse import MAX_ADVANCE_CELLS, MAX_SPLICE_CELLS, ReusedPath
 from tests.core.planning.oracle import episode_failures, optimal_cost, path_problems
 
 
@@ -128,21 +128,41 @@ def test_a_start_beyond_the_first_cells_is_not_answered() -> None:
     )
 
 
-def test_a_goal_two_cells_beyond_the_end_is_not_answered() -> None:
+def test_a_goal_two_cells_beyond_the_end_is_answered_by_a_line() -> None:
     grid = Grid(20, 3)
     reused = _path_on(grid, [(x, 1) for x in range(6)])
-    assert reused.follow(grid.index(1, 1), grid.index(7, 1), ()) is None
+    answer = reused.follow(grid.index(1, 1), grid.index(7, 1), ())
+    assert answer == (tuple((x, 1) for x in range(1, 8)), 6 * STRAIGHT_COST)
 
 
-def test_an_extension_longer_than_the_octile_distance_is_not_answered() -> None:
+def test_an_extension_off_the_octile_distance_is_redrawn_as_a_line() -> None:
     grid = Grid(20, 5)
-    # Straight east then one step north-east; one more north is not a shortest way from
-    # (1, 1) to (6, 3) (that takes two diagonals), one more east is one to (7, 2).
-    reused = _path_on(grid, [*((x, 1) for x in range(6)), (6, 2)])
-    assert reused.follow(grid.index(1, 1), grid.index(6, 3), ()) is None
-    answer = reused.follow(grid.index(1, 1), grid.index(7, 2), ())
+    # Straight east then one step north-east: one more north is not a shortest way from
+    # (1, 1) to (6, 3), which takes two diagonals. The path is kept to (4, 1) and a line
+    # with both diagonals completes it.
+    cells = [*((x, 1) for x in range(6)), (6, 2)]
+    answer = _path_on(grid, cells).follow(grid.index(1, 1), grid.index(6, 3), ())
     assert answer is not None
-    assert answer[1] == 5 * STRAIGHT_COST + DIAGONAL_COST
+    path, cost = answer
+    assert cost == optimal_cost(grid, (1, 1), (6, 3)) == 3 * STRAIGHT_COST + 2 * DIAGONAL_COST
+    assert path_problems(grid, path, (1, 1), (6, 3)) == []
+    assert path[:4] == tuple(cells[1:5])
+
+
+def test_a_line_through_an_obstacle_is_not_answered() -> None:
+    # The path along row 1 stays on an octile-distance way to (6, 3) up to (4, 1); the line on
+    # from there, two diagonals, crosses the blocked (5, 2).
+    grid = Grid(20, 5, [(5, 2)])
+    reused = _path_on(grid, [(x, 1) for x in range(9)])
+    assert reused.follow(grid.index(1, 1), grid.index(6, 3), ()) is None
+
+
+def test_a_line_longer_than_the_splice_limit_is_not_answered() -> None:
+    grid = Grid(30, 30)
+    reused = _path_on(grid, [(x, 0) for x in range(6)])
+    # The path to (5, 0) is kept, then the line east would be one cell longer than allowed.
+    t = grid.index(6 + MAX_SPLICE_CELLS, 0)
+    assert reused.follow(grid.index(1, 0), t, ()) is None
 
 
 @pytest.mark.parametrize("seed", range(60))
