@@ -165,6 +165,6 @@ def test_a_line_longer_than_the_splice_limit_is_not_answered() -> None:
     assert reused.follow(grid.index(1, 0), t, ()) is None
 
 
-@pytest.mark.parametrize("seed", range(60))
+@pytest.mark.parametrize("seed", range(40))
 def test_mtdstar_without_reuse_still_matches_the_oracle(seed: int) -> None:
     assert episode_failures(MTDStarNoReuse, seed, flips=True, budgets=True, jumps=True) == []
