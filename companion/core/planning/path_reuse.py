@@ -86,9 +86,10 @@ class ReusedPath:
         one (it then becomes the last path), else None (the caller searches).
 
         Args:
-            s: the new start's padded id, one of the last path's first cells.
-            t: the new goal's padded id: the path's end, the cell before it, or one legal move
-                beyond it.
+            s: the new start's padded id, one of the last path's first
+                ``MAX_ADVANCE_CELLS`` cells.
+            t: the new goal's padded id: the path's end, the cell before it or one legal move
+                beyond it, or any cell a short line reaches (see ``_splice``).
             changed_cells: cells whose blocked state changed since the last call.
         """
         ids = self.ids
