@@ -394,6 +394,13 @@ class MTDStarLite:
                             if par[w] == u:
                                 deleted.append(w)
         moves = self._grid_moves
+        reached = self._reached
+        open_, heap = self._open, self._heap
+        stride = grid.stride
+        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
+        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
+        km, epoch = self.km, self._epoch
+        paper = self._paper_tie_breaking
         for v in (*deleted, *opened):
             # best_pred(v), inlined (this loop runs for every state a change deletes).
             value, best_p = INF, -1
@@ -407,8 +414,18 @@ class MTDStarLite:
             if value != rhs[v]:
                 # Same rhs, same g: v's consistency and OPEN membership stand as they are.
                 rhs[v] = value
-                self._reached.append(v)
-                self.update_state(v)
+                reached.append(v)
+                if g[v] < INF or value >= INF:
+                    self.update_state(v)
+                else:
+                    # update_state(v), inlined for the states a change deleted (g = ∞ above a
+                    # finite rhs: over-consistent, on OPEN with k2 = -rhs).
+                    row, col = divmod(v, stride)
+                    dx, dy = ab[col - goal_col], ab[row - goal_row]
+                    h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+                    entry = (value + h + km, value if paper else -value, v, epoch)
+                    open_[v] = entry
+                    heappush(heap, entry)
         self.last_deleted_by_changes = len(deleted)
 
     def _rekey_all(self) -> int:
