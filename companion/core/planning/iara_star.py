@@ -6,6 +6,7 @@ import enum
 import math
 from collections.abc import Callable, Sequence
 from heapq import heapify, heappop, heappush, heapreplace
+from itertools import pairwise
 
 from companion.core.grid import (
     DIAGONAL_COST,
@@ -24,7 +25,6 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
-from companion.core.planning.path_reuse import ReusedPath, start_goal_ids
 
 INF = INFINITE_COST
 #: Episodes that re-key all of OPEN after one that re-keyed most of it lazily.
@@ -80,10 +80,10 @@ class IARAStar:
     pays only for the entries it touches, not for all of OPEN (unless it touched most of them
     last time, when re-keying all at once is cheaper).
 
-    Two savings beyond the papers: a call the last path provably answers with a shortest path
-    (the tracker moved along it, the target stayed on it or moved one cell beyond, see
-    ``path_reuse``) skips the search; a restart clears only the states the old tree reached,
-    not the whole map (``_clear_tree``).
+    Two savings beyond the papers: a call whose tracker and target moved one cell along and
+    beyond the last path is answered without a search when the moved path costs the octile
+    distance, which no path beats (``_shortcut_plan``); a restart clears only the states the
+    old tree reached, not the whole map (``_clear_tree``).
     """
 
     name = "iara"
@@ -142,9 +142,10 @@ class IARAStar:
         self._full_rekeys_left = 0
         # States put on OPEN by re-rooting or repair since the last heap update.
         self._fresh: list[int] = []
-        # The path the last call returned, and the cells changed since the tree was last
-        # repaired (calls the last path answers do not touch the tree).
-        self._last_path = ReusedPath(grid)
+        # The path the last call returned (ids and cells, start first, and its cost), and the
+        # cells changed since the tree was last repaired (calls answered by ``_shortcut_plan``
+        # do not touch the tree).
+        self._shortcut: tuple[tuple[int, ...], tuple[Cell, ...], int] | None = None
         self._unrepaired: list[Cell] = []
         self.iteration = 0
         self.epsilon = self.epsilon_start
@@ -173,7 +174,7 @@ class IARAStar:
         self.open_set, self.incons, self._heap = set(), set(), []
         self._fresh = []
         self._km = 0
-        self._last_path.forget()
+        self._shortcut = None
         self._unrepaired = []
         self._root = self._goal = -1
         self._new_episode_record()
@@ -338,8 +339,7 @@ class IARAStar:
         """Make the tree valid on the changed grid; returns the states it deleted.
 
         Every changed edge has both ends in ``{x} ∪ N8(x)`` of a flipped cell ``x``, so only
-        states there can hold an illegal back-pointer edge or gain a cheaper predecessor; only
-        a cell that became free adds edges, so only its nine states can gain one.
+        states there can hold an illegal back-pointer edge or gain a cheaper predecessor.
         """
         grid = self.grid
         g, v, bp = self.g, self.v, self.bp
@@ -349,13 +349,10 @@ class IARAStar:
         moves = self._grid_moves
         root = self._root
         touched: set[int] = set()
-        opened: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            around = touched if blocked[x] else opened
-            around.add(x)
-            around.update(x + delta for delta in deltas)
-        touched |= opened
+            touched.add(x)
+            touched.update(x + delta for delta in deltas)
         touched.discard(root)
         corners = self._corners
         broken = []
@@ -373,7 +370,7 @@ class IARAStar:
             incons.difference_update(deleted)
         # Step 3 for the deleted states and the changed neighbourhoods: the best legal move
         # from an expanded state. A kept state's bp edge is still legal, so its g only falls.
-        for d in (*deleted, *opened):
+        for d in (*deleted, *touched):
             if blocked[d] or d == root:
                 continue
             best, best_p = g[d], -1
@@ -687,18 +684,13 @@ class IARAStar:
     ) -> Plan:
         """Plan from ``start`` to ``goal`` within ``budget``; see ``base.Planner.replan``."""
         grid = self.grid
-        s, t = start_goal_ids(grid, start, goal)
-        last = self._last_path
-        if last.ids:
-            if self._use_shortcut:
-                reused = last.follow(s, t, changed_cells)
-                if reused is not None:
-                    # The tree is left as it is: a later search re-roots it at once (a subtree
-                    # of a subtree is one) and repairs the cells changed meanwhile.
-                    self._unrepaired.extend(changed_cells)
-                    self._new_episode_record()
-                    return Plan(PlanStatus.OK, reused[0], reused[1], 0, 1.0, self.name)
-            last.forget()
+        s = checked_index(grid, start, "start")
+        t = checked_index(grid, goal, "goal")
+        if self._shortcut is not None and self._use_shortcut:
+            plan = self._shortcut_plan(s, t, changed_cells)
+            if plan is not None:
+                return plan
+        self._shortcut = None
         if self._unrepaired:
             changed_cells = [*self._unrepaired, *changed_cells]
             self._unrepaired = []
@@ -759,8 +751,59 @@ class IARAStar:
         cost, ids = self._best
         stride = self.grid.stride
         path = tuple((i % stride - 1, i // stride - 1) for i in ids)
-        self._last_path.remember(ids, path, cost, shortest=self._bound <= 1.0)
+        self._shortcut = (tuple(ids), path, cost)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
+
+    def _shortcut_plan(self, s: int, t: int, changed_cells: Sequence[Cell]) -> Plan | None:
+        """The last path, advanced to ``s`` and moved to ``t``, if that provably is optimal.
+
+        ``s`` must be the path's first or second cell and ``t`` its last cell, the one before,
+        or a legal move beyond it; the result is returned only if it costs the octile distance,
+        which no path can beat, and every cell and corner on it is free. The tree is left as
+        it is: a later search re-roots it at once (a subtree of a subtree is one) and repairs
+        the cells changed meanwhile (``_unrepaired``).
+        """
+        assert self._shortcut is not None
+        ids, cells, cost = self._shortcut
+        straight_deltas = self._straight_deltas
+        if ids[0] == s:
+            first = 0
+        elif len(ids) > 1 and ids[1] == s:
+            first = 1
+            cost -= STRAIGHT_COST if s - ids[0] in straight_deltas else DIAGONAL_COST
+        else:
+            return None
+        end = ids[-1]
+        blocked = self.grid.blocked
+        corners = self._corners
+        if t == end:
+            ids, cells = ids[first:], cells[first:]
+        elif len(ids) - first > 1 and ids[-2] == t:
+            cost -= STRAIGHT_COST if end - t in straight_deltas else DIAGONAL_COST
+            ids, cells = ids[first:-1], cells[first:-1]
+        elif t - end in corners:
+            ca, cb = corners[t - end]
+            if blocked[t] or blocked[end + ca] or blocked[end + cb]:
+                return None
+            cost += STRAIGHT_COST if t - end in straight_deltas else DIAGONAL_COST
+            stride = self.grid.stride
+            ids, cells = (*ids[first:], t), (*cells[first:], (t % stride - 1, t // stride - 1))
+        else:
+            return None
+        if cost != self._octile(s, t):
+            return None
+        if changed_cells:
+            # Cells changed since the path was checked: check it again, move by move.
+            if blocked[s]:
+                return None
+            for p, q in pairwise(ids):
+                ca, cb = corners[q - p]
+                if blocked[q] or blocked[p + ca] or blocked[p + cb]:
+                    return None
+            self._unrepaired.extend(changed_cells)
+        self._shortcut = (ids, cells, cost)
+        self._new_episode_record()
+        return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)
 
 
 def make_iara(grid: Grid, epsilon_start: float = 2.0, epsilon_step: float = 0.5) -> IARAStar:

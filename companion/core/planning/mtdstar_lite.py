@@ -22,7 +22,6 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
-from companion.core.planning.path_reuse import ReusedPath, start_goal_ids
 
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
@@ -30,10 +29,6 @@ UNDER = 2 * INFINITE_COST
 #: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
 #: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
 REKEY_ALL_SHARE = 3
-
-#: A restart resets the states it reached one by one while they are fewer
-#: than 1 / REACHED_SHARE of the map, else allocates fresh arrays.
-REACHED_SHARE = 16
 
 #: ``(k1, k2, id, epoch)``: the key, the state, and the goal epoch the key was computed in.
 Entry = tuple[int, int, int, int]
@@ -82,8 +77,6 @@ class MTDStarLite:
     _skip_deletion = False
     _basic_deletion = False
     _lazy_repair = False
-    #: Whether a call the last path provably answers skips the search (``path_reuse``).
-    _reuse_path = True
 
     def __init__(self, grid: Grid) -> None:
         self.grid = grid
@@ -102,10 +95,6 @@ class MTDStarLite:
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
-        # States expanded or given an rhs by a repair since the arrays were clean (see
-        # ``_clear_reached``).
-        self._reached: list[int] = []
-        self._reached_overflow = False
         self._clean = False
         self._allocate()
         self.km = 0
@@ -125,10 +114,6 @@ class MTDStarLite:
         self.last_deleted_by_changes = 0
         # Stale entries the last search re-keyed one by one (chooses the next one's re-keying).
         self._rekeys = 0
-        # The last path, and the cells changed since the tree was last repaired (calls the
-        # last path answers leave the tree as it is).
-        self._last_path = ReusedPath(grid)
-        self._unrepaired: list[Cell] = []
 
     def reset(self) -> None:
         """Forget all search state (the next call re-initialises)."""
@@ -137,8 +122,6 @@ class MTDStarLite:
         self._start = self._goal = -1
         self.km = 0
         self._rekeys = 0
-        self._last_path.forget()
-        self._unrepaired = []
 
     # -- the paper's procedures -----------------------------------------------------------------
 
@@ -149,33 +132,11 @@ class MTDStarLite:
         self.rhs = [INF] * size
         self.par = [-1] * size
         self._clean = True
-        self._reached = []
-        self._reached_overflow = False
-
-    def _clear_reached(self) -> None:
-        """Reset g, rhs and par of every state reached since the arrays were last clean.
-
-        Every state whose rhs turns finite is listed in ``_reached`` (g only ever takes a
-        value rhs had): a restart then pays for the states the old search touched, as repeated
-        A* does, not for the whole map. Past ``REACHED_SHARE`` of the map fresh arrays are
-        cheaper (and the list stops growing, see ``compute_cost_minimal_path``).
-        """
-        reached = self._reached
-        if self._reached_overflow or len(reached) * REACHED_SHARE > self._size:
-            self._allocate()
-            return
-        g, rhs, par = self.g, self.rhs, self.par
-        for u in reached:
-            g[u] = rhs[u] = INF
-            par[u] = -1
-        reached.clear()
-        self._clean = True
 
     def _initialize(self, start: int, goal: int) -> None:
         if not self._clean:
-            self._clear_reached()
+            self._allocate()
         self._clean = False
-        self._reached.append(start)
         self.km = 0
         self._start = start
         self._set_goal(goal)
@@ -311,9 +272,7 @@ class MTDStarLite:
         blocked = self.grid.blocked
         moves = self._grid_moves
         heap = self._heap
-        stride = self.grid.stride
-        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
+        h = self._h
         km, epoch = self.km, self._epoch
         paper = self._paper_tie_breaking
         for u in deleted:
@@ -329,42 +288,27 @@ class MTDStarLite:
                 rhs[u] = best
                 par[u] = best_p
                 # update_state(u): g[u] is ∞ here, so u is over-consistent and goes on OPEN.
-                row, col = divmod(u, stride)
-                dx, dy = ab[col - goal_col], ab[row - goal_row]
-                h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-                entry = (best + h + km, best if paper else -best, u, epoch)
+                entry = (best + h(u) + km, best if paper else -best, u, epoch)
                 open_[u] = entry
                 heappush(heap, entry)
         self.last_deleted = len(deleted)
 
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
         """Delete the par-subtrees that hang off a broken edge, then recompute rhs/par of the
-        deleted states and of every state a new edge can touch.
-
-        Every changed edge has both ends in ``{x} ∪ N8(x)`` of a flipped cell ``x``. A cell that
-        became blocked only removes edges, and rhs is the minimum over the remaining ones, so a
-        state there keeps its rhs unless its par edge broke (it is deleted and recomputed). Only
-        a cell that became free adds edges, and only its nine states are recomputed for that.
-        """
-        if not changed_cells:
-            return
+        deleted states and of every state an edge change can touch (each flipped cell and its
+        eight neighbours)."""
         grid = self.grid
         start = self._start
         g, rhs, par = self.g, self.rhs, self.par
         deltas = self._deltas
-        blocked = grid.blocked
-        lazy = self._lazy_repair
         touched: set[int] = set()
-        opened: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            around = opened if lazy or not blocked[x] else touched
-            around.add(x)
-            around.update(x + d for d in deltas)
-        touched |= opened
+            touched.add(x)
+            touched.update(x + d for d in deltas)
         touched.discard(start)
-        opened.discard(start)
         deleted: list[int] = []
+        blocked = grid.blocked
         if not self._lazy_repair:
             corners = self._corners
             open_ = self._open
@@ -394,14 +338,7 @@ class MTDStarLite:
                             if par[w] == u:
                                 deleted.append(w)
         moves = self._grid_moves
-        reached = self._reached
-        open_, heap = self._open, self._heap
-        stride = grid.stride
-        ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
-        straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
-        km, epoch = self.km, self._epoch
-        paper = self._paper_tie_breaking
-        for v in (*deleted, *opened):
+        for v in (*deleted, *touched):
             # best_pred(v), inlined (this loop runs for every state a change deletes).
             value, best_p = INF, -1
             if not blocked[v]:
@@ -414,18 +351,7 @@ class MTDStarLite:
             if value != rhs[v]:
                 # Same rhs, same g: v's consistency and OPEN membership stand as they are.
                 rhs[v] = value
-                reached.append(v)
-                if g[v] < INF or value >= INF:
-                    self.update_state(v)
-                else:
-                    # update_state(v), inlined for the states a change deleted (g = ∞ above a
-                    # finite rhs: over-consistent, on OPEN with k2 = -rhs).
-                    row, col = divmod(v, stride)
-                    dx, dy = ab[col - goal_col], ab[row - goal_row]
-                    h = straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
-                    entry = (value + h + km, value if paper else -value, v, epoch)
-                    open_[v] = entry
-                    heappush(heap, entry)
+                self.update_state(v)
         self.last_deleted_by_changes = len(deleted)
 
     def _rekey_all(self) -> int:
@@ -495,12 +421,6 @@ class MTDStarLite:
         paper = self._paper_tie_breaking
         limit = expansion_limit(budget)
         clock, deadline = clock_deadline(budget)
-        reached = self._reached
-        if len(reached) * REACHED_SHARE > self._size:
-            # A restart will allocate anyway: no need to list more (the list stays bounded).
-            self._reached_overflow = True
-            reached.clear()
-        reached_append = reached.append
         count = 0
         # key(goal) changes only when a state is expanded, not when one is re-keyed.
         refresh_goal = True
@@ -566,8 +486,6 @@ class MTDStarLite:
                 for delta, mdx, mdy in straight_moves:
                     s = u + delta
                     if rhs[s] > value and not blocked[s] and s != start:
-                        if rhs[s] >= INF:
-                            reached_append(s)
                         par[s] = u
                         rhs[s] = value
                         # update_state(s), inlined: s is now inconsistent unless g[s] == value.
@@ -596,8 +514,6 @@ class MTDStarLite:
                         and not (blocked[s] or blocked[u + ca] or blocked[u + cb])
                         and s != start
                     ):
-                        if rhs[s] >= INF:
-                            reached_append(s)
                         par[s] = u
                         rhs[s] = value
                         g_s = g[s]
@@ -641,28 +557,14 @@ class MTDStarLite:
     ) -> Plan:
         """Plan from ``start`` to ``goal``, reusing the previous search; see ``Planner.replan``."""
         grid = self.grid
-        s, t = start_goal_ids(grid, start, goal)
-        last = self._last_path
-        if last.ids:
-            if self._reuse_path:
-                reused = last.follow(s, t, changed_cells)
-                if reused is not None:
-                    # The tree still describes the old start and goal; the next search
-                    # re-roots it and repairs these changes (``replan`` accepts any start
-                    # in the old tree and any goal).
-                    self._unrepaired.extend(changed_cells)
-                    return Plan(PlanStatus.OK, reused[0], reused[1], 0, 1.0, self.name)
-            last.forget()
-        if self._unrepaired:
-            changed_cells = [*self._unrepaired, *changed_cells]
-            self._unrepaired = []
+        s = checked_index(grid, start, "start")
+        t = checked_index(grid, goal, "goal")
         if self._start < 0:
             self._initialize(s, t)
         else:
             old_start, old_goal = self._start, self._goal
-            if not self._skip_km_update and t != old_goal:
-                # Every goal move, however short, and before any key is made: keys stay
-                # lower bounds.
+            if not self._skip_km_update:
+                # Every call, even for a zero move: keys stay lower bounds.
                 self.km += grid.heuristic(old_goal, t)
             if t != old_goal:
                 self._set_goal(t)
@@ -692,25 +594,22 @@ class MTDStarLite:
         rhs = self.rhs
         if rhs[t] >= INF:
             return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
-        ids = self._path_ids(s, t)
-        stride = grid.stride
-        path = tuple((i % stride - 1, i // stride - 1) for i in ids)
-        cost = rhs[t] - rhs[s]
-        last.remember(ids, path, cost, shortest=True)
-        return Plan(PlanStatus.OK, path, cost, count, 1.0, self.name)
+        return Plan(PlanStatus.OK, self._path(s, t), rhs[t] - rhs[s], count, 1.0, self.name)
 
-    def _path_ids(self, s: int, t: int) -> list[int]:
+    def _path(self, s: int, t: int) -> tuple[Cell, ...]:
         par = self.par
-        ids = [t]
+        stride = self.grid.stride
+        cells = []
         u = t
         for _ in range(self._size):
+            row, col = divmod(u, stride)
+            cells.append((col - 1, row - 1))
             if u == s:
-                ids.reverse()
-                return ids
+                cells.reverse()
+                return tuple(cells)
             u = par[u]
             if u < 0:
                 break
-            ids.append(u)
         raise RuntimeError("MT-D* Lite invariant broken: the goal's parents miss the root")
 
 

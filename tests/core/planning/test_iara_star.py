@@ -123,8 +123,6 @@ def test_moving_tracker_reuses_the_tree() -> None:
     grid = random_grid(rng, 25, 25, 0.15)
     start, goal = random_free_cell(rng, grid), random_free_cell(rng, grid)
     planner = IARAStar(grid)
-    # The same goal along the last path is answered from that path: this test is the tree's.
-    planner._use_shortcut = False
     plan = planner.replan(start, goal)
     fresh_cost = 0
     reused_cost = 0
