@@ -1,7 +1,8 @@
 """The peer bus over MQTT (aiomqtt, MQTT 3.1.1: amqtt speaks nothing newer).
 
 ``MqttBus`` is an async context manager owning one background task, in its ``TaskSupervisor``:
-the session loop, which connects with capped exponential back-off, re-subscribes on every
+the session loop, which connects with capped, jittered exponential back-off (``Backoff``),
+re-subscribes on every
 connect, publishes a retained ``online`` status (with an ``offline`` will), sends the QoS 1
 messages queued while disconnected, and feeds every delivery to ``PeerBusBase.receive``. If that
 task crashes, the bus's user is cancelled at once and leaving the bus raises ``BusError``
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import random
 from collections import deque
 from types import TracebackType
 from typing import Any, Self
@@ -30,6 +32,7 @@ import aiomqtt
 
 from companion.adapters.broker_auth import tracker_client_id
 from companion.adapters.broker_url import parse_broker_url
+from companion.adapters.mqtt_client import GuardedClient
 from companion.adapters.peer_bus import PeerBusBase
 from companion.adapters.supervisor import TaskSupervisor
 from companion.errors import BusError, ConfigError
@@ -44,6 +47,41 @@ _REFUSED_FOR_GOOD = frozenset({4, 5, 0x86, 0x87})
 MAX_QUEUED_INCOMING = 4096
 #: How long the goodbye (the ``offline`` status) may take when the bus closes.
 GOODBYE_TIMEOUT_S = 2.0
+
+
+#: The reconnect delay's cap. The broker is on the fleet's LAN (or this machine): once it is
+#: back, every tracker must hear it again within 2 s (docs/architecture.md, T5), so no wait
+#: between two attempts may be much longer than a second, however long the outage was.
+BACKOFF_MAX_S = 1.0
+
+
+class Backoff:
+    """Reconnect delays: doubling from ``initial_s`` up to ``max_s``, each drawn in its upper
+    half at random, so a fleet that lost its broker together does not reconnect in lockstep.
+
+    Args:
+        initial_s: the first delay's top.
+        max_s: no delay is longer.
+        rng: the jitter's source (seeded in tests).
+    """
+
+    def __init__(self, initial_s: float, max_s: float, rng: random.Random | None = None) -> None:
+        if not 0 < initial_s <= max_s:
+            raise ConfigError("bus", "backoff", "need 0 < backoff_initial_s <= backoff_max_s")
+        self.initial_s = initial_s
+        self.max_s = max_s
+        self._rng = rng or random.Random()
+        self._top_s = initial_s
+
+    def next_delay_s(self) -> float:
+        """The wait before the next attempt (and the one after it doubles, up to the cap)."""
+        delay_s = self._top_s * self._rng.uniform(0.5, 1.0)
+        self._top_s = min(self._top_s * 2, self.max_s)
+        return delay_s
+
+    def reset(self) -> None:
+        """A session was served: the next outage starts from ``initial_s`` again."""
+        self._top_s = self.initial_s
 
 
 #: Deliveries judged between two yields to the event loop (a flood costs the setpoint stream at
@@ -62,7 +100,7 @@ class MqttBus(PeerBusBase):
         password: broker password (overrides the URL's).
         keepalive_s: MQTT keepalive; the broker publishes the will after ~1.5x this of silence.
         backoff_initial_s: first reconnect delay.
-        backoff_max_s: reconnect delay cap (doubling in between).
+        backoff_max_s: reconnect delay cap (doubling in between, jittered: ``Backoff``).
         publish_timeout_s: how long one publish may wait for the client.
         outbox_size: QoS 1 messages kept while disconnected (oldest dropped beyond).
         **kwargs: see ``PeerBusBase``.
@@ -87,7 +125,7 @@ class MqttBus(PeerBusBase):
         password: str | None = None,
         keepalive_s: int = 5,
         backoff_initial_s: float = 0.1,
-        backoff_max_s: float = 5.0,
+        backoff_max_s: float = BACKOFF_MAX_S,
         publish_timeout_s: float = 5.0,
         outbox_size: int = 1000,
         **kwargs: Any,
@@ -98,8 +136,7 @@ class MqttBus(PeerBusBase):
         self.client_id = tracker_client_id(mission, sysid, self.epoch)
         self._username = username if username is not None else self.address.username
         self._password = password if password is not None else self.address.password
-        if not 0 < backoff_initial_s <= backoff_max_s:
-            raise ConfigError("bus", "backoff", "need 0 < backoff_initial_s <= backoff_max_s")
+        self._backoff = Backoff(backoff_initial_s, backoff_max_s)
         self.keepalive_s = keepalive_s
         self.backoff_initial_s = backoff_initial_s
         self.backoff_max_s = backoff_max_s
@@ -209,7 +246,7 @@ class MqttBus(PeerBusBase):
         will = UavStatusMsg(**self._stamp(), status="offline", reason="lost")
         status_topic = self.topics.status(self.sysid)
         self._online_payload = self._wire(status_topic, online)
-        return aiomqtt.Client(
+        return GuardedClient(
             self.address.host,
             self.address.port,
             username=self._username,
@@ -228,13 +265,12 @@ class MqttBus(PeerBusBase):
 
     async def _sessions(self) -> None:
         """Connect, serve one session, back off, repeat, until a refusal or the bus closes."""
-        backoff_s = self.backoff_initial_s
         while True:
             client = self._make_client()
             try:
                 async with client:
                     await self._open_session(client)
-                    backoff_s = self.backoff_initial_s
+                    self._backoff.reset()
                     await self._flush_outbox(client)
                     await self._read(client)
             except aiomqtt.MqttError as exc:
@@ -248,8 +284,7 @@ class MqttBus(PeerBusBase):
             finally:
                 self._client = None
                 self._connected.clear()
-            await asyncio.sleep(backoff_s)
-            backoff_s = min(backoff_s * 2, self.backoff_max_s)
+            await asyncio.sleep(self._backoff.next_delay_s())
 
     async def _open_session(self, client: aiomqtt.Client) -> None:
         for topic_filter in self.topics.subscriptions():
