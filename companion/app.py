@@ -96,6 +96,8 @@ async def mavlink_link(
         # 1 Hz of simulated time, like every rate and timeout of a sped-up run: an autopilot's
         # heartbeat-loss failsafe (ArduPilot's FS_GCS_TIMEOUT) counts simulated seconds
         heartbeat_period_s=1.0 / settings.speed,
+        silence_timeout_s=settings.link_timeout_s,
+        vehicle_speed=settings.speed,
         learn_frame=True,
     ) as link:
         yield link

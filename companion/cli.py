@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 
 from companion import exit_codes, view_options
 from companion.adapters.broker import SIM_EXTRA_HINT
+from companion.adapters.mavlink_link_silence import LINK_TIMEOUT_S
 from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import (
     resolve_mission_path,
@@ -122,6 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="mid-chase, how long to hold and wait for a lost autopilot link to come back",
     )
+    parser.add_argument(
+        "--link-timeout-s",
+        type=float,
+        default=LINK_TIMEOUT_S,
+        metavar="S",
+        help="autopilot silence that flags its link as lost (the vehicle's, i.e. simulated, s)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     view_options.add_arguments(parser)
     return parser
@@ -162,6 +170,10 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
     mission = validate_mission_file(mission_path, sysid=sysid)
     if not (args.speed > 0 and args.speed <= 100):
         raise ConfigError("companion", "--speed", f"must be in (0, 100], got {args.speed}")
+    if not (0 < args.link_timeout_s < 60):
+        raise ConfigError(
+            "companion", "--link-timeout-s", f"must be in (0, 60), got {args.link_timeout_s}"
+        )
     _check_optional_dependencies(args, mission_path, mission)
     view_options.check(args)
     if args.insecure and args.signing_key_file is not None:
@@ -243,6 +255,7 @@ async def _run(args: argparse.Namespace, stop: asyncio.Event | None = None) -> i
             autopilot_timeout_s=args.autopilot_timeout,
             broker_timeout_s=args.broker_timeout,
             link_loss_timeout_s=args.link_loss_timeout,
+            link_timeout_s=args.link_timeout_s,
             progress=progress,
             stop=stop,
             signing_key=signing_key,

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from companion.adapters.fleet_keys import BusAuth
+from companion.adapters.mavlink_link_silence import LINK_TIMEOUT_S
 from companion.core.mission import Mission
 from companion.flight.local_origin import DEFAULT_ORIGIN_TIMEOUT_S
 
@@ -35,6 +36,8 @@ class CompanionSettings:
         origin_timeout_s: how long the vehicle has to report its local origin.
         link_loss_timeout_s: how long a lost autopilot link may stay lost mid-chase before the
             flight is given up (wall seconds); the companion holds and waits meanwhile.
+        link_timeout_s: autopilot silence (any packet; the vehicle's seconds, so simulated ones
+            at a speed factor) that flags the link as lost (``adapters.mavlink_link_silence``).
         progress: called with one line of text per progress report (the CLI prints it).
         signing_key: MAVLink 2 signing key for the autopilot link (None = unsigned).
         bus_auth: the peer bus's keys: this tracker's private key and the fleet's roster, or
@@ -57,6 +60,7 @@ class CompanionSettings:
     broker_timeout_s: float = 10.0
     origin_timeout_s: float = DEFAULT_ORIGIN_TIMEOUT_S
     link_loss_timeout_s: float = 10.0
+    link_timeout_s: float = LINK_TIMEOUT_S
     progress: Callable[[str], None] | None = None
     stop: asyncio.Event | None = None
     mission_text: str | None = None

@@ -31,6 +31,7 @@ import time
 from collections import Counter
 from collections.abc import AsyncIterator, Callable, Coroutine, Sequence
 from contextlib import AsyncExitStack
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
@@ -38,6 +39,7 @@ from typing import Any, Self
 from companion.adapters.channel import Channel
 from companion.adapters.connection_url import Endpoint, parse_connection_url
 from companion.adapters.link_commands import LinkCommands
+from companion.adapters.mavlink_link_silence import SilenceWatch
 from companion.adapters.supervisor import TaskSupervisor
 from companion.adapters.tlog import Direction, TlogWriter
 from companion.adapters.transport_select import transport_for
@@ -57,6 +59,7 @@ from companion.protocol.mavlink_codec import AUTOPILOT_COMPID
 from companion.protocol.mavlink_session import (
     Heard,
     LinkEvent,
+    LinkStatusChanged,
     MavlinkSession,
     SessionOutput,
     Transmit,
@@ -78,6 +81,12 @@ class MavlinkLink(VehicleVerbs):
         tlog_path: where to write the two-direction tlog; None = no tlog.
         heartbeat_period_s: our heartbeat period (1 Hz per the contract).
         link_timeout_s: autopilot heartbeat silence after which the link counts as lost.
+        silence_timeout_s: silence of every kind of packet (vehicle seconds, our own loop lag
+            left out: ``mavlink_link_silence``) after which the link counts as lost, sooner
+            than the heartbeat can tell; the packet that ends it brings the link back, and a
+            silence of ``mavlink_link_silence.OUTAGE_S`` or more is recorded as an outage
+            (``VehicleState.last_outage_end_s``). None: the heartbeat rule only.
+        vehicle_speed: vehicle seconds per wall second (the simulation speed; 1 for real).
         clock: monotonic time source for state times and command deadlines.
         event_queue_size: bound of the sensing-event queue (oldest dropped when full, counted).
         learn_frame: the session adopts the vehicle's local frame as soon as the vehicle
@@ -100,6 +109,8 @@ class MavlinkLink(VehicleVerbs):
         tlog_path: str | Path | None = None,
         heartbeat_period_s: float = 1.0,
         link_timeout_s: float = 3.0,
+        silence_timeout_s: float | None = None,
+        vehicle_speed: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
         event_queue_size: int = 4096,
         signing_key: bytes | None = None,
@@ -125,6 +136,17 @@ class MavlinkLink(VehicleVerbs):
         self.frame = frame
         self.heartbeat_period_s = heartbeat_period_s
         self.link_timeout_s = link_timeout_s
+        self.watchdog_period_s = min(0.1, link_timeout_s / 10)
+        self._silence: SilenceWatch | None = None
+        if silence_timeout_s is not None:
+            try:
+                self._silence = SilenceWatch(
+                    silence_timeout_s, speed=vehicle_speed, tick_s=self.watchdog_period_s
+                )
+            except ValueError as exc:
+                raise ConfigError("connect", "link_timeout_s", str(exc)) from None
+            self.watchdog_period_s = min(self.watchdog_period_s, self._silence.timeout_wall_s / 10)
+            self._silence.tick_s = self.watchdog_period_s
         self._clock = clock
         self._tlog_path = Path(tlog_path) if tlog_path is not None else None
         self.signing = signing_key is not None
@@ -347,11 +369,48 @@ class MavlinkLink(VehicleVerbs):
     def _on_bytes(self, data: bytes, source: WireAddress | None) -> bool:
         self.received_chunks += 1
         accepted = self._session.accepted
+        now_s = self._clock()
         outputs = self._session.receive(
-            data, self._clock(), datagram=self.transport.datagram, source=source
+            data, now_s, datagram=self.transport.datagram, source=source
         )
+        heard = self._session.accepted > accepted
+        if heard and self._silence is not None:
+            outputs = [*outputs, *self._silence_ended(now_s)]
         self._apply(outputs)
-        return self._session.accepted > accepted
+        return heard
+
+    def _silence_ended(self, now_s: float) -> list[LinkStatusChanged]:
+        """An accepted packet after a silence: the link is back, and a long silence counts as
+        an outage even though no heartbeat was missed."""
+        assert self._silence is not None
+        was_silent = self._silence.silent
+        outage_s = self._silence.heard(now_s)
+        state = self._session.state
+        if state.heartbeats == 0 or self._session.closed_reason is not None:
+            return []
+        if outage_s is not None:
+            # the packet proves the link as a heartbeat would: the next heartbeat's gap is
+            # counted from here, so the same silence is not recorded twice
+            state = replace(
+                state,
+                last_outage_end_s=now_s,
+                last_outage_s=outage_s / self._silence.speed,
+                last_heartbeat_s=now_s,
+            )
+        revived = was_silent and not state.link_alive
+        if revived:
+            state = replace(state, link_alive=True)
+        self._session.state = state
+        return [LinkStatusChanged(True, now_s)] if revived else []
+
+    def _silence_check(self, now_s: float) -> list[LinkStatusChanged]:
+        if self._silence is None or not self._silence.tick(now_s):
+            return []
+        state = self._session.state
+        if state.heartbeats == 0 or not state.link_alive:
+            return []
+        self._session.state = replace(state, link_alive=False)
+        return [LinkStatusChanged(False, now_s)]
 
     def _on_transport_lost(self, reason: str) -> None:
         self._apply(self._session.transport_lost(reason, self._clock()))
@@ -366,10 +425,10 @@ class MavlinkLink(VehicleVerbs):
             await asyncio.sleep(self.heartbeat_period_s)
 
     async def _watchdog_loop(self) -> None:
-        period_s = min(0.1, self.link_timeout_s / 10)
         while True:
-            await asyncio.sleep(period_s)
-            self._apply(self._session.poll(self._clock()))
+            await asyncio.sleep(self.watchdog_period_s)
+            now_s = self._clock()
+            self._apply([*self._silence_check(now_s), *self._session.poll(now_s)])
 
     # -- send path ---------------------------------------------------------------------------
 

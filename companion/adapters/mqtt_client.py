@@ -30,14 +30,16 @@ PahoSocket = Any
 class GuardedClient(aiomqtt.Client):
     """``aiomqtt.Client`` whose loop-side socket registrations check the socket is still live."""
 
-    def _on_socket_open(self, client: paho_mqtt.Client, userdata: Any, sock: PahoSocket) -> None:  # noqa: ANN401
+    def _on_socket_open(self, client: paho_mqtt.Client, userdata: Any, sock: PahoSocket) -> None:
         fileno = sock.fileno()
 
         def read() -> None:
             try:
                 while True:
                     client.loop_read()
-                    if hasattr(client.socket(), "pending") and client.socket().pending() > 0:
+                    # an SSL socket may hold decoded bytes loop_read did not consume
+                    pending = getattr(client.socket(), "pending", None)
+                    if pending is not None and pending() > 0:
                         continue
                     break
             except Exception as exc:  # a broken connection: this session is over
@@ -54,7 +56,7 @@ class GuardedClient(aiomqtt.Client):
     def _on_socket_register_write(
         self,
         client: paho_mqtt.Client,
-        userdata: Any,  # noqa: ANN401
+        userdata: Any,
         sock: PahoSocket,
     ) -> None:
         fileno = sock.fileno()
@@ -75,7 +77,7 @@ class GuardedClient(aiomqtt.Client):
     def _on_socket_unregister_write(
         self,
         client: paho_mqtt.Client,
-        userdata: Any,  # noqa: ANN401
+        userdata: Any,
         sock: PahoSocket,
     ) -> None:
         fileno = sock.fileno()
@@ -89,7 +91,8 @@ class GuardedClient(aiomqtt.Client):
 
 def _is_live(client: paho_mqtt.Client, sock: PahoSocket, fileno: int) -> bool:
     """Whether ``sock`` is still the client's open socket, with the number it had."""
-    return fileno >= 0 and client.socket() is sock and sock.fileno() == fileno
+    live = client.socket()
+    return fileno >= 0 and live is not None and live is sock and live.fileno() == fileno
 
 
 def _on_loop_thread(loop: asyncio.AbstractEventLoop) -> bool:

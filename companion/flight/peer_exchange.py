@@ -56,6 +56,9 @@ log = logging.getLogger(__name__)
 #: A transit age beyond this (wall seconds) is taken as this: one odd delivery (a clock step the
 #: lag window has not forgotten yet) must not age data without bound.
 MAX_TRANSIT_S = 5.0
+#: A peer message whose transit age is at most this (wall seconds) was sent just now: once one
+#: arrives, everything the broker queued for us before it has been read (one ordered stream).
+FRESH_AGE_S = 0.25
 #: The events that end the chase for every tracker, once judged plausible.
 ENDING_EVENTS = frozenset({"caught", "escaped"})
 _STILL = VelocityNED(0.0, 0.0, 0.0)
@@ -76,6 +79,8 @@ class PeerExchange:
         updated: set whenever a sighting (ours or an accepted peer's) or an assignment changed
             the table; the tracking loop waits on it to re-decide at once
             (``companion/flight/reaction.py``) and clears it.
+        fresh_heard: messages received that were sent just now (``FRESH_AGE_S``);
+            ``caught_up`` waits for the next one.
     """
 
     def __init__(
@@ -109,6 +114,8 @@ class PeerExchange:
         self._sensed_since_publish: set[Cell] = set()
         self._published_obstacles: set[Cell] = set()
         self.updated = asyncio.Event()
+        self.fresh_heard = 0
+        self._fresh = asyncio.Event()
 
     def now_s(self) -> float:
         """Now in simulated seconds, the table's time."""
@@ -121,9 +128,27 @@ class PeerExchange:
         async for inbound in self._bus.messages():
             self.receive(inbound)
 
+    async def caught_up(self, timeout_s: float) -> bool:
+        """Wait until a peer message sent just now arrives, so the table holds everything the
+        peers said while this process was not reading (stopped, starved), queued before it;
+        False if none came within ``timeout_s`` (no peer is talking). Reads no clock (a replay
+        re-runs the receives with the clock reads the trail recorded)."""
+        heard = self.fresh_heard
+        try:
+            async with asyncio.timeout(timeout_s):
+                while self.fresh_heard == heard:
+                    self._fresh.clear()
+                    await self._fresh.wait()
+        except TimeoutError:
+            return False
+        return True
+
     def receive(self, inbound: InboundMessage) -> None:
         """One message from the bus."""
         m = inbound.message
+        if inbound.age_s <= FRESH_AGE_S:
+            self.fresh_heard += 1
+            self._fresh.set()
         now_s = self.now_s()
         transit_s = self._transit_s(inbound)
         if isinstance(m, UavStateMsg):

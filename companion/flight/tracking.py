@@ -70,6 +70,14 @@ def relayed_capture_step(outcome: str, said: int | None, own_step: int) -> int |
     return said if own_step - MAX_RELAY_STEPS <= said <= own_step else None
 
 
+#: A pass of the tracking loop this long (ticks of wall time) after the last one means this
+#: process was stopped or starved: a pass normally comes within ``STEP_WAIT_TICKS``, or one
+#: tick when it holds.
+STALL_GAP_TICKS = 2.5
+#: How long (ticks of wall time) a stalled tracker waits for the peers' news before deciding
+#: anyway (alone, or every peer silent).
+CATCH_UP_TICKS = 1.0
+
 #: How long (ticks of wall time) a step waits for the autopilot's clock to reach it before the
 #: failsafe rules run anyway: telemetry that stops is the link rules' business, not a hang.
 STEP_WAIT_TICKS = 1.5
@@ -126,6 +134,7 @@ class TrackingLoop:
     stop: asyncio.Event | None = None
     reaction: Reaction = field(default_factory=Reaction)
     _joined: bool = False
+    _last_pass_s: float | None = None
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -145,6 +154,7 @@ class TrackingLoop:
         while True:
             if self.stop is not None and self.stop.is_set():
                 raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
+            await self._catch_up_after_a_stall()
             state = self.link.state
             if state.position_time_ms is not None:
                 self._join_the_fleet(steps, state.position_time_ms)
@@ -204,6 +214,18 @@ class TrackingLoop:
                 return
             if await self._wait_for_step(steps, step + 1, escape) is not None:
                 return
+
+    async def _catch_up_after_a_stall(self) -> None:
+        """After a pass of this loop far later than its ticks allow (the process was stopped
+        or starved), read what the peers said meanwhile before deciding: a main hunter woken
+        from a stall must see the newer main and its lease before it acts as main again."""
+        now_s = self.clock.now()
+        last_s, self._last_pass_s = self._last_pass_s, now_s
+        if last_s is None or now_s - last_s <= STALL_GAP_TICKS * self.tick_wall_s:
+            return
+        self.say(f"stalled {now_s - last_s:.1f} s: reading the peers' news before deciding")
+        await self.exchange.caught_up(CATCH_UP_TICKS * self.tick_wall_s)
+        self._last_pass_s = self.clock.now()
 
     def _behind_the_capture(self, step: int) -> bool:
         """A capture was announced at a step our clock has not reached yet (it lags the

@@ -169,7 +169,10 @@ class InProcessFleet:
                 frame=s.mission.frame(),
                 tlog_path=tlog,
                 clock=clock,
-                learn_frame=True,  # as the command's link does
+                # as the command's link does
+                learn_frame=True,
+                silence_timeout_s=s.link_timeout_s,
+                vehicle_speed=s.speed,
             ) as link:
                 yield link
 

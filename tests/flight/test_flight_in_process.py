@@ -122,8 +122,9 @@ def test_a_link_lost_for_good_ends_the_flight_after_the_wait(tmp_path: Path) -> 
     in_virtual_time(fleet.fly(radio_gone))
     flight = fleet.flights[2]
     assert (flight.outcome, flight.reason) == (Outcome.ABORTED, "autopilot link lost")
-    # 3 s of heartbeat silence make the link lost; then 2 s of waiting for it (plus a tick)
-    assert 5.0 <= times["ended"] - times["cut"] <= 7.0, times
+    # 1.2 s of silence make the link lost (mavlink_link_silence.LINK_TIMEOUT_S); then 2 s of
+    # waiting for it (plus a tick)
+    assert 3.2 <= times["ended"] - times["cut"] <= 5.0, times
     assert any("holding, waiting up to 2 s" in line for line in fleet.lines[2])
 
 
@@ -358,3 +359,44 @@ def test_a_main_hunter_cut_off_from_the_broker_steps_down_and_one_main_is_left(
     for k in range(healed_step + STEP_SLACK, last + 1):
         mains_now = [s for s in fleet.flights if roles[s].get(k) == "main"]
         assert len(mains_now) <= 1, (k, mains_now)
+
+
+@pytest.mark.parametrize(
+    ("speed", "outage_sim_s"),
+    [
+        pytest.param(4.0, 2.0, id="4x-2s"),
+        pytest.param(1.0, 2.0, id="1x-2s"),
+        pytest.param(4.0, 5.0, id="4x-5s"),
+    ],
+)
+def test_a_cut_radio_is_flagged_within_the_matrix_bound_and_the_hold_taken_back(
+    tmp_path: Path, speed: float, outage_sim_s: float
+) -> None:
+    """The radio cut both ways (T3, docs/architecture.md): the link is flagged lost within
+    1.5 s of the vehicle's time, whatever the speed factor (the autopilot's 1 Hz wall heartbeat
+    alone would take 3 s of wall time), and after the cut the autopilot's offboard-loss Hold,
+    whose text was lost in the gap, is taken back: the flight does not end with "mode taken
+    away"."""
+    fleet = InProcessFleet(MISSIONS / "open_field.toml", tmp_path, speed=speed)
+    times: dict[str, float] = {}
+
+    async def flagged(f: InProcessFleet) -> None:
+        await f.wait_line(2, "autopilot link lost")
+        times["lost"] = asyncio.get_running_loop().time()
+
+    async def radio_cut(f: InProcessFleet) -> None:
+        await f.wait_line(2, "tracking with")
+        times["cut"] = asyncio.get_running_loop().time()
+        f.radios[2].cut()
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(flagged(f))
+            await asyncio.sleep(outage_sim_s / speed)
+            f.radios[2].cut(False)
+
+    in_virtual_time(fleet.fly(radio_cut))
+    flight = fleet.flights[2]
+    assert flight.outcome is Outcome.CAUGHT, flight.reason
+    detect_sim_s = (times["lost"] - times["cut"]) * speed
+    assert detect_sim_s <= 1.5, times
+    assert flight.reengagements >= 1
+    assert not any("mode taken away" in line for line in fleet.lines[2])

@@ -539,3 +539,33 @@ async def test_a_sighting_on_top_of_a_tracker_is_an_outlier(mission: Mission) ->
         await settle()
         assert f.us.fresh_sighting() is None
         assert sum(f.us.drops()["sightings"].values()) == 1
+
+
+@pytest.mark.asyncio
+async def test_a_stalled_tracker_catches_up_only_on_news_sent_after_its_stall(
+    mission: Mission,
+) -> None:
+    """T2 (docs/architecture.md): a main hunter woken from SIGSTOP reads the queue first; what
+    the peers sent while it was stopped arrives late, and only a message sent just now says the
+    queue ahead of it has been read."""
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        async with asyncio.TaskGroup() as tg:
+            waiting = tg.create_task(f.us.caught_up(timeout_s=30.0))
+            await settle()
+            f.peer_clock.delay_s = 2.5  # queued at the broker while we were stopped
+            await publish(f.peer, (5.0, 2.0), decision("main"))
+            await settle()
+            assert not waiting.done()
+            f.peer_clock.delay_s = 0.0
+            await publish(f.peer, (6.0, 2.0), decision("main"))
+            await settle()
+            assert waiting.done()
+        assert waiting.result()
+
+
+@pytest.mark.asyncio
+async def test_a_tracker_no_peer_talks_to_stops_waiting_to_catch_up(mission: Mission) -> None:
+    async with fleet(mission) as f:
+        assert not await f.us.caught_up(timeout_s=0.01)
