@@ -3,14 +3,17 @@ tracker as child processes on loopback, with the faults the matrix injects.
 
 The same processes as ``sitl-mock run`` and the live tests (``companion.processes``): the broker
 is ``BrokerChild`` (restartable on its port, for T5), the mock and the companions are commands.
-Companions run ``--insecure`` (unsigned, anonymous): the faults here are crashes, stalls and
-outages, not attacks (T7-T9 are tested elsewhere). A companion's MAVLink may go through a
-``Relay`` that can cut both directions (T3). Every child is stopped by the pid this module
-started.
+Companions run ``--insecure`` (unsigned, anonymous): the faults here are crashes, stalls,
+outages and a rogue client replaying what it hears, not forgeries (T7-T9 are tested elsewhere).
+A companion's MAVLink may go through a ``Relay`` that can cut both directions (T3) and notes
+the vehicle's positions (T4); the broker may be mosquitto with persistence (``MosquittoChild``,
+T6); a companion may run with its wall clock skewed (T13). Every child is stopped by the pid
+this module started.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import selectors
 import signal
@@ -22,20 +25,87 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Self
+from typing import IO, Any, Protocol, Self
+
+import paho.mqtt.client as paho_mqtt
+from paho.mqtt.enums import CallbackAPIVersion
+from pymavlink.dialects.v20 import common as mavlink
 
 from companion.processes import (
     LOCALHOST,
     SERVE_READY_PREFIX,
     BrokerChild,
+    free_tcp_port,
     free_udp_port,
     free_udp_range,
     read_ready_line,
     stop,
+    wait_accepting,
 )
 
 #: The mock's grace after the chase, so every companion sees the outcome.
 GRACE_S = 30.0
+
+#: A companion whose wall clock is skewed by ``argv[1]`` seconds (T13): ``time.time`` is
+#: replaced before the companion is imported, so every stamp it sends carries the skew.
+SKEWED_COMPANION = (
+    "import runpy, sys, time\n"
+    "skew = float(sys.argv.pop(1)); wall, wall_ns = time.time, time.time_ns\n"
+    "time.time = lambda: wall() + skew\n"
+    "time.time_ns = lambda: wall_ns() + int(skew * 1e9)\n"
+    "sys.argv[0] = 'companion'\n"
+    "runpy.run_module('companion', run_name='__main__', alter_sys=True)\n"
+)
+
+
+class Broker(Protocol):
+    """What the fleet needs of its broker child."""
+
+    @property
+    def url(self) -> str: ...
+    def start(self) -> None: ...
+    def stop(self) -> None: ...
+    def kill(self) -> None: ...
+
+
+class MosquittoChild:
+    """mosquitto on a fixed loopback port, anonymous, with persistence saved every second, so
+    a ``kill`` (SIGKILL) and ``start`` bring back the retained messages of a second ago (T6)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.port = free_tcp_port()
+        self._proc: subprocess.Popen[bytes] | None = None
+
+    @property
+    def url(self) -> str:
+        return f"mqtt://{LOCALHOST}:{self.port}"
+
+    def start(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        config = self.folder / "mosquitto.conf"
+        config.write_text(
+            f"listener {self.port} {LOCALHOST}\nallow_anonymous true\nuser root\n"
+            f"persistence true\npersistence_location {self.folder}/\nautosave_interval 1\n"
+        )
+        self._proc = subprocess.Popen(
+            ["mosquitto", "-c", str(config)],
+            stdout=subprocess.DEVNULL,
+            stderr=(self.folder / "mosquitto.log").open("ab"),
+        )
+        wait_accepting(self.port, 10.0)
+
+    def stop(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            stop(proc)
+
+    def kill(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            with contextlib.suppress(ProcessLookupError):
+                proc.kill()
+            proc.wait()
 
 
 class Relay:
@@ -48,6 +118,10 @@ class Relay:
     def __init__(self, listen_port: int, companion_port: int) -> None:
         self.companion_port = companion_port
         self.cut = threading.Event()
+        #: the vehicle's LOCAL_POSITION_NED as it passed: (wall time, time_boot_ms, north, east)
+        self.positions: list[tuple[float, int, float, float]] = []
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
         self._mock_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._mock_side.bind((LOCALHOST, listen_port))
         self._companion_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -71,17 +145,79 @@ class Relay:
                     continue
                 if sock is self._mock_side:
                     self._mock_addr = addr
+                    self._note(data)
                     if not self.cut.is_set():
                         self._companion_side.sendto(data, (LOCALHOST, self.companion_port))
                 elif self._mock_addr is not None and not self.cut.is_set():
                     self._mock_side.sendto(data, self._mock_addr)
         sel.close()
 
+    def _note(self, data: bytes) -> None:
+        try:
+            messages = self._parser.parse_buffer(data) or []
+        except mavlink.MAVError:
+            return
+        for m in messages:
+            if m.get_type() == "LOCAL_POSITION_NED":
+                self.positions.append((time.time(), m.time_boot_ms, m.x, m.y))
+
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
         self._mock_side.close()
         self._companion_side.close()
+
+
+class Rogue:
+    """A client on the fleet's broker that sends every tracker message it hears again: once at
+    once (a QoS 1 duplicate) and once ``delay_s`` later (a stale replay, an old seq, out of
+    order with what came since) (T12). Each message is replayed once, never its own copies."""
+
+    def __init__(self, url: str, topic_filter: str, delay_s: float) -> None:
+        host, port = url.removeprefix("mqtt://").rsplit(":", 1)
+        self.delay_s = delay_s
+        self.injected = 0
+        self._seen: set[bytes] = set()
+        self._due: list[tuple[float, str, bytes]] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._active = threading.Event()
+        self._client = paho_mqtt.Client(CallbackAPIVersion.VERSION2)
+        self._client.on_message = self._on_message
+        self._client.on_connect = lambda c, *_: c.subscribe(topic_filter, qos=1)
+        self._client.connect(host, int(port))
+        self._client.loop_start()
+        self._thread = threading.Thread(target=self._replay, name="rogue", daemon=True)
+        self._thread.start()
+
+    def start_injecting(self) -> None:
+        self._active.set()
+
+    def _on_message(self, client: Any, _userdata: Any, message: Any) -> None:
+        payload = bytes(message.payload)
+        if not self._active.is_set() or message.retain or payload in self._seen:
+            return
+        self._seen.add(payload)
+        client.publish(message.topic, payload, qos=1)
+        with self._lock:
+            self.injected += 2
+            self._due.append((time.time() + self.delay_s, message.topic, payload))
+
+    def _replay(self) -> None:
+        while not self._stop.is_set():
+            now = time.time()
+            with self._lock:
+                ready = [d for d in self._due if d[0] <= now]
+                self._due = [d for d in self._due if d[0] > now]
+            for _, topic, payload in ready:
+                self._client.publish(topic, payload, qos=1)
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self._client.loop_stop()
+        self._client.disconnect()
 
 
 @dataclass
@@ -145,6 +281,8 @@ class Fleet:
         offboard_loss_wall_s: PX4's ``COM_OF_LOSS_T`` scaled to this many wall seconds (the
             live tests' setting: a chase test, not PX4's timer); None keeps PX4's 1 s simulated.
         relayed: sysids whose MAVLink goes through a ``Relay``.
+        skew_s: sysids whose companion runs with its wall clock this far off.
+        broker: the broker child (the embedded one; ``MosquittoChild`` for persistence).
     """
 
     mission: Path
@@ -153,7 +291,8 @@ class Fleet:
     offboard_loss_wall_s: float | None = 1.0
     relayed: tuple[int, ...] = ()
     sysids: tuple[int, ...] = ()
-    broker: BrokerChild = field(default_factory=BrokerChild)
+    skew_s: dict[int, float] = field(default_factory=dict)
+    broker: Broker = field(default_factory=BrokerChild)
     children: dict[int, Child] = field(default_factory=dict)
     relays: dict[int, Relay] = field(default_factory=dict)
     mock: subprocess.Popen[str] | None = None
@@ -204,9 +343,12 @@ class Fleet:
                 self.relays[sysid] = Relay(port, inner)
                 port = inner
             folder = self.out / f"uav{sysid}"
+            launcher: tuple[str, ...] = (sys.executable, "-m", "companion")
+            if sysid in self.skew_s:
+                launcher = (sys.executable, "-c", SKEWED_COMPANION, f"{self.skew_s[sysid]:g}")
             proc = subprocess.Popen(
                 [
-                    *(sys.executable, "-m", "companion", "--sysid", str(sysid)),
+                    *(*launcher, "--sysid", str(sysid)),
                     *("--mission", str(self.mission), "--speed", f"{self.speed:g}"),
                     *("--connect", f"udpin:{LOCALHOST}:{port}", "--broker", self.broker.url),
                     *("--out", str(folder), "--insecure"),
@@ -267,6 +409,14 @@ class Fleet:
         """SIGTERM the broker, restart it on its port ``seconds`` later; when it went down and
         when it accepted connections again (a restart takes a moment of its own)."""
         self.broker.stop()
+        at = time.time()
+        time.sleep(seconds)
+        self.broker.start()
+        return at, time.time()
+
+    def broker_crash(self, seconds: float) -> tuple[float, float]:
+        """SIGKILL the broker, start it again ``seconds`` later; as ``broker_outage``."""
+        self.broker.kill()
         at = time.time()
         time.sleep(seconds)
         self.broker.start()

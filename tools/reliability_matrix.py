@@ -10,15 +10,20 @@ from typing import Any
 
 from reliability_tests import (
     FLEET_MISSION,
+    LONG_FLEET_MISSION,
     PEER_DEAD_TIME_WALL_S,
     Criterion,
     Test,
     broker_outage_trial,
     bug_injection_trial,
+    clock_skew_trial,
+    crash_while_flying_trial,
     five_tracker_mission,
     freeze_trial,
     kill_trial,
     link_cut_trial,
+    replay_trial,
+    stale_retained_trial,
 )
 
 
@@ -88,6 +93,19 @@ def matrix() -> dict[str, Test]:
                 link_cut_trial(outage),
             )
         )
+    tests.append(
+        Test(
+            "T4",
+            "kill -9 a companion at step 10 while its vehicle flies, PX4's own 1 s offboard loss",
+            (
+                Criterion("hold_after_sim_s", 1.2, "the vehicle holds <= 1.2 s after the crash"),
+                Criterion("drift_in_hold_m", 1.0, "and holds within 1 m (3 s watched)"),
+                Criterion("others_failed", 0, "the others exit 0"),
+                alive,
+            ),
+            crash_while_flying_trial,
+        )
+    )
     for outage in (1.0, 5.0, 30.0):
         tests.append(
             Test(
@@ -102,9 +120,49 @@ def matrix() -> dict[str, Test]:
                     Criterion("failed", 0, "nobody exits non-zero"),
                     alive,
                 ),
-                broker_outage_trial(outage),
+                broker_outage_trial(outage, LONG_FLEET_MISSION if outage > 20 else FLEET_MISSION),
             )
         )
+    tests.append(
+        Test(
+            "T6",
+            "mosquitto with persistence kill -9 at step 10, started again 1 s later",
+            (
+                Criterion("stale_retained_accepted", 0, "no stale retained message taken for news"),
+                Criterion("reconnect_wall_s", 2.0, "everyone hears the broker <= 2 s after"),
+                Criterion("failed", 0, "nobody exits non-zero"),
+                Criterion("not_caught", 0, "still caught"),
+                alive,
+            ),
+            stale_retained_trial,
+        )
+    )
+    tests.append(
+        Test(
+            "T12",
+            "a rogue client duplicates every message and replays it 2 s later (10 s from step 10)",
+            (
+                Criterion("replays_accepted", 0, "no duplicate or replay accepted"),
+                Criterion("failed", 0, "nobody exits non-zero"),
+                Criterion("not_caught", 0, "still caught"),
+                alive,
+            ),
+            replay_trial,
+        )
+    )
+    tests.append(
+        Test(
+            "T13",
+            "one companion's wall clock 5 s ahead (even trials) or behind (odd trials)",
+            (
+                Criterion("fresh_dropped", 0, "no message to or from it dropped"),
+                Criterion("failed", 0, "nobody exits non-zero"),
+                Criterion("not_caught", 0, "still caught"),
+                alive,
+            ),
+            clock_skew_trial,
+        )
+    )
     tests.append(
         Test(
             "T17",

@@ -15,8 +15,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from reliability_fleet import Fleet
+from reliability_fleet import Fleet, MosquittoChild, Rogue
 
 from companion.core.geometry import LocalNED
 from companion.core.mission_loader import load_mission, shipped_missions_dir
@@ -24,6 +25,9 @@ from companion.protocol.setpoint import WaypointFollower
 
 MISSIONS = shipped_missions_dir()
 FLEET_MISSION = MISSIONS / "open_3uav.toml"
+#: A fleet mission whose chase lasts about 80 steps (open_3uav's, about 32, ends 22 simulated
+#: seconds after the fault step: shorter than a 30 s broker outage).
+LONG_FLEET_MISSION = MISSIONS / "three_areas_3uav.toml"
 #: The step at which a fault is injected: the chase is on, the roles are settled.
 FAULT_STEP = 10
 #: The peers' dead time in wall seconds at a high speed (companion.core.peers: 0.5 s floor).
@@ -94,17 +98,13 @@ def _roles_by_step(folder: Path) -> dict[int, str]:
     return roles
 
 
-_BASELINES: dict[tuple[str, float], float] = {}
-
-
 def baseline_capture_step(mission: Path, out: Path, speed: float) -> float:
-    """The capture step of a fault-free flight (flown once per mission and speed)."""
-    key = (str(mission), speed)
-    if key not in _BASELINES:
-        with Fleet(mission, out / "baseline", speed, sysids=_sysids(mission)) as fleet:
-            fleet.finish()
-            _BASELINES[key] = _capture_step(fleet)
-    return _BASELINES[key]
+    """The capture step of a fault-free flight of ``mission``, flown now (one per trial: on a
+    loaded machine the same flight varies by several steps, so each trial is judged against a
+    flight under the same load)."""
+    with Fleet(mission, out, speed, sysids=_sysids(mission)) as fleet:
+        fleet.finish()
+        return _capture_step(fleet)
 
 
 def kill_trial(mission_of: Callable[[Path], Path]) -> Callable[[Path, int, float], Figures]:
@@ -112,7 +112,7 @@ def kill_trial(mission_of: Callable[[Path], Path]) -> Callable[[Path, int, float
 
     def run(out: Path, seed: int, speed: float) -> Figures:
         mission = mission_of(out)
-        baseline = baseline_capture_step(mission, out.parent, speed)
+        baseline = baseline_capture_step(mission, out / "baseline", speed)
         with Fleet(mission, out, speed, sysids=_sysids(mission)) as fleet:
             first = fleet.sysids[0]
             fleet.wait_line(first, f"step {FAULT_STEP}:")
@@ -129,6 +129,7 @@ def kill_trial(mission_of: Callable[[Path], Path]) -> Callable[[Path, int, float
             return {
                 "reassign_s": min(reassigned, default=math.inf) - killed_at,
                 "capture_ratio": _capture_step(fleet) / baseline,
+                "baseline_step": baseline,
                 "survivors_failed": sum(1 for s in survivors if codes[s] != 0),
                 "tracebacks": _tracebacks(fleet),
             }
@@ -188,11 +189,14 @@ def link_cut_trial(outage_s: float) -> Callable[[Path, int, float], Figures]:
     return run
 
 
-def broker_outage_trial(outage_s: float) -> Callable[[Path, int, float], Figures]:
-    """T5: the broker SIGTERMed for ``outage_s`` simulated seconds, restarted on its port."""
+def broker_outage_trial(
+    outage_s: float, mission: Path = FLEET_MISSION
+) -> Callable[[Path, int, float], Figures]:
+    """T5: the broker SIGTERMed for ``outage_s`` simulated seconds, restarted on its port (on
+    ``mission``: the chase must outlast the outage for the reconnect to be seen)."""
 
     def run(out: Path, seed: int, speed: float) -> Figures:
-        with Fleet(FLEET_MISSION, out, speed, sysids=_sysids(FLEET_MISSION)) as fleet:
+        with Fleet(mission, out, speed, sysids=_sysids(mission)) as fleet:
             fleet.wait_line(fleet.sysids[0], f"step {FAULT_STEP}:")
             _, up_at = fleet.broker_outage(outage_s / speed)
             codes = fleet.finish()
@@ -313,3 +317,193 @@ def soak(out: Path, seed: int, speed: float, minutes: float, fault_every_s: floa
         "capture_rate": captures / max(1, flights),
         "peak_rss_mb": max((mb for _, mb in rss), default=0.0),
     }
+
+
+#: The vehicle's Hold mode as the mock's autopilot log names it (PX4's AUTO.LOITER).
+HOLD_MODE = "AUTO.LOITER"
+#: How long (simulated seconds) a vehicle takes to brake to a stop in its Hold: the distance
+#: flown on is measured to there (T4).
+BRAKE_SIM_S = 2.0
+#: How long (simulated seconds) after that its drift is watched (T4).
+HOLD_WATCH_SIM_S = 3.0
+
+
+def _autopilot_effects(fleet: Fleet, sysid: int) -> list[dict[str, Any]]:
+    path = fleet.out / "mock" / "autopilot.jsonl"
+    if not path.exists():
+        return []
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    return [e for e in lines if e.get("sysid") == sysid]
+
+
+def crash_while_flying_trial(out: Path, seed: int, speed: float) -> Figures:
+    """T4: kill -9 a companion at step 10 while its vehicle flies; PX4's own 1 s offboard
+    loss. When did the vehicle hold (its simulated seconds after the kill), how far did it fly
+    on (to where it stopped, ``BRAKE_SIM_S`` into the Hold), how far did it drift from there
+    in the next ``HOLD_WATCH_SIM_S``; and do the others go on."""
+    victim = _sysids(FLEET_MISSION)[0]
+    with Fleet(
+        FLEET_MISSION,
+        out,
+        speed,
+        offboard_loss_wall_s=None,
+        relayed=(victim,),
+        sysids=_sysids(FLEET_MISSION),
+    ) as fleet:
+        fleet.wait_line(victim, f"step {FAULT_STEP}:")
+        killed_at = fleet.kill(victim)
+        codes = fleet.finish()
+        positions = fleet.relays[victim].positions
+        before = [p for p in positions if p[0] <= killed_at]
+        if not before:
+            raise RuntimeError("no position of the victim's vehicle before the kill")
+        wall0, boot_ms0, north0, east0 = before[-1]
+        killed_sim_s = boot_ms0 / 1000 + (killed_at - wall0) * speed
+        hold_sim_s = next(
+            (
+                e["time_s"]
+                for e in _autopilot_effects(fleet, victim)
+                if e["kind"] == "ModeChanged"
+                and e["new"] == HOLD_MODE
+                and e["time_s"] >= killed_sim_s
+            ),
+            math.inf,
+        )
+        stopped_s = hold_sim_s + BRAKE_SIM_S
+        stopped = [p for p in positions if p[1] / 1000 >= stopped_s]
+        flown_on_m = drift_m = math.inf
+        if stopped:
+            _, _, north_h, east_h = stopped[0]
+            flown_on_m = math.hypot(north_h - north0, east_h - east0)
+            watched = [p for p in stopped if p[1] / 1000 <= stopped_s + HOLD_WATCH_SIM_S]
+            drift_m = max(math.hypot(n - north_h, e - east_h) for _, _, n, e in watched)
+        return {
+            "hold_after_sim_s": hold_sim_s - killed_sim_s,
+            "flown_on_m": flown_on_m,
+            "drift_in_hold_m": drift_m,
+            "others_failed": sum(1 for s, c in codes.items() if s != victim and c != 0),
+            "tracebacks": _tracebacks(fleet),
+        }
+
+
+def _inbound(fleet: Fleet, sysid: int) -> list[dict[str, Any]]:
+    path = fleet.out / f"uav{sysid}" / f"mqtt-uav{sysid}.jsonl"
+    if not path.exists():
+        return []
+    return [m for m in map(json.loads, path.read_text().splitlines()) if m["dir"] == "in"]
+
+
+def _changes_the_view(payload: dict[str, Any]) -> bool:
+    """Whether a peer message, believed, changes a tracker's view (an ``online`` status does
+    not: only ``offline`` takes a tracker out)."""
+    kind = payload.get("type")
+    if kind == "status":
+        return payload.get("status") == "offline"
+    return kind in ("state", "target", "vt_assignment", "event", "obstacles")
+
+
+def stale_retained_trial(out: Path, seed: int, speed: float) -> Figures:
+    """T6: mosquitto with persistence killed (SIGKILL) at step 10 and started again 1 s later:
+    it brings back the retained statuses of before. None of them may be taken for news."""
+    broker = MosquittoChild(out / "mosquitto")
+    with Fleet(FLEET_MISSION, out, speed, sysids=_sysids(FLEET_MISSION), broker=broker) as fleet:
+        fleet.wait_line(fleet.sysids[0], f"step {FAULT_STEP}:")
+        _, up_at = fleet.broker_crash(1.0 / speed)
+        codes = fleet.finish()
+        stale_seen = stale_accepted = 0
+        for sysid in fleet.sysids:
+            newest: dict[int, tuple[int, int]] = {}
+            for m in _inbound(fleet, sysid):
+                p = m["payload"]
+                if not isinstance(p, dict) or "sysid" not in p:
+                    continue
+                key = (int(p["epoch"]), int(p["seq"]))
+                sender = int(p["sysid"])
+                stale = sender in newest and key <= newest[sender]
+                if m["retain"] and m["wall_t"] > up_at and stale:
+                    stale_seen += 1
+                    if m["drop"] is None and _changes_the_view(p):
+                        stale_accepted += 1
+                if m["drop"] is None and not stale:
+                    newest[sender] = key
+        back = [_first_in_after(fleet, s, up_at) for s in fleet.sysids]
+        return {
+            "stale_retained_seen": stale_seen,
+            "stale_retained_accepted": stale_accepted,
+            "reconnect_wall_s": max(back) - up_at,
+            "failed": sum(1 for c in codes.values() if c != 0),
+            "not_caught": float(fleet.truth().get("outcome") != "caught"),
+            "tracebacks": _tracebacks(fleet),
+        }
+
+
+def _replays_accepted(fleet: Fleet, sysid: int) -> int:
+    """Messages companion ``sysid`` accepted although it had accepted the same or a newer one
+    from their sender before (a duplicate, a replay)."""
+    newest: dict[int, tuple[int, int]] = {}
+    accepted = 0
+    for m in _inbound(fleet, sysid):
+        p = m["payload"]
+        if m["drop"] is not None or m["retain"] or not isinstance(p, dict) or "seq" not in p:
+            continue
+        key, sender = (int(p["epoch"]), int(p["seq"])), int(p["sysid"])
+        if sender in newest and key <= newest[sender]:
+            accepted += 1
+        else:
+            newest[sender] = key
+    return accepted
+
+
+#: How long (simulated seconds) the rogue replays for (T12), from the fault step.
+ROGUE_SIM_S = 10.0
+
+
+def replay_trial(out: Path, seed: int, speed: float) -> Figures:
+    """T12: from step 10, a rogue client sends every tracker message again at once (a
+    duplicate) and 2 simulated seconds later (stale, out of order), for 10 simulated seconds."""
+    mission = load_mission(FLEET_MISSION)
+    with Fleet(FLEET_MISSION, out, speed, sysids=_sysids(FLEET_MISSION)) as fleet:
+        rogue = Rogue(fleet.broker.url, f"uavtrack/{mission.mission.name}/#", 2.0 / speed)
+        try:
+            fleet.wait_line(fleet.sysids[0], f"step {FAULT_STEP}:")
+            rogue.start_injecting()
+            time.sleep(ROGUE_SIM_S / speed)
+        finally:
+            rogue.close()
+        codes = fleet.finish()
+        return {
+            "injected": rogue.injected,
+            "replays_accepted": sum(_replays_accepted(fleet, s) for s in fleet.sysids),
+            "failed": sum(1 for c in codes.values() if c != 0),
+            "not_caught": float(fleet.truth().get("outcome") != "caught"),
+            "tracebacks": _tracebacks(fleet),
+        }
+
+
+#: The wall-clock skew of one companion (T13), seconds; the sign alternates with the seed.
+SKEW_S = 5.0
+
+
+def clock_skew_trial(out: Path, seed: int, speed: float) -> Figures:
+    """T13: one companion's wall clock 5 s ahead (even seeds) or behind (odd seeds). No
+    message to or from it may be dropped for its stamp, and the chase is caught."""
+    sysids = _sysids(FLEET_MISSION)
+    skewed = sysids[-1]
+    skew = SKEW_S if seed % 2 == 0 else -SKEW_S
+    with Fleet(FLEET_MISSION, out, speed, sysids=sysids, skew_s={skewed: skew}) as fleet:
+        codes = fleet.finish()
+        dropped = 0
+        for sysid in fleet.sysids:
+            for m in _inbound(fleet, sysid):
+                p = m["payload"]
+                sender = p.get("sysid") if isinstance(p, dict) else None
+                involved = sysid == skewed or sender == skewed
+                if involved and m["drop"] not in (None, "own"):
+                    dropped += 1
+        return {
+            "skew_s": skew,
+            "fresh_dropped": dropped,
+            "failed": sum(1 for c in codes.values() if c != 0),
+            "not_caught": float(fleet.truth().get("outcome") != "caught"),
+            "tracebacks": _tracebacks(fleet),
+        }
