@@ -3,7 +3,9 @@ verdicts. The live tests of the matrix are not run here (a flight each; tools/re
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 from pathlib import Path
 
 import pytest
@@ -58,3 +60,55 @@ def test_the_max_over_the_trials_is_judged(values: list[float], verdict: str, to
 def test_percentiles_are_nearest_rank(fraction: float, expected: float) -> None:
     values = [float(v) for v in range(1, 21)]
     assert reliability.percentile(values, fraction) == expected
+
+
+def test_the_matrix_has_every_test_docs_reliability_lists() -> None:
+    names = set(reliability.matrix())
+    assert {"T1-N3", "T1-N5", "T2-10s", "T4", "T6", "T12", "T13", "T17"} <= names
+    assert {f"T3-{s}s" for s in ("0.5", "2", "5", "15")} <= names
+    assert {f"T5-{s}s" for s in ("1", "5", "30")} <= names
+
+
+def _traffic_log(folder: Path, sysid: int, lines: list[dict[str, object]]) -> None:
+    run = folder / f"uav{sysid}"
+    run.mkdir(parents=True)
+    (run / f"mqtt-uav{sysid}.jsonl").write_text("".join(json.dumps(m) + "\n" for m in lines))
+
+
+def _in(
+    sender: int, seq: int, *, drop: str | None = None, retain: bool = False
+) -> dict[str, object]:
+    payload = {"sysid": sender, "epoch": 1, "seq": seq, "type": "state"}
+    return {"dir": "in", "drop": drop, "retain": retain, "wall_t": float(seq), "payload": payload}
+
+
+@pytest.mark.parametrize(
+    ("lines", "accepted"),
+    [
+        pytest.param([_in(3, 1), _in(3, 2), _in(3, 3)], 0, id="in-order"),
+        pytest.param([_in(3, 1), _in(3, 1, drop="duplicate"), _in(3, 2)], 0, id="dup-dropped"),
+        pytest.param([_in(3, 1), _in(3, 2), _in(3, 1)], 1, id="replay-accepted"),
+        pytest.param([_in(3, 2), _in(4, 1)], 0, id="two-senders"),
+    ],
+)
+def test_a_replay_is_counted_only_when_it_was_accepted(
+    tmp_path: Path, lines: list[dict[str, object]], accepted: int
+) -> None:
+    tests = sys.modules["reliability_tests"]
+    _traffic_log(tmp_path, 2, lines)
+    fleet = tests.Fleet(tmp_path / "m.toml", tmp_path, sysids=(2,))
+    assert tests._replays_accepted(fleet, 2) == accepted
+
+
+@pytest.mark.parametrize(
+    ("payload", "changes"),
+    [
+        pytest.param({"type": "status", "status": "online"}, False, id="online"),
+        pytest.param({"type": "status", "status": "offline"}, True, id="offline"),
+        pytest.param({"type": "vt_assignment"}, True, id="assignment"),
+    ],
+)
+def test_only_a_retained_message_that_changes_the_view_counts_as_taken_for_news(
+    payload: dict[str, object], changes: bool
+) -> None:
+    assert sys.modules["reliability_tests"]._changes_the_view(payload) is changes
