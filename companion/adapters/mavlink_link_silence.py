@@ -9,7 +9,8 @@ or more, so the silence counted here is since the last accepted packet of any ki
 Measured in the vehicle's time: at a speed factor K a wall second of silence is K seconds the
 vehicle flew on without us. But a loaded companion whose loop stalls 0.4 s has not heard the
 radio for 0.4 s either, and that is not the radio's fault: the watchdog credits each of its
-ticks at most twice its period, so a stall of our own loop adds at most that much silence. And
+ticks at most its period plus ``LAG_ALLOWANCE_S`` (a loaded machine's ordinary lateness), so a
+stall of our own loop adds at most that much silence. And
 no timeout is shorter than ``MIN_TIMEOUT_WALL_S`` of wall time: on a sped-up mock the vehicle's
 own process is scheduled by the same loaded machine, and a quarter-second hiccup of either is a
 scheduler's, not a radio's.
@@ -26,6 +27,10 @@ import math
 LINK_TIMEOUT_S = 1.2
 #: The shortest wall-time silence ever called a lost link (see the module docstring).
 MIN_TIMEOUT_WALL_S = 0.25
+#: How late (wall seconds) a watchdog tick may come and still count in full: a loaded machine
+#: delays every tick a little (counted, or a cut would never be flagged there), a stall of
+#: this process delays one tick a lot (not counted beyond this).
+LAG_ALLOWANCE_S = 0.1
 #: A silence this long (vehicle seconds) counts as an outage once it ends, even if too short to
 #: be flagged: the vehicle's offboard-loss timer (PX4's COM_OF_LOSS_T, 1 s) may have run out
 #: meanwhile (the same bound as our own stream stalls, companion/flight/failsafe.py).
@@ -38,8 +43,8 @@ class SilenceWatch:
     Args:
         timeout_s: silence (vehicle seconds) after which the link counts as lost.
         speed: vehicle seconds per wall second (the simulation speed; 1 on a real vehicle).
-        tick_s: the watchdog's period (wall seconds); a tick that comes later than twice this
-            is credited only that much.
+        tick_s: the watchdog's period (wall seconds); a tick that comes later than this plus
+            ``LAG_ALLOWANCE_S`` is credited only that much.
         outage_s: see ``OUTAGE_S``.
 
     Attributes:
@@ -90,7 +95,7 @@ class SilenceWatch:
             return False
         elapsed_s = max(0.0, now_s - self._last_tick_s)
         self._last_tick_s = now_s
-        self._credited_wall_s += min(elapsed_s, 2 * self.tick_s)
+        self._credited_wall_s += min(elapsed_s, self.tick_s + LAG_ALLOWANCE_S)
         if not self.silent and self._credited_wall_s >= self.timeout_wall_s:
             self.silent = True
             return True

@@ -70,9 +70,10 @@ def relayed_capture_step(outcome: str, said: int | None, own_step: int) -> int |
     return said if own_step - MAX_RELAY_STEPS <= said <= own_step else None
 
 
-#: A pass of the tracking loop this long (ticks of wall time) after the last one means this
-#: process was stopped or starved: a pass normally comes within ``STEP_WAIT_TICKS``, or one
-#: tick when it holds.
+#: A pass of the tracking loop this long (ticks of wall time) after the last one, and longer
+#: than the peers' freshness bound, means this process was stopped or starved long enough for
+#: the peers to count it out: a pass normally comes within ``STEP_WAIT_TICKS``, or one tick
+#: when it holds.
 STALL_GAP_TICKS = 2.5
 #: How long (ticks of wall time) a stalled tracker waits for the peers' news before deciding
 #: anyway (alone, or every peer silent).
@@ -221,7 +222,10 @@ class TrackingLoop:
         from a stall must see the newer main and its lease before it acts as main again."""
         now_s = self.clock.now()
         last_s, self._last_pass_s = self._last_pass_s, now_s
-        if last_s is None or now_s - last_s <= STALL_GAP_TICKS * self.tick_wall_s:
+        live_wall_s = (
+            self.exchange.table.freshness.live_s * self.tick_wall_s / self.mission.mission.tick_s
+        )
+        if last_s is None or now_s - last_s <= max(STALL_GAP_TICKS * self.tick_wall_s, live_wall_s):
             return
         self.say(f"stalled {now_s - last_s:.1f} s: reading the peers' news before deciding")
         await self.exchange.caught_up(CATCH_UP_TICKS * self.tick_wall_s)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from companion.adapters.mavlink_link_silence import (
+    LAG_ALLOWANCE_S,
     LINK_TIMEOUT_S,
     MIN_TIMEOUT_WALL_S,
     SilenceWatch,
@@ -42,13 +43,22 @@ def test_a_silence_is_flagged_after_the_timeout_in_the_vehicles_time(
 
 
 def test_the_companions_own_stall_is_not_the_links_silence() -> None:
-    """A loaded companion at 4x: its loop stalls 0.4 wall seconds (1.6 of the vehicle's, over
-    the timeout) between two packets; only two ticks' worth is counted."""
-    watch = SilenceWatch(speed=4.0, tick_s=0.02)
+    """A loaded companion at 8x: its loop stalls 0.4 wall seconds (3.2 of the vehicle's, over
+    the timeout) between two packets; only a tick and the allowance are counted."""
+    watch = SilenceWatch(speed=8.0, tick_s=0.02)
     watch.heard(0.0)
     assert not watch.tick(0.4)
-    assert watch.silence_s == pytest.approx(0.04 * 4)
-    assert watch.heard(0.41) is None  # not even an outage
+    assert watch.silence_s == pytest.approx((0.02 + LAG_ALLOWANCE_S) * 8)
+    assert not watch.silent
+
+
+def test_ticks_a_loaded_machine_delays_a_little_count_in_full() -> None:
+    watch = SilenceWatch(speed=4.0, tick_s=0.02)
+    watch.heard(0.0)
+    now_s = 0.0
+    while not watch.tick(now_s := now_s + 0.05):  # every tick 30 ms late
+        assert now_s < 1.0
+    assert now_s == pytest.approx(LINK_TIMEOUT_S / 4, abs=0.051)
 
 
 def test_nothing_is_flagged_before_the_first_packet() -> None:
