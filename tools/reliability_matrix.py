@@ -69,7 +69,7 @@ def matrix() -> dict[str, Test]:
             "T2-10s",
             "SIGSTOP the main hunter 10 s (simulated), then SIGCONT",
             (
-                Criterion("steps_with_two_mains", 0, "never two main hunters"),
+                Criterion("stale_mains", 0, "the woken one takes no role from its stale view"),
                 Criterion("failed", 0, "everyone exits 0"),
                 Criterion("not_caught", 0, "still caught"),
                 alive,

@@ -88,16 +88,6 @@ def _capture_step(fleet: Fleet) -> float:
     return float(truth["steps"]) if truth.get("outcome") == "caught" else math.inf
 
 
-def _roles_by_step(folder: Path) -> dict[int, str]:
-    path = folder / "decisions.jsonl"
-    roles: dict[int, str] = {}
-    if path.exists():
-        for line in path.read_text().splitlines()[1:]:
-            record = json.loads(line)
-            roles[record["step"]] = record["decision"]["role"]
-    return roles
-
-
 def baseline_capture_step(mission: Path, out: Path, speed: float) -> float:
     """The capture step of a fault-free flight of ``mission``, flown now (one per trial: on a
     loaded machine the same flight varies by several steps, so each trial is judged against a
@@ -137,18 +127,95 @@ def kill_trial(mission_of: Callable[[Path], Path]) -> Callable[[Path, int, float
     return run
 
 
+#: A tracker's decision stands this many ticks (a live one decides every tick, waiting at most
+#: 1.5 ticks for its step): an older one is a stopped tracker's, which acts on nothing.
+DECISION_STANDS_TICKS = 1.5
+
+
+@dataclass(frozen=True)
+class Decided:
+    """One decision of a tracker: when (the flight clock's first read for its observation: the
+    machine's monotonic clock, the same in every process), its role, and the peers its view
+    said were main."""
+
+    t: float
+    role: str
+    mains_seen: frozenset[int]
+
+
+def decisions_by_time(folder: Path) -> list[Decided]:
+    """Every decision in ``folder``'s ``decisions.jsonl``, in order."""
+    path = folder / "decisions.jsonl"
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines()[1:]:
+        record = json.loads(line)
+        reads = record.get("inputs", {}).get("reads") or []
+        peers = record.get("observation", {}).get("peers") or []
+        mains = frozenset(int(p[0]) for p in peers if len(p) > 3 and p[3] == "main")
+        if reads:
+            out.append(Decided(float(reads[0]), record["decision"]["role"], mains))
+    return out
+
+
+def stale_mains(
+    zombie: int, timelines: dict[int, list[Decided]], woken_t: float, tick_wall_s: float
+) -> int:
+    """The woken tracker's decisions as main, after ``woken_t``, while another tracker's
+    standing decision was main and the woken one's view did not know it: a role taken from its
+    stale view. (A handover from a fresh view, the other stepping down a tick later, is the
+    election's ordinary way and happens in fault-free flights too.)"""
+    stands_s = DECISION_STANDS_TICKS * tick_wall_s
+    count = 0
+    for d in timelines[zombie]:
+        if d.t < woken_t or d.role != "main":
+            continue
+        for other, theirs in timelines.items():
+            standing = [u for u in theirs if d.t - stands_s <= u.t <= d.t]
+            if (
+                other != zombie
+                and standing
+                and standing[-1].role == "main"
+                and other not in d.mains_seen
+            ):
+                count += 1
+                break
+    return count
+
+
+def longest_two_mains_s(timelines: dict[int, list[Decided]], tick_wall_s: float) -> float:
+    """The longest time two trackers' standing decisions both said main (a handover lasts up
+    to a tick or so: each tracker changes role on its own tick)."""
+    stands_s = DECISION_STANDS_TICKS * tick_wall_s
+    events = sorted((d.t, s, d.role) for s, ds in timelines.items() for d in ds)
+    latest: dict[int, tuple[float, str]] = {}
+    longest = 0.0
+    since: float | None = None
+    for t, sysid, role in events:
+        latest[sysid] = (t, role)
+        mains = sum(1 for u, r in latest.values() if r == "main" and t - u <= stands_s)
+        if mains > 1:
+            since = t if since is None else since
+            longest = max(longest, t - since)
+        else:
+            since = None
+    return longest
+
+
 def freeze_trial(out: Path, seed: int, speed: float) -> Figures:
     """T2: SIGSTOP the main hunter for 10 simulated seconds, then SIGCONT."""
     with Fleet(FLEET_MISSION, out, speed, sysids=_sysids(FLEET_MISSION)) as fleet:
         fleet.wait_line(fleet.sysids[0], f"step {FAULT_STEP}:")
         zombie = fleet.main_hunter(f"step {FAULT_STEP}:") or fleet.sysids[0]
         fleet.freeze(zombie, 10.0 / speed)
+        woken_t = time.monotonic()
         codes = fleet.finish()
-        roles = {s: _roles_by_step(fleet.out / f"uav{s}") for s in fleet.sysids}
-        steps = sorted({k for r in roles.values() for k in r})
-        overlap = sum(1 for k in steps if sum(r.get(k) == "main" for r in roles.values()) > 1)
+        timelines = {s: decisions_by_time(fleet.out / f"uav{s}") for s in fleet.sysids}
+        tick_wall_s = load_mission(FLEET_MISSION).mission.tick_s / speed
         return {
-            "steps_with_two_mains": overlap,
+            "stale_mains": stale_mains(zombie, timelines, woken_t, tick_wall_s),
+            "longest_two_mains_s": longest_two_mains_s(timelines, tick_wall_s),
             "failed": sum(1 for c in codes.values() if c != 0),
             "not_caught": float(fleet.truth().get("outcome") != "caught"),
             "tracebacks": _tracebacks(fleet),
