@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -70,11 +71,10 @@ def relayed_capture_step(outcome: str, said: int | None, own_step: int) -> int |
     return said if own_step - MAX_RELAY_STEPS <= said <= own_step else None
 
 
-#: A pass of the tracking loop this long (ticks of wall time) after the last one, and longer
-#: than the peers' freshness bound, means this process was stopped or starved long enough for
-#: the peers to count it out: a pass normally comes within ``STEP_WAIT_TICKS``, or one tick
-#: when it holds.
-STALL_GAP_TICKS = 2.5
+#: A stall of this process (the setpoint stream held) this long, as a fraction of the peers'
+#: freshness bound, means the peers may have counted it out and the bus was not read: its
+#: view is stale until it has caught up.
+STALL_OF_THE_FRESHNESS = 0.5
 #: How long (ticks of wall time) a stalled tracker waits for the peers' news before deciding
 #: anyway (alone, or every peer silent).
 CATCH_UP_TICKS = 1.0
@@ -135,7 +135,7 @@ class TrackingLoop:
     stop: asyncio.Event | None = None
     reaction: Reaction = field(default_factory=Reaction)
     _joined: bool = False
-    _last_pass_s: float | None = None
+    _stalls_seen_s: float = -math.inf
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -217,19 +217,24 @@ class TrackingLoop:
                 return
 
     async def _catch_up_after_a_stall(self) -> None:
-        """After a pass of this loop far later than its ticks allow (the process was stopped
-        or starved), read what the peers said meanwhile before deciding: a main hunter woken
-        from a stall must see the newer main and its lease before it acts as main again."""
-        now_s = self.clock.now()
-        last_s, self._last_pass_s = self._last_pass_s, now_s
+        """After this process was stopped or starved long enough for the peers to count it
+        out, read what they said meanwhile before deciding: a main hunter woken from a stall
+        must see the newer main and its lease before it acts as main again.
+
+        The setpoint stream's stalls say whether the event loop itself was held (a slow
+        decision in the planner's thread is not: the bus is read meanwhile)."""
+        await asyncio.sleep(0)  # the stream's first send after a stall records it
+        stalls = self.streamer.recent_stalls
+        new = [length for end, length in stalls if end > self._stalls_seen_s]
+        self._stalls_seen_s = max((end for end, _ in stalls), default=self._stalls_seen_s)
         live_wall_s = (
             self.exchange.table.freshness.live_s * self.tick_wall_s / self.mission.mission.tick_s
         )
-        if last_s is None or now_s - last_s <= max(STALL_GAP_TICKS * self.tick_wall_s, live_wall_s):
+        held_s = max(new, default=0.0)
+        if held_s < STALL_OF_THE_FRESHNESS * live_wall_s:
             return
-        self.say(f"stalled {now_s - last_s:.1f} s: reading the peers' news before deciding")
+        self.say(f"stalled {held_s:.1f} s: reading the peers' news before deciding")
         await self.exchange.caught_up(CATCH_UP_TICKS * self.tick_wall_s)
-        self._last_pass_s = self.clock.now()
 
     def _behind_the_capture(self, step: int) -> bool:
         """A capture was announced at a step our clock has not reached yet (it lags the
