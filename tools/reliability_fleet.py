@@ -459,6 +459,7 @@ class Fleet:
         for child in self.children.values():
             if child.proc.poll() is None:
                 stop(child.proc)
+            child.join(2.0)  # its stderr.txt too when the trial failed: the post-mortem
             for pipe in (child.proc.stderr,):
                 if pipe is not None:
                     pipe.close()
