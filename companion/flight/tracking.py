@@ -136,6 +136,7 @@ class TrackingLoop:
     reaction: Reaction = field(default_factory=Reaction)
     _joined: bool = False
     _stalls_seen_s: float = -math.inf
+    _watching_stalls: bool = False
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -223,6 +224,13 @@ class TrackingLoop:
 
         The setpoint stream's stalls say whether the event loop itself was held (a slow
         decision in the planner's thread is not: the bus is read meanwhile)."""
+        if not self._watching_stalls:
+            # before the first decision: the climb's stalls are the sequencer's business, and
+            # step 0 is decided before anything else is read (the log starts at step 0)
+            ends = [end for end, _ in self.streamer.recent_stalls]
+            self._stalls_seen_s = max(ends, default=-math.inf)
+            self._watching_stalls = True
+            return
         await asyncio.sleep(0)  # the stream's first send after a stall records it
         stalls = self.streamer.recent_stalls
         new = [length for end, length in stalls if end > self._stalls_seen_s]
