@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -69,6 +70,14 @@ def relayed_capture_step(outcome: str, said: int | None, own_step: int) -> int |
         return None
     return said if own_step - MAX_RELAY_STEPS <= said <= own_step else None
 
+
+#: A stall of this process (the setpoint stream held) this long, as a fraction of the peers'
+#: freshness bound, means the peers may have counted it out and the bus was not read: its
+#: view is stale until it has caught up.
+STALL_OF_THE_FRESHNESS = 0.5
+#: How long (ticks of wall time) a stalled tracker waits for the peers' news before deciding
+#: anyway (alone, or every peer silent).
+CATCH_UP_TICKS = 1.0
 
 #: How long (ticks of wall time) a step waits for the autopilot's clock to reach it before the
 #: failsafe rules run anyway: telemetry that stops is the link rules' business, not a hang.
@@ -126,6 +135,8 @@ class TrackingLoop:
     stop: asyncio.Event | None = None
     reaction: Reaction = field(default_factory=Reaction)
     _joined: bool = False
+    _stalls_seen_s: float = -math.inf
+    _watching_stalls: bool = False
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -145,6 +156,7 @@ class TrackingLoop:
         while True:
             if self.stop is not None and self.stop.is_set():
                 raise asyncio.CancelledError  # the signal's cancel was swallowed: honour it
+            await self._catch_up_after_a_stall()
             state = self.link.state
             if state.position_time_ms is not None:
                 self._join_the_fleet(steps, state.position_time_ms)
@@ -204,6 +216,33 @@ class TrackingLoop:
                 return
             if await self._wait_for_step(steps, step + 1, escape) is not None:
                 return
+
+    async def _catch_up_after_a_stall(self) -> None:
+        """After this process was stopped or starved long enough for the peers to count it
+        out, read what they said meanwhile before deciding: a main hunter woken from a stall
+        must see the newer main and its lease before it acts as main again.
+
+        The setpoint stream's stalls say whether the event loop itself was held (a slow
+        decision in the planner's thread is not: the bus is read meanwhile)."""
+        if not self._watching_stalls:
+            # before the first decision: the climb's stalls are the sequencer's business, and
+            # step 0 is decided before anything else is read (the log starts at step 0)
+            ends = [end for end, _ in self.streamer.recent_stalls]
+            self._stalls_seen_s = max(ends, default=-math.inf)
+            self._watching_stalls = True
+            return
+        await asyncio.sleep(0)  # the stream's first send after a stall records it
+        stalls = self.streamer.recent_stalls
+        new = [length for end, length in stalls if end > self._stalls_seen_s]
+        self._stalls_seen_s = max((end for end, _ in stalls), default=self._stalls_seen_s)
+        live_wall_s = (
+            self.exchange.table.freshness.live_s * self.tick_wall_s / self.mission.mission.tick_s
+        )
+        held_s = max(new, default=0.0)
+        if held_s < STALL_OF_THE_FRESHNESS * live_wall_s:
+            return
+        self.say(f"stalled {held_s:.1f} s: reading the peers' news before deciding")
+        await self.exchange.caught_up(CATCH_UP_TICKS * self.tick_wall_s)
 
     def _behind_the_capture(self, step: int) -> bool:
         """A capture was announced at a step our clock has not reached yet (it lags the
