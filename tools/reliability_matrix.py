@@ -1,6 +1,7 @@
 """The reliability matrix as the tool runs it: each test's id, what it does, its figures'
 criteria (docs/architecture.md, the reliability matrix) and the trial that measures them
-(``tools/reliability_tests.py``); the table is ``tools/reliability.py``'s."""
+(``tools/reliability_process_faults.py``, ``tools/reliability_link_faults.py``, T16 and T17 in
+``tools/reliability_tests.py``); the table is ``tools/reliability.py``'s."""
 
 from __future__ import annotations
 
@@ -8,22 +9,26 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from reliability_link_faults import (
+    broker_outage_trial,
+    clock_skew_trial,
+    link_cut_trial,
+    replay_trial,
+    stale_retained_trial,
+)
+from reliability_process_faults import (
+    crash_while_flying_trial,
+    five_tracker_mission,
+    freeze_trial,
+    kill_trial,
+)
 from reliability_tests import (
     FLEET_MISSION,
     LONG_FLEET_MISSION,
     PEER_DEAD_TIME_WALL_S,
     Criterion,
     Test,
-    broker_outage_trial,
     bug_injection_trial,
-    clock_skew_trial,
-    crash_while_flying_trial,
-    five_tracker_mission,
-    freeze_trial,
-    kill_trial,
-    link_cut_trial,
-    replay_trial,
-    stale_retained_trial,
 )
 
 

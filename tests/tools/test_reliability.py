@@ -94,10 +94,10 @@ def _in(
 def test_a_replay_is_counted_only_when_it_was_accepted(
     tmp_path: Path, lines: list[dict[str, object]], accepted: int
 ) -> None:
-    tests = sys.modules["reliability_tests"]
+    faults = sys.modules["reliability_link_faults"]
     _traffic_log(tmp_path, 2, lines)
-    fleet = tests.Fleet(tmp_path / "m.toml", tmp_path, sysids=(2,))
-    assert tests._replays_accepted(fleet, 2) == accepted
+    fleet = faults.Fleet(tmp_path / "m.toml", tmp_path, sysids=(2,))
+    assert faults._replays_accepted(fleet, 2) == accepted
 
 
 @pytest.mark.parametrize(
@@ -111,4 +111,4 @@ def test_a_replay_is_counted_only_when_it_was_accepted(
 def test_only_a_retained_message_that_changes_the_view_counts_as_taken_for_news(
     payload: dict[str, object], changes: bool
 ) -> None:
-    assert sys.modules["reliability_tests"]._changes_the_view(payload) is changes
+    assert sys.modules["reliability_link_faults"]._changes_the_view(payload) is changes
