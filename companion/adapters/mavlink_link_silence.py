@@ -15,12 +15,16 @@ no timeout is shorter than ``MIN_TIMEOUT_WALL_S`` of wall time: on a sped-up moc
 own process is scheduled by the same loaded machine, and a quarter-second hiccup of either is a
 scheduler's, not a radio's.
 
-Pure: fed with times by ``MavlinkLink``'s reader and watchdog; no clock, no I/O.
+Pure: fed with times by ``MavlinkLink``'s reader and watchdog; no clock, no I/O. The two
+functions at the end say what a packet or a tick does to the folded ``VehicleState``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+
+from companion.protocol.vehicle_state import VehicleState
 
 #: Silence (vehicle seconds) that flags a lost link: with the watchdog's tick and the way to the
 #: flight's log, flagged within the 1.5 s docs/architecture.md (T3) asks.
@@ -100,3 +104,46 @@ class SilenceWatch:
             self.silent = True
             return True
         return False
+
+
+def watch_for_link(
+    timeout_s: float, *, speed: float, watchdog_period_s: float
+) -> tuple[SilenceWatch, float]:
+    """A watch for a link whose watchdog ticks every ``watchdog_period_s``, and the period the
+    watchdog must tick at instead: ten ticks per timeout at least, so a silence is flagged
+    within a tenth of the timeout of its reaching it."""
+    watch = SilenceWatch(timeout_s, speed=speed, tick_s=watchdog_period_s)
+    watch.tick_s = min(watchdog_period_s, watch.timeout_wall_s / 10)
+    return watch, watch.tick_s
+
+
+def after_packet(
+    watch: SilenceWatch, state: VehicleState, now_s: float, *, closed: bool
+) -> tuple[VehicleState, bool]:
+    """An accepted packet at ``now_s`` after ``state``: the state it leaves (a long silence is
+    an outage even though no heartbeat was missed) and whether it brought the link back."""
+    was_silent = watch.silent
+    outage_s = watch.heard(now_s)
+    if state.heartbeats == 0 or closed:
+        return state, False
+    if outage_s is not None:
+        # the packet proves the link as a heartbeat would: the next heartbeat's gap is
+        # counted from here, so the same silence is not recorded twice
+        state = replace(
+            state,
+            last_outage_end_s=now_s,
+            last_outage_s=outage_s / watch.speed,
+            last_heartbeat_s=now_s,
+        )
+    revived = was_silent and not state.link_alive
+    if revived:
+        state = replace(state, link_alive=True)
+    return state, revived
+
+
+def after_tick(watch: SilenceWatch, state: VehicleState, now_s: float) -> VehicleState | None:
+    """The watchdog's tick at ``now_s``: the state with the link lost if the silence has just
+    reached the timeout (and the link was up), else None."""
+    if not watch.tick(now_s) or state.heartbeats == 0 or not state.link_alive:
+        return None
+    return replace(state, link_alive=False)
