@@ -37,6 +37,11 @@ from companion.flight.failsafe import (
     FailsafeMonitor,
     VehicleView,
 )
+from companion.flight.fleet_steps import (
+    behind_the_capture,
+    join_step,
+    relayed_capture_step,
+)
 from companion.flight.flight_log import FlightLog
 from companion.flight.peer_exchange import PeerExchange
 from companion.flight.ports import Clock, EventLink, Streamer
@@ -51,25 +56,6 @@ from companion.mavlink_facts import (
 from companion.protocol.vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)
-
-#: For its first steps a tracker that started late joins the fleet's step (the median of its
-#: fresh peers'), if the fleet is at most this far ahead: a liar cannot fast-forward it to
-#: max_steps, and the mock's world starts its chase when the first tracker reaches altitude.
-JOIN_WINDOW_STEPS = 3
-MAX_JOIN_LEAD_STEPS = 30
-
-#: A capture a peer announces is recorded at the step it says, if that is at most this many
-#: steps before ours (the announcement's flight time plus a tick of each side's loop); a step
-#: claimed earlier than that, or later than ours, is not believed and ours is kept.
-MAX_RELAY_STEPS = 3
-
-
-def relayed_capture_step(outcome: str, said: int | None, own_step: int) -> int | None:
-    """The capture step to record for a capture we heard of at ``own_step`` (None: ours)."""
-    if outcome != Outcome.CAUGHT.value or said is None:
-        return None
-    return said if own_step - MAX_RELAY_STEPS <= said <= own_step else None
-
 
 #: A stall of this process (the setpoint stream held) this long, as a fraction of the peers'
 #: freshness bound, means the peers may have counted it out and the bus was not read: its
@@ -245,23 +231,15 @@ class TrackingLoop:
         await self.exchange.caught_up(CATCH_UP_TICKS * self.tick_wall_s)
 
     def _behind_the_capture(self, step: int) -> bool:
-        """A capture was announced at a step our clock has not reached yet (it lags the
-        catcher's by up to ``MAX_RELAY_STEPS``): fly on to that step, so the capture is recorded
-        where it happened, not before the truth saw it."""
-        announced, said = self.exchange.ended, self.exchange.ended_step
-        return (
-            announced is not None
-            and announced[0] == Outcome.CAUGHT.value
-            and said is not None
-            and step < said <= step + MAX_RELAY_STEPS
-        )
+        announced = self.exchange.ended
+        outcome = announced[0] if announced is not None else None
+        return behind_the_capture(outcome, self.exchange.ended_step, step)
 
     def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
-        own = steps.step_at(time_ms)
-        if self._joined or own >= JOIN_WINDOW_STEPS:
+        if self._joined:
             return
-        fleet = self.exchange.fleet_step()
-        if fleet is not None and 0 < fleet - own <= MAX_JOIN_LEAD_STEPS:
+        fleet = join_step(steps.step_at(time_ms), self.exchange.fleet_step())
+        if fleet is not None:
             steps.join(fleet, time_ms)
             self._joined = True
             self.say(f"joined the fleet at step {fleet}")

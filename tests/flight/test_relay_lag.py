@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from companion.flight.tracking import MAX_RELAY_STEPS, TrackingLoop
+from companion.flight.fleet_steps import MAX_RELAY_STEPS
+from companion.flight.tracking import TrackingLoop
 
 
 class Announced:

@@ -7,7 +7,7 @@ import pytest
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.outcome import Outcome
 from companion.core.recorder import RunRecorder
-from companion.flight.tracking import MAX_RELAY_STEPS, relayed_capture_step
+from companion.flight.fleet_steps import MAX_RELAY_STEPS, relayed_capture_step
 
 
 @pytest.mark.parametrize(
