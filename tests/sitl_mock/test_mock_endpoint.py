@@ -358,16 +358,19 @@ async def test_global_setpoints_fly_the_vehicle(tmp_path: Path) -> None:
                 0,
             )
         )
-        msg = await client.wait_for(
+        # arrived and stopped there: a sample taken while it still brakes into the goal (a
+        # loaded box samples sparsely) has it inside 0.1 m but not yet at rest
+        await client.wait_for(
             "LOCAL_POSITION_NED",
             lambda m: (
                 abs(m.x - 6.5 * CELL_M) < 0.1
                 and abs(m.y - 4.5 * CELL_M) < 0.1
                 and abs(m.z + 7.0) < 0.05
+                and abs(m.vx) < 0.01
+                and abs(m.vy) < 0.01
             ),
             timeout_s=6.0,
         )
-        assert msg.vx == pytest.approx(0.0, abs=0.01)
         v = server.world.vehicles[SYSID]
         assert (v.x, v.y) == pytest.approx((4.5, 6.5), abs=0.02)
 
