@@ -22,25 +22,28 @@ settings.register_profile(
 settings.register_profile("dev", deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
-#: Whole flights of several processes, at a multiple of real time, in two groups: each group runs
-#: one flight after another on one pytest-xdist worker (``--dist loadgroup``), so at most two
-#: flights share the machine at a time. A flight mostly waits on its simulated clock (about 0.4
-#: of a core on average), so two extra workers (``pytest_xdist_auto_num_workers``) carry them
-#: while one worker per core runs the rest of the suite. The groups are balanced by duration.
+#: Whole flights of several processes, at a multiple of real time, in two groups: each group
+#: runs one flight after another on one pytest-xdist worker (``--dist loadgroup``), so at most
+#: two flights share the machine at a time (three, on 2 cores, made companions lag the mock's
+#: clock by more steps than ``sitl-mock check`` allows). A flight mostly waits on its simulated
+#: clock (about 0.4 of a core on average), so an extra worker per group
+#: (``pytest_xdist_auto_num_workers``) carries them while one worker per core runs the rest of
+#: the suite. The groups are balanced by duration (about 4 minutes each on 2 cores, with the
+#: legacy MAVSDK examples that .ci/run's second venv enables).
 FLIGHT_GROUPS: dict[str, tuple[str, ...]] = {
     "flights-a": (
         "tests/companion/test_live_flight.py",
         "tests/companion/test_live_frame.py",
-        "tests/sitl_mock/test_bridge_run.py",
-        "tests/sitl_mock/test_intercept_run.py",
+        "tests/sitl_mock/test_harness_run.py",
+        "tests/sitl_mock/test_netns.py",
         "tests/view/test_live_map.py",
     ),
     "flights-b": (
         "tests/companion/test_live_attacks.py",
         "tests/companion/test_live_spoofing.py",
+        "tests/sitl_mock/test_bridge_run.py",
         "tests/sitl_mock/test_evasive_run.py",
-        "tests/sitl_mock/test_harness_run.py",
-        "tests/sitl_mock/test_netns.py",
+        "tests/sitl_mock/test_intercept_run.py",
         "tests/sitl_mock/test_mock_mavsdk_examples.py",
         "tests/sitl_mock/test_mock_mavsdk_legacy.py",
     ),
