@@ -11,6 +11,8 @@ to). Pure: numbers in, numbers out.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from companion.core.outcome import Outcome
 
 #: For its first steps a tracker that started late joins the fleet's step (the median of its
@@ -23,6 +25,21 @@ MAX_JOIN_LEAD_STEPS = 30
 #: steps before ours (the announcement's flight time plus a tick of each side's loop); a step
 #: claimed earlier than that, or later than ours, is not believed and ours is kept.
 MAX_RELAY_STEPS = 3
+
+
+def fleet_step(peer_steps: Iterable[int]) -> int | None:
+    """The chase step the fleet is at, from the fresh peers' steps (moved on to now): the upper
+    median, None without any.
+
+    The world's step 0 is when the first tracker reached altitude, so the fleet's step is its
+    earliest starters', not its typical member's: with two peers both later than the first (a
+    loaded machine starts processes seconds apart), the lower median would pick a late one and
+    leave the late trackers steps behind the world. From three peers on, one peer alone cannot
+    set it; with two, one could, by at most ``MAX_JOIN_LEAD_STEPS`` and only in a tracker's
+    first ``JOIN_WINDOW_STEPS`` (peers are members of the fleet, whose messages are signed).
+    """
+    ordered = sorted(peer_steps)
+    return ordered[len(ordered) // 2] if ordered else None
 
 
 def join_step(own_step: int, fleet_step: int | None) -> int | None:

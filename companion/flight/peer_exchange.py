@@ -40,6 +40,7 @@ from companion.core.plausibility.obstacle_reports import ObstacleReports
 from companion.core.plausibility.sightings import SightingGate
 from companion.core.separation import Neighbour
 from companion.core.vtbt import VtAssignment
+from companion.flight.fleet_steps import fleet_step
 from companion.protocol.peer_wire import (
     EventMsg,
     ObstaclesMsg,
@@ -226,15 +227,14 @@ class PeerExchange:
         self._own_position = DatedPoint(x, y, self.now_s())
 
     def fleet_step(self) -> int | None:
-        """The chase step the fleet is at, by the median of the fresh peers' reports moved on
-        to now (None without any): one peer's word cannot set it."""
+        """The chase step the fleet is at, from the fresh peers' reports moved on to now
+        (``fleet_steps.fleet_step``: their upper median), None without any."""
         now_s, tick_s = self.now_s(), self._tick_s
-        steps = sorted(
+        return fleet_step(
             p.step + int((now_s - p.as_of_s) / tick_s)
             for p in self.table.peers.values()
             if p.step is not None and now_s - p.as_of_s <= self.table.freshness.live_s
         )
-        return steps[(len(steps) - 1) // 2] if steps else None
 
     def drops(self) -> dict[str, dict[str, int]]:
         """Everything refused, by checker and reason (for result.json)."""

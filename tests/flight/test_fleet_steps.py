@@ -8,6 +8,7 @@ from companion.flight.fleet_steps import (
     JOIN_WINDOW_STEPS,
     MAX_JOIN_LEAD_STEPS,
     behind_the_capture,
+    fleet_step,
     join_step,
 )
 
@@ -32,3 +33,17 @@ def test_only_a_capture_is_flown_on_to() -> None:
     assert behind_the_capture("caught", 30, 28)
     assert not behind_the_capture("escaped", 30, 28)
     assert not behind_the_capture(None, 30, 28)
+
+
+@pytest.mark.parametrize(
+    ("peers", "fleet"),
+    [
+        pytest.param([], None, id="alone"),
+        pytest.param([7], 7, id="one-peer"),
+        pytest.param([2, 7], 7, id="two-peers-the-earlier-starter"),
+        pytest.param([2, 7, 40], 7, id="three-one-liar-cannot-set-it"),
+        pytest.param([7, 7, 2, 1], 7, id="four-the-upper-median"),
+    ],
+)
+def test_the_fleet_step_is_its_earlier_starters(peers: list[int], fleet: int | None) -> None:
+    assert fleet_step(peers) == fleet
