@@ -358,8 +358,9 @@ async def offboard_position_velocity_ned(f: Flight) -> None:
     assert (p.north_m, p.east_m) == pytest.approx((50.0 + 1.0 / 0.95, 0.0), abs=0.1)
     await f.act.land()
     await f.off.stop()
-    # As on PX4: stop() switches to Hold, which ends the landing just begun.
-    assert await f.mode_is(FlightMode.HOLD)
+    # As on PX4: stop() switches to Hold, which ends the landing just begun. Telemetry's
+    # flight mode is the last HEARTBEAT's: wait for the next one (a loaded box read LAND still).
+    await f.until("Hold after stop()", lambda: f.mode_is(FlightMode.HOLD), timeout_s=3.0)
     assert await f.tel.in_air()
 
 
