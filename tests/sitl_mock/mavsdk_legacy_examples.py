@@ -168,7 +168,9 @@ async def goto(r: Run) -> None:
         p = await first(d.telemetry.position())
         return await r.distance_to_m(*GOTO) < 0.5 and abs(p.relative_altitude_m - 20.0) < 0.1
 
-    await poll("the goto location", there)
+    # 20 wall seconds: the climb and the leg take about 45 simulated ones, and a loaded mock
+    # runs slower than asked (CI: 4.4x of 5x)
+    await poll("the goto location", there, timeout_s=20.0)
 
 
 async def do_orbit(r: Run) -> None:
