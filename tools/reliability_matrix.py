@@ -39,6 +39,12 @@ def _mission_is(path: Path) -> Callable[[Path], Path]:
 def matrix() -> dict[str, Test]:
     """The tests the tool runs, by id (e.g. ``T3-5s``)."""
     alive = Criterion("tracebacks", 0, "no uncaught exception")
+    #: what every whole-fleet fault must leave: nobody failed, the target caught, no traceback
+    fleet_fine = (
+        Criterion("failed", 0, "nobody exits non-zero"),
+        Criterion("not_caught", 0, "still caught"),
+        alive,
+    )
     tests = [
         Test(
             "T1-N3",
@@ -135,9 +141,7 @@ def matrix() -> dict[str, Test]:
             (
                 Criterion("stale_retained_accepted", 0, "no stale retained message taken for news"),
                 Criterion("reconnect_wall_s", 2.0, "everyone hears the broker <= 2 s after"),
-                Criterion("failed", 0, "nobody exits non-zero"),
-                Criterion("not_caught", 0, "still caught"),
-                alive,
+                *fleet_fine,
             ),
             stale_retained_trial,
         )
@@ -148,9 +152,7 @@ def matrix() -> dict[str, Test]:
             "a rogue client duplicates every message and replays it 2 s later (10 s from step 10)",
             (
                 Criterion("replays_accepted", 0, "no duplicate or replay accepted"),
-                Criterion("failed", 0, "nobody exits non-zero"),
-                Criterion("not_caught", 0, "still caught"),
-                alive,
+                *fleet_fine,
             ),
             replay_trial,
         )
@@ -161,9 +163,7 @@ def matrix() -> dict[str, Test]:
             "one companion's wall clock 5 s ahead (even trials) or behind (odd trials)",
             (
                 Criterion("fresh_dropped", 0, "no message to or from it dropped"),
-                Criterion("failed", 0, "nobody exits non-zero"),
-                Criterion("not_caught", 0, "still caught"),
-                alive,
+                *fleet_fine,
             ),
             clock_skew_trial,
         )
