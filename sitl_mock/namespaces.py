@@ -41,6 +41,16 @@ def _ip(*args: str, namespace: str | None = None) -> None:
         raise RuntimeError(f"{' '.join(cmd)}: {done.stderr.strip() or done.returncode}")
 
 
+def _namespaces() -> set[str]:
+    done = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=False)
+    return {line.split()[0] for line in done.stdout.splitlines() if line.strip()}
+
+
+def _link_exists(name: str) -> bool:
+    done = subprocess.run(["ip", "link", "show", "dev", name], capture_output=True, check=False)
+    return done.returncode == 0
+
+
 def _used_octets() -> set[int]:
     done = subprocess.run(
         ["ip", "-4", "-o", "addr", "show"], capture_output=True, text=True, check=False
@@ -85,7 +95,10 @@ class Network:
         self.roles = list(roles)
         self.hosts: dict[str, Host] = {}
         self.netem = False
+        # Named before they are made: a signal between an ``ip`` call and the bookkeeping
+        # after it must not leave a host or a root-side veth that close() does not know of.
         self._made: list[str] = []
+        self._root_veths: list[str] = []
 
     def _subnet(self) -> int:
         free = [x for x in SUBNET_OCTETS if x not in _used_octets()]
@@ -109,14 +122,19 @@ class Network:
         net = ipaddress.IPv4Network(f"10.{octet}.{i}.0/30")
         gateway, address = (str(a) for a in net.hosts())
         host = Host(role, namespace, address, gateway, f"ut{self.tag}r{i}", f"ut{self.tag}h{i}")
-        _ip("netns", "add", namespace)
         self._made.append(namespace)
-        _ip("link", "add", host.veth_root, "type", "veth", "peer", "name", host.veth_host)
         try:
-            _ip("link", "set", host.veth_host, "netns", namespace)
+            _ip("netns", "add", namespace)
         except RuntimeError:
-            _ip("link", "del", host.veth_root)
+            self._made.pop()  # refused (a name taken): not ours to delete
             raise
+        self._root_veths.append(host.veth_root)
+        try:
+            _ip("link", "add", host.veth_root, "type", "veth", "peer", "name", host.veth_host)
+        except RuntimeError:
+            self._root_veths.pop()
+            raise
+        _ip("link", "set", host.veth_host, "netns", namespace)
         _ip("addr", "add", f"{gateway}/30", "dev", host.veth_root)
         _ip("link", "set", host.veth_root, "up")
         _ip("addr", "add", f"{address}/30", "dev", host.veth_host, namespace=namespace)
@@ -153,14 +171,26 @@ class Network:
             subprocess.run(cmd, capture_output=True, check=True)
 
     def close(self) -> None:
-        """Delete every namespace made (their veth pairs go with them); idempotent."""
+        """Delete every namespace made (a veth pair goes with its host end's namespace) and any
+        root-side veth whose pair never moved; idempotent. Only what exists is deleted: a name
+        is recorded before its ``ip`` call, which a signal may have cut short."""
         errors: list[str] = []
+        existing = _namespaces() if self._made else set()
         while self._made:
             namespace = self._made.pop()
+            if namespace not in existing:
+                continue
             try:
                 _ip("netns", "del", namespace)
             except RuntimeError as exc:
                 errors.append(str(exc))
+        while self._root_veths:
+            veth = self._root_veths.pop()
+            if _link_exists(veth):
+                try:
+                    _ip("link", "del", veth)
+                except RuntimeError as exc:
+                    errors.append(str(exc))
         self.hosts.clear()
         if errors:
             print(f"netns cleanup: {'; '.join(errors)}", file=sys.stderr)

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from companion.processes import stop
-from sitl_mock import netns
+from sitl_mock import namespaces, netns
 from sitl_mock.check import check_run
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,6 +97,36 @@ def test_a_failed_creation_leaves_nothing_behind() -> None:
         assert f"ut-{taken.tag}-other" not in _namespaces()
         assert f"ut-{taken.tag}-dup" in _namespaces()
     assert f"ut-{taken.tag}-dup" not in _namespaces()
+
+
+@pytest.mark.parametrize(
+    "after",
+    [("netns", "add"), ("link", "add"), ("link", "set")],
+    ids=["after-netns-add", "after-veth-add", "after-veth-move"],
+)
+def test_a_signal_right_after_an_ip_call_leaves_nothing_behind(
+    monkeypatch: pytest.MonkeyPatch, after: tuple[str, str]
+) -> None:
+    """A SIGTERM unwinds the run as an exception raised wherever the main thread is: here just
+    after the second host's ``ip`` call did its work, before anything recorded it."""
+    real_ip = namespaces._ip
+    calls = 0
+
+    def interrupted(*args: str, namespace: str | None = None) -> None:
+        nonlocal calls
+        real_ip(*args, namespace=namespace)
+        if args[:2] == after:
+            calls += 1
+            if calls == 2:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(namespaces, "_ip", interrupted)
+    network = netns.Network(["a", "b"])
+    with pytest.raises(KeyboardInterrupt), network:
+        pass
+    assert not {n for n in _namespaces() if n.startswith(f"ut-{network.tag}-")}
+    links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True, check=True)
+    assert f"ut{network.tag}r" not in links.stdout
 
 
 #: The CI setting: 50 ± 15 ms and 5 % loss on every MQTT link and radio (docs/across-hosts.md has
