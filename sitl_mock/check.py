@@ -25,7 +25,11 @@ from companion.core.geometry import Point
 from companion.core.mission import ConfigError, Mission
 from companion.core.mission_loader import load_mission, shipped_missions_dir
 from companion.core.result import SCHEMA, RunResult, RunTimings, track_length_cells
-from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
+from sitl_mock.check_report import (
+    LIVE_LATE_CAPTURE_STEPS,
+    TRUTH_TOLERANCE_CELLS,
+    Report,
+)
 from sitl_mock.evasion import is_evasive
 from sitl_mock.evasion_check import evasive_end_problems
 from sitl_mock.harness_result import TRUTH_SOURCE
@@ -212,9 +216,9 @@ def _check_capture(report: Report, result: RunResult, kind: Kind, flying: Flying
 
 
 def _check_figures(report: Report, result: RunResult, kind: Kind) -> None:
-    # a harness's decision counts come from its companions, whose last step may be the truth's
-    # plus one (a capture declared a margin inside the radius)
-    slack = LIVE_STEP_TOLERANCE if kind == "harness" else 0
+    # a harness's decision counts come from its companions, whose last step may lie a few after
+    # the truth's (a capture declared a margin inside the radius)
+    slack = LIVE_LATE_CAPTURE_STEPS if kind == "harness" else 0
     problems: list[str] = []
     if result.outcome == "caught":
         want = 0.0

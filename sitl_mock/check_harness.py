@@ -16,7 +16,12 @@ import numpy as np
 from pydantic import ValidationError
 
 from companion.core.result import RunResult
-from sitl_mock.check_report import LIVE_STEP_TOLERANCE, TRUTH_TOLERANCE_CELLS, Report
+from sitl_mock.check_report import (
+    LIVE_LATE_CAPTURE_STEPS,
+    LIVE_STEP_TOLERANCE,
+    TRUTH_TOLERANCE_CELLS,
+    Report,
+)
 
 #: The fields every companion shares with the top level: the same mission, flown once.
 _SHARED = ("mission", "method", "vtbt", "seed", "tick_s", "capture_radius_cells")
@@ -135,11 +140,18 @@ def check_against_companions(report: Report, result: RunResult, run_dir: Path) -
         if own.outcome != result.outcome:
             problems.append(f"uav{s}: outcome {own.outcome}, the truth's {result.outcome}")
         elif own.caught_step is not None and result.caught_step is not None:
-            gap = abs(own.caught_step - result.caught_step)
-            if gap > LIVE_STEP_TOLERANCE:
+            late = own.caught_step - result.caught_step
+            if not -LIVE_STEP_TOLERANCE <= late <= LIVE_LATE_CAPTURE_STEPS:
+                # why it ended there: its own capture, or whose announcement, and any claim
+                # it refused (a refused capture is flown on to a capture of its own)
+                why = own.options.get("reason") or "its own capture"
+                drops = own.options.get("peer_drops")
+                refused = drops.get("claims") if isinstance(drops, dict) else None
                 problems.append(
-                    f"uav{s}: caught_step {own.caught_step}, the truth's {result.caught_step} "
-                    f"(more than {LIVE_STEP_TOLERANCE} apart)"
+                    f"uav{s}: caught_step {own.caught_step} ({why}"
+                    f"{f'; refused claims {refused}' if refused else ''}), the truth's "
+                    f"{result.caught_step} (allowed: {LIVE_STEP_TOLERANCE} before to "
+                    f"{LIVE_LATE_CAPTURE_STEPS} after)"
                 )
     report.verdict(
         "companions",

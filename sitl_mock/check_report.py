@@ -10,10 +10,16 @@ Status = Literal["PASS", "FAIL", "SKIP"]
 
 #: Positions in result.json keep 4 decimals: comparisons with the truth allow this much.
 TRUTH_TOLERANCE_CELLS = 1e-3
-#: How far a companion's capture step may lie after the truth's: both count steps on the
-#: autopilot's (simulated) clock, but the companion declares a capture a margin inside the
-#: radius, on telemetry up to a message old (docs/run-folders.md).
+#: How far a companion's step count may lie from the truth's: both count steps on the
+#: autopilot's (simulated) clock, from starts that differ by the join's precision, and the
+#: world counts a capture in the step it completes (docs/run-folders.md).
 LIVE_STEP_TOLERANCE = 1
+#: How many steps after the truth's a companion may record the capture: it declares one a
+#: margin (0.3 cells) inside the radius, from a view up to a message old, so where the world
+#: caught at the radius's edge it flies on until it is sure, and near the target the separation
+#: guard can hold it for a second tracker closing on the same point (a loaded run: the world
+#: caught at step 26 with the catcher 1.0 cells off, the catcher held 0.73 off, sure at 28).
+LIVE_LATE_CAPTURE_STEPS = 3
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,7 @@ class PeerBus(Protocol):
         status: str,
         step: int | None = None,
         goal: tuple[int, int] | None = None,
+        chase_s: float | None = None,
     ) -> UavStateMsg:
         """Publish our state."""
         ...

@@ -201,6 +201,7 @@ class PeerBusBase(abc.ABC):
         status: str,
         step: int | None = None,
         goal: tuple[int, int] | None = None,
+        chase_s: float | None = None,
     ) -> UavStateMsg:
         """Publish ``uav/<us>/state`` (QoS 0).
 
@@ -220,6 +221,7 @@ class PeerBusBase(abc.ABC):
             planner=planner,
             status=status,
             step=step,
+            chase_s=chase_s,
             goal=goal,
         )
         await self.publish(msg)

@@ -90,6 +90,8 @@ class PeerState:
     vy: float = 0.0
     #: the chase step the peer said it was at, as of ``as_of_s``
     step: int | None = None
+    #: the peer's chase clock (simulated seconds since its step 0), as of ``as_of_s``
+    chase_s: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,12 +158,13 @@ class PeerTable:
         velocity: tuple[float, float] = (0.0, 0.0),
         age_s: float = 0.0,
         step: int | None = None,
+        chase_s: float | None = None,
     ) -> None:
         """A peer's state arrived at ``now_s``, ``age_s`` old (``velocity`` in cells per step)."""
         as_of_s = now_s - age_s
         if sysid == self.own_sysid or not self._fresh(as_of_s, now_s, self.freshness.live_s):
             return
-        state = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1], step)
+        state = PeerState(sysid, x, y, role, as_of_s, velocity[0], velocity[1], step, chase_s)
         self.peers[sysid] = state
         self.last_states[sysid] = state
         self.offline.discard(sysid)

@@ -33,14 +33,14 @@ from companion.core.geometry import GridFrame, LocalNED
 from companion.core.grid import Cell
 from companion.core.mission import Mission
 from companion.core.observation import PeerObs, ReportedCells, TargetObs
-from companion.core.peers import Freshness, PeerTable, Sighting
+from companion.core.peers import Freshness, PeerState, PeerTable, Sighting
 from companion.core.plausibility.capture_claims import CaptureClaims
 from companion.core.plausibility.limits import DatedPoint, FleetLimits
 from companion.core.plausibility.obstacle_reports import ObstacleReports
 from companion.core.plausibility.sightings import SightingGate
 from companion.core.separation import Neighbour
 from companion.core.vtbt import VtAssignment
-from companion.flight.fleet_steps import fleet_step
+from companion.flight.fleet_steps import fleet_chase_s
 from companion.protocol.peer_wire import (
     EventMsg,
     ObstaclesMsg,
@@ -103,7 +103,10 @@ class PeerExchange:
         # MAVLink velocities are m/s of simulated time; the core wants cells per step.
         self._cells_per_step_per_m_s = tick_s / mission.map.cell_m
         self.table = PeerTable(bus.sysid, Freshness.for_mission(tick_s, speed))
-        limits = FleetLimits.for_mission(mission, self.table.freshness.live_s)
+        # a claim is dated by its transit, which is capped: older than the cap it has no date
+        limits = FleetLimits.for_mission(
+            mission, self.table.freshness.live_s, claim_age_s=MAX_TRANSIT_S * speed
+        )
         self.claims = CaptureClaims(limits, bus.sysid)
         self.gate = SightingGate(limits, bus.sysid, mission.target.detection_range_cells)
         self.reports = ObstacleReports(limits, bus.sysid)
@@ -156,7 +159,7 @@ class PeerExchange:
             x, y = m.position_cells
             step_velocity = self._cells_per_step(m.velocity_ned.to_core())
             self.table.update_state(
-                m.sysid, x, y, m.role, now_s, step_velocity, transit_s, step=m.step
+                m.sysid, x, y, m.role, now_s, step_velocity, transit_s, m.step, m.chase_s
             )
         elif isinstance(m, UavStatusMsg):
             if m.status == "offline":
@@ -226,15 +229,26 @@ class PeerExchange:
         """Where this tracker is now (cells): sightings on top of us are judged against it."""
         self._own_position = DatedPoint(x, y, self.now_s())
 
-    def fleet_step(self) -> int | None:
-        """The chase step the fleet is at, from the fresh peers' reports moved on to now
-        (``fleet_steps.fleet_step``: their upper median), None without any."""
+    def fleet_chase_s(self) -> float | None:
+        """The chase clock the fleet is at (simulated seconds since its step 0), from the fresh
+        peers' reports moved on to now (``fleet_steps.fleet_chase_s``: their upper median),
+        None without any. A peer that says only its step (a recording from before the chase
+        clock was on the wire) counts as at the start of that step, moved on by whole steps."""
         now_s, tick_s = self.now_s(), self._tick_s
-        return fleet_step(
-            p.step + int((now_s - p.as_of_s) / tick_s)
+
+        def moved_on(p: PeerState) -> float | None:
+            if p.chase_s is not None:
+                return p.chase_s + (now_s - p.as_of_s)
+            if p.step is not None:
+                return (p.step + int((now_s - p.as_of_s) / tick_s)) * tick_s
+            return None
+
+        fresh = (
+            moved_on(p)
             for p in self.table.peers.values()
-            if p.step is not None and now_s - p.as_of_s <= self.table.freshness.live_s
+            if now_s - p.as_of_s <= self.table.freshness.live_s
         )
+        return fleet_chase_s(c for c in fresh if c is not None)
 
     def drops(self) -> dict[str, dict[str, int]]:
         """Everything refused, by checker and reason (for result.json)."""
@@ -319,6 +333,7 @@ class PeerExchange:
         velocity_ned: VelocityNED | None,
         decision: Decision,
         step: int | None = None,
+        chase_s: float | None = None,
     ) -> None:
         """This tick's messages: our state, our newest own sighting (once), the obstacle cells
         not published before, and the assignment when we are the main hunter."""
@@ -331,6 +346,7 @@ class PeerExchange:
             planner=decision.planner or "-",
             status="tracking",
             step=step,
+            chase_s=chase_s,
             goal=decision.goal,
         )
         sighting, self._own_sighting = self._own_sighting, None

@@ -33,14 +33,19 @@ class StepClock:
         self._last_step = max(self._last_step, step)
         return self._last_step
 
-    def join(self, step: int, time_ms: int) -> bool:
-        """Count from an earlier start, so that ``time_ms`` is in ``step`` (a tracker that
-        started tracking after its fleet joins the fleet's step). Never moves the start later.
+    def chase_s(self, time_ms: int) -> float:
+        """Simulated seconds since step 0 at autopilot time ``time_ms``."""
+        return (time_ms - self.start_ms) / 1000.0
+
+    def join(self, chase_s: float, time_ms: int) -> bool:
+        """Count from an earlier start, so that ``time_ms`` is ``chase_s`` into the chase (a
+        tracker that started tracking after its fleet joins the fleet's clock). Never moves
+        the start later.
 
         Returns:
             Whether the start moved.
         """
-        start_ms = round(time_ms - step * self.tick_ms)
+        start_ms = round(time_ms - chase_s * 1000.0)
         if start_ms >= self.start_ms:
             return False
         self.start_ms = start_ms

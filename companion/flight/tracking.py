@@ -39,7 +39,7 @@ from companion.flight.failsafe import (
 )
 from companion.flight.fleet_steps import (
     behind_the_capture,
-    join_step,
+    join_chase_s,
     relayed_capture_step,
 )
 from companion.flight.flight_log import FlightLog
@@ -123,6 +123,7 @@ class TrackingLoop:
     _joined: bool = False
     _stalls_seen_s: float = -math.inf
     _watching_stalls: bool = False
+    _steps: StepClock | None = None
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -137,7 +138,7 @@ class TrackingLoop:
             climb_reengagements=self.sequencer.climb_reengagements,
         )
         self.log.reengagements = self.monitor.reengagements
-        steps = StepClock(self.mission.mission.tick_s, state.position_time_ms or 0)
+        steps = self._steps = StepClock(self.mission.mission.tick_s, state.position_time_ms or 0)
         step = 0
         while True:
             if self.stop is not None and self.stop.is_set():
@@ -238,11 +239,18 @@ class TrackingLoop:
     def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
         if self._joined:
             return
-        fleet = join_step(steps.step_at(time_ms), self.exchange.fleet_step())
-        if fleet is not None:
-            steps.join(fleet, time_ms)
+        fleet_s = join_chase_s(
+            steps.step_at(time_ms),
+            steps.chase_s(time_ms),
+            self.exchange.fleet_chase_s(),
+            self.mission.mission.tick_s,
+        )
+        if fleet_s is not None:
+            steps.join(fleet_s, time_ms)
             self._joined = True
-            self.say(f"joined the fleet at step {fleet}")
+            self.say(
+                f"joined the fleet's chase clock at {fleet_s:.2f} s (step {steps.step_at(time_ms)})"
+            )
 
     def _decide(
         self, step: int, state: VehicleState, escape: EscapeWatch, *, redecision: bool = False
@@ -354,7 +362,16 @@ class TrackingLoop:
             velocity_ned=state.velocity_ned,
             decision=decision,
             step=self.log.steps,
+            chase_s=self._chase_s_now(),
         )
+
+    def _chase_s_now(self) -> float | None:
+        """Our chase clock as the message leaves (the newest sample's autopilot time: the
+        decision it follows may have taken a good part of the step)."""
+        time_ms = self.link.state.position_time_ms
+        if self._steps is None or time_ms is None:
+            return None
+        return max(0.0, self._steps.chase_s(time_ms))
 
     async def _announce(self) -> None:
         """Tell the peers the chase is over."""

@@ -103,6 +103,9 @@ class UavStateMsg(Envelope):
     status: ShortText
     #: the chase step the sender is at (``companion/flight/steps.py``); a late starter joins it
     step: Annotated[int, Field(ge=0, le=1_000_000)] | None = None
+    #: the sender's chase clock when it sent this: simulated seconds since its step 0, on its
+    #: autopilot's clock (a late starter joins it to the fraction of a step, not to the step)
+    chase_s: Annotated[float, Field(ge=0.0, le=1e7, allow_inf_nan=False)] | None = None
     #: the cell the sender plans to this tick (target, intercept point or virtual target);
     #: informative only (the live map draws it), no tracker acts on another's goal
     goal: CellModel | None = None

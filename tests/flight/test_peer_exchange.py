@@ -177,6 +177,35 @@ async def test_a_peer_state_is_a_live_peer_moved_on_to_now(mission: Mission) -> 
     assert (peer.x, peer.y) == pytest.approx((4.5, 2.0))  # half a step at one cell per step
 
 
+@pytest.mark.parametrize(
+    ("step", "chase_s", "fleet_s"),
+    [
+        pytest.param(12, 12.3, 13.8, id="its-clock-moved-on"),
+        # a recording from before the clock was on the wire: the step's start, whole steps on
+        pytest.param(12, None, 13.0, id="a-step-only"),
+        pytest.param(None, None, None, id="neither"),
+    ],
+)
+@pytest.mark.asyncio
+async def test_the_fleets_chase_clock_is_a_peers_moved_on_to_now(
+    mission: Mission, step: int | None, chase_s: float | None, fleet_s: float | None
+) -> None:
+    async with fleet(mission) as f:
+        await f.peer.publish(
+            position_ned=LocalNED(north_m=10.0, east_m=20.0, down_m=-20.0),
+            position_cells=(4.0, 2.0),
+            velocity_ned=ONE_CELL_EAST,
+            decision=decision(),
+            step=step,
+            chase_s=chase_s,
+        )
+        await settle()
+        f.clock.t += 1.5
+        assert f.us.fleet_chase_s() == (None if fleet_s is None else pytest.approx(fleet_s))
+        f.clock.t += 10.0  # stale: no longer the fleet's
+        assert f.us.fleet_chase_s() is None
+
+
 @pytest.mark.asyncio
 async def test_the_separation_guard_sees_a_peer_moved_on_with_its_velocity(
     mission: Mission,
@@ -425,6 +454,24 @@ async def test_a_capture_claim_ends_the_chase_only_when_plausible(
         assert f.us.ended == ended
         assert f.us.ended_step == (9 if ended else None)  # the step the catcher said
         assert f.us.claims.drops == ({} if refused is None else {refused: 1})
+
+
+@pytest.mark.asyncio
+async def test_a_capture_read_after_a_stall_is_believed_at_its_own_time(mission: Mission) -> None:
+    """We stalled 5 s (longer than the 3 s staleness bound): the catcher's last state and its
+    claim, sent half a second into our stall, are read only now. Dated by their transit they
+    agree with the sighting we had then, so the capture stands (CI run 11: two trackers that
+    refused it flew on and recorded their own capture two steps after the world's)."""
+    async with fleet(mission) as f:
+        await _peer_beside_the_target(f, 10.4)
+        f.clock.t += 5.0
+        f.peer_clock.delay_s = 4.5
+        await publish(f.peer, (10.4, 5.5), decision())
+        f.peer_clock.delay_s = 4.4
+        await f.peer_bus.publish_event("caught", {"step": 9})
+        await settle()
+        assert f.us.claims.drops == {}
+        assert f.us.ended == ("caught", PEER)
 
 
 @pytest.mark.asyncio

@@ -36,11 +36,13 @@ def test_a_bad_tick_is_refused() -> None:
         StepClock(0.0, 0)
 
 
-def test_a_late_starter_joins_the_fleets_step_and_never_goes_back() -> None:
+def test_a_late_starter_joins_the_fleets_clock_and_never_goes_back() -> None:
     clock = StepClock(1.0, 20_000)
     assert clock.step_at(20_500) == 0
-    assert clock.join(9, 20_500)  # the fleet has been chasing for 9 steps
+    assert clock.chase_s(20_500) == 0.5
+    assert clock.join(9.7, 20_500)  # the fleet has been chasing for 9.7 s: 0.3 s to step 10
+    assert clock.chase_s(20_500) == pytest.approx(9.7)
     assert clock.step_at(20_500) == 9
-    assert clock.step_at(21_600) == 10
-    assert not clock.join(3, 21_600)  # a fleet behind us never pulls us back
+    assert clock.step_at(20_800) == 10
+    assert not clock.join(3.0, 21_600)  # a fleet behind us never pulls us back
     assert clock.step_at(21_700) == 10

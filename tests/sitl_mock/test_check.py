@@ -13,7 +13,7 @@ import pytest
 from companion.core.mission_loader import load_mission
 from companion.core.result import RunResult, RunTimings
 from sitl_mock.check import check_run
-from sitl_mock.check_report import Report
+from sitl_mock.check_report import LIVE_LATE_CAPTURE_STEPS, LIVE_STEP_TOLERANCE, Report
 from sitl_mock.cli import main
 from sitl_mock.harness_result import result_from_truth
 from sitl_mock.lockstep import LockstepRun, run_lockstep, write_run
@@ -246,18 +246,44 @@ def _more_roles(extra: int) -> Callable[[dict[str, Any]], None]:
 
 @pytest.mark.parametrize(
     ("extra", "passes"),
-    [pytest.param(1, True, id="a-step-more-passes"), pytest.param(2, False, id="two-fail")],
+    [
+        pytest.param(LIVE_LATE_CAPTURE_STEPS, True, id="as-late-as-a-capture-may-be"),
+        pytest.param(LIVE_LATE_CAPTURE_STEPS + 1, False, id="one-more-fails"),
+    ],
 )
-def test_a_harness_allows_its_companions_one_step_more_of_decisions(
+def test_a_harness_allows_its_companions_the_decisions_of_a_late_capture(
     harness_folder: Path, extra: int, passes: bool
 ) -> None:
-    # a companion may declare the capture a step after the world: one decision more than the
-    # truth's steps + 1 is no defect at the top level, two are
+    # a companion may declare the capture a few steps after the world: that many decisions
+    # more than the truth's steps + 1 are no defect at the top level, one more is
     result = json.loads((harness_folder / "result.json").read_text())
     decided = sum(result["uavs"]["3"]["roles"].values())
     _edit_result(_more_roles(extra + result["steps"] + 1 - decided))(harness_folder)
     report = check_run(harness_folder, plot=False)
     assert ("figures" not in _failed(report)) is passes, _lines(report)
+
+
+@pytest.mark.parametrize(
+    ("late", "passes"),
+    [
+        pytest.param(-LIVE_STEP_TOLERANCE, True, id="a-step-before"),
+        pytest.param(-LIVE_STEP_TOLERANCE - 1, False, id="two-before-fail"),
+        pytest.param(LIVE_LATE_CAPTURE_STEPS, True, id="three-after"),
+        pytest.param(LIVE_LATE_CAPTURE_STEPS + 1, False, id="four-after-fail"),
+    ],
+)
+def test_a_companion_may_record_the_capture_late_not_early(
+    harness_folder: Path, late: int, passes: bool
+) -> None:
+    """Early would be a capture the world had not seen; late is a capture declared a margin
+    inside the radius (sitl_mock/check_report.py)."""
+    truth = json.loads((harness_folder / "result.json").read_text())["caught_step"]
+    _edit_result(lambda d: d.update(caught_step=truth + late), "uav4")(harness_folder)
+    report = check_run(harness_folder, plot=False)
+    assert ("companions" not in _failed(report)) is passes, _lines(report)
+    if not passes:
+        (line,) = [c.line() for c in report.checks if c.name == "companions"]
+        assert f"uav4: caught_step {truth + late} (" in line
 
 
 def _empty_knowledge(data: dict[str, Any]) -> None:

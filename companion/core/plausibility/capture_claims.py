@@ -2,14 +2,19 @@
 
 A mission ends as caught on this tracker's own evidence, or on a peer's claim that agrees with
 what this tracker knows. A claim "``by`` caught the target at ``claim_as_of_s``" is plausible
-when ``by`` is a fleet member whose state is live, we have a live target estimate, and the two
-could have been within the capture radius at the claimed time: their distance is at most
+when ``by`` is a fleet member whose state was live at the claimed time, we had a target estimate
+live at that time, and the two could have been within the capture radius then: their distance
+is at most
 
     capture radius + slack
     + tracker speed × |claim time − claimer's state time|
     + target speed × |claim time − target estimate's time|
 
-(speeds in cells per step, times made steps by ``tick_s``). An "escaped" claim is plausible when
+(speeds in cells per step, times made steps by ``tick_s``). Liveness is judged at the claim's
+time, not at the time we read it: a capture is a fact that stays true, and a tracker that
+stalled for longer than the staleness bound (a loaded companion computer) reads the claim and
+the claimer's last states late, all dated by their transit, and must still believe a capture
+that its view bore out when it happened. An "escaped" claim is plausible when
 the target as we last saw it could have left the map by the claimed time. A rejected claim is
 counted by reason and kept in a short log (``rejections``) for the caller to report; the chase
 goes on.
@@ -86,7 +91,7 @@ class CaptureClaims:
         """Judge "the target escaped at ``claim_as_of_s``" (announced by ``claim_by``)."""
         verdict = self._judge_common(claim_by, claim_as_of_s, now_s)
         if verdict is None:
-            verdict = self._target_check(target, now_s)
+            verdict = self._target_check(target, claim_as_of_s)
         if verdict is None and target is not None:
             limits = self._limits
             reach = limits.target_reach_cells(claim_as_of_s - target.as_of_s) + limits.slack_cells
@@ -110,10 +115,12 @@ class CaptureClaims:
         common = self._judge_common(claim_by, claim_as_of_s, now_s)
         if common is not None:
             return common
-        if claimer is None or now_s - claimer.as_of_s > limits.live_s:
+        if claimer is None or claim_as_of_s - claimer.as_of_s > limits.live_s:
             return Verdict.reject("claimer_not_live")
-        if target is None or now_s - target.as_of_s > limits.live_s:
-            return Verdict.reject("no_target_estimate")
+        target_check = self._target_check(target, claim_as_of_s)
+        if target_check is not None:
+            return target_check
+        assert target is not None
         allowance = (
             limits.capture_radius_cells
             + limits.slack_cells
@@ -131,12 +138,16 @@ class CaptureClaims:
             return Verdict.reject("not_member")
         if claim_as_of_s > now_s:
             return Verdict.reject("claim_from_future")
-        if now_s - claim_as_of_s > self._limits.live_s:
+        age_s, cap_s = now_s - claim_as_of_s, self._limits.claim_age_s
+        # at the cap the transit was capped: the claim is older than its date says
+        if age_s > self._limits.live_s if cap_s is None else age_s >= cap_s:
             return Verdict.reject("claim_too_old")
         return None
 
-    def _target_check(self, target: DatedPoint | None, now_s: float) -> Verdict | None:
-        if target is None or now_s - target.as_of_s > self._limits.live_s:
+    def _target_check(self, target: DatedPoint | None, claim_as_of_s: float) -> Verdict | None:
+        """A target estimate from no longer than the staleness bound before the claim (a newer
+        one is fine: the reach allowance covers the target's flight since)."""
+        if target is None or claim_as_of_s - target.as_of_s > self._limits.live_s:
             return Verdict.reject("no_target_estimate")
         return None
 

@@ -63,6 +63,10 @@ class FleetLimits:
         sensor_range_cells: a tracker's range-sensor reach.
         live_s: how old a peer's state or a sighting may be and still count (the staleness
             bound of ``companion/core/peers.py``).
+        claim_age_s: how old an end-of-chase claim may be when it is judged (None: ``live_s``).
+            A claim is dated by its sender's stamp against the fastest message from that
+            sender, so one read late (this process stalled) is still dated right; only one
+            older than the dating can tell is too old.
         width: map width in cells.
         height: map height in cells.
         slack_cells: allowance for position estimates.
@@ -78,9 +82,10 @@ class FleetLimits:
     width: int
     height: int
     slack_cells: float = POSITION_SLACK_CELLS
+    claim_age_s: float | None = None
 
     def __post_init__(self) -> None:
-        positive = (
+        positive: tuple[float, ...] = (
             self.tick_s,
             self.target_speed_cells_per_step,
             self.tracker_speed_cells_per_step,
@@ -88,12 +93,17 @@ class FleetLimits:
             self.sensor_range_cells,
             self.live_s,
         )
+        if self.claim_age_s is not None:
+            positive += (self.claim_age_s,)
         if not all(math.isfinite(v) and v > 0 for v in positive) or self.slack_cells < 0:
             raise ValueError(f"fleet limits must be positive and finite, got {self}")
 
     @classmethod
-    def for_mission(cls, mission: Mission, live_s: float) -> FleetLimits:
-        """The limits of a mission, with the caller's staleness bound (``Freshness.live_s``)."""
+    def for_mission(
+        cls, mission: Mission, live_s: float, claim_age_s: float | None = None
+    ) -> FleetLimits:
+        """The limits of a mission, with the caller's staleness bound (``Freshness.live_s``)
+        and the oldest claim it can date."""
         target_speed = mission.target.speed_cells_per_step
         return cls(
             members=frozenset(mission.pursuers.sysid_list()),
@@ -105,6 +115,7 @@ class FleetLimits:
             live_s=live_s,
             width=mission.map.width,
             height=mission.map.height,
+            claim_age_s=claim_age_s,
         )
 
     def steps(self, seconds: float) -> float:

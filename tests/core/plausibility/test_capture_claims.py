@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from companion.core.plausibility.capture_claims import REJECTION_LOG_LENGTH, CaptureClaims
@@ -54,6 +56,44 @@ def test_a_capture_claim_is_judged_on_our_own_view(
     assert verdict.reason == reason
     assert verdict.accepted is (reason == "plausible")
     assert claims.drops == ({} if verdict.accepted else {reason: 1})
+
+
+@pytest.mark.parametrize(
+    ("claimer", "target", "reason"),
+    [
+        pytest.param(DatedPoint(20.5, 10.5, NOW - 5.2), DatedPoint(20.0, 10.0, NOW - 5.1),
+                     "plausible", id="all-read-late"),
+        pytest.param(DatedPoint(20.5, 10.5, NOW - 5.2), DatedPoint(22.0, 10.0, NOW),
+                     "plausible", id="target-seen-since"),
+        pytest.param(DatedPoint(20.5, 10.5, NOW - 9), TARGET, "claimer_not_live",
+                     id="claimer-stale-at-the-claim"),
+        pytest.param(DatedPoint(20.5, 10.5, NOW - 5.2), DatedPoint(20.0, 10.0, NOW - 9),
+                     "no_target_estimate", id="target-stale-at-the-claim"),
+    ],
+)  # fmt: skip
+def test_a_claim_read_late_is_judged_at_its_own_time(
+    limits: FleetLimits, claimer: DatedPoint, target: DatedPoint, reason: str
+) -> None:
+    """This tracker stalled 5 s (longer than the 3 s staleness bound): the claim made 5 s ago
+    and the claimer's states are all read now, dated by their transit."""
+    claims = CaptureClaims(replace(limits, claim_age_s=20.0), own_sysid=2)
+    assert claims.judge(3, NOW - 5, NOW, claimer, target).reason == reason
+
+
+@pytest.mark.parametrize(
+    ("age_s", "reason"),
+    [(19.9, "plausible"), (20.0, "claim_too_old"), (25.0, "claim_too_old")],
+    ids=["inside-the-dating", "at-the-transit-cap", "beyond"],
+)
+def test_a_claim_older_than_its_dating_can_tell_is_refused(
+    limits: FleetLimits, age_s: float, reason: str
+) -> None:
+    claims = CaptureClaims(replace(limits, claim_age_s=20.0), own_sysid=2)
+    then = NOW - age_s
+    assert (
+        claims.judge(3, then, NOW, DatedPoint(20, 10, then), DatedPoint(20, 10, then)).reason
+        == reason
+    )
 
 
 def test_rejections_are_logged_in_a_bounded_log(claims: CaptureClaims) -> None:
