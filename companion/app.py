@@ -375,6 +375,7 @@ class Companion:
                 "link_outages": f.link_outages,
                 "reengagements": f.reengagements,
                 "redecisions": f.redecisions,
+                "blind_decisions": f.blind_decisions,
                 "link_drops": dict(link.drops) if link is not None else {},
                 "bus_drops": dict(self.bus.drops) if self.bus is not None else {},
                 "peer_drops": self.exchange.drops() if self.exchange is not None else {},

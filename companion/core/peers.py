@@ -250,6 +250,29 @@ class PeerTable:
             )
         return tuple(out)
 
+    def heard(self, now_s: float) -> tuple[int, int]:
+        """``(heard, counted)``: the trackers this one hears now (itself and its fresh peers)
+        and the fleet's members that count (itself and every peer heard in this chase that has
+        not said it is offline). A member never heard has not started; one offline is dead or
+        cut off from the broker, and holds either way (``has_quorum``)."""
+        counted = 1 + len(set(self.last_states) - self.offline)
+        fresh = sum(
+            1 for p in self.peers.values() if self._fresh(p.as_of_s, now_s, self.freshness.live_s)
+        )
+        return 1 + fresh, counted
+
+    def has_quorum(self, now_s: float) -> bool:
+        """Whether this tracker hears a strict majority of the members that count.
+
+        Separation is kept from the peers' reports, so a tracker that cannot hear its fleet
+        cannot keep apart from it: it holds (``SeparationGuard.apply``'s ``blind``). A majority,
+        not "anyone": split by a broken bridge, the side with no majority holds while the other
+        flies on past where the silent side stopped; with every broker down, everyone holds.
+        One peer gone silent in a fleet of three leaves the two others a majority, so a frozen
+        or killed tracker does not stop the chase (its vehicle holds on its own failsafe)."""
+        heard, counted = self.heard(now_s)
+        return 2 * heard > counted
+
     def ghosts(self, now_s: float) -> tuple[PeerState, ...]:
         """Peers gone silent (stale or offline) less than ``GHOST_S`` ago, by sysid, where they
         last said they were: a companion that froze or died leaves its vehicle holding there."""

@@ -41,6 +41,13 @@ ahead: a peer that was holding may start again, one that flew straight may turn.
 tracker stops about the separation plus a tick of flight from a peer with the right of way; a
 goal closer than that to such a peer is approached only that far, until the order changes.
 
+**Blind.** All of this works from the peers' reports. A tracker that cannot hear a majority of
+its fleet (a broker outage, its own connection down, the losing side of a split) cannot know
+where the others fly, and the others cannot know where it does: it holds where it is until it
+hears them again. Each side of a fleet that lost its broker holds within the staleness bound
+of its last message, so nobody flies blind for longer than that (the reliability matrix's
+T5-30s: before this rule, two trackers flew into each other 30 s into an outage).
+
 Pure and deterministic: no clock, no I/O; positions in cells, velocities in cells per step.
 """
 
@@ -79,7 +86,7 @@ KEEP_OUT_FRACTION = 0.5
 #: Float slack in the geometric comparisons, cells.
 EPS_CELLS = 1e-9
 
-GuardAction = Literal["clear", "fenced", "hold", "sidestep", "evade"]
+GuardAction = Literal["clear", "fenced", "hold", "sidestep", "evade", "blind"]
 #: Whether a vehicle may fly straight from one point to another (e.g. a known-free corridor).
 Corridor = Callable[[Point, Point], bool]
 #: A motion as breakpoints ``(t_steps, x, y)``, held after the last one.
@@ -139,7 +146,8 @@ class GuardVerdict:
     Attributes:
         waypoints: what to fly.
         action: ``clear`` (unchanged), ``fenced`` (moved inside the fence only), ``hold``,
-            ``sidestep``, or ``evade`` (no move kept the separation: the one with most room).
+            ``sidestep``, ``evade`` (no move kept the separation: the one with most room), or
+            ``blind`` (held: the fleet it keeps apart from is not heard).
         yielded_to: the peers with the right of way the decided path would have closed on.
     """
 
@@ -188,6 +196,8 @@ class SeparationGuard:
         peers: Sequence[Neighbour],
         target: Point | None,
         corridor: Corridor | None = None,
+        *,
+        blind: bool = False,
     ) -> GuardVerdict:
         """The waypoints to fly instead of ``waypoints`` (see the module docstring).
 
@@ -198,7 +208,11 @@ class SeparationGuard:
             peers: the other trackers (this one is skipped if listed).
             target: the target estimate, for the right of way; None: by sysid alone.
             corridor: where a sidestep may go; None: anywhere inside the fence.
+            blind: this tracker does not hear a majority of its fleet (``PeerTable.has_quorum``):
+                ``peers`` may be anywhere, so it holds where it is (inside the fence).
         """
+        if blind and self.separation_cells > 0:
+            return GuardVerdict((self.fence.clamp(own),), "blind")
         fenced = tuple(self.fence.clamp(p) for p in waypoints)
         action: GuardAction = "fenced" if fenced != tuple(waypoints) else "clear"
         if self.separation_cells <= 0:

@@ -39,6 +39,7 @@ class FlightLog:
         link_outages: autopilot link outages survived mid-chase.
         reengagements: times OFFBOARD was taken back after an offboard-loss Hold.
         redecisions: decisions made between steps on news (``companion/flight/reaction.py``).
+        blind_decisions: decisions held because the fleet was not heard (no majority).
         decisions: every pursuer tick, in order (``decisions.jsonl``, see
             ``companion.core.decision_log``); ``decision_times`` the flight clock of each.
         trail: the input trail behind the decisions (``companion.flight.input_trail``), when
@@ -59,6 +60,7 @@ class FlightLog:
     link_outages: int = 0
     reengagements: int = 0
     redecisions: int = 0
+    blind_decisions: int = 0
     decisions: list[dict[str, Any]] = field(default_factory=list)
     decision_times: list[dict[str, Any]] = field(default_factory=list)
     trail: InputTrail | None = None

@@ -124,6 +124,7 @@ class TrackingLoop:
     _stalls_seen_s: float = -math.inf
     _watching_stalls: bool = False
     _steps: StepClock | None = None
+    _was_blind: bool = False
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -281,6 +282,7 @@ class TrackingLoop:
         self.log.decided(observation, decision, state, self.exchange.table, self.clock.now())
         decision = self._vet_capture(step, decision, own, observation)
         target = observation.target
+        blind = self._blind(step)
         # the same guard as the lockstep's, between the decision and the wire
         verdict = SeparationGuard.for_mission(self.mission).apply(
             self.sysid,
@@ -289,6 +291,7 @@ class TrackingLoop:
             self.exchange.neighbours(),
             None if target is None else (target.x, target.y),
             self.pursuer.known_free.corridor_clear,
+            blind=blind,
         )
         waypoints = verdict.waypoints
         if waypoints:
@@ -320,6 +323,20 @@ class TrackingLoop:
                 f"{tx:.1f},{ty:.1f}"
             )
         return decision, None
+
+    def _blind(self, step: int) -> bool:
+        """Whether the fleet is out of hearing (no majority): then the guard holds us. Said
+        once each way, counted per decision."""
+        blind = not self.exchange.has_quorum()
+        if blind != self._was_blind:
+            heard, counted = self.exchange.heard()
+            self.say(
+                f"step {step}: hearing {heard} of {counted} trackers: "
+                + ("holding until the fleet is heard again" if blind else "flying on")
+            )
+            self._was_blind = blind
+        self.log.blind_decisions += int(blind)
+        return blind
 
     def _vet_capture(
         self, step: int, decision: Decision, own: Point, observation: Observation

@@ -146,3 +146,45 @@ def test_the_first_end_announcement_wins(table: PeerTable) -> None:
     table.mark_ended("caught", 3)
     table.mark_ended("escaped", 4)
     assert table.ended == ("caught", 3)
+
+
+def _heard_at(table: PeerTable, reports: dict[int, float]) -> None:
+    for sysid, as_of_s in reports.items():
+        table.update_state(sysid, 5.0, float(sysid), "support", as_of_s)
+
+
+#: trackers 3 and 4 (and 5) last heard at these times; now is 10.0, live for 0.6 s
+@pytest.mark.parametrize(
+    ("reports", "offline", "heard", "quorum"),
+    [
+        pytest.param({3: 10.0, 4: 10.0}, set(), (3, 3), True, id="all-heard"),
+        pytest.param({}, set(), (1, 1), True, id="alone-or-nobody-started-yet"),
+        pytest.param({3: 10.0, 4: 9.0}, set(), (2, 3), True, id="one-silent-of-three"),
+        pytest.param({3: 9.0, 4: 9.0}, set(), (1, 3), False, id="broker-down"),
+        pytest.param({3: 9.0, 4: 9.0}, {3}, (1, 2), False, id="one-offline-one-silent"),
+        pytest.param({3: 10.0, 4: 9.0}, {4}, (2, 2), True, id="one-killed-its-will-said-so"),
+        pytest.param({3: 9.0}, set(), (1, 2), False, id="two-trackers-the-other-silent"),
+        pytest.param({3: 10.0, 4: 9.0, 5: 9.0}, set(), (2, 4), False, id="a-split-two-two"),
+        pytest.param({3: 10.0, 4: 10.0, 5: 9.0}, set(), (3, 4), True, id="a-split-three-one"),
+    ],
+)  # fmt: skip
+def test_a_tracker_has_a_quorum_while_it_hears_a_majority_of_its_fleet(
+    table: PeerTable,
+    reports: dict[int, float],
+    offline: set[int],
+    heard: tuple[int, int],
+    quorum: bool,
+) -> None:
+    _heard_at(table, reports)
+    for sysid in offline:
+        table.set_offline(sysid)
+    assert table.heard(10.0) == heard
+    assert table.has_quorum(10.0) is quorum
+
+
+def test_a_peer_back_online_counts_again(table: PeerTable) -> None:
+    _heard_at(table, {3: 10.0, 4: 10.0})
+    table.set_offline(4)
+    assert table.heard(10.1) == (2, 2)
+    table.update_state(4, 5.0, 4.0, "support", 10.2)  # restarted, heard again
+    assert table.heard(10.3) == (3, 3)

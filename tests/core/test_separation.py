@@ -197,3 +197,23 @@ def test_a_mission_gives_its_separation_fence_and_speed() -> None:
     assert guard.separation_cells == pytest.approx(2.5)
     assert guard.fence == Fence(1.5, 1.5, 58.5, 58.5)
     assert guard.speed_cells_per_step == pytest.approx(1.25)
+
+
+@pytest.mark.parametrize(
+    ("own", "held_at"),
+    [
+        pytest.param((10.0, 10.0), (10.0, 10.0), id="where-it-is"),
+        pytest.param((0.5, 10.0), (1.0, 10.0), id="inside-the-fence"),
+    ],
+)
+def test_a_blind_tracker_holds_whatever_it_decided(own: Point, held_at: Point) -> None:
+    """No peer in sight is no licence: a tracker that does not hear its fleet cannot know
+    where it flies (``PeerTable.has_quorum``)."""
+    verdict = GUARD.apply(2, own, [(20.0, 10.0)], [], (25.0, 10.0), blind=True)
+    assert (verdict.waypoints, verdict.action) == ((held_at,), "blind")
+
+
+def test_blindness_holds_no_one_where_separation_is_off() -> None:
+    off = SeparationGuard(separation_cells=0.0, fence=FENCE, speed_cells_per_step=SPEED)
+    verdict = off.apply(2, (10.0, 10.0), [(20.0, 10.0)], [], None, blind=True)
+    assert (verdict.waypoints, verdict.action) == (((20.0, 10.0),), "clear")

@@ -85,3 +85,47 @@ async def test_a_held_loop_reads_the_peers_news_before_deciding(
     assert loop.exchange.waits == ([CATCH_UP_TICKS * TICK_WALL_S] if catches_up else [])
     await loop.catch_up()  # the same stall is caught up on once
     assert len(loop.exchange.waits) == int(catches_up)
+
+
+@dataclass
+class HearingExchange:
+    """Hears ``heard`` of ``counted`` trackers."""
+
+    heard_now: tuple[int, int] = (3, 3)
+
+    def has_quorum(self) -> bool:
+        heard, counted = self.heard_now
+        return 2 * heard > counted
+
+    def heard(self) -> tuple[int, int]:
+        return self.heard_now
+
+
+@dataclass
+class HearingLoop:
+    """The parts of ``TrackingLoop`` its blindness check reads."""
+
+    exchange: HearingExchange = field(default_factory=HearingExchange)
+    log: SimpleNamespace = field(default_factory=lambda: SimpleNamespace(blind_decisions=0))
+    lines: list[str] = field(default_factory=list)
+    _was_blind: bool = False
+
+    def say(self, text: str) -> None:
+        self.lines.append(text)
+
+    def blind(self, step: int) -> bool:
+        return TrackingLoop._blind(cast(TrackingLoop, self), step)
+
+
+def test_a_tracker_that_loses_its_fleet_says_so_once_each_way_and_counts_its_holds() -> None:
+    loop = HearingLoop()
+    assert not loop.blind(10)
+    loop.exchange.heard_now = (1, 3)  # the broker went down
+    assert [loop.blind(s) for s in (11, 12, 13)] == [True, True, True]
+    loop.exchange.heard_now = (3, 3)
+    assert not loop.blind(14)
+    assert loop.log.blind_decisions == 3
+    assert loop.lines == [
+        "step 11: hearing 1 of 3 trackers: holding until the fleet is heard again",
+        "step 14: hearing 3 of 3 trackers: flying on",
+    ]
