@@ -74,6 +74,11 @@ class Freshness:
         return cls(tick_s=tick_s, live_s=live_s, assignment_s=2 * live_s)
 
 
+def is_majority(heard: int, counted: int) -> bool:
+    """Whether ``heard`` trackers are a strict majority of ``counted`` (``has_quorum``)."""
+    return 2 * heard > counted
+
+
 @dataclass(frozen=True, slots=True)
 class PeerState:
     """A peer's last reported state (positions in cells, velocity in cells per step).
@@ -270,8 +275,7 @@ class PeerTable:
         flies on past where the silent side stopped; with every broker down, everyone holds.
         One peer gone silent in a fleet of three leaves the two others a majority, so a frozen
         or killed tracker does not stop the chase (its vehicle holds on its own failsafe)."""
-        heard, counted = self.heard(now_s)
-        return 2 * heard > counted
+        return is_majority(*self.heard(now_s))
 
     def ghosts(self, now_s: float) -> tuple[PeerState, ...]:
         """Peers gone silent (stale or offline) less than ``GHOST_S`` ago, by sysid, where they

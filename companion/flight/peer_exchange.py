@@ -305,10 +305,6 @@ class PeerExchange:
         ghosts = tuple(Neighbour(p.sysid, p.x + p.vx, p.y + p.vy) for p in self.table.ghosts(now_s))
         return fresh + ghosts
 
-    def has_quorum(self) -> bool:
-        """Whether we hear a majority of the fleet (``PeerTable.has_quorum``)."""
-        return self.table.has_quorum(self.now_s())
-
     def heard(self) -> tuple[int, int]:
         """``(heard, counted)`` trackers (``PeerTable.heard``)."""
         return self.table.heard(self.now_s())

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+from companion.flight.fleet_steps import join_chase_s
+
 
 class StepClock:
     """Maps autopilot boot times (ms) to steps of ``tick_s`` since ``start_ms``.
@@ -25,6 +27,8 @@ class StepClock:
         self.tick_ms = tick_s * 1000.0
         self.start_ms = start_ms
         self._last_step = 0
+        #: whether this clock joined its fleet's (once at most: ``join_fleet``)
+        self.joined = False
 
     def step_at(self, time_ms: int) -> int:
         """The step the autopilot's clock is in at ``time_ms`` (never less than the last one)."""
@@ -50,6 +54,18 @@ class StepClock:
             return False
         self.start_ms = start_ms
         return True
+
+    def join_fleet(self, time_ms: int, fleet_chase_s: float | None) -> float | None:
+        """Join the fleet's chase clock once, by ``fleet_steps.join_chase_s``'s rule (early,
+        forward, bounded); the chase time joined, or None."""
+        if self.joined:
+            return None
+        tick_s = self.tick_ms / 1000.0
+        joined = join_chase_s(self.step_at(time_ms), self.chase_s(time_ms), fleet_chase_s, tick_s)
+        if joined is not None:
+            self.join(joined, time_ms)
+            self.joined = True
+        return joined
 
     def boundary_ms(self, step: int) -> float:
         """The autopilot time at which ``step`` begins."""

@@ -37,9 +37,9 @@ from companion.flight.failsafe import (
     FailsafeMonitor,
     VehicleView,
 )
+from companion.flight.fleet_hearing import FleetHearing
 from companion.flight.fleet_steps import (
     behind_the_capture,
-    join_chase_s,
     relayed_capture_step,
 )
 from companion.flight.flight_log import FlightLog
@@ -48,11 +48,7 @@ from companion.flight.ports import Clock, EventLink, Streamer
 from companion.flight.reaction import DecisionInputs, Reaction, news_first
 from companion.flight.sequence import Sequencer
 from companion.flight.steps import StepClock
-from companion.mavlink_facts import (
-    Flavour,
-    FlightMode,
-    custom_mode_for,
-)
+from companion.mavlink_facts import Flavour, FlightMode, custom_mode_for
 from companion.protocol.vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)
@@ -120,11 +116,10 @@ class TrackingLoop:
     say: Callable[[str], None]
     stop: asyncio.Event | None = None
     reaction: Reaction = field(default_factory=Reaction)
-    _joined: bool = False
     _stalls_seen_s: float = -math.inf
     _watching_stalls: bool = False
     _steps: StepClock | None = None
-    _was_blind: bool = False
+    hearing: FleetHearing = field(default_factory=FleetHearing)
 
     async def run(self) -> None:
         """Track until caught, escaped, timed out or aborted."""
@@ -238,20 +233,10 @@ class TrackingLoop:
         return behind_the_capture(outcome, self.exchange.ended_step, step)
 
     def _join_the_fleet(self, steps: StepClock, time_ms: int) -> None:
-        if self._joined:
-            return
-        fleet_s = join_chase_s(
-            steps.step_at(time_ms),
-            steps.chase_s(time_ms),
-            self.exchange.fleet_chase_s(),
-            self.mission.mission.tick_s,
-        )
-        if fleet_s is not None:
-            steps.join(fleet_s, time_ms)
-            self._joined = True
-            self.say(
-                f"joined the fleet's chase clock at {fleet_s:.2f} s (step {steps.step_at(time_ms)})"
-            )
+        joined_s = steps.join_fleet(time_ms, self.exchange.fleet_chase_s())
+        if joined_s is not None:
+            step = steps.step_at(time_ms)
+            self.say(f"joined the fleet's chase clock at {joined_s:.2f} s (step {step})")
 
     def _decide(
         self, step: int, state: VehicleState, escape: EscapeWatch, *, redecision: bool = False
@@ -325,17 +310,11 @@ class TrackingLoop:
         return decision, None
 
     def _blind(self, step: int) -> bool:
-        """Whether the fleet is out of hearing (no majority): then the guard holds us. Said
-        once each way, counted per decision."""
-        blind = not self.exchange.has_quorum()
-        if blind != self._was_blind:
-            heard, counted = self.exchange.heard()
-            self.say(
-                f"step {step}: hearing {heard} of {counted} trackers: "
-                + ("holding until the fleet is heard again" if blind else "flying on")
-            )
-            self._was_blind = blind
-        self.log.blind_decisions += int(blind)
+        """Whether the fleet is out of hearing (no majority): then the guard holds us."""
+        blind, notice = self.hearing.assess(step, self.exchange.heard())
+        if notice is not None:
+            self.say(notice)
+        self.log.blind_decisions = self.hearing.held_decisions
         return blind
 
     def _vet_capture(
