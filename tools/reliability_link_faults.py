@@ -75,14 +75,30 @@ def broker_outage_trial(
                 for s in fleet.sysids
             ]
             status_back = [_first_in_after(fleet, s, up_at) for s in fleet.sysids]
+            vehicles = fleet.truth().get("vehicles", {})
             return {
                 "reconnect_wall_s": max(status_back) - up_at,
                 "first_assignment_wall_s": min(heard) - up_at,
                 "failed": sum(1 for c in codes.values() if c != 0),
+                # the world's count: a collision aborts its trackers, so "failed" shows it too
+                "collisions": sum(v.get("collisions", 0) for v in vehicles.values()),
+                "blind_decisions": max(
+                    (b for s in fleet.sysids if not math.isnan(b := _blind_decisions(fleet, s))),
+                    default=math.nan,
+                ),
                 "tracebacks": tracebacks(fleet),
             }
 
     return run
+
+
+def _blind_decisions(fleet: Fleet, sysid: int) -> float:
+    """Decisions companion ``sysid`` held for want of a majority (its result.json)."""
+    path = fleet.out / f"uav{sysid}" / "result.json"
+    if not path.exists():
+        return math.nan
+    options = json.loads(path.read_text()).get("options", {})
+    return float(options.get("blind_decisions", math.nan))
 
 
 def _first_in_after(fleet: Fleet, sysid: int, after: float) -> float:

@@ -129,6 +129,7 @@ def matrix() -> dict[str, Test]:
                         "everyone hears the broker again <= 2 s after it is back",
                     ),
                     Criterion("failed", 0, "nobody exits non-zero"),
+                    Criterion("collisions", 0, "nobody flies blind into a peer"),
                     alive,
                 ),
                 broker_outage_trial(outage, LONG_FLEET_MISSION if outage > 20 else FLEET_MISSION),
