@@ -37,6 +37,7 @@ FLIGHT_GROUPS: dict[str, tuple[str, ...]] = {
         "tests/sitl_mock/test_harness_run.py",
         "tests/sitl_mock/test_netns.py",
         "tests/view/test_live_map.py",
+        "tests/tools/test_reliability_live.py",
     ),
     "flights-b": (
         "tests/companion/test_live_attacks.py",
