@@ -16,7 +16,7 @@ import pytest
 
 from companion import processes
 from companion.adapters.broker import EmbeddedBroker
-from companion.processes import ChildFailed
+from companion.processes import ChildFailed, ports
 
 #: A child that prints its start line, then idles until signalled.
 READY_THEN_IDLE = (
@@ -95,6 +95,39 @@ def test_a_udp_range_is_consecutive_and_free(count: int) -> None:
     finally:
         for sock in socks:
             sock.close()
+
+
+@pytest.mark.parametrize(
+    "pick",
+    [
+        pytest.param(processes.free_tcp_port, id="tcp"),
+        pytest.param(processes.free_udp_port, id="udp"),
+        pytest.param(lambda: processes.free_udp_range(4), id="udp-range"),
+    ],
+)
+def test_ports_are_drawn_below_the_kernels_ephemeral_range(pick: object) -> None:
+    """An unbound socket that sends or connects gets an ephemeral port: one of ours, taken by
+    another process between our pick and our child's bind, failed a child with EADDRINUSE."""
+    assert callable(pick)
+    low = ports.ephemeral_low()
+    firsts = {pick() for _ in range(20)}
+    assert all(ports.LOWEST_PORT <= port < low for port in firsts)
+    assert len(firsts) > 1  # drawn at random: two fleets starting together do not race
+
+
+def test_the_ephemeral_range_is_the_kernels_or_linuxs_default(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    missing = tmp_path / "none"
+    real = ports.Path
+    monkeypatch.setattr(ports, "Path", lambda _p: real(missing))
+    assert ports.ephemeral_low() == ports.EPHEMERAL_LOW_DEFAULT
+
+
+def test_no_room_below_the_ephemeral_range_is_an_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ports, "ephemeral_low", lambda: ports.LOWEST_PORT + 2)
+    with pytest.raises(RuntimeError, match="no room"):
+        processes.free_udp_range(4)
 
 
 def test_an_empty_udp_range_is_refused() -> None:
