@@ -226,7 +226,9 @@ def clock_skew_trial(out: Path, seed: int, speed: float) -> Figures:
                 p = m["payload"]
                 sender = p.get("sysid") if isinstance(p, dict) else None
                 involved = sysid == skewed or sender == skewed
-                if involved and m["drop"] not in (None, "own"):
+                # a duplicate (a seq already taken: a QoS 1 redelivery, or a will arriving
+                # after the clean "offline") is dropped whatever the clocks say
+                if involved and m["drop"] not in (None, "own", "duplicate"):
                     dropped += 1
         return {
             "skew_s": skew,
