@@ -212,6 +212,20 @@ def replay_trial(out: Path, seed: int, speed: float) -> Figures:
 SKEW_S = 5.0
 
 
+def _dropped_for_stamps(fleet: Fleet, sysid: int, skewed: int) -> int:
+    """Messages to or from ``skewed`` that companion ``sysid`` dropped, but for a duplicate (a
+    seq already taken: a QoS 1 redelivery, or a will arriving after the clean "offline"),
+    which is dropped whatever the clocks say."""
+    dropped = 0
+    for m in _inbound(fleet, sysid):
+        p = m["payload"]
+        sender = p.get("sysid") if isinstance(p, dict) else None
+        involved = sysid == skewed or sender == skewed
+        if involved and m["drop"] not in (None, "own", "duplicate"):
+            dropped += 1
+    return dropped
+
+
 def clock_skew_trial(out: Path, seed: int, speed: float) -> Figures:
     """T13: one companion's wall clock 5 s ahead (even seeds) or behind (odd seeds). No
     message to or from it may be dropped for its stamp, and the chase is caught."""
@@ -220,19 +234,9 @@ def clock_skew_trial(out: Path, seed: int, speed: float) -> Figures:
     skew = SKEW_S if seed % 2 == 0 else -SKEW_S
     with Fleet(FLEET_MISSION, out, speed, sysids=sysids, skew_s={skewed: skew}) as fleet:
         codes = fleet.finish()
-        dropped = 0
-        for sysid in fleet.sysids:
-            for m in _inbound(fleet, sysid):
-                p = m["payload"]
-                sender = p.get("sysid") if isinstance(p, dict) else None
-                involved = sysid == skewed or sender == skewed
-                # a duplicate (a seq already taken: a QoS 1 redelivery, or a will arriving
-                # after the clean "offline") is dropped whatever the clocks say
-                if involved and m["drop"] not in (None, "own", "duplicate"):
-                    dropped += 1
         return {
             "skew_s": skew,
-            "fresh_dropped": dropped,
+            "fresh_dropped": sum(_dropped_for_stamps(fleet, s, skewed) for s in fleet.sysids),
             "failed": sum(1 for c in codes.values() if c != 0),
             "not_caught": float(fleet.truth().get("outcome") != "caught"),
             "tracebacks": tracebacks(fleet),

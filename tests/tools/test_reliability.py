@@ -101,6 +101,25 @@ def test_a_replay_is_counted_only_when_it_was_accepted(
 
 
 @pytest.mark.parametrize(
+    ("receiver", "lines", "dropped"),
+    [
+        pytest.param(2, [_in(4, 1), _in(4, 2)], 0, id="all-taken"),
+        pytest.param(2, [_in(4, 1), _in(4, 2, drop="implausible_stamp")], 1, id="its-stamp"),
+        pytest.param(4, [_in(3, 1, drop="implausible_epoch")], 1, id="to-it"),
+        pytest.param(2, [_in(3, 1, drop="implausible_stamp")], 0, id="not-involved"),
+        pytest.param(2, [_in(4, 5), _in(4, 1, drop="duplicate")], 0, id="a-late-will"),
+    ],
+)
+def test_only_drops_for_a_stamp_count_against_the_skewed_clock(
+    tmp_path: Path, receiver: int, lines: list[dict[str, object]], dropped: int
+) -> None:
+    faults = sys.modules["reliability_link_faults"]
+    _traffic_log(tmp_path, receiver, lines)
+    fleet = faults.Fleet(tmp_path / "m.toml", tmp_path, sysids=(receiver,))
+    assert faults._dropped_for_stamps(fleet, receiver, skewed=4) == dropped
+
+
+@pytest.mark.parametrize(
     ("payload", "changes"),
     [
         pytest.param({"type": "status", "status": "online"}, False, id="online"),
