@@ -37,7 +37,6 @@ FLIGHT_GROUPS: dict[str, tuple[str, ...]] = {
         "tests/sitl_mock/test_harness_run.py",
         "tests/sitl_mock/test_netns.py",
         "tests/view/test_live_map.py",
-        "tests/tools/test_reliability_live.py",
     ),
     "flights-b": (
         "tests/companion/test_live_attacks.py",
@@ -79,9 +78,21 @@ def _group(path: str) -> str:
     return path.rsplit("/tests/", 1)[-1]
 
 
+#: Files of independent flights with no module fixture, dealt out over the flight groups in turn:
+#: in one group, the matrix's nine trials back to back were the run's longest stretch.
+DEALT_FILES = ("tests/tools/test_reliability_live.py",)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    groups = list(FLIGHT_GROUPS)
+    dealt = 0
     for item in items:
-        item.add_marker(pytest.mark.xdist_group(_group(item.path.as_posix())))
+        path = item.path.as_posix()
+        if any(path.endswith(f) for f in DEALT_FILES):
+            group, dealt = groups[dealt % len(groups)], dealt + 1
+        else:
+            group = _group(path)
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 #: ``UAVTRACK_CPU_HOG=N``: the session runs beside ``stress-ng --cpu N`` (N busy workers), so

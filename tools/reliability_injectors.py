@@ -45,11 +45,11 @@ class MosquittoChild:
             f"listener {self.port} {LOCALHOST}\nallow_anonymous true\nuser root\n"
             f"persistence true\npersistence_location {self.folder}/\nautosave_interval 1\n"
         )
-        self._proc = subprocess.Popen(
-            ["mosquitto", "-c", str(config)],
-            stdout=subprocess.DEVNULL,
-            stderr=(self.folder / "mosquitto.log").open("ab"),
-        )
+        # the child keeps its own descriptor: ours is closed once it has started
+        with (self.folder / "mosquitto.log").open("ab") as log:
+            self._proc = subprocess.Popen(
+                ["mosquitto", "-c", str(config)], stdout=subprocess.DEVNULL, stderr=log
+            )
         wait_accepting(self.port, 10.0)
 
     def stop(self) -> None:
