@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
+import os
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -140,15 +140,16 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    """The live map's server in playback mode, as a command (replay flies nothing and imports
-    no adapter); it prints the page's URL and serves until Ctrl-C."""
+    """The live map's server in playback mode, in this process's place (replay flies nothing and
+    imports no adapter): it prints the page's URL and serves until Ctrl-C or SIGTERM.
+
+    Exec, not a child: a supervisor's SIGTERM goes to this pid, and a parent that died of it
+    left its server child serving on (one per CI run, from the playback test)."""
     command = [sys.executable, "-m", "companion.adapters.view_server"]
     command += ["--run-dir", str(args.run_dir), "--port", str(args.port)]
-    with subprocess.Popen(command) as server:
-        try:
-            return server.wait()
-        except KeyboardInterrupt:  # the server got the same SIGINT and stops on its own
-            return 0 if server.wait() in (0, -2) else 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(sys.executable, command)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

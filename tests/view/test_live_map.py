@@ -18,9 +18,11 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import pytest
 
+from companion.processes import tcp_accepts
 from tests.view.browser import page_state, wait_for
 
 MISSION = Path(__file__).with_name("live_chase.toml")
@@ -165,6 +167,7 @@ def test_a_finished_run_plays_back_with_the_capture_at_its_step(
         try:
             assert viewer.stdout is not None
             url = viewer.stdout.readline().split()[-1]
+            port = urlsplit(url).port
             browser.get(url)
             state = wait_for(browser, lambda s: s.get("mode") == "playback" and s["kept"] > 0)
             # every tracker that judged the capture its own says so (two may, in the same
@@ -186,6 +189,9 @@ def test_a_finished_run_plays_back_with_the_capture_at_its_step(
             assert f"at step {captures[0]['step']}" in events[0]
         finally:
             viewer.terminate()
+    # the server itself had the SIGTERM: nothing serves on after `replay view` is stopped
+    assert port is not None
+    assert not tcp_accepts(port), f"a server still serves {url} after its SIGTERM"
 
 
 @pytest.mark.integration
