@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from heapq import heapify, heappop, heappush, heapreplace
 
 from companion.core.grid import (
@@ -22,6 +22,7 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+from companion.core.planning.mtdstar_fresh import fresh_search, frontier_entries
 
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
@@ -29,6 +30,12 @@ UNDER = 2 * INFINITE_COST
 #: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
 #: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
 REKEY_ALL_SHARE = 3
+
+#: A search owed the deletions of this many root moves (a tracker answered from proven paths
+#: meanwhile) starts afresh instead: the owed part is the trail behind the tracker, which a
+#: forward search towards a target ahead never needs, and deleting it state by state costs
+#: more than the fresh search (``docs/planner-benchmark.md``).
+RESTART_OWED_MOVES = 8
 
 #: ``(k1, k2, id, epoch)``: the key, the state, and the goal epoch the key was computed in.
 Entry = tuple[int, int, int, int]
@@ -77,25 +84,33 @@ class MTDStarLite:
     _skip_deletion = False
     _basic_deletion = False
     _lazy_repair = False
+    #: Test switch: always search (the proofs must return what the search returns).
+    _skip_proofs = False
 
     def __init__(self, grid: Grid) -> None:
         self.grid = grid
         self._size = grid.stride * (grid.height + 2)
         self._moves = moves_with_offsets(grid)
         self._deltas = [move[0] for move in self._moves]
-        self._straight_moves = [
+        self.straight_moves = [
             (d, mdx, mdy) for d, cost, _, _, mdx, mdy in self._moves if cost == STRAIGHT_COST
         ]
-        self._diagonal_moves = [
+        self.diagonal_moves = [
             (d, ca, cb, mdx, mdy) for d, cost, ca, cb, mdx, mdy in self._moves if ca
         ]
         self._grid_moves = grid.moves
+        self._move_costs = {delta: cost for delta, cost, _, _ in grid.moves}
         # The corner cells of the move ``delta``, as offsets from its source.
         self._corners = {delta: (ca, cb) for delta, _, ca, cb in grid.moves}
         self.g: list[int] = []
         self.rhs: list[int] = []
         self.par: list[int] = []
         self._clean = False
+        self._fresh = False
+        # Set by a repair that deleted most of the tree: re-initialise instead of searching.
+        self._restart = False
+        # The last path answered without a search, its root and goal (``_extended_proof``).
+        self._last_proof: tuple[tuple[Cell, ...], int, int] | None = None
         self._allocate()
         self.km = 0
         # Bumped whenever the goal moves: an entry stamped with the current epoch holds its
@@ -105,6 +120,10 @@ class MTDStarLite:
         self._heap: list[Entry] = []
         self._start = -1
         self._goal = -1
+        # The oldest root a deletion is owed for (-1: none), and for how many moves; see
+        # ``_delete_behind``.
+        self._deleted_from = -1
+        self._moves_owed = 0
         self._ab, self._ab_offset = distance_table(grid)
         # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
         self._goal_row = self._goal_col = 0
@@ -112,6 +131,9 @@ class MTDStarLite:
         self.last_deleted = 0
         #: States removed by the last repair of changed cells (diagnostics for benchmarks).
         self.last_deleted_by_changes = 0
+        #: Searches started afresh instead of repaired (``_cut_near_root``,
+        #: ``RESTART_OWED_MOVES``) or because the tracker left the tree (diagnostics).
+        self.restarts = 0
         # Stale entries the last search re-keyed one by one (chooses the next one's re-keying).
         self._rekeys = 0
 
@@ -119,9 +141,35 @@ class MTDStarLite:
         """Forget all search state (the next call re-initialises)."""
         self._allocate()
         self._open, self._heap = {}, []
-        self._start = self._goal = -1
+        self._start = self._goal = self._deleted_from = -1
         self.km = 0
         self._rekeys = 0
+
+    # -- what ``mtdstar_fresh.fresh_search`` reads and sets ---------------------------------------
+
+    @property
+    def root(self) -> int:
+        """The search's root: the tracker's state id."""
+        return self._start
+
+    @property
+    def goal_id(self) -> int:
+        """The target's state id."""
+        return self._goal
+
+    def ab_table(self) -> tuple[list[int], int, int]:
+        """The distance table and the goal's row and column minus its offset."""
+        return self._ab, self._goal_row, self._goal_col
+
+    def h_of(self, s: int) -> int:
+        """The octile heuristic from ``s`` to the goal."""
+        return self._h(s)
+
+    def adopt_frontier(self, frontier: list[tuple[int, int, int]], expanded: list[int]) -> None:
+        """Take a fresh search's A*-style frontier as OPEN, and the states it expanded."""
+        self._open, self._heap = frontier_entries(frontier, self.km, self._epoch)
+        self._rekeys = 0
+        self._expanded.extend(expanded)
 
     # -- the paper's procedures -----------------------------------------------------------------
 
@@ -132,13 +180,38 @@ class MTDStarLite:
         self.rhs = [INF] * size
         self.par = [-1] * size
         self._clean = True
+        self._expanded: list[int] = []
+        # The list outgrew its use (a long life without restarts): the next restart allocates.
+        self._overflow = False
+
+    def _clear(self) -> None:
+        # What a restart must undo: every state with a finite g was expanded (or settled),
+        # every other one with a finite rhs is on OPEN, and par is only set beside a finite
+        # rhs. Past a quarter of the map, fresh arrays are cheaper than the list.
+        touched = self._expanded
+        if self._overflow or len(touched) + len(self._open) > self._size // 4:
+            self._allocate()
+            return
+        g, rhs, par = self.g, self.rhs, self.par
+        for u in touched:
+            g[u] = rhs[u] = INF
+            par[u] = -1
+        for u in self._open:
+            g[u] = rhs[u] = INF
+            par[u] = -1
+        touched.clear()
+        self._clean = True
 
     def _initialize(self, start: int, goal: int) -> None:
         if not self._clean:
-            self._allocate()
+            self._clear()
         self._clean = False
+        self._fresh = True
+        self._last_proof = None
         self.km = 0
         self._start = start
+        self._deleted_from = -1
+        self._moves_owed = 0
         self._set_goal(goal)
         self.rhs[start] = 0
         self._epoch += 1
@@ -293,31 +366,83 @@ class MTDStarLite:
                 heappush(heap, entry)
         self.last_deleted = len(deleted)
 
+    def _delete_behind(self) -> None:
+        """Run the optimized deletion the moves since the last search put off, in one pass.
+
+        A tracker answered from proven paths moves root to root along them; every old root
+        is an ancestor of the new one, so one deletion from the oldest removes exactly what
+        deleting at every move would have, and the states it re-queues are rated once.
+        """
+        if self._deleted_from >= 0:
+            old_start, self._deleted_from = self._deleted_from, -1
+            self._moves_owed = 0
+            self.optimized_deletion(old_start)
+
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
         """Delete the par-subtrees that hang off a broken edge, then recompute rhs/par of the
-        deleted states and of every state an edge change can touch (each flipped cell and its
-        eight neighbours)."""
+        deleted states and of every state a new edge can touch (each freed cell and its eight
+        neighbours).
+
+        A blocked cell only removes edges, and rhs is a minimum over the edges left with par
+        its argmin: a state whose par edge survives keeps its rhs, so around blocked cells only
+        the deleted states are recomputed (the paper's ``_lazy_repair`` recomputes all nine).
+        """
+        if not changed_cells:
+            return
         grid = self.grid
+        blocked = grid.blocked
         start = self._start
         g, rhs, par = self.g, self.rhs, self.par
         deltas = self._deltas
         touched: set[int] = set()
+        freed: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            touched.add(x)
-            touched.update(x + d for d in deltas)
+            around = [x, *(x + d for d in deltas)]
+            touched.update(around)
+            if not blocked[x] or self._lazy_repair:
+                freed.update(around)
+        # Every edge a flip changes joins two touched states: when the search has reached
+        # none of them (the root included), it knows nothing the flips make wrong.
+        if all(g[v] >= INF and rhs[v] >= INF for v in touched):
+            self.last_deleted_by_changes = 0
+            return
         touched.discard(start)
+        freed.discard(start)
+        corners = self._corners
+
+        def broken(v: int) -> bool:
+            p = par[v]
+            if p < 0:
+                return False
+            ca, cb = corners[v - p]
+            return bool(blocked[v] or blocked[p] or blocked[p + ca] or blocked[p + cb])
+
+        if not freed and not self._lazy_repair:
+            cut = [v for v in touched if broken(v)]
+            if all(blocked[v] and g[v] >= INF for v in cut):
+                # Only OPEN leaves lost their edge, by being blocked themselves: they drop
+                # out with rhs ∞, and no g is read, so a deletion owed can wait.
+                for v in cut:
+                    par[v] = -1
+                    rhs[v] = INF
+                    self.update_state(v)
+                self.last_deleted_by_changes = len(cut)
+                return
+        if not self._lazy_repair and self._cut_near_root(broken):
+            self._restart = True
+            return
+        if self._moves_owed >= RESTART_OWED_MOVES:
+            self._restart = True
+            return
+        # A repair reads g across the whole tree, so the tree must have its present root.
+        self._last_proof = None
+        self._delete_behind()
         deleted: list[int] = []
-        blocked = grid.blocked
         if not self._lazy_repair:
-            corners = self._corners
             open_ = self._open
             for s in touched:
-                p = par[s]
-                if p < 0:
-                    continue
-                ca, cb = corners[s - p]
-                if not (blocked[s] or blocked[p] or blocked[p + ca] or blocked[p + cb]):
+                if not broken(s):
                     continue
                 # As in optimized_deletion: the list grows while it is read, each state joins
                 # once (from its parent, whose par is cleared on visit), and only a state with
@@ -338,7 +463,7 @@ class MTDStarLite:
                             if par[w] == u:
                                 deleted.append(w)
         moves = self._grid_moves
-        for v in (*deleted, *touched):
+        for v in (*deleted, *freed):
             # best_pred(v), inlined (this loop runs for every state a change deletes).
             value, best_p = INF, -1
             if not blocked[v]:
@@ -353,6 +478,31 @@ class MTDStarLite:
                 rhs[v] = value
                 self.update_state(v)
         self.last_deleted_by_changes = len(deleted)
+
+    def _cut_near_root(self, broken: Callable[[int], bool]) -> bool:
+        """Whether a broken edge cuts the goal's chain in the first half of its cost.
+
+        The tracker senses obstacles around itself, at the root of this forward search: a cut
+        there puts the goal and most of what the search reached behind it, and deleting,
+        re-rating and re-expanding that costs more than a fresh search (which re-expands
+        only the first half again, at the lower price per state of ``fresh_search``).
+        """
+        rhs, par = self.rhs, self.par
+        start, goal = self._start, self._goal
+        if rhs[goal] >= INF:
+            return False
+        half = rhs[start] + (rhs[goal] - rhs[start]) // 2
+        v = goal
+        for _ in range(self._size):
+            if v == start:
+                return False
+            p = par[v]
+            if p < 0:
+                return False
+            if broken(v):
+                return rhs[p] <= half
+            v = p
+        return False
 
     def _rekey_all(self) -> int:
         """Give every OPEN entry its current key and rebuild the heap (dead entries go too).
@@ -402,6 +552,7 @@ class MTDStarLite:
         """
         g, rhs, par = self.g, self.rhs, self.par
         heap, open_ = self._heap, self._open
+        expanded = self._expanded
         # Re-keys done here, or by the up-front pass (counted as if done one by one).
         rekeys = 0
         if self._rekeys and self._rekeys * REKEY_ALL_SHARE >= len(open_):
@@ -414,7 +565,7 @@ class MTDStarLite:
         moves = self._moves
         # Straight moves have no corner cells to test (an expanded over-consistent state has
         # a finite rhs, so it is free); diagonal ones test both.
-        straight_moves, diagonal_moves = self._straight_moves, self._diagonal_moves
+        straight_moves, diagonal_moves = self.straight_moves, self.diagonal_moves
         ab, goal_row, goal_col = self._ab, self._goal_row, self._goal_col
         straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
         start, goal, km, epoch = self._start, self._goal, self.km, self._epoch
@@ -475,6 +626,7 @@ class MTDStarLite:
             refresh_goal = True
             if g_u > rhs_u:
                 g[u] = rhs_u
+                expanded.append(u)
                 del open_[u]
                 heappop(heap)
                 row, col = divmod(u, stride)
@@ -578,23 +730,155 @@ class MTDStarLite:
                     if self._basic_deletion:
                         self.basic_deletion(old_start)
                     else:
-                        self.optimized_deletion(old_start)
+                        if self._deleted_from < 0:
+                            self._deleted_from = old_start
+                        self._moves_owed += 1
                     self._repair(changed_cells)
                 else:
+                    self.restarts += 1
                     self._initialize(s, t)
             else:
                 self._repair(changed_cells)
+        if self._restart:
+            self._restart = False
+            self.restarts += 1
+            self._initialize(s, t)
         if s == t:
             return Plan(PlanStatus.OK, (grid.cell(s),), 0, 0, 1.0, self.name)
         if grid.blocked[s] or grid.blocked[t]:
             return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
-        finished, count = self.compute_cost_minimal_path(budget)
+        proven = None if self._skip_proofs else self._extended_proof(s, t) or self._proven_path(s, t)
+        if proven is not None:
+            self._last_proof = (proven, s, t)
+            if self.g[t] > self.rhs[t]:
+                self._settle_goal()
+            return Plan(PlanStatus.OK, proven, self.rhs[t] - self.rhs[s], 0, 1.0, self.name)
+        self._last_proof = None
+        if self._moves_owed >= RESTART_OWED_MOVES:
+            self.restarts += 1
+            self._initialize(s, t)
+        self._delete_behind()
+        if self._fresh and not self._paper_tie_breaking:
+            finished, count = fresh_search(self, budget)
+        else:
+            finished, count = self.compute_cost_minimal_path(budget)
+        self._fresh = False
+        if len(self._expanded) > self._size:
+            self._expanded.clear()
+            self._overflow = True
         if not finished:
             return Plan(PlanStatus.BUDGET_EXHAUSTED, (), None, count, float("inf"), self.name)
         rhs = self.rhs
         if rhs[t] >= INF:
             return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
         return Plan(PlanStatus.OK, self._path(s, t), rhs[t] - rhs[s], count, 1.0, self.name)
+
+    def _extended_proof(self, s: int, t: int) -> tuple[Cell, ...] | None:
+        """The last proven path, one cell on at either end, when it is proven again.
+
+        Since that proof, only ``_settle_goal`` and repairs that found nothing to do have run
+        (anything else forgets it), and neither touches a chain of consistent octile-short
+        states. So the old chain still stands from wherever the tracker is on it, and a goal
+        hanging off the old goal by a consistent link makes a chain of cost
+        ``rhs[t] - rhs[s]``; the octile test then proves it, as in ``_proven_path``.
+        """
+        last = self._last_proof
+        if last is None:
+            return None
+        cells, old_s, old_t = last
+        if s == old_s:
+            kept = cells
+        elif len(cells) > 1 and self.grid.index(*cells[1]) == s:
+            kept = cells[1:]
+        else:
+            return None
+        rhs = self.rhs
+        if t == old_t:
+            return kept
+        g = self.g
+        g_old = g[old_t]
+        if (
+            self.par[t] != old_t
+            or g_old != rhs[old_t]
+            or rhs[t] != g_old + self._move_costs.get(t - old_t, INF)
+            or rhs[t] - rhs[s] != self._h(s)
+        ):
+            return None
+        row, col = divmod(t, self.grid.stride)
+        return (*kept, (col - 1, row - 1))
+
+    def _proven_path(self, s: int, t: int) -> tuple[Cell, ...] | None:
+        """The ``par`` chain from the goal to the root when it already is a shortest path.
+
+        The chain is a path of cost ``rhs[t] - rhs[s]`` when every state on it but the goal
+        is consistent and every link holds ``rhs[v] == g[par[v]] + c(par[v], v)`` (the sum
+        telescopes; the repair keeps every ``par`` edge unblocked). A cost equal to the octile
+        distance cannot be beaten on any grid, so the search may stop before it starts. It
+        would return this very path: its expansions only ever lower an ``rhs`` strictly, which
+        no state of an octile-short chain allows (every prefix is octile-short too), and an
+        under-consistent expansion only re-parents the children of an inconsistent state,
+        which no link of the chain is. What it would have expanded stays on OPEN, so the
+        invariants hold and the next search does that work if it needs it.
+        """
+        rhs, g, par = self.rhs, self.g, self.par
+        rhs_t = rhs[t]
+        if rhs_t >= INF or rhs_t - rhs[s] != self._h(s):
+            return None
+        costs = self._move_costs
+        stride = self.grid.stride
+        row, col = divmod(t, stride)
+        cells = [(col - 1, row - 1)]
+        v = t
+        rhs_v = rhs_t
+        while v != s:
+            p = par[v]
+            if p < 0:
+                return None
+            g_p = g[p]
+            if g_p != rhs[p] or rhs_v != g_p + costs.get(v - p, INF):
+                return None
+            row, col = divmod(p, stride)
+            cells.append((col - 1, row - 1))
+            v, rhs_v = p, g_p
+            if len(cells) > self._size:
+                return None
+        cells.reverse()
+        return tuple(cells)
+
+    def _settle_goal(self) -> None:
+        """Expand the over-consistent goal, whose ``rhs`` is exact, out of OPEN's order.
+
+        The search ends by expanding the goal; a proven path does it here, so the next call
+        finds the cells beyond the goal reached. An exact ``g`` is final whenever it is set.
+        (An under-consistent goal is left to the next search: raising it means re-rating its
+        children, which is the search's work.)
+        """
+        g, rhs, par = self.g, self.rhs, self.par
+        open_, heap = self._open, self._heap
+        blocked = self.grid.blocked
+        start, u = self._start, self._goal
+        km, epoch, paper = self.km, self._epoch, self._paper_tie_breaking
+        g_u = g[u] = rhs[u]
+        self._expanded.append(u)
+        open_.pop(u, None)
+        for delta, cost, ca, cb in self._grid_moves:
+            v = u + delta
+            value = g_u + cost
+            if rhs[v] > value and v != start and not (blocked[v] or blocked[u + ca] or blocked[u + cb]):
+                par[v] = u
+                rhs[v] = value
+                # update_state(v), inlined; h(v) is the move's cost, v being next to the goal.
+                g_v = g[v]
+                if g_v != value:
+                    if g_v < value:
+                        m, k2 = g_v, (g_v if paper else g_v - UNDER)
+                    else:
+                        m, k2 = value, (value if paper else -value)
+                    entry = (m + cost + km, k2, v, epoch)
+                    open_[v] = entry
+                    heappush(heap, entry)
+                elif v in open_:
+                    del open_[v]
 
     def _path(self, s: int, t: int) -> tuple[Cell, ...]:
         par = self.par

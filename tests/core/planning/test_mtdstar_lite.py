@@ -57,21 +57,37 @@ def test_paper_repair_variant_is_also_exact(seed: int) -> None:
     assert episode_failures(LazyRepair, seed, flips=True, budgets=True, jumps=True) == []
 
 
+WALL_BEYOND_HALF = [(8, 0), (8, 1), (8, 2)]
+
+
 def test_a_broken_edge_deletes_its_subtree_at_once() -> None:
     grid = Grid(12, 6)
     planner = MTDStarLite(grid)
     planner.replan((0, 0), (11, 0))
-    changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)])
+    changed = grid.set_blocked(WALL_BEYOND_HALF)
     plan = planner.replan((0, 0), (11, 0), changed)
     assert plan.cost == optimal_cost(grid, (0, 0), (11, 0))
     # The straight run behind the wall went at once; the paper's repair raises it state by
     # state, each an expansion.
-    assert planner.last_deleted_by_changes >= 6
+    assert planner.last_deleted_by_changes >= 3
+    assert planner.restarts == 0
     lazy = LazyRepair(Grid(12, 6))
     lazy.replan((0, 0), (11, 0))
-    lazy_plan = lazy.replan((0, 0), (11, 0), lazy.grid.set_blocked([(5, 0), (5, 1), (5, 2)]))
+    lazy_plan = lazy.replan((0, 0), (11, 0), lazy.grid.set_blocked(WALL_BEYOND_HALF))
     assert lazy_plan.cost == plan.cost
     assert plan.expansions < lazy_plan.expansions
+
+
+def test_a_cut_in_the_first_half_of_the_path_starts_afresh() -> None:
+    grid = Grid(12, 6)
+    planner = MTDStarLite(grid)
+    planner.replan((0, 0), (11, 0))
+    plan = planner.replan((0, 0), (11, 0), grid.set_blocked([(3, 0), (3, 1), (3, 2)]))
+    assert plan.cost == optimal_cost(grid, (0, 0), (11, 0))
+    assert planner.restarts == 1
+    # A fresh search expands what A* expands, no more.
+    fresh = MTDStarLite(grid.copy())
+    assert plan.expansions == fresh.replan((0, 0), (11, 0)).expansions
 
 
 @pytest.mark.parametrize("seed", range(100))

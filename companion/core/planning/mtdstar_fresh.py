@@ -1,0 +1,112 @@
+"""MT-D* Lite's first search from a fresh root, run as plain A* on the planner's arrays.
+
+Right after ``MTDStarLite`` (re)initialises, every state but the root has ``g = rhs = ∞``, ``km``
+is 0 and OPEN holds the root alone. The general loop then only ever meets over-consistent
+states with current keys, and its keys ``(g + h, -g)`` with the state id as the last tie-break
+are A*'s own order: this loop expands exactly the states that loop would, in the same order,
+and leaves the same ``g``, ``rhs`` and ``par``. It skips what that loop pays for the cases a
+fresh search never has (the OPEN dict on every push, key epochs, under-consistent states) and
+builds the OPEN dict once, from the heap, when it stops. A repair that deletes most of the tree
+re-initialises, so this is the price of those ticks too; the benchmark
+(``docs/planner-benchmark.md``) measured the general loop at 1.6–1.7 times A*'s time there.
+"""
+
+from __future__ import annotations
+
+from heapq import heapify, heappop, heappush
+from typing import TYPE_CHECKING
+
+from companion.core.grid import DIAGONAL_COST, DIAGONAL_EXTRA, INFINITE_COST, STRAIGHT_COST
+from companion.core.planning.astar import CLOCK_CHECK_INTERVAL, clock_deadline, expansion_limit
+from companion.core.planning.base import Budget
+
+if TYPE_CHECKING:
+    from companion.core.planning.mtdstar_lite import MTDStarLite
+
+INF = INFINITE_COST
+
+
+def fresh_search(planner: MTDStarLite, budget: Budget) -> tuple[bool, int]:
+    """Expand from the just-initialised root until the goal is expanded; ``(finished, count)``.
+
+    ``finished`` is False when the budget ran out first; OPEN then holds the frontier, as the
+    general loop would leave it, and the next call resumes with that loop.
+    """
+    g, rhs, par = planner.g, planner.rhs, planner.par
+    blocked = planner.grid.blocked
+    stride = planner.grid.stride
+    ab, goal_row, goal_col = planner.ab_table()
+    straight_moves, diagonal_moves = planner.straight_moves, planner.diagonal_moves
+    straight, diagonal, extra = STRAIGHT_COST, DIAGONAL_COST, DIAGONAL_EXTRA
+    start, goal = planner.root, planner.goal_id
+    limit = expansion_limit(budget)
+    clock, deadline = clock_deadline(budget)
+    heap: list[tuple[int, int, int]] = [(planner.h_of(start) + rhs[start], -rhs[start], start)]
+    expanded: list[int] = []
+    count = 0
+    finished = False
+    while heap:
+        _, neg, u = heap[0]
+        rhs_u = -neg
+        if rhs_u != rhs[u] or g[u] < INF:
+            heappop(heap)  # superseded by a better entry, or already expanded
+            continue
+        if count >= limit or (
+            clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
+        ):
+            break
+        heappop(heap)
+        count += 1
+        g[u] = rhs_u
+        expanded.append(u)
+        row, col = divmod(u, stride)
+        row -= goal_row
+        col -= goal_col
+        value = rhs_u + straight
+        for delta, mdx, mdy in straight_moves:
+            s = u + delta
+            if rhs[s] > value and not blocked[s] and s != start:
+                par[s] = u
+                rhs[s] = value
+                dx, dy = ab[col + mdx], ab[row + mdy]
+                if dx > dy:
+                    heappush(heap, (value + straight * dx + extra * dy, -value, s))
+                else:
+                    heappush(heap, (value + straight * dy + extra * dx, -value, s))
+        value = rhs_u + diagonal
+        for delta, ca, cb, mdx, mdy in diagonal_moves:
+            s = u + delta
+            if (
+                rhs[s] > value
+                and not (blocked[s] or blocked[u + ca] or blocked[u + cb])
+                and s != start
+            ):
+                par[s] = u
+                rhs[s] = value
+                dx, dy = ab[col + mdx], ab[row + mdy]
+                if dx > dy:
+                    heappush(heap, (value + straight * dx + extra * dy, -value, s))
+                else:
+                    heappush(heap, (value + straight * dy + extra * dx, -value, s))
+        if u == goal:
+            finished = True
+            break
+    else:
+        finished = True  # OPEN ran dry: the goal is unreachable
+    planner.adopt_frontier(
+        [(f, neg, u) for f, neg, u in heap if -neg == rhs[u] and g[u] >= INF], expanded
+    )
+    return finished, count
+
+
+def frontier_entries(
+    frontier: list[tuple[int, int, int]], km: int, epoch: int
+) -> tuple[dict[int, tuple[int, int, int, int]], list[tuple[int, int, int, int]]]:
+    """OPEN's dict and heap for A*-style ``(f, -g, id)`` frontier entries (one per state)."""
+    open_: dict[int, tuple[int, int, int, int]] = {}
+    for f, neg, u in frontier:
+        if u not in open_:
+            open_[u] = (f + km, neg, u, epoch)
+    heap = list(open_.values())
+    heapify(heap)
+    return open_, heap
