@@ -110,7 +110,7 @@ class MTDStarLite:
         # Set by a repair that deleted most of the tree: re-initialise instead of searching.
         self._restart = False
         # The last path answered without a search, its root and goal (``_extended_proof``).
-        self._last_proof: tuple[tuple[Cell, ...], int, int] | None = None
+        self._last_proof: tuple[tuple[Cell, ...], int, int, int] | None = None
         self._allocate()
         self.km = 0
         # Bumped whenever the goal moves: an entry stamped with the current epoch holds its
@@ -715,17 +715,21 @@ class MTDStarLite:
             self._initialize(s, t)
         else:
             old_start, old_goal = self._start, self._goal
-            if not self._skip_km_update:
-                # Every call, even for a zero move: keys stay lower bounds.
-                self.km += grid.heuristic(old_goal, t)
             if t != old_goal:
+                if not self._skip_km_update:
+                    # Keys stay lower bounds (a goal that stays adds 0). A move to a
+                    # neighbour costs its octile distance.
+                    step = self._move_costs.get(t - old_goal)
+                    self.km += grid.heuristic(old_goal, t) if step is None else step
                 self._set_goal(t)
                 self._epoch += 1
             if s != old_start:
                 if self._skip_deletion:
                     self._start = s
                     self._repair(changed_cells)
-                elif self._in_tree(s, old_start):
+                elif (self.par[s] == old_start and self.rhs[s] < INF) or self._in_tree(
+                    s, old_start
+                ):
                     self._start = s
                     if self._basic_deletion:
                         self.basic_deletion(old_start)
@@ -733,11 +737,12 @@ class MTDStarLite:
                         if self._deleted_from < 0:
                             self._deleted_from = old_start
                         self._moves_owed += 1
-                    self._repair(changed_cells)
+                    if changed_cells:
+                        self._repair(changed_cells)
                 else:
                     self.restarts += 1
                     self._initialize(s, t)
-            else:
+            elif changed_cells:
                 self._repair(changed_cells)
         if self._restart:
             self._restart = False
@@ -749,10 +754,12 @@ class MTDStarLite:
             return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
         proven = None if self._skip_proofs else self._extended_proof(s, t) or self._proven_path(s, t)
         if proven is not None:
-            self._last_proof = (proven, s, t)
-            if self.g[t] > self.rhs[t]:
+            nx, ny = proven[1]
+            self._last_proof = (proven, s, t, (ny + 1) * grid.stride + nx + 1)
+            rhs_t = self.rhs[t]
+            if self.g[t] > rhs_t:
                 self._settle_goal()
-            return Plan(PlanStatus.OK, proven, self.rhs[t] - self.rhs[s], 0, 1.0, self.name)
+            return Plan(PlanStatus.OK, proven, rhs_t - self.rhs[s], 0, 1.0, self.name)
         self._last_proof = None
         if self._moves_owed >= RESTART_OWED_MOVES:
             self.restarts += 1
@@ -785,11 +792,11 @@ class MTDStarLite:
         last = self._last_proof
         if last is None:
             return None
-        cells, old_s, old_t = last
-        if s == old_s:
-            kept = cells
-        elif len(cells) > 1 and self.grid.index(*cells[1]) == s:
+        cells, old_s, old_t, second = last
+        if s == second:
             kept = cells[1:]
+        elif s == old_s:
+            kept = cells
         else:
             return None
         rhs = self.rhs
