@@ -339,7 +339,8 @@ class IARAStar:
         """Make the tree valid on the changed grid; returns the states it deleted.
 
         Every changed edge has both ends in ``{x} ∪ N8(x)`` of a flipped cell ``x``, so only
-        states there can hold an illegal back-pointer edge or gain a cheaper predecessor.
+        states there can hold an illegal back-pointer edge, and only those around a freed
+        cell can gain a cheaper predecessor.
         """
         grid = self.grid
         g, v, bp = self.g, self.v, self.bp
@@ -349,10 +350,15 @@ class IARAStar:
         moves = self._grid_moves
         root = self._root
         touched: set[int] = set()
+        # A blocked cell only removes edges: a kept state's g, a minimum over the edges left,
+        # then stands, so only freed cells' neighbourhoods are rated again in step 3.
+        freed: set[int] = set()
         for cell in changed_cells:
             x = checked_index(grid, cell, "changed cell")
-            touched.add(x)
-            touched.update(x + delta for delta in deltas)
+            around = [x, *(x + delta for delta in deltas)]
+            touched.update(around)
+            if not blocked[x]:
+                freed.update(around)
         touched.discard(root)
         corners = self._corners
         broken = []
@@ -370,7 +376,7 @@ class IARAStar:
             incons.difference_update(deleted)
         # Step 3 for the deleted states and the changed neighbourhoods: the best legal move
         # from an expanded state. A kept state's bp edge is still legal, so its g only falls.
-        for d in (*deleted, *touched):
+        for d in (*deleted, *freed):
             if blocked[d] or d == root:
                 continue
             best, best_p = g[d], -1
