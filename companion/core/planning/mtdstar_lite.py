@@ -109,8 +109,13 @@ class MTDStarLite:
         self._fresh = False
         # Set by a repair that deleted most of the tree: re-initialise instead of searching.
         self._restart = False
-        # The last path answered without a search, its root and goal (``_extended_proof``).
-        self._last_proof: tuple[tuple[Cell, ...], int, int, int] | None = None
+        # The last path answered without a search, its root and goal, and the id of its
+        # second cell (``_extended_proof``).
+        self._last_proof: tuple[Cell, ...] | None = None
+        self._last_ends = (-1, -1)
+        self._last_next = -1
+        # Cells blocked since the last repair, while proofs answered (``_proof_despite``).
+        self._unrepaired: list[Cell] = []
         self._allocate()
         self.km = 0
         # Bumped whenever the goal moves: an entry stamped with the current epoch holds its
@@ -208,6 +213,7 @@ class MTDStarLite:
         self._clean = False
         self._fresh = True
         self._last_proof = None
+        self._unrepaired = []
         self.km = 0
         self._start = start
         self._deleted_from = -1
@@ -737,13 +743,16 @@ class MTDStarLite:
                         if self._deleted_from < 0:
                             self._deleted_from = old_start
                         self._moves_owed += 1
-                    if changed_cells:
-                        self._repair(changed_cells)
                 else:
                     self.restarts += 1
                     self._initialize(s, t)
-            elif changed_cells:
-                self._repair(changed_cells)
+        if changed_cells or self._unrepaired:
+            if self._proof_despite(s, t, changed_cells):
+                return self._answer_proven(s, t)
+            self._unrepaired.extend(changed_cells)
+        if self._unrepaired:
+            pending, self._unrepaired = self._unrepaired, []
+            self._repair(pending)
         if self._restart:
             self._restart = False
             self.restarts += 1
@@ -752,14 +761,12 @@ class MTDStarLite:
             return Plan(PlanStatus.OK, (grid.cell(s),), 0, 0, 1.0, self.name)
         if grid.blocked[s] or grid.blocked[t]:
             return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
-        proven = None if self._skip_proofs else self._extended_proof(s, t) or self._proven_path(s, t)
+        proven = (
+            None if self._skip_proofs else self._extended_proof(s, t) or self._proven_path(s, t)
+        )
         if proven is not None:
-            nx, ny = proven[1]
-            self._last_proof = (proven, s, t, (ny + 1) * grid.stride + nx + 1)
-            rhs_t = self.rhs[t]
-            if self.g[t] > rhs_t:
-                self._settle_goal()
-            return Plan(PlanStatus.OK, proven, rhs_t - self.rhs[s], 0, 1.0, self.name)
+            self._last_proof = proven
+            return self._answer_proven(s, t)
         self._last_proof = None
         if self._moves_owed >= RESTART_OWED_MOVES:
             self.restarts += 1
@@ -780,6 +787,55 @@ class MTDStarLite:
             return Plan(PlanStatus.NO_PATH, (), None, count, 1.0, self.name)
         return Plan(PlanStatus.OK, self._path(s, t), rhs[t] - rhs[s], count, 1.0, self.name)
 
+    def _answer_proven(self, s: int, t: int) -> Plan:
+        """The plan of the path ``_last_proof`` holds, the goal settled as a search would."""
+        assert self._last_proof is not None
+        rhs_t = self.rhs[t]
+        if self.g[t] > rhs_t:
+            self._settle_goal()
+        path = self._last_proof
+        nx, ny = path[1]
+        self._last_next = (ny + 1) * self.grid.stride + nx + 1
+        self._last_ends = (s, t)
+        return Plan(PlanStatus.OK, path, rhs_t - self.rhs[s], 0, 1.0, self.name)
+
+    def _proof_despite(self, s: int, t: int, changed_cells: Sequence[Cell]) -> bool:
+        """Whether a proof holds with the cells just blocked left unrepaired for now.
+
+        Blocked cells only remove edges. If none lies on the proven chain or a corner of it,
+        the chain keeps its cost, still the octile distance, and the repair they call for
+        deletes no state of it (it deletes the subtrees below broken edges) and rates none
+        again; so the search would still return it, and the repair waits for the next search
+        (``_unrepaired``). A freed cell is repaired at once: rating its neighbours again may
+        pick another parent of the same cost.
+        """
+        if self._skip_proofs or s == t:
+            return False
+        grid = self.grid
+        blocked = grid.blocked
+        stride = grid.stride
+        for x, y in changed_cells:
+            if not (0 <= x < grid.width and 0 <= y < grid.height):
+                return False  # the repair raises the error
+            if not blocked[(y + 1) * stride + x + 1]:
+                return False
+        if blocked[s] or blocked[t]:
+            return False
+        proven = self._extended_proof(s, t) or self._proven_path(s, t)
+        if proven is None:
+            return False
+        corners = self._corners
+        prev = s
+        for x, y in proven[1:]:
+            q = (y + 1) * stride + x + 1
+            ca, cb = corners[q - prev]
+            if blocked[q] or blocked[prev + ca] or blocked[prev + cb]:
+                return False
+            prev = q
+        self._unrepaired.extend(changed_cells)
+        self._last_proof = proven
+        return True
+
     def _extended_proof(self, s: int, t: int) -> tuple[Cell, ...] | None:
         """The last proven path, one cell on at either end, when it is proven again.
 
@@ -789,10 +845,11 @@ class MTDStarLite:
         hanging off the old goal by a consistent link makes a chain of cost
         ``rhs[t] - rhs[s]``; the octile test then proves it, as in ``_proven_path``.
         """
-        last = self._last_proof
-        if last is None:
+        cells = self._last_proof
+        if cells is None:
             return None
-        cells, old_s, old_t, second = last
+        old_s, old_t = self._last_ends
+        second = self._last_next
         if s == second:
             kept = cells[1:]
         elif s == old_s:
@@ -871,7 +928,11 @@ class MTDStarLite:
         for delta, cost, ca, cb in self._grid_moves:
             v = u + delta
             value = g_u + cost
-            if rhs[v] > value and v != start and not (blocked[v] or blocked[u + ca] or blocked[u + cb]):
+            if (
+                rhs[v] > value
+                and v != start
+                and not (blocked[v] or blocked[u + ca] or blocked[u + cb])
+            ):
                 par[v] = u
                 rhs[v] = value
                 # update_state(v), inlined; h(v) is the move's cost, v being next to the goal.
