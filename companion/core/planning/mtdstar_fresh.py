@@ -43,19 +43,22 @@ def fresh_search(planner: MTDStarLite, budget: Budget) -> tuple[bool, int]:
     clock, deadline = clock_deadline(budget)
     heap: list[tuple[int, int, int]] = [(planner.h_of(start) + rhs[start], -rhs[start], start)]
     expanded: list[int] = []
+    # One comparison per expansion: the next count at which budget or clock is checked.
+    checkpoint = 0 if clock is not None else limit
     count = 0
-    finished = False
+    finished = True  # unless the budget runs out; an empty OPEN means no path
     while heap:
-        _, neg, u = heap[0]
-        rhs_u = -neg
+        entry = heappop(heap)
+        u = entry[2]
+        rhs_u = -entry[1]
         if rhs_u != rhs[u] or g[u] < INF:
-            heappop(heap)  # superseded by a better entry, or already expanded
-            continue
-        if count >= limit or (
-            clock is not None and count % CLOCK_CHECK_INTERVAL == 0 and clock() >= deadline
-        ):
-            break
-        heappop(heap)
+            continue  # superseded by a better entry, or already expanded
+        if count >= checkpoint:
+            if count >= limit or (clock is not None and clock() >= deadline):
+                heappush(heap, entry)
+                finished = False
+                break
+            checkpoint = min(limit, count + CLOCK_CHECK_INTERVAL) if clock else limit
         count += 1
         g[u] = rhs_u
         expanded.append(u)
@@ -89,10 +92,7 @@ def fresh_search(planner: MTDStarLite, budget: Budget) -> tuple[bool, int]:
                 else:
                     heappush(heap, (value + straight * dy + extra * dx, -value, s))
         if u == goal:
-            finished = True
             break
-    else:
-        finished = True  # OPEN ran dry: the goal is unreachable
     planner.adopt_frontier(
         [(f, neg, u) for f, neg, u in heap if -neg == rhs[u] and g[u] >= INF], expanded
     )
