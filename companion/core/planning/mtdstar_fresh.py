@@ -21,12 +21,12 @@ from companion.core.planning.astar import CLOCK_CHECK_INTERVAL, clock_deadline, 
 from companion.core.planning.base import Budget
 
 if TYPE_CHECKING:
-    from companion.core.planning.mtdstar_lite import MTDStarLite
+    from companion.core.planning.mtdstar_state import MTDState
 
 INF = INFINITE_COST
 
 
-def fresh_search(planner: MTDStarLite, budget: Budget) -> tuple[bool, int]:
+def fresh_search(planner: MTDState, budget: Budget) -> tuple[bool, int]:
     """Expand from the just-initialised root until the goal is expanded; ``(finished, count)``.
 
     ``finished`` is False when the budget ran out first; OPEN then holds the frontier, as the

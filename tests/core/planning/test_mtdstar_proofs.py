@@ -9,7 +9,8 @@ import pytest
 
 from companion.core.grid import Cell, Grid
 from companion.core.planning import PlanStatus
-from companion.core.planning.mtdstar_lite import RESTART_OWED_MOVES, MTDStarLite
+from companion.core.planning.mtdstar_lite import MTDStarLite
+from companion.core.planning.mtdstar_repair import RESTART_OWED_MOVES
 from tests.core.planning.oracle import optimal_cost, random_free_cell, random_grid, random_step
 
 
