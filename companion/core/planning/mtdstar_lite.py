@@ -15,7 +15,7 @@ from companion.core.planning.astar import (
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
 from companion.core.planning.mtdstar_fresh import fresh_search
 from companion.core.planning.mtdstar_proofs import MTDProofs
-from companion.core.planning.mtdstar_repair import RESTART_OWED_MOVES, MTDRepairs
+from companion.core.planning.mtdstar_repair import MTDRepairs
 from companion.core.planning.mtdstar_state import INF, UNDER
 
 #: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
@@ -283,7 +283,7 @@ class MTDStarLite(MTDProofs, MTDRepairs):
             self._last_proof = proven
             return self._answer_proven(s, t)
         self._last_proof = None
-        if self._moves_owed >= RESTART_OWED_MOVES:
+        if self._moves_owed >= self._restart_owed_moves:
             self.restarts += 1
             self._initialize(s, t)
         self._delete_behind()

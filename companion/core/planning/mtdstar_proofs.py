@@ -141,35 +141,42 @@ class MTDProofs(MTDState):
         The search ends by expanding the goal; a proven path does it here, so the next call
         finds the cells beyond the goal reached. An exact ``g`` is final whenever it is set.
         (An under-consistent goal is left to the next search: raising it means re-rating its
-        children, which is the search's work.)
+        children, which is the search's work.) While a deletion is owed, the goal is left
+        alone too if it would re-parent a state that has a g, hence perhaps a subtree: were
+        that state behind the root, its subtree would escape the owed deletion with values
+        measured from an old root.
         """
         g, rhs, par = self.g, self.rhs, self.par
         open_, heap = self._open, self._heap
         blocked = self.grid.blocked
         start, u = self._start, self._goal
         km, epoch, paper = self.km, self._epoch, self._paper_tie_breaking
-        g_u = g[u] = rhs[u]
+        g_u = rhs[u]
+        better = [
+            (u + delta, cost)
+            for delta, cost, ca, cb in self._grid_moves
+            if rhs[u + delta] > g_u + cost
+            and u + delta != start
+            and not (blocked[u + delta] or blocked[u + ca] or blocked[u + cb])
+        ]
+        if self._deleted_from >= 0 and any(g[v] < INF for v, _ in better):
+            return
+        g[u] = g_u
         self._expanded.append(u)
         open_.pop(u, None)
-        for delta, cost, ca, cb in self._grid_moves:
-            v = u + delta
+        for v, cost in better:
             value = g_u + cost
-            if (
-                rhs[v] > value
-                and v != start
-                and not (blocked[v] or blocked[u + ca] or blocked[u + cb])
-            ):
-                par[v] = u
-                rhs[v] = value
-                # update_state(v), inlined; h(v) is the move's cost, v being next to the goal.
-                g_v = g[v]
-                if g_v != value:
-                    if g_v < value:
-                        m, k2 = g_v, (g_v if paper else g_v - UNDER)
-                    else:
-                        m, k2 = value, (value if paper else -value)
-                    entry = (m + cost + km, k2, v, epoch)
-                    open_[v] = entry
-                    heappush(heap, entry)
-                elif v in open_:
-                    del open_[v]
+            par[v] = u
+            rhs[v] = value
+            # update_state(v), inlined; h(v) is the move's cost, v being next to the goal.
+            g_v = g[v]
+            if g_v != value:
+                if g_v < value:
+                    m, k2 = g_v, (g_v if paper else g_v - UNDER)
+                else:
+                    m, k2 = value, (value if paper else -value)
+                entry = (m + cost + km, k2, v, epoch)
+                open_[v] = entry
+                heappush(heap, entry)
+            elif v in open_:
+                del open_[v]

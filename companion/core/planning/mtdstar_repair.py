@@ -19,6 +19,9 @@ RESTART_OWED_MOVES = 8
 class MTDRepairs(MTDState):
     """Optimized deletion (the paper's), owed deletions, and the repair of changed cells."""
 
+    #: Owed root moves after which a search starts afresh (a test switch may raise it).
+    _restart_owed_moves = RESTART_OWED_MOVES
+
     def basic_deletion(self, old_start: int) -> None:
         """Basic MT-D* Lite: detach the new root and make the old root an ordinary state."""
         self.par[self._start] = -1
@@ -139,7 +142,7 @@ class MTDRepairs(MTDState):
         if not self._lazy_repair and self._cut_near_root(broken):
             self._restart = True
             return
-        if self._moves_owed >= RESTART_OWED_MOVES:
+        if self._moves_owed >= self._restart_owed_moves:
             self._restart = True
             return
         # A repair reads g across the whole tree, so the tree must have its present root.

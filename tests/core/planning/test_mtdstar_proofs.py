@@ -16,6 +16,9 @@ from tests.core.planning.oracle import optimal_cost, random_free_cell, random_gr
 
 class AlwaysSearch(MTDStarLite):
     _skip_proofs = True
+    # The same tree: owed deletions done, never a fresh start (a fresh search may break a tie
+    # the other way, and which of the equally short paths it returns is no error).
+    _restart_owed_moves = 1 << 30
 
 
 def test_a_trailing_pursuit_is_answered_without_searching() -> None:
@@ -62,9 +65,6 @@ def test_a_proven_path_is_the_path_the_search_returns(seed: int) -> None:
                 changed = grid.set_blocked([cell])
         searching = copy.deepcopy(planner)
         searching.__class__ = AlwaysSearch
-        # The same tree: the owed deletions done, not a fresh start (a fresh search may break
-        # a tie the other way, and which of the equally short paths it returns is no error).
-        searching._moves_owed = 0
         plan = planner.replan(tracker, target, changed)
         if planner._last_proof is not None and plan.path[0] != plan.path[-1]:
             reference = searching.replan(tracker, target, changed)
