@@ -49,11 +49,12 @@ class MTDStarLite(MTDProofs, MTDRepairs):
     (``docs/planner-benchmark.md`` has the figures):
 
     - a call whose goal chain already costs the octile distance returns it without a search
-      (``mtdstar_proofs``): the very path the search would return, so flights do not change;
+      (``mtdstar_proofs``): the very path the search would return from the same tree;
     - the deletion a root move owes waits until a search needs the tree, and is done once for
       all the moves made meanwhile; past ``RESTART_OWED_MOVES`` of them, or when a sensed
       obstacle cuts the goal's chain in its first half, the search starts afresh instead
-      (``mtdstar_repair``), run as plain A* on the planner's arrays (``mtdstar_fresh``).
+      (``mtdstar_repair``), run as plain A* on the planner's arrays (``mtdstar_fresh``). Its
+      path is as short, but may be another of the equally short ones.
 
     One deliberate change from the paper: k1 ties are broken toward larger g, as in A*, with
     under-consistent states first (``calculate_key`` gives the reason it stays exact); the
