@@ -231,8 +231,15 @@ class MTDStarLite(MTDProofs, MTDRepairs):
     ) -> Plan:
         """Plan from ``start`` to ``goal``, reusing the previous search; see ``Planner.replan``."""
         grid = self.grid
-        s = checked_index(grid, start, "start")
-        t = checked_index(grid, goal, "goal")
+        (sx, sy), (tx, ty) = start, goal
+        width, height, stride = grid.width, grid.height, grid.stride
+        if 0 <= sx < width and 0 <= sy < height and 0 <= tx < width and 0 <= ty < height:
+            # checked_index, inlined: this runs every tick, and most ticks end in a proof.
+            s = (int(sy) + 1) * stride + int(sx) + 1
+            t = (int(ty) + 1) * stride + int(tx) + 1
+        else:
+            s = checked_index(grid, start, "start")
+            t = checked_index(grid, goal, "goal")
         if self._start < 0:
             self._initialize(s, t)
         else:

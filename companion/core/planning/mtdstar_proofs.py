@@ -152,13 +152,15 @@ class MTDProofs(MTDState):
         start, u = self._start, self._goal
         km, epoch, paper = self.km, self._epoch, self._paper_tie_breaking
         g_u = rhs[u]
-        better = [
-            (u + delta, cost)
-            for delta, cost, ca, cb in self._grid_moves
-            if rhs[u + delta] > g_u + cost
-            and u + delta != start
-            and not (blocked[u + delta] or blocked[u + ca] or blocked[u + cb])
-        ]
+        better = []
+        for delta, cost, ca, cb in self._grid_moves:
+            v = u + delta
+            if (
+                rhs[v] > g_u + cost
+                and not (blocked[v] or blocked[u + ca] or blocked[u + cb])
+                and v != start
+            ):
+                better.append((v, cost))
         if self._deleted_from >= 0 and any(g[v] < INF for v, _ in better):
             return
         g[u] = g_u
