@@ -13,7 +13,7 @@ re-initialises, so this is the price of those ticks too; the benchmark
 
 from __future__ import annotations
 
-from heapq import heapify, heappop, heappush
+from heapq import heappop, heappush
 from typing import TYPE_CHECKING
 
 from companion.core.grid import DIAGONAL_COST, DIAGONAL_EXTRA, INFINITE_COST, STRAIGHT_COST
@@ -97,16 +97,3 @@ def fresh_search(planner: MTDState, budget: Budget) -> tuple[bool, int]:
         [(f, neg, u) for f, neg, u in heap if -neg == rhs[u] and g[u] >= INF], expanded
     )
     return finished, count
-
-
-def frontier_entries(
-    frontier: list[tuple[int, int, int]], km: int, epoch: int
-) -> tuple[dict[int, tuple[int, int, int, int]], list[tuple[int, int, int, int]]]:
-    """OPEN's dict and heap for A*-style ``(f, -g, id)`` frontier entries (one per state)."""
-    open_: dict[int, tuple[int, int, int, int]] = {}
-    for f, neg, u in frontier:
-        if u not in open_:
-            open_[u] = (f + km, neg, u, epoch)
-    heap = list(open_.values())
-    heapify(heap)
-    return open_, heap

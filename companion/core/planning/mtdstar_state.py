@@ -17,7 +17,6 @@ from companion.core.grid import (
     Grid,
 )
 from companion.core.planning.astar import distance_table, moves_with_offsets
-from companion.core.planning.mtdstar_fresh import frontier_entries
 
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
@@ -25,6 +24,19 @@ UNDER = 2 * INFINITE_COST
 
 #: ``(k1, k2, id, epoch)``: the key, the state, and the goal epoch the key was computed in.
 Entry = tuple[int, int, int, int]
+
+
+def frontier_entries(
+    frontier: list[tuple[int, int, int]], km: int, epoch: int
+) -> tuple[dict[int, tuple[int, int, int, int]], list[tuple[int, int, int, int]]]:
+    """OPEN's dict and heap for A*-style ``(f, -g, id)`` frontier entries (one per state)."""
+    open_: dict[int, tuple[int, int, int, int]] = {}
+    for f, neg, u in frontier:
+        if u not in open_:
+            open_[u] = (f + km, neg, u, epoch)
+    heap = list(open_.values())
+    heapify(heap)
+    return open_, heap
 
 
 class MTDState:
