@@ -168,9 +168,10 @@ async def goto(r: Run) -> None:
         p = await first(d.telemetry.position())
         return await r.distance_to_m(*GOTO) < 0.5 and abs(p.relative_altitude_m - 20.0) < 0.1
 
-    # 20 wall seconds: the climb and the leg take about 45 simulated ones, and a loaded mock
-    # runs slower than asked (CI: 4.4x of 5x)
-    await poll("the goto location", there, timeout_s=20.0)
+    # The climb and the leg take about 45 simulated seconds, 9 wall ones at 5x; a loaded box
+    # slows the mock (CI: 4.4x of 5x) and, more, this client and its mavsdk_server: one CI run
+    # with other work on the machine missed 20 s at 4.8x. 40 s stays inside the example's 60.
+    await poll("the goto location", there, timeout_s=40.0)
 
 
 async def do_orbit(r: Run) -> None:
