@@ -117,7 +117,13 @@ async def observe_is_in_air(drone: Any) -> None:
 
 
 def free_tcp_port() -> int:
-    """A port for this example's own mavsdk_server (the examples' default 50051 would be shared)."""
+    """A port for this example's own mavsdk_server (the examples' default 50051 would be shared).
+
+    Only for a manual run: the test passes ``--grpc-port``. This one comes from the kernel's
+    ephemeral range and is free only until the socket closes, and mavsdk_server's gRPC listens
+    with SO_REUSEPORT, so two servers on one drawn port share it silently and an example's
+    client may reach the other lane's vehicle (two CI runs failed so: a goto never arrived).
+    """
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
@@ -197,9 +203,12 @@ class Run:
 
 
 @contextlib.asynccontextmanager
-async def connect(port: int, flavour: str, speed: float, target_icao: int) -> AsyncIterator[Run]:
-    """``System()`` and ``connect()`` as the examples do, on the mock vehicle's port."""
-    drone = System(port=free_tcp_port())
+async def connect(
+    port: int, flavour: str, speed: float, target_icao: int, grpc_port: int | None = None
+) -> AsyncIterator[Run]:
+    """``System()`` and ``connect()`` as the examples do, on the mock vehicle's port, with the
+    mavsdk_server's gRPC on ``grpc_port`` (or ``free_tcp_port()``)."""
+    drone = System(port=free_tcp_port() if grpc_port is None else grpc_port)
     try:
         await drone.connect(system_address=f"udpin://0.0.0.0:{port}")
         yield Run(drone, flavour, speed, target_icao)

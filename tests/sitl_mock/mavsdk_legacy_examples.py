@@ -291,7 +291,7 @@ EXAMPLES: dict[str, Callable[[Run], Awaitable[None]]] = {
 async def fly(args: argparse.Namespace) -> None:
     async with (
         asyncio.timeout(args.timeout_s),
-        connect(args.port, args.flavour, args.speed, args.target_icao) as run,
+        connect(args.port, args.flavour, args.speed, args.target_icao, args.grpc_port) as run,
     ):
         await EXAMPLES[args.example](run)
 
@@ -304,6 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speed", type=float, default=1.0, help="the mock's --speed")
     parser.add_argument("--target-icao", type=lambda s: int(s, 0), default=0xA1B2C3)
     parser.add_argument("--timeout-s", type=float, default=120.0, help="wall seconds in all")
+    parser.add_argument(
+        "--grpc-port", type=int, default=None, help="the mavsdk_server's gRPC port (default: any)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(
         stream=sys.stdout,

@@ -33,6 +33,7 @@ from sitl_mock_testkit import (
 )
 
 from companion.mavlink_facts import Flavour
+from companion.processes import free_tcp_port
 from sitl_mock.decoys import DEFAULT_TARGET_ICAO as TARGET_ICAO
 
 PYTHON_VAR = "UAVTRACK_MAVSDK3_PYTHON"
@@ -117,6 +118,10 @@ async def _fly(flavour: Flavour, example: str, out_dir: Path, lanes: asyncio.Sem
                 str(TARGET_ICAO),
                 "--timeout-s",
                 str(EXAMPLE_TIMEOUT_S),
+                # Drawn below the kernel's ephemeral range, where nothing else lands by chance
+                # (mavsdk_server's gRPC shares a port silently: SO_REUSEPORT).
+                "--grpc-port",
+                str(free_tcp_port()),
                 example,
                 str(port),
                 stdout=asyncio.subprocess.PIPE,
