@@ -33,25 +33,9 @@ class MTDRepairs(MTDState):
         start = self._start
         g, rhs, par = self.g, self.rhs, self.par
         open_ = self._open
-        deltas = self._deltas
         par[start] = -1
-        # Walk the par-children from the old root; the list grows while it is read. Each state
-        # joins once, from its parent, and clearing par on visit ends a transient cycle. Only
-        # a state with a finite g can be a parent (par is only ever set to such a state, and
-        # a state raised to g = ∞ hands its children to other parents at once), so the OPEN
-        # leaves of the tree skip the scan.
         deleted = [old_start]
-        for u in deleted:
-            par[u] = -1
-            is_parent = g[u] < INF
-            g[u] = rhs[u] = INF
-            if u in open_:
-                del open_[u]
-            if is_parent:
-                for delta in deltas:
-                    v = u + delta
-                    if par[v] == u:
-                        deleted.append(v)
+        self._delete_below(deleted, 0)
         blocked = self.grid.blocked
         moves = self._grid_moves
         heap = self._heap
@@ -75,6 +59,32 @@ class MTDRepairs(MTDState):
                 open_[u] = entry
                 heappush(heap, entry)
         self.last_deleted = len(deleted)
+
+    def _delete_below(self, deleted: list[int], first: int) -> None:
+        """Delete ``deleted[first:]`` and their par-subtrees, appending what it deletes.
+
+        The list grows while it is read. Each state joins once, from its parent, and clearing
+        par on visit ends a transient cycle. Only a state with a finite g can be a parent (par
+        is only ever set to such a state, and a state raised to g = ∞ hands its children to
+        other parents at once), so the OPEN leaves of the tree skip the scan.
+        """
+        g, rhs, par = self.g, self.rhs, self.par
+        open_ = self._open
+        deltas = self._deltas
+        i = first
+        while i < len(deleted):
+            u = deleted[i]
+            i += 1
+            par[u] = -1
+            is_parent = g[u] < INF
+            g[u] = rhs[u] = INF
+            if u in open_:
+                del open_[u]
+            if is_parent:
+                for delta in deltas:
+                    v = u + delta
+                    if par[v] == u:
+                        deleted.append(v)
 
     def _delete_behind(self) -> None:
         """Run the optimized deletion the moves since the last search put off, in one pass.
@@ -150,28 +160,10 @@ class MTDRepairs(MTDState):
         self._delete_behind()
         deleted: list[int] = []
         if not self._lazy_repair:
-            open_ = self._open
             for s in touched:
-                if not broken(s):
-                    continue
-                # As in optimized_deletion: the list grows while it is read, each state joins
-                # once (from its parent, whose par is cleared on visit), and only a state with
-                # a finite g can be a parent.
-                i = len(deleted)
-                deleted.append(s)
-                while i < len(deleted):
-                    u = deleted[i]
-                    i += 1
-                    par[u] = -1
-                    is_parent = g[u] < INF
-                    g[u] = rhs[u] = INF
-                    if u in open_:
-                        del open_[u]
-                    if is_parent:
-                        for delta in deltas:
-                            w = u + delta
-                            if par[w] == u:
-                                deleted.append(w)
+                if broken(s):
+                    deleted.append(s)
+                    self._delete_below(deleted, len(deleted) - 1)
         moves = self._grid_moves
         for v in (*deleted, *freed):
             # best_pred(v), inlined (this loop runs for every state a change deletes).
