@@ -255,7 +255,6 @@ class MTDStarLite(MTDProofs, MTDRepairs):
             if s != old_start:
                 if self._skip_deletion:
                     self._start = s
-                    self._repair(changed_cells)
                 elif (self.par[s] == old_start and self.rhs[s] < INF) or self._in_tree(
                     s, old_start
                 ):
