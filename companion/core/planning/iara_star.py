@@ -25,6 +25,7 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+from companion.core.planning.octile_line import free_octile_line
 
 INF = INFINITE_COST
 #: Episodes that re-key all of OPEN after one that re-keyed most of it lazily.
@@ -80,10 +81,11 @@ class IARAStar:
     pays only for the entries it touches, not for all of OPEN (unless it touched most of them
     last time, when re-keying all at once is cheaper).
 
-    Two savings beyond the papers: a call whose tracker and target moved one cell along and
+    Savings beyond the papers: a call whose tracker and target moved one cell along and
     beyond the last path is answered without a search when the moved path costs the octile
-    distance, which no path beats (``_shortcut_plan``); a restart clears only the states the
-    old tree reached, not the whole map (``_clear_tree``).
+    distance, which no path beats (``_shortcut_plan``); otherwise a free octile line from
+    tracker to target answers it (``octile_line``), also without touching the tree; a restart
+    clears only the states the old tree reached, not the whole map (``_clear_tree``).
     """
 
     name = "iara"
@@ -97,6 +99,9 @@ class IARAStar:
     #: tree reuse switch it off), whether OPEN's heap is kept across calls at ε = 1 (else every
     #: call re-keys all of OPEN), and whether a repair re-hangs broken states at equal g.
     _use_shortcut = True
+    #: Answer from a free octile line before the tree (``octile_line``); tests of the tree's
+    #: own upkeep switch it off, so that open maps still exercise the tree.
+    _use_octile_lines = True
     _keep_heap = True
     _rehang_orphans = True
 
@@ -697,6 +702,10 @@ class IARAStar:
             if plan is not None:
                 return plan
         self._shortcut = None
+        if self._use_octile_lines and s != t and not (grid.blocked[s] or grid.blocked[t]):
+            line = free_octile_line(grid, s, t)
+            if line is not None:
+                return self._line_plan(line, changed_cells)
         if self._unrepaired:
             changed_cells = [*self._unrepaired, *changed_cells]
             self._unrepaired = []
@@ -759,6 +768,21 @@ class IARAStar:
         path = tuple((i % stride - 1, i // stride - 1) for i in ids)
         self._shortcut = (tuple(ids), path, cost)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
+
+    def _line_plan(self, line: tuple[int, ...], changed_cells: Sequence[Cell]) -> Plan:
+        """The plan of a free octile line, the tree left as it is (as ``_shortcut_plan`` does).
+
+        The line becomes the last path, so the next call may move it on; the cells changed
+        meanwhile wait for the next search's repair, as a shortcut's do.
+        """
+        stride = self.grid.stride
+        cells = tuple((u % stride - 1, u // stride - 1) for u in line)
+        cost = self.grid.heuristic(line[0], line[-1])
+        self._shortcut = (line, cells, cost)
+        if self._root >= 0:  # without a tree, the first search starts from the grid as it is
+            self._unrepaired.extend(changed_cells)
+        self._new_episode_record()
+        return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)
 
     def _shortcut_plan(self, s: int, t: int, changed_cells: Sequence[Cell]) -> Plan | None:
         """The last path, advanced to ``s`` and moved to ``t``, if that provably is optimal.

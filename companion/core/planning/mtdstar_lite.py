@@ -17,6 +17,7 @@ from companion.core.planning.mtdstar_fresh import fresh_search
 from companion.core.planning.mtdstar_proofs import MTDProofs
 from companion.core.planning.mtdstar_repair import MTDRepairs
 from companion.core.planning.mtdstar_state import INF, UNDER
+from companion.core.planning.octile_line import free_octile_line
 
 #: A search re-keys all of OPEN up front when the previous one re-keyed at least this share
 #: (1 / REKEY_ALL_SHARE) of it entry by entry: one pass and a heapify then cost less.
@@ -48,6 +49,8 @@ class MTDStarLite(MTDProofs, MTDRepairs):
     Beyond the paper, for a tracker that re-plans every tick while the target moves a cell
     (``docs/planner-benchmark.md`` has the figures):
 
+    - a call with a free octile line from tracker to target returns it (``octile_line``):
+      no path is shorter, and the tree is left as it is;
     - a call whose goal chain already costs the octile distance returns it without a search
       (``mtdstar_proofs``): the very path the search would return from the same tree;
     - the deletion a root move owes waits until a search needs the tree, and is done once for
@@ -220,6 +223,21 @@ class MTDStarLite(MTDProofs, MTDRepairs):
                             self.update_state(s)
                 self.update_state(u)
 
+    def _answer_line(self, line: tuple[int, ...], changed_cells: Sequence[Cell]) -> Plan:
+        """The plan of a free octile line, the tree left untouched.
+
+        Nothing of the tree is updated, not even for the moves of root and goal: the next call
+        that needs the tree catches up with them at once (``km`` grows by the octile distance
+        the goal moved since, the root moves to wherever the tracker is, or the search
+        restarts), and repairs the cells changed meanwhile (``_unrepaired``).
+        """
+        stride = self.grid.stride
+        self._last_proof = None
+        if self._start >= 0:
+            self._unrepaired.extend(changed_cells)
+        path = tuple((u % stride - 1, u // stride - 1) for u in line)
+        return Plan(PlanStatus.OK, path, self.grid.heuristic(line[0], line[-1]), 0, 1.0, self.name)
+
     # -- the planner protocol -------------------------------------------------------------------
 
     def replan(
@@ -240,6 +258,12 @@ class MTDStarLite(MTDProofs, MTDRepairs):
         else:
             s = checked_index(grid, start, "start")
             t = checked_index(grid, goal, "goal")
+        if self._use_octile_lines and not self._skip_proofs and s != t:
+            blocked = grid.blocked
+            if not (blocked[s] or blocked[t]):
+                line = free_octile_line(grid, s, t)
+                if line is not None:
+                    return self._answer_line(line, changed_cells)
         if self._start < 0:
             self._initialize(s, t)
         else:

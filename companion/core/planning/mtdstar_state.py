@@ -56,6 +56,9 @@ class MTDState:
     _lazy_repair = False
     #: Test switch: always search (the proofs must return what the search returns).
     _skip_proofs = False
+    #: Answer from a free octile line before the tree (``octile_line``); tests of the tree's
+    #: own upkeep switch it off, so that open maps still exercise the tree.
+    _use_octile_lines = True
 
     def __init__(self, grid: Grid) -> None:
         self.grid = grid

@@ -18,16 +18,22 @@ from tests.core.planning.oracle import (
 )
 
 
-class NoShortcut(IARAStar):
+class NoLines(IARAStar):
+    """Without the free-line answers: the shortcut and the tree answer every call."""
+
+    _use_octile_lines = False
+
+
+class NoShortcut(NoLines):
     _use_shortcut = False
 
 
-class FullRekey(IARAStar):
+class FullRekey(NoLines):
     _use_shortcut = False
     _keep_heap = False
 
 
-class NoRehang(IARAStar):
+class NoRehang(NoLines):
     _use_shortcut = False
     _rehang_orphans = False
 
@@ -86,7 +92,7 @@ def _chase_in_the_open(planner: IARAStar) -> list[int]:
 
 
 def test_shortcut_answers_a_target_running_ahead_without_searching() -> None:
-    with_shortcut = _chase_in_the_open(IARAStar(Grid(40, 10)))
+    with_shortcut = _chase_in_the_open(NoLines(Grid(40, 10)))
     assert with_shortcut[0] > 0
     assert with_shortcut[1:] == [0] * 19
     without = _chase_in_the_open(NoShortcut(Grid(40, 10)))

@@ -27,15 +27,24 @@ SCHEDULES = [
 ]
 
 
-class NoOffsetInBound(IARAStar):
+class TreeOnly(IARAStar):
+    """Without the free-line answers: every call goes through the search tree."""
+
+    _use_octile_lines = False
+
+
+PLANNERS = [pytest.param(IARAStar, id="lines"), pytest.param(TreeOnly, id="tree-only")]
+
+
+class NoOffsetInBound(TreeOnly):
     _skip_offset_in_bound = True
 
 
-class NoOffsetInCost(IARAStar):
+class NoOffsetInCost(TreeOnly):
     _skip_offset_in_cost = True
 
 
-class ShallowRepair(IARAStar):
+class ShallowRepair(TreeOnly):
     _shallow_repair = True
 
 
@@ -50,9 +59,10 @@ def test_every_published_path_meets_its_bound(
     assert episode_failures(make, seed, exact=False, budgets=True) == []
 
 
+@pytest.mark.parametrize("planner", PLANNERS)
 @pytest.mark.parametrize("seed", range(60))
-def test_unlimited_budget_ends_optimal(seed: int) -> None:
-    assert episode_failures(IARAStar, seed) == []
+def test_unlimited_budget_ends_optimal(seed: int, planner: type[IARAStar]) -> None:
+    assert episode_failures(planner, seed) == []
 
 
 @pytest.mark.parametrize("seed", range(60))
@@ -122,7 +132,7 @@ def test_moving_tracker_reuses_the_tree() -> None:
     rng = random.Random(4)
     grid = random_grid(rng, 25, 25, 0.15)
     start, goal = random_free_cell(rng, grid), random_free_cell(rng, grid)
-    planner = IARAStar(grid)
+    planner = TreeOnly(grid)
     plan = planner.replan(start, goal)
     fresh_cost = 0
     reused_cost = 0
@@ -133,14 +143,14 @@ def test_moving_tracker_reuses_the_tree() -> None:
         plan = planner.replan(start, goal)
         assert planner.last_deleted > 0
         reused_cost += plan.expansions
-        fresh_cost += IARAStar(grid).replan(start, goal).expansions
+        fresh_cost += TreeOnly(grid).replan(start, goal).expansions
         assert plan.cost == optimal_cost(grid, start, goal)
     assert reused_cost < fresh_cost
 
 
 def test_changed_cells_are_repaired_not_restarted() -> None:
     grid = Grid(12, 6)
-    planner = IARAStar(grid)
+    planner = TreeOnly(grid)
     planner.replan((0, 0), (11, 0))
     changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)])
     plan = planner.replan((1, 0), (11, 0), changed)
@@ -150,7 +160,7 @@ def test_changed_cells_are_repaired_not_restarted() -> None:
     assert 0 < planner.last_repaired < 12 * 6
     assert plan.cost == optimal_cost(grid, (1, 0), (11, 0))
     assert path_problems(grid, plan.path, (1, 0), (11, 0)) == []
-    assert plan.expansions < IARAStar(grid).replan((1, 0), (11, 0)).expansions
+    assert plan.expansions < TreeOnly(grid).replan((1, 0), (11, 0)).expansions
     # Opening the wall again makes the straight line available again.
     changed = grid.set_blocked([(5, 0), (5, 1), (5, 2)], blocked=False)
     assert planner.replan((1, 0), (11, 0), changed).cost == 100000
@@ -167,9 +177,10 @@ def test_change_with_the_tracker_on_a_blocked_cell_then_recovers() -> None:
     assert plan.cost == optimal_cost(grid, (1, 0), (9, 3))
 
 
+@pytest.mark.parametrize("planner", PLANNERS)
 @pytest.mark.parametrize("seed", range(30))
-def test_obstacle_flips_end_optimal(seed: int) -> None:
-    assert episode_failures(IARAStar, seed, flips=True) == []
+def test_obstacle_flips_end_optimal(seed: int, planner: type[IARAStar]) -> None:
+    assert episode_failures(planner, seed, flips=True) == []
 
 
 @pytest.mark.parametrize("seed", range(30))
@@ -177,9 +188,10 @@ def test_obstacle_flips_with_budgets_meet_their_bounds(seed: int) -> None:
     assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True) == []
 
 
+@pytest.mark.parametrize("planner", PLANNERS)
 @pytest.mark.parametrize("seed", range(30))
-def test_obstacle_flips_with_the_tracker_displaced(seed: int) -> None:
-    assert episode_failures(IARAStar, seed, flips=True, exact=False, budgets=True, jumps=True) == []
+def test_obstacle_flips_with_the_tracker_displaced(seed: int, planner: type[IARAStar]) -> None:
+    assert episode_failures(planner, seed, flips=True, exact=False, budgets=True, jumps=True) == []
 
 
 def test_unlimited_call_runs_at_epsilon_one_and_a_budgeted_one_runs_the_schedule() -> None:

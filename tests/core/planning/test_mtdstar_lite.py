@@ -12,39 +12,53 @@ from tests.core.planning.oracle import episode_failures, optimal_cost
 SEEDS = range(150)
 
 
-class NoKmUpdate(MTDStarLite):
+class TreeOnly(MTDStarLite):
+    """Without the free-line answers: every call goes through the search tree."""
+
+    _use_octile_lines = False
+
+
+PLANNERS = [pytest.param(MTDStarLite, id="lines"), pytest.param(TreeOnly, id="tree-only")]
+
+
+class NoKmUpdate(TreeOnly):
     _skip_km_update = True
 
 
-class NoDeletion(MTDStarLite):
+class NoDeletion(TreeOnly):
     _skip_deletion = True
 
 
-class BasicDeletion(MTDStarLite):
+class BasicDeletion(TreeOnly):
     _basic_deletion = True
 
 
-class PaperTieBreaking(MTDStarLite):
+class PaperTieBreaking(TreeOnly):
     _paper_tie_breaking = True
 
 
-class LazyRepair(MTDStarLite):
+class LazyRepair(TreeOnly):
     _lazy_repair = True
 
 
+@pytest.mark.parametrize("planner", PLANNERS)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_moving_target_static_map(seed: int) -> None:
-    assert episode_failures(MTDStarLite, seed) == []
+def test_moving_target_static_map(seed: int, planner: type[MTDStarLite]) -> None:
+    assert episode_failures(planner, seed) == []
 
 
+@pytest.mark.parametrize("planner", PLANNERS)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_moving_target_with_obstacle_flips_and_budgets(seed: int) -> None:
-    assert episode_failures(MTDStarLite, seed, flips=True, budgets=True) == []
+def test_moving_target_with_obstacle_flips_and_budgets(
+    seed: int, planner: type[MTDStarLite]
+) -> None:
+    assert episode_failures(planner, seed, flips=True, budgets=True) == []
 
 
+@pytest.mark.parametrize("planner", PLANNERS)
 @pytest.mark.parametrize("seed", range(60))
-def test_tracker_displaced_off_its_path(seed: int) -> None:
-    assert episode_failures(MTDStarLite, seed, flips=True, budgets=True, jumps=True) == []
+def test_tracker_displaced_off_its_path(seed: int, planner: type[MTDStarLite]) -> None:
+    assert episode_failures(planner, seed, flips=True, budgets=True, jumps=True) == []
 
 
 @pytest.mark.parametrize("seed", range(60))
@@ -62,7 +76,7 @@ WALL_BEYOND_HALF = [(8, 0), (8, 1), (8, 2)]
 
 def test_a_broken_edge_deletes_its_subtree_at_once() -> None:
     grid = Grid(12, 6)
-    planner = MTDStarLite(grid)
+    planner = TreeOnly(grid)
     planner.replan((0, 0), (11, 0))
     changed = grid.set_blocked(WALL_BEYOND_HALF)
     plan = planner.replan((0, 0), (11, 0), changed)
@@ -80,13 +94,13 @@ def test_a_broken_edge_deletes_its_subtree_at_once() -> None:
 
 def test_a_cut_in_the_first_half_of_the_path_starts_afresh() -> None:
     grid = Grid(12, 6)
-    planner = MTDStarLite(grid)
+    planner = TreeOnly(grid)
     planner.replan((0, 0), (11, 0))
     plan = planner.replan((0, 0), (11, 0), grid.set_blocked([(3, 0), (3, 1), (3, 2)]))
     assert plan.cost == optimal_cost(grid, (0, 0), (11, 0))
     assert planner.restarts == 1
     # A fresh search expands what A* expands, no more.
-    fresh = MTDStarLite(grid.copy())
+    fresh = TreeOnly(grid.copy())
     assert plan.expansions == fresh.replan((0, 0), (11, 0)).expansions
 
 
@@ -98,7 +112,7 @@ def test_paper_key_order_is_also_exact(seed: int) -> None:
 def test_larger_g_ties_skip_the_plateau_on_an_open_grid() -> None:
     # All 39 x 60 cells of the parallelogram between the ends lie on some shortest path.
     grid = Grid(100, 100)
-    ours = MTDStarLite(grid).replan((0, 0), (99, 60))
+    ours = TreeOnly(grid).replan((0, 0), (99, 60))
     paper = PaperTieBreaking(grid).replan((0, 0), (99, 60))
     assert ours.cost == paper.cost == optimal_cost(grid, (0, 0), (99, 60))
     assert ours.expansions <= 2 * len(ours.path)
@@ -115,12 +129,11 @@ def test_oracle_harness_catches_the_mutant(mutant: type[MTDStarLite]) -> None:
 
 
 def test_path_cost_carries_the_root_offset() -> None:
-    planner = make_planner("mtdstar", Grid(12, 3))
+    planner = TreeOnly(Grid(12, 3))
     first = planner.replan((0, 1), (11, 1))
     assert first.cost == 110000
     # The tracker moves two cells along its path: the new root keeps rhs = 20000.
     plan = planner.replan(first.path[2], (11, 1))
-    assert isinstance(planner, MTDStarLite)
     assert planner.rhs[planner.grid.index(*first.path[2])] == 20000
     assert plan.cost == 90000 == optimal_cost(planner.grid, first.path[2], (11, 1))
 

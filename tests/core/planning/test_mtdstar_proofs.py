@@ -14,6 +14,12 @@ from companion.core.planning.mtdstar_repair import RESTART_OWED_MOVES
 from tests.core.planning.oracle import optimal_cost, random_free_cell, random_grid, random_step
 
 
+class Proving(MTDStarLite):
+    """The tree's own proofs, without the free-line answers that would come first."""
+
+    _use_octile_lines = False
+
+
 class AlwaysSearch(MTDStarLite):
     _skip_proofs = True
     # The same tree: owed deletions done, never a fresh start (a fresh search may break a tie
@@ -23,7 +29,7 @@ class AlwaysSearch(MTDStarLite):
 
 def test_a_trailing_pursuit_is_answered_without_searching() -> None:
     grid = Grid(60, 5)
-    planner = MTDStarLite(grid)
+    planner = Proving(grid)
     expansions = []
     for tick in range(40):
         tracker, target = (tick, 2), (tick + 9, 2)
@@ -40,7 +46,7 @@ def test_a_trailing_pursuit_is_answered_without_searching() -> None:
 
 def test_few_owed_moves_are_deleted_not_restarted() -> None:
     grid = Grid(40, 5)
-    planner = MTDStarLite(grid)
+    planner = Proving(grid)
     for tick in range(RESTART_OWED_MOVES - 1):
         planner.replan((tick, 2), (tick + 9, 2))
     plan = planner.replan((RESTART_OWED_MOVES - 1, 2), (RESTART_OWED_MOVES + 3, 0))
@@ -56,7 +62,7 @@ def test_a_proven_path_is_the_path_the_search_returns(seed: int) -> None:
     rng = random.Random(seed)
     grid = random_grid(rng, rng.randint(6, 22), rng.randint(6, 22), rng.uniform(0.0, 0.3))
     tracker, target = random_free_cell(rng, grid), random_free_cell(rng, grid)
-    planner = MTDStarLite(grid)
+    planner = Proving(grid)
     for _ in range(40):
         changed: list[Cell] = []
         if rng.random() < 0.3:
@@ -82,7 +88,7 @@ def test_the_proofs_answer_many_ticks_of_random_pursuits() -> None:
         rng = random.Random(seed)
         grid = random_grid(rng, 20, 20, 0.1)
         tracker, target = random_free_cell(rng, grid), random_free_cell(rng, grid)
-        planner = MTDStarLite(grid)
+        planner = Proving(grid)
         for _ in range(30):
             plan = planner.replan(tracker, target)
             answered += plan.expansions == 0

@@ -108,6 +108,7 @@ def test_iara_repaired_tree_equals_a_fresh_search(
         if not planner._unrepaired:  # a shortcut answer leaves the repair to the next search
             assert iara_tree_problems(planner) == []
     planner._use_shortcut = False  # the next search makes every repair left pending
+    planner._use_octile_lines = False
     planner.replan(start, goal)
     assert not planner._unrepaired
     assert iara_tree_problems(planner) == []
