@@ -235,6 +235,8 @@ class MTDStarLite(MTDProofs, MTDRepairs):
         self._last_proof = None
         if self._start >= 0:
             self._unrepaired.extend(changed_cells)
+            # Each such tick may move the root on: counted as owed, as a proof's move is.
+            self._moves_owed += 1
         path = tuple((u % stride - 1, u // stride - 1) for u in line)
         return Plan(PlanStatus.OK, path, self.grid.heuristic(line[0], line[-1]), 0, 1.0, self.name)
 

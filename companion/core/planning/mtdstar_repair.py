@@ -93,9 +93,9 @@ class MTDRepairs(MTDState):
         is an ancestor of the new one, so one deletion from the oldest removes exactly what
         deleting at every move would have, and the states it re-queues are rated once.
         """
+        self._moves_owed = 0
         if self._deleted_from >= 0:
             old_start, self._deleted_from = self._deleted_from, -1
-            self._moves_owed = 0
             self.optimized_deletion(old_start)
 
     def _repair(self, changed_cells: Sequence[Cell]) -> None:
