@@ -8,6 +8,8 @@ import pytest
 
 from companion.core.grid import Cell, Grid
 from companion.core.planning import make_planner
+from companion.core.planning.mtdstar_lite import MTDStarLite
+from companion.core.planning.mtdstar_repair import RESTART_OWED_MOVES
 from companion.core.planning.octile_line import free_octile_line
 from tests.core.planning.oracle import optimal_cost, path_problems, random_free_cell, random_grid
 
@@ -100,3 +102,23 @@ def test_cells_sensed_during_line_answers_are_repaired_by_the_next_search(name: 
     plan = planner.replan(tracker, target, wall)
     assert plan.cost == optimal_cost(grid, tracker, target)
     assert path_problems(grid, plan.path, tracker, target) == []
+
+
+def test_every_line_answer_counts_as_a_root_move_the_tree_owes() -> None:
+    grid = Grid(40, 12)
+    planner = MTDStarLite(grid)
+    wall = grid.set_blocked([(5, y) for y in range(9)])
+    first = planner.replan((0, 2), (30, 2), wall)
+    assert first.expansions > 0
+    # The tracker flies the path while every tick is answered from a line to a target ahead.
+    beyond = [cell for cell in first.path if cell[0] > 6]
+    for tracker in beyond[:RESTART_OWED_MOVES]:
+        assert planner.replan(tracker, (tracker[0] + 3, tracker[1])).expansions == 0
+    # However far it went meanwhile, the next search starts afresh instead of deleting the
+    # old tree state by state.
+    tracker = beyond[RESTART_OWED_MOVES]
+    assert planner._in_tree(grid.index(*tracker), grid.index(0, 2))
+    plan = planner.replan(tracker, (3, 2))  # behind the wall: no line
+    assert plan.cost == optimal_cost(grid, tracker, (3, 2))
+    assert plan.expansions > 0
+    assert planner.restarts == 1
