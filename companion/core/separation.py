@@ -205,7 +205,8 @@ class SeparationGuard:
             sysid: this tracker.
             own: where it is now, cells.
             waypoints: what the pursuer decided.
-            peers: the other trackers (this one is skipped if listed).
+            peers: the other trackers (this one is skipped if listed); a peer listed twice is
+                kept away from at both places.
             target: the target estimate, for the right of way; None: by sysid alone.
             corridor: where a sidestep may go; None: anywhere inside the fence.
             blind: this tracker does not hear a majority of its fleet (``PeerTable.has_quorum``):
@@ -231,13 +232,14 @@ class SeparationGuard:
         first = [p for p in near if rank(p.sysid, (p.x, p.y), target) < mine]
         threshold = self.separation_cells + BUFFER_CELLS
         planned = self._motion(own, fenced)
-        room = {
-            p.sysid: min(
+        # A peer may be listed more than once (where it may be: ``PeerExchange.neighbours``).
+        room: dict[int, float] = {}
+        for p in near:
+            value = min(
                 self._keep_out(planned, p),
                 self._margin(planned, p, threshold) if p in first else math.inf,
             )
-            for p in near
-        }
+            room[p.sysid] = min(value, room.get(p.sysid, math.inf))
         if min(room.values()) >= -EPS_CELLS:
             return GuardVerdict(fenced, action)
         blocking = tuple(s for s, m in room.items() if m < -EPS_CELLS)

@@ -294,16 +294,22 @@ class PeerExchange:
         """The peers as the separation guard sees them: the fresh ones moved on to now, with the
         velocity they reported (cells per step), and the ones gone silent (``PeerTable.ghosts``)
         standing where they last were, moved on by at most a tick of their velocity (their
-        vehicle brakes to a hold)."""
+        vehicle brakes to a hold). A fresh peer whose report is more than a tick old is listed
+        twice: moved on, and held as a ghost would be."""
         now_s, tick_s = self.now_s(), self._tick_s
-        fresh = tuple(
-            Neighbour(p.sysid, p.x + p.vx * steps, p.y + p.vy * steps, p.vx, p.vy)
-            for p in sorted(self.table.peers.values(), key=lambda p: p.sysid)
-            if now_s - p.as_of_s <= self.table.freshness.live_s
-            for steps in (max(0.0, now_s - p.as_of_s) / tick_s,)
-        )
+        fresh: list[Neighbour] = []
+        for p in sorted(self.table.peers.values(), key=lambda p: p.sysid):
+            if now_s - p.as_of_s > self.table.freshness.live_s:
+                continue
+            steps = max(0.0, now_s - p.as_of_s) / tick_s
+            fresh.append(Neighbour(p.sysid, p.x + p.vx * steps, p.y + p.vy * steps, p.vx, p.vy))
+            if steps > 1.0 and (p.vx or p.vy):
+                # A report a tick overdue may come from a companion that lost its link and
+                # holds (a blind tracker does): until it is heard again it may be anywhere
+                # between, so the guard keeps away from where it would have stopped as well.
+                fresh.append(Neighbour(p.sysid, p.x + p.vx, p.y + p.vy))
         ghosts = tuple(Neighbour(p.sysid, p.x + p.vx, p.y + p.vy) for p in self.table.ghosts(now_s))
-        return fresh + ghosts
+        return (*fresh, *ghosts)
 
     def heard(self) -> tuple[int, int]:
         """``(heard, counted)`` trackers (``PeerTable.heard``)."""

@@ -106,6 +106,22 @@ def test_of_two_trackers_head_on_exactly_one_yields() -> None:
     assert to_own.yielded_to == (2,)
 
 
+@pytest.mark.parametrize("order", ["clear-first", "in-the-way-first"])
+def test_a_peer_listed_twice_is_kept_away_from_at_both_places(order: str) -> None:
+    """A peer whose report is overdue is listed where it would be and where it would hold:
+    the guard yields if either place is in the way, whichever comes last."""
+    own, target = (10.0, 10.0), (20.0, 10.0)
+    # Farther from the target than the peer: this tracker yields to it.
+    places = [Neighbour(3, 14.0, 16.0, 1.0, 0.0), Neighbour(3, 12.0, 10.0)]
+    if order == "in-the-way-first":
+        places.reverse()
+    verdict = GUARD.apply(2, own, [(13.0, 10.0)], places, target)
+    assert verdict.action in ("hold", "sidestep", "evade")
+    assert verdict.yielded_to == (3,)
+    alone = GUARD.apply(2, own, [(13.0, 10.0)], [Neighbour(3, 14.0, 16.0, 1.0, 0.0)], target)
+    assert alone.action == "clear"
+
+
 def test_the_tracker_nearest_the_target_is_never_held_back() -> None:
     target = (20.0, 10.0)
     main, support = (17.0, 10.0), (16.0, 11.0)  # the support is within the separation

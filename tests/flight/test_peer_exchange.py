@@ -220,6 +220,20 @@ async def test_the_separation_guard_sees_a_peer_moved_on_with_its_velocity(
 
 
 @pytest.mark.asyncio
+async def test_a_peer_heard_more_than_a_tick_ago_may_also_be_holding(mission: Mission) -> None:
+    """A blind companion holds; until its next report the guard keeps away from both where the
+    peer would have flown on to and where it would have braked."""
+    async with fleet(mission) as f:
+        await publish(f.peer, (4.0, 2.0), decision("support"))
+        await settle()
+        f.clock.t += 2.5
+        moved_on, held = f.us.neighbours()
+    assert (moved_on.sysid, held.sysid) == (PEER, PEER)
+    assert (moved_on.x, moved_on.y, moved_on.vx) == pytest.approx((6.5, 2.0, 1.0))
+    assert (held.x, held.y, held.vx, held.vy) == pytest.approx((5.0, 2.0, 0.0, 0.0))
+
+
+@pytest.mark.asyncio
 @pytest.mark.parametrize("offline", [False, True], ids=["silent", "offline"])
 async def test_a_peer_gone_silent_is_kept_away_from_where_it_last_was(
     mission: Mission, offline: bool
