@@ -10,7 +10,7 @@ the ticks whose path cost differs from A*'s (0: the same optimal costs). Every t
 processes on a shared machine disturbs the ratios less.
 
 Usage: ``python tools/bench_planners.py [--quick] [--sizes paper,256,1024] [--ticks N]
-[--repeats N] [--cpu-time]``
+[--repeats N] [--cpu-time] [--gc]``
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ TOOLS = Path(__file__).resolve().parent
 if str(TOOLS) not in sys.path:  # the traces module, beside this script
     sys.path.insert(0, str(TOOLS))
 
+import planner_traces  # noqa: E402
 from planner_traces import (  # noqa: E402
     Run,
     fastest,
@@ -177,7 +178,14 @@ def main(argv: list[str] | None = None) -> int:
         help="time calls in this thread's CPU time (time.thread_time), not wall time: on a "
         "shared machine the time other processes hold the core is then not counted",
     )
+    parser.add_argument(
+        "--gc",
+        action="store_true",
+        help="leave the cyclic garbage collector on while timing (by default it is paused, as "
+        "timeit does: a collection lands on the same tick of every repeat)",
+    )
     args = parser.parse_args(argv)
+    planner_traces.PAUSE_GC = not args.gc
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
     if args.sizes is not None:

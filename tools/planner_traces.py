@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import gc
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -155,6 +156,26 @@ def make_workloads(size: str, max_ticks: int, seed: int) -> list[Workload]:
 
 # -- pursuit ----------------------------------------------------------------------------------
 
+#: Whether the timed loops run with the cyclic garbage collector off (``--gc`` turns it on).
+#: As ``timeit`` does: a collection falls on the same tick of every repeat (it follows the
+#: allocations), so the fastest of N timings keeps it, and what it costs depends on every live
+#: object of the process, not on the planner being timed; the planners' objects are acyclic,
+#: so reference counting frees them with the collector off.
+PAUSE_GC = True
+
+
+@contextmanager
+def _timed_section() -> Iterator[None]:
+    gc.collect()
+    paused = PAUSE_GC and gc.isenabled()
+    if paused:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if paused:
+            gc.enable()
+
 
 def _disc(radius: int) -> list[tuple[int, int]]:
     return [
@@ -189,28 +210,28 @@ def run_pursuit(
     run = Run(planner_name, workload.name)
     tracker = workload.tracker_start
     route = workload.target_route
-    gc.collect()
-    # The target advances one route cell per tick: at tick k it is on route[k].
-    for tick in range(min(workload.max_ticks, len(route))):
-        target = route[tick]
-        changed = _sense(workload.truth, belief, tracker, disc) if workload.sensed else []
-        begin = clock()
-        plan = planner.replan(tracker, target, changed)
-        run.seconds.append(clock() - begin)
-        run.expansions.append(plan.expansions)
-        run.costs.append(plan.cost)
-        run.trace.append((tracker, target, tuple(changed)))
-        if plan.ok and len(plan.path) > 1:
-            tracker = plan.path[1]
-        if _caught(tracker, target):
-            run.outcome = "caught"
-            break
-        if tick + 1 >= len(route):
-            run.outcome = "escaped"
-            break
-        if _caught(tracker, route[tick + 1]):
-            run.outcome = "caught"
-            break
+    with _timed_section():
+        # The target advances one route cell per tick: at tick k it is on route[k].
+        for tick in range(min(workload.max_ticks, len(route))):
+            target = route[tick]
+            changed = _sense(workload.truth, belief, tracker, disc) if workload.sensed else []
+            begin = clock()
+            plan = planner.replan(tracker, target, changed)
+            run.seconds.append(clock() - begin)
+            run.expansions.append(plan.expansions)
+            run.costs.append(plan.cost)
+            run.trace.append((tracker, target, tuple(changed)))
+            if plan.ok and len(plan.path) > 1:
+                tracker = plan.path[1]
+            if _caught(tracker, target):
+                run.outcome = "caught"
+                break
+            if tick + 1 >= len(route):
+                run.outcome = "escaped"
+                break
+            if _caught(tracker, route[tick + 1]):
+                run.outcome = "caught"
+                break
     return run
 
 
@@ -239,14 +260,14 @@ def replay(
     belief = workload.known.copy()
     planner = make_planner(planner_name, belief)
     result = Run(planner_name, workload.name, outcome=run.outcome)
-    gc.collect()
-    for tracker, target, changed in run.trace:
-        belief.apply_sensed(changed)
-        begin = clock()
-        plan = planner.replan(tracker, target, changed)
-        result.seconds.append(clock() - begin)
-        result.expansions.append(plan.expansions)
-        result.costs.append(plan.cost)
+    with _timed_section():
+        for tracker, target, changed in run.trace:
+            belief.apply_sensed(changed)
+            begin = clock()
+            plan = planner.replan(tracker, target, changed)
+            result.seconds.append(clock() - begin)
+            result.expansions.append(plan.expansions)
+            result.costs.append(plan.cost)
     return result
 
 
