@@ -25,6 +25,7 @@ from companion.core.planning.astar import (
     moves_with_offsets,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+from companion.core.planning.iara_fresh import fresh_search
 from companion.core.planning.octile_line import free_octile_line
 
 INF = INFINITE_COST
@@ -153,6 +154,10 @@ class IARAStar:
         self._shortcut: tuple[tuple[int, ...], tuple[Cell, ...], int] | None = None
         self._unrepaired: list[Cell] = []
         self.iteration = 0
+        # Set by a (re)initialisation at ε = 1 until the first search: ``iara_fresh``.
+        self._fresh_root = False
+        # Expansions since the tree was last cleared (how ``_clear_tree`` forgets it).
+        self._expanded_since_clear = 0
         self.epsilon = self.epsilon_start
         self._root = -1
         self._goal = -1
@@ -183,6 +188,47 @@ class IARAStar:
         self._unrepaired = []
         self._root = self._goal = -1
         self._new_episode_record()
+
+    # -- what ``iara_fresh.fresh_search`` reads and sets -------------------------------------------
+
+    @property
+    def root(self) -> int:
+        """The search's root: the tracker's state id."""
+        return self._root
+
+    @property
+    def goal_id(self) -> int:
+        """The target's state id."""
+        return self._goal
+
+    @property
+    def straight_moves(self) -> list[tuple[int, int, int]]:
+        """The straight moves as ``(delta, dx, dy)``."""
+        return self._straight_moves
+
+    @property
+    def diagonal_moves(self) -> list[tuple[int, int, int, int, int]]:
+        """The diagonal moves as ``(delta, corner_a, corner_b, dx, dy)``."""
+        return self._diagonal_moves
+
+    def ab_table(self) -> tuple[list[int], int, int]:
+        """The distance table and the goal's row and column minus its offset."""
+        return self._ab, self._goal_row, self._goal_col
+
+    def h_of(self, s: int) -> int:
+        """The octile heuristic from ``s`` to the goal."""
+        return self._h(s)
+
+    def adopt_frontier(self, frontier: dict[int, int]) -> None:
+        """Take a fresh search's frontier (state: key ``g + h``) as OPEN, keyed at ε = 1."""
+        g, hval, epoch = self.g, self._hval, self._epoch
+        heap: list[tuple[float, int, int, int]] = []
+        for s, f in frontier.items():
+            hval[s] = f - g[s]
+            heap.append((f, -g[s], s, epoch))
+        heapify(heap)
+        self._heap = heap
+        self.open_set = set(frontier)
 
     # -- heuristic ------------------------------------------------------------------------------
 
@@ -229,11 +275,19 @@ class IARAStar:
         self._epoch += 1
         h = self._hval[start] = self._h(start)
         self._heap = [(self.epsilon * h, 0, start, self._epoch)]
+        self._fresh_root = epsilon == 1.0
         self._new_episode_record()
 
     def _clear_tree(self) -> None:
         """Forget g, v and bp of every reached state: the bp-tree of the root holds them all,
-        and walking it costs the tree, not the map (a restart on a large map stays cheap)."""
+        and walking it costs the tree, not the map (a restart on a large map stays cheap).
+        A tree that expanded more than 1/32 of the map is cheaper to forget with fresh arrays
+        (CLOSED marks and cached h need no clearing)."""
+        expanded, self._expanded_since_clear = self._expanded_since_clear, 0
+        if expanded * 32 >= self._size:
+            size = self._size
+            self.g, self.v, self.bp = [INF] * size, [INF] * size, [-1] * size
+            return
         g, v, bp, deltas = self.g, self.v, self.bp, self._deltas
         tree = [self._root]
         for u in tree:
@@ -743,8 +797,14 @@ class IARAStar:
                 self._next_iteration()
                 if self._bound <= 1.0:
                     break
-            result, n = self.improve_path(limit - count, clock, deadline)
+            if self._fresh_root and limit >= INF and clock is None:
+                found, n = fresh_search(self)
+                result = _Search.FOUND if found else _Search.NO_PATH
+            else:
+                result, n = self.improve_path(limit - count, clock, deadline)
+            self._fresh_root = False
             count += n
+            self._expanded_since_clear += n
             if result is _Search.TIMEOUT:
                 break
             if result is _Search.NO_PATH:

@@ -186,7 +186,6 @@ def test_restart_clears_the_tree_in_place(seed: int) -> None:
     rng = random.Random(seed)
     grid = random_grid(rng, 25, 25, 0.2)
     planner = IARAStar(grid)
-    g_list = planner.g
     start, goal = random_free_cell(rng, grid), random_free_cell(rng, grid)
     for _ in range(6):
         plan = planner.replan(start, goal)
@@ -195,8 +194,28 @@ def test_restart_clears_the_tree_in_place(seed: int) -> None:
         start = random_free_cell(rng, grid)
         while planner.v[grid.index(*start)] < INFINITE_COST:
             start = random_free_cell(rng, grid)
-    assert planner.g is g_list  # cleared in place, not reallocated per restart
     reached = {i for i, value in enumerate(planner.g) if value < INFINITE_COST}
     assert planner._root in reached
     for i in reached - {planner._root}:
         assert planner.bp[i] >= 0  # every reached state hangs in the current tree
+
+
+@pytest.mark.parametrize(
+    ("size", "in_place"),
+    [
+        pytest.param(400, True, id="small-tree-big-map"),
+        pytest.param(12, False, id="tree-fills-map"),
+    ],
+)
+def test_a_restart_walks_a_small_tree_and_reallocates_for_a_big_one(
+    size: int, in_place: bool
+) -> None:
+    grid = Grid(size, size)
+    grid.set_blocked([(5, y) for y in range(1, size)])  # no line: every call searches
+    planner = NoLines(grid)
+    g_list = planner.g
+    planner.replan((2, 5), (8, 5))
+    planner.replan((8, 9), (9, 9))  # (8, 9) was never expanded: a restart
+    assert (planner.g is g_list) is in_place
+    reached = {i for i, value in enumerate(planner.g) if value < INFINITE_COST}
+    assert all(planner.bp[i] >= 0 for i in reached - {planner._root})
