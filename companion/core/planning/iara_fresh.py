@@ -35,14 +35,15 @@ def fresh_search(planner: IARAStar) -> tuple[bool, int]:
     heap: list[tuple[int, int, int]] = [(planner.h_of(root) + g[root], -g[root], root)]
     count = 0
     while heap:
-        f, neg_g, s = heap[0]
-        if -neg_g != g[s] or closed[s] == iteration:
-            heappop(heap)
+        _, neg_g, s = entry = heappop(heap)
+        v_s = -neg_g
+        if v_s != g[s] or closed[s] == iteration:
             continue  # superseded by a better entry, or already expanded
-        if g[goal] <= f:
+        if s == goal:
+            # The goal tops OPEN: improve_path stops here (g[goal] <= every key), unexpanded.
+            heappush(heap, entry)
             break
-        heappop(heap)
-        v_s = v[s] = -neg_g
+        v[s] = v_s
         closed[s] = iteration
         count += 1
         row, col = divmod(s, stride)
