@@ -18,12 +18,12 @@ from typing import TYPE_CHECKING
 from companion.core.grid import DIAGONAL_COST, DIAGONAL_EXTRA, INFINITE_COST, STRAIGHT_COST
 
 if TYPE_CHECKING:
-    from companion.core.planning.iara_star import IARAStar
+    from companion.core.planning.iara_state import IARAState
 
 INF = INFINITE_COST
 
 
-def fresh_search(planner: IARAStar) -> tuple[bool, int]:
+def fresh_search(planner: IARAState) -> tuple[bool, int]:
     """Expand from the just-initialised root until the goal tops OPEN; ``(found, count)``."""
     g, v, bp, closed = planner.g, planner.v, planner.bp, planner.closed
     blocked = planner.grid.blocked
