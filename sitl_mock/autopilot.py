@@ -218,8 +218,17 @@ class Autopilot:
         note_heartbeat(self, now_s, src_sysid, mav_type)
 
     def set_altitude_goal(self, altitude_m: float) -> None:
-        """Climb or descend to ``altitude_m`` above home (in the air, outside take-off/landing)."""
-        if self.landed_state is LandedState.IN_AIR and not self._rtl_landing:
+        """Climb or descend to ``altitude_m`` above home (in the air, landings excepted).
+
+        A goal given during the take-off climb replaces the take-off height, as PX4's
+        reposition and ArduCopter's guided target do: the take-off completes there (dropping
+        it left a goto sent right after ``takeoff()`` holding at the take-off height).
+        """
+        if (
+            self.landed_state in (LandedState.TAKEOFF, LandedState.IN_AIR)
+            and not self._offboard_takeoff
+            and not self._rtl_landing
+        ):
             self.altitude_target_m = max(0.0, altitude_m)
 
     def begin_landing(self) -> None:

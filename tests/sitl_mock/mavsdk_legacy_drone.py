@@ -22,6 +22,7 @@ from typing import Any, TypeVar
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", FutureWarning)
     from mavsdk import System
+    from mavsdk.telemetry import Position
 
 T = TypeVar("T")
 
@@ -196,10 +197,41 @@ class Run:
         return (p.north_m, p.east_m, -p.down_m)
 
     async def distance_to_m(self, lat: float, lon: float) -> float:
-        p = await first(self.drone.telemetry.position())
-        north = (p.latitude_deg - lat) * METRES_PER_DEG_LAT
-        east = (p.longitude_deg - lon) * METRES_PER_DEG_LAT * math.cos(math.radians(lat))
-        return math.hypot(north, east)
+        return distance_m(await first(self.drone.telemetry.position()), lat, lon)
+
+    async def reach(
+        self, what: str, ok: Callable[[Position], bool], timeout_s: float = 10.0
+    ) -> list[Position]:
+        """Wait for a position reading that passes ``ok``, on one subscription.
+
+        Polling with a fresh subscription per reading races in mavsdk_server: it keeps one
+        callback per stream (MAVSDK-Python issues #60 and #380), so the late cancellation of one
+        subscription can remove the callback the next one just set, and that one never yields
+        (seen on a loaded box: "timed out waiting for the goto location" with the vehicle
+        there). Returns the readings, for the error message.
+        """
+        seen: list[Position] = []
+        try:
+            async with (
+                asyncio.timeout(timeout_s),
+                contextlib.aclosing(self.drone.telemetry.position()) as stream,
+            ):
+                async for p in stream:
+                    seen.append(p)
+                    if ok(p):
+                        return seen
+        except TimeoutError:
+            pass
+        last = seen[-1] if seen else None
+        where = "no reading" if last is None else f"last at {last.relative_altitude_m:.2f} m up"
+        raise Mismatch(f"timed out waiting for {what} ({len(seen)} readings, {where})")
+
+
+def distance_m(p: Position, lat: float, lon: float) -> float:
+    """Horizontal metres from a position reading to a point (flat earth, short range)."""
+    north = (p.latitude_deg - lat) * METRES_PER_DEG_LAT
+    east = (p.longitude_deg - lon) * METRES_PER_DEG_LAT * math.cos(math.radians(lat))
+    return math.hypot(north, east)
 
 
 @contextlib.asynccontextmanager

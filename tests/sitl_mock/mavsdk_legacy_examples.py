@@ -31,6 +31,7 @@ from mavsdk_legacy_drone import (
     Run,
     check,
     connect,
+    distance_m,
     first,
     near,
     observe_is_in_air,
@@ -52,7 +53,7 @@ with warnings.catch_warnings():  # the rename notice, see mavsdk_legacy_drone
     from mavsdk.action import OrbitYawBehavior
     from mavsdk.failure import FailureType, FailureUnit
     from mavsdk.follow_me import Config, TargetLocation
-    from mavsdk.telemetry import FixType, FlightMode
+    from mavsdk.telemetry import FixType, FlightMode, Position
 
 #: Where the examples fly (the coordinates are the examples' own).
 GOTO = (47.397606, 8.543060)
@@ -164,14 +165,13 @@ async def goto(r: Run) -> None:
     await r.sleep(1)
     await d.action.goto_location(GOTO[0], GOTO[1], absolute_altitude_m + 20.0, 0)
 
-    async def there() -> bool:
-        p = await first(d.telemetry.position())
-        return await r.distance_to_m(*GOTO) < 0.5 and abs(p.relative_altitude_m - 20.0) < 0.1
+    def there(p: Position) -> bool:
+        return distance_m(p, *GOTO) < 0.5 and abs(p.relative_altitude_m - 20.0) < 0.1
 
     # The climb and the leg take about 45 simulated seconds, 9 wall ones at 5x; a loaded box
-    # slows the mock (CI: 4.4x of 5x) and, more, this client and its mavsdk_server: one CI run
-    # with other work on the machine missed 20 s at 4.8x. 40 s stays inside the example's 60.
-    await poll("the goto location", there, timeout_s=40.0)
+    # slows the mock (CI: 4.4x of 5x) and, more, this client and its mavsdk_server. 40 s stays
+    # inside the example's 60.
+    await r.reach("the goto location", there, timeout_s=40.0)
 
 
 async def do_orbit(r: Run) -> None:
@@ -247,10 +247,7 @@ async def follow_me_example(r: Run) -> None:
         await r.sleep(2)
 
     # The vehicle heads for the target (2 m in front of it, at 1 m: 480 + 8 m is the ground).
-    async def near_target() -> bool:
-        return await r.distance_to_m(*MISSION_POINTS[-1]) < 3.0
-
-    await poll("near the last target", near_target)
+    await r.reach("near the last target", lambda p: distance_m(p, *MISSION_POINTS[-1]) < 3.0)
     check(start_m > 20.0, f"started only {start_m:.1f} m from the last target")
     await d.follow_me.stop()
     await r.sleep(5)

@@ -109,10 +109,11 @@ async def _fly_velocity_ned(r: Run) -> None:
     north_m = north[0] - start[0]
     check(north_m > 2.0, f"{north_m:.2f} m north after {flown_s:.1f} s of 2 m/s north")
     # The climb rate is checked above; how high 4 wall seconds of it took the vehicle depends on
-    # the mock's clock too (CI: 5.76 m at 4.1x of 5x), so the height only bounds it, as north does.
+    # the mock's clock too (CI: 5.76 m at 4.1x of 5x, 3.24 m at 3.5x), so the height only bounds
+    # it, as north and every leg below are: at least a quarter of the 8 m.
     climbed_m = north[2] - start[2]
     check(
-        4.0 < climbed_m <= 8.0 * (1 + TIMED_TOLERANCE), f"{climbed_m:.2f} m climbed in 4 s of 2 m/s"
+        2.0 < climbed_m <= 8.0 * (1 + TIMED_TOLERANCE), f"{climbed_m:.2f} m climbed in 4 s of 2 m/s"
     )
     for north_m_s, east_m_s, yaw_deg in ((-2.0, 0.0, 270.0), (0.0, -2.0, 90.0), (0.0, 2.0, 90.0)):
         before = await r.ned()

@@ -199,6 +199,23 @@ def test_reposition_holds_at_the_new_point_and_height(rig: Rig) -> None:
     assert rig.ap.altitude_m == pytest.approx(15.0, abs=0.05)
 
 
+def test_reposition_during_the_take_off_climb_flies_to_its_height(rig: Rig) -> None:
+    """MAVSDK's goto example sends goto_location a second after takeoff(): on a loaded box the
+    climb is still on, and the reposition's height must win over the take-off height."""
+    rig.ap.params["MIS_TAKEOFF_ALT"] = 2.5
+    assert rig.command(MAV_CMD_COMPONENT_ARM_DISARM, 1) == MAV_RESULT_ACCEPTED
+    assert rig.command(MAV_CMD_NAV_TAKEOFF) == MAV_RESULT_ACCEPTED
+    rig.run(0.3)
+    assert rig.ap.landed_state is LandedState.TAKEOFF
+    target = rig.global_of(8.5, 6.5)
+    p = (NAN, 1.0, NAN, NAN, target.lat_deg * 1e7, target.lon_deg * 1e7, target.alt_m + 20.0)
+    assert rig.nav.reposition(p, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT).result == MAV_RESULT_ACCEPTED
+    rig.run(20.0)
+    assert rig.ap.landed_state is LandedState.IN_AIR
+    assert rig.cells == pytest.approx((8.5, 6.5), abs=1e-6)
+    assert rig.ap.altitude_m == pytest.approx(20.0, abs=0.05)
+
+
 def test_reposition_off_the_map_is_denied(rig: Rig) -> None:
     rig.take_off()
     p = (NAN, 1.0, NAN, NAN, 10.0, 10.0, NAN)  # COMMAND_LONG: degrees, far away
