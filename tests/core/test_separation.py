@@ -112,13 +112,14 @@ def test_a_peer_listed_twice_is_kept_away_from_at_both_places(order: str) -> Non
     the guard yields if either place is in the way, whichever comes last."""
     own, target = (10.0, 10.0), (20.0, 10.0)
     # Farther from the target than the peer: this tracker yields to it.
-    places = [Neighbour(3, 14.0, 16.0, 1.0, 0.0), Neighbour(3, 12.0, 10.0)]
+    # Both places are near enough to be weighed; only the second is in the way.
+    places = [Neighbour(3, 10.0, 14.5), Neighbour(3, 12.0, 10.0)]
     if order == "in-the-way-first":
         places.reverse()
     verdict = GUARD.apply(2, own, [(13.0, 10.0)], places, target)
     assert verdict.action in ("hold", "sidestep", "evade")
     assert verdict.yielded_to == (3,)
-    alone = GUARD.apply(2, own, [(13.0, 10.0)], [Neighbour(3, 14.0, 16.0, 1.0, 0.0)], target)
+    alone = GUARD.apply(2, own, [(13.0, 10.0)], [Neighbour(3, 10.0, 14.5)], target)
     assert alone.action == "clear"
 
 
