@@ -211,7 +211,7 @@ class Run:
         there). Returns the readings, for the error message.
         """
         seen: list[Position] = []
-        try:
+        with contextlib.suppress(TimeoutError):  # the message below says what was seen
             async with (
                 asyncio.timeout(timeout_s),
                 contextlib.aclosing(self.drone.telemetry.position()) as stream,
@@ -220,8 +220,6 @@ class Run:
                     seen.append(p)
                     if ok(p):
                         return seen
-        except TimeoutError:
-            pass
         last = seen[-1] if seen else None
         where = "no reading" if last is None else f"last at {last.relative_altitude_m:.2f} m up"
         raise Mismatch(f"timed out waiting for {what} ({len(seen)} readings, {where})")

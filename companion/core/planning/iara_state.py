@@ -11,12 +11,13 @@ import math
 from heapq import heapify
 
 from companion.core.grid import DIAGONAL_EXTRA, INFINITE_COST, STRAIGHT_COST, Cell, Grid
-from companion.core.planning.astar import distance_table, moves_with_offsets
+from companion.core.planning.astar import moves_with_offsets
+from companion.core.planning.goal_distance import GoalDistance
 
 INF = INFINITE_COST
 
 
-class IARAState:
+class IARAState(GoalDistance):
     """The state I-ARA* keeps between calls (see ``IARAStar`` for the method)."""
 
     name = "iara"
@@ -41,7 +42,7 @@ class IARAState:
             raise ValueError(f"epsilon_start must be a finite number >= 1, got {epsilon_start}")
         if not (math.isfinite(epsilon_step) and epsilon_step > 0.0):
             raise ValueError(f"epsilon_step must be a positive finite number, got {epsilon_step}")
-        self.grid = grid
+        super().__init__(grid)
         self.epsilon_start = float(epsilon_start)
         self.epsilon_step = float(epsilon_step)
         self._size = grid.stride * (grid.height + 2)
@@ -90,11 +91,7 @@ class IARAState:
         self._expanded_since_clear = 0
         self.epsilon = self.epsilon_start
         self._root = -1
-        self._goal = -1
-        self._ab, self._ab_offset = distance_table(grid)
         self._straight_deltas = frozenset((1, -1, grid.stride, -grid.stride))
-        # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
-        self._goal_row = self._goal_col = 0
         self._best: tuple[int, list[int]] | None = None
         self._bound = math.inf
         self._published_iteration = -1
@@ -127,11 +124,6 @@ class IARAState:
         return self._root
 
     @property
-    def goal_id(self) -> int:
-        """The target's state id."""
-        return self._goal
-
-    @property
     def straight_moves(self) -> list[tuple[int, int, int]]:
         """The straight moves as ``(delta, dx, dy)``."""
         return self._straight_moves
@@ -140,14 +132,6 @@ class IARAState:
     def diagonal_moves(self) -> list[tuple[int, int, int, int, int]]:
         """The diagonal moves as ``(delta, corner_a, corner_b, dx, dy)``."""
         return self._diagonal_moves
-
-    def ab_table(self) -> tuple[list[int], int, int]:
-        """The distance table and the goal's row and column minus its offset."""
-        return self._ab, self._goal_row, self._goal_col
-
-    def h_of(self, s: int) -> int:
-        """The octile heuristic from ``s`` to the goal."""
-        return self._h(s)
 
     def adopt_frontier(self, frontier: dict[int, int]) -> None:
         """Take a fresh search's frontier (state: key ``g + h``) as OPEN, keyed at ε = 1."""
@@ -161,19 +145,6 @@ class IARAState:
         self.open_set = set(frontier)
 
     # -- heuristic ------------------------------------------------------------------------------
-
-    def _set_goal(self, goal: int) -> None:
-        self._goal = goal
-        goal_row, goal_col = divmod(goal, self.grid.stride)
-        self._goal_row = goal_row - self._ab_offset
-        self._goal_col = goal_col - self._ab_offset
-
-    def _h(self, s: int) -> int:
-        row, col = divmod(s, self.grid.stride)
-        dx, dy = self._ab[col - self._goal_col], self._ab[row - self._goal_row]
-        if dx > dy:
-            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
-        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
 
     # -- episodes -------------------------------------------------------------------------------
 

@@ -16,7 +16,8 @@ from companion.core.grid import (
     Cell,
     Grid,
 )
-from companion.core.planning.astar import distance_table, moves_with_offsets
+from companion.core.planning.astar import moves_with_offsets
+from companion.core.planning.goal_distance import GoalDistance
 
 INF = INFINITE_COST
 #: Shifts an under-consistent state's second key component below every over-consistent one.
@@ -39,7 +40,7 @@ def frontier_entries(
     return open_, heap
 
 
-class MTDState:
+class MTDState(GoalDistance):
     """The state MT-D* Lite keeps between calls (see ``MTDStarLite`` for the method)."""
 
     name = "mtdstar"
@@ -61,7 +62,7 @@ class MTDState:
     _use_octile_lines = True
 
     def __init__(self, grid: Grid) -> None:
-        self.grid = grid
+        super().__init__(grid)
         self._size = grid.stride * (grid.height + 2)
         self._moves = moves_with_offsets(grid)
         self._deltas = [move[0] for move in self._moves]
@@ -97,14 +98,10 @@ class MTDState:
         self._open: dict[int, Entry] = {}
         self._heap: list[Entry] = []
         self._start = -1
-        self._goal = -1
         # The oldest root a deletion is owed for (-1: none), and for how many moves; see
         # ``_delete_behind``.
         self._deleted_from = -1
         self._moves_owed = 0
-        self._ab, self._ab_offset = distance_table(grid)
-        # Goal row and column minus the table offset: |Δ| = self._ab[row - self._goal_row].
-        self._goal_row = self._goal_col = 0
         #: States removed by the last optimized deletion (diagnostics for benchmarks).
         self.last_deleted = 0
         #: States removed by the last repair of changed cells (diagnostics for benchmarks).
@@ -129,19 +126,6 @@ class MTDState:
     def root(self) -> int:
         """The search's root: the tracker's state id."""
         return self._start
-
-    @property
-    def goal_id(self) -> int:
-        """The target's state id."""
-        return self._goal
-
-    def ab_table(self) -> tuple[list[int], int, int]:
-        """The distance table and the goal's row and column minus its offset."""
-        return self._ab, self._goal_row, self._goal_col
-
-    def h_of(self, s: int) -> int:
-        """The octile heuristic from ``s`` to the goal."""
-        return self._h(s)
 
     def adopt_frontier(self, frontier: list[tuple[int, int, int]], expanded: list[int]) -> None:
         """Take a fresh search's A*-style frontier as OPEN, and the states it expanded."""
@@ -198,19 +182,6 @@ class MTDState:
         self._open = {start: entry}
         self._heap = [entry]
         self._rekeys = 0
-
-    def _set_goal(self, goal: int) -> None:
-        self._goal = goal
-        goal_row, goal_col = divmod(goal, self.grid.stride)
-        self._goal_row = goal_row - self._ab_offset
-        self._goal_col = goal_col - self._ab_offset
-
-    def _h(self, s: int) -> int:
-        row, col = divmod(s, self.grid.stride)
-        dx, dy = self._ab[col - self._goal_col], self._ab[row - self._goal_row]
-        if dx > dy:
-            return STRAIGHT_COST * dx + DIAGONAL_EXTRA * dy
-        return STRAIGHT_COST * dy + DIAGONAL_EXTRA * dx
 
     def calculate_key(self, s: int) -> tuple[int, int]:
         """``(min(g, rhs) + h(s, goal) + km, k2)``; ``(∞, ∞)`` for unreached states.
