@@ -7,6 +7,7 @@ from heapq import heapify, heappop, heappush
 
 from companion.core.grid import Cell
 from companion.core.planning.astar import checked_index
+from companion.core.planning.chain_cut import cut_in_first_half
 from companion.core.planning.iara_state import INF, IARAState
 
 
@@ -158,3 +159,18 @@ class IARARepairs(IARAState):
                     open_set.add(d)
                     self._fresh.append(d)
         return len(deleted)
+
+    def _cut_near_root(self) -> bool:
+        """Whether an edge no longer legal cuts the goal's chain in its first half
+        (``chain_cut``): the search then starts afresh instead of repairing."""
+        goal = self._goal
+        g, bp, blocked, corners = self.g, self.bp, self.grid.blocked, self._corners
+        if goal < 0 or g[goal] >= INF:
+            return False
+
+        def broken(v: int) -> bool:
+            p = bp[v]
+            ca, cb = corners[v - p]
+            return bool(blocked[v] or blocked[p] or blocked[p + ca] or blocked[p + cb])
+
+        return cut_in_first_half(bp, g, self._root, goal, broken, self._size)

@@ -9,11 +9,18 @@ from itertools import pairwise
 from companion.core.grid import DIAGONAL_COST, STRAIGHT_COST, Cell, Grid
 from companion.core.planning.astar import checked_index, clock_deadline, expansion_limit
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+from companion.core.planning.bound_path import BEND_MARGIN, visit_cap
 from companion.core.planning.iara_fresh import fresh_search
 from companion.core.planning.iara_repair import IARARepairs
 from companion.core.planning.iara_search import IARASearch, SearchResult
 from companion.core.planning.iara_state import INF
 from companion.core.planning.octile_line import free_octile_line
+
+#: Calls answered without the tree (shortcuts, lines, bent paths) after which the next search
+#: starts afresh: the tracker has moved on as many cells, and re-rooting deletes the trail
+#: behind it state by state and repairs every cell sensed meanwhile, which costs more than the
+#: fresh search (as MT-D* Lite's ``RESTART_OWED_MOVES``; ``docs/planner-benchmark.md``).
+RESTART_STALE_ANSWERS = 8
 
 
 class IARAStar(IARASearch, IARARepairs):
@@ -74,6 +81,12 @@ class IARAStar(IARASearch, IARARepairs):
         budget: Budget = UNLIMITED,
     ) -> Plan:
         """Plan from ``start`` to ``goal`` within ``budget``; see ``base.Planner.replan``."""
+        self._memory.note_changes(changed_cells)
+        plan = self._plan(start, goal, changed_cells, budget)
+        self._memory.remember(plan)
+        return plan
+
+    def _plan(self, start: Cell, goal: Cell, changed_cells: Sequence[Cell], budget: Budget) -> Plan:
         grid = self.grid
         s = checked_index(grid, start, "start")
         t = checked_index(grid, goal, "goal")
@@ -82,10 +95,15 @@ class IARAStar(IARASearch, IARARepairs):
             if plan is not None:
                 return plan
         self._shortcut = None
-        if self._use_octile_lines and s != t and not (grid.blocked[s] or grid.blocked[t]):
-            line = free_octile_line(grid, s, t)
-            if line is not None:
-                return self._line_plan(line, changed_cells)
+        if s != t and not (grid.blocked[s] or grid.blocked[t]):
+            if self._use_octile_lines:
+                line = free_octile_line(grid, s, t)
+                if line is not None:
+                    return self._off_tree_plan(line, grid.heuristic(s, t), 0, changed_cells)
+            if self._use_bound_paths:
+                bent = self._memory.answer(s, t, BEND_MARGIN, visit_cap(budget))
+                if bent is not None:
+                    return self._off_tree_plan(*bent, changed_cells)
         if self._unrepaired:
             changed_cells = [*self._unrepaired, *changed_cells]
             self._unrepaired = []
@@ -100,9 +118,15 @@ class IARAStar(IARASearch, IARARepairs):
             return Plan(PlanStatus.NO_PATH, (), None, 0, 1.0, self.name)
         unlimited = budget.max_expansions is None and budget.time_s is None
         restart_epsilon = 1.0 if unlimited else self.epsilon_start
-        if self._root < 0 or (s != self._root and self.v[s] >= INF):
+        if (
+            self._root < 0
+            or (s != self._root and self.v[s] >= INF)
+            or self._answers_off_tree >= RESTART_STALE_ANSWERS
+            or (changed_cells and self._restart_on_cut and self._cut_near_root())
+        ):
             self._initialize(s, t, restart_epsilon)
         elif s != self._root or t != self._goal or changed_cells:
+            self._answers_off_tree = 0
             if s != self._root:
                 self._reroot(s)
             if changed_cells:
@@ -155,20 +179,23 @@ class IARAStar(IARASearch, IARARepairs):
         self._shortcut = (tuple(ids), path, cost)
         return Plan(PlanStatus.OK, path, cost, count, self._bound, self.name)
 
-    def _line_plan(self, line: tuple[int, ...], changed_cells: Sequence[Cell]) -> Plan:
-        """The plan of a free octile line, the tree left as it is (as ``_shortcut_plan`` does).
+    def _off_tree_plan(
+        self, ids: tuple[int, ...], cost: int, visits: int, changed_cells: Sequence[Cell]
+    ) -> Plan:
+        """The plan of a path found without the tree (a free octile line, or the last path
+        bent to the lower bound), the tree left as it is (as ``_shortcut_plan`` does).
 
-        The line becomes the last path, so the next call may move it on; the cells changed
+        The path becomes the last path, so the next call may move it on; the cells changed
         meanwhile wait for the next search's repair, as a shortcut's do.
         """
         stride = self.grid.stride
-        cells = tuple((u % stride - 1, u // stride - 1) for u in line)
-        cost = self.grid.heuristic(line[0], line[-1])
-        self._shortcut = (line, cells, cost)
+        cells = tuple((u % stride - 1, u // stride - 1) for u in ids)
+        self._shortcut = (ids, cells, cost)
         if self._root >= 0:  # without a tree, the first search starts from the grid as it is
             self._unrepaired.extend(changed_cells)
+            self._answers_off_tree += 1
         self._new_episode_record()
-        return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)
+        return Plan(PlanStatus.OK, cells, cost, visits, 1.0, self.name)
 
     def _shortcut_plan(self, s: int, t: int, changed_cells: Sequence[Cell]) -> Plan | None:
         """The last path, advanced to ``s`` and moved to ``t``, if that provably is optimal.
@@ -217,6 +244,7 @@ class IARAStar(IARASearch, IARARepairs):
                 if blocked[q] or blocked[p + ca] or blocked[p + cb]:
                     return None
             self._unrepaired.extend(changed_cells)
+        self._answers_off_tree += 1
         self._shortcut = (ids, cells, cost)
         self._new_episode_record()
         return Plan(PlanStatus.OK, cells, cost, 0, 1.0, self.name)

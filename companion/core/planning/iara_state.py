@@ -12,6 +12,7 @@ from heapq import heapify
 
 from companion.core.grid import DIAGONAL_EXTRA, INFINITE_COST, STRAIGHT_COST, Cell, Grid
 from companion.core.planning.astar import moves_with_offsets
+from companion.core.planning.bound_path import PathMemory
 from companion.core.planning.goal_distance import GoalDistance
 
 INF = INFINITE_COST
@@ -34,6 +35,12 @@ class IARAState(GoalDistance):
     #: Answer from a free octile line before the tree (``octile_line``); tests of the tree's
     #: own upkeep switch it off, so that open maps still exercise the tree.
     _use_octile_lines = True
+    #: Answer from the last path bent to the lower bound its cost gives (``bound_path``); off
+    #: with the lines in the tests of the tree's own upkeep.
+    _use_bound_paths = True
+    #: Start afresh when a changed cell cuts the goal's chain in its first half (``chain_cut``)
+    #: instead of repairing; off in the tests that exercise the repair itself.
+    _restart_on_cut = True
     _keep_heap = True
     _rehang_orphans = True
 
@@ -43,6 +50,7 @@ class IARAState(GoalDistance):
         if not (math.isfinite(epsilon_step) and epsilon_step > 0.0):
             raise ValueError(f"epsilon_step must be a positive finite number, got {epsilon_step}")
         super().__init__(grid)
+        self._memory = PathMemory(grid)
         self.epsilon_start = float(epsilon_start)
         self.epsilon_step = float(epsilon_step)
         self._size = grid.stride * (grid.height + 2)
@@ -84,6 +92,8 @@ class IARAState(GoalDistance):
         # do not touch the tree).
         self._shortcut: tuple[tuple[int, ...], tuple[Cell, ...], int] | None = None
         self._unrepaired: list[Cell] = []
+        # Calls answered without the tree since it last searched (``RESTART_STALE_ANSWERS``).
+        self._answers_off_tree = 0
         self.iteration = 0
         # Set by a (re)initialisation at ε = 1 until the first search: ``iara_fresh``.
         self._fresh_root = False
@@ -113,6 +123,7 @@ class IARAState(GoalDistance):
         self._km = 0
         self._shortcut = None
         self._unrepaired = []
+        self._answers_off_tree = 0
         self._root = self._goal = -1
         self._new_episode_record()
 
@@ -173,6 +184,7 @@ class IARAState(GoalDistance):
         self.incons = set()
         self._fresh = []
         self._km = 0
+        self._answers_off_tree = 0
         self._epoch += 1
         h = self._hval[start] = self._h(start)
         self._heap = [(self.epsilon * h, 0, start, self._epoch)]

@@ -13,6 +13,7 @@ from companion.core.planning.astar import (
     expansion_limit,
 )
 from companion.core.planning.base import UNLIMITED, Budget, Plan, PlanStatus
+from companion.core.planning.bound_path import BEND_MARGIN, visit_cap
 from companion.core.planning.mtdstar_fresh import fresh_search
 from companion.core.planning.mtdstar_proofs import MTDProofs
 from companion.core.planning.mtdstar_repair import MTDRepairs
@@ -223,8 +224,11 @@ class MTDStarLite(MTDProofs, MTDRepairs):
                             self.update_state(s)
                 self.update_state(u)
 
-    def _answer_line(self, line: tuple[int, ...], changed_cells: Sequence[Cell]) -> Plan:
-        """The plan of a free octile line, the tree left untouched.
+    def _answer_off_tree(
+        self, ids: tuple[int, ...], cost: int, visits: int, changed_cells: Sequence[Cell]
+    ) -> Plan:
+        """The plan of a path found without the tree (a free octile line, or the last path
+        bent to the lower bound), the tree left untouched.
 
         Nothing of the tree is updated, not even for the moves of root and goal: the next call
         that needs the tree catches up with them at once (``km`` grows by the octile distance
@@ -237,8 +241,8 @@ class MTDStarLite(MTDProofs, MTDRepairs):
             self._unrepaired.extend(changed_cells)
             # Each such tick may move the root on: counted as owed, as a proof's move is.
             self._moves_owed += 1
-        path = tuple((u % stride - 1, u // stride - 1) for u in line)
-        return Plan(PlanStatus.OK, path, self.grid.heuristic(line[0], line[-1]), 0, 1.0, self.name)
+        path = tuple((u % stride - 1, u // stride - 1) for u in ids)
+        return Plan(PlanStatus.OK, path, cost, visits, 1.0, self.name)
 
     # -- the planner protocol -------------------------------------------------------------------
 
@@ -250,6 +254,12 @@ class MTDStarLite(MTDProofs, MTDRepairs):
         budget: Budget = UNLIMITED,
     ) -> Plan:
         """Plan from ``start`` to ``goal``, reusing the previous search; see ``Planner.replan``."""
+        self._memory.note_changes(changed_cells)
+        plan = self._plan(start, goal, changed_cells, budget)
+        self._memory.remember(plan)
+        return plan
+
+    def _plan(self, start: Cell, goal: Cell, changed_cells: Sequence[Cell], budget: Budget) -> Plan:
         grid = self.grid
         (sx, sy), (tx, ty) = start, goal
         width, height, stride = grid.width, grid.height, grid.stride
@@ -260,12 +270,15 @@ class MTDStarLite(MTDProofs, MTDRepairs):
         else:
             s = checked_index(grid, start, "start")
             t = checked_index(grid, goal, "goal")
-        if self._use_octile_lines and not self._skip_proofs and s != t:
-            blocked = grid.blocked
-            if not (blocked[s] or blocked[t]):
+        if s != t and not self._skip_proofs and not (grid.blocked[s] or grid.blocked[t]):
+            if self._use_octile_lines:
                 line = free_octile_line(grid, s, t)
                 if line is not None:
-                    return self._answer_line(line, changed_cells)
+                    return self._answer_off_tree(line, grid.heuristic(s, t), 0, changed_cells)
+            if self._use_bound_paths:
+                bent = self._memory.answer(s, t, BEND_MARGIN, visit_cap(budget))
+                if bent is not None:
+                    return self._answer_off_tree(*bent, changed_cells)
         if self._start < 0:
             self._initialize(s, t)
         else:

@@ -7,6 +7,7 @@ from heapq import heappush
 
 from companion.core.grid import Cell
 from companion.core.planning.astar import checked_index
+from companion.core.planning.chain_cut import cut_in_first_half
 from companion.core.planning.mtdstar_state import INF, MTDState
 
 #: A search owed the deletions of this many root moves (a tracker answered from proven paths
@@ -109,6 +110,10 @@ class MTDRepairs(MTDState):
         """
         if not changed_cells:
             return
+        if self._moves_owed >= self._restart_owed_moves:
+            # The search restarts anyway: what the tree would learn here is wasted.
+            self._restart = True
+            return
         grid = self.grid
         blocked = grid.blocked
         start = self._start
@@ -152,9 +157,6 @@ class MTDRepairs(MTDState):
         if not self._lazy_repair and self._cut_near_root(broken):
             self._restart = True
             return
-        if self._moves_owed >= self._restart_owed_moves:
-            self._restart = True
-            return
         # A repair reads g across the whole tree, so the tree must have its present root.
         self._last_proof = None
         self._delete_behind()
@@ -182,26 +184,7 @@ class MTDRepairs(MTDState):
         self.last_deleted_by_changes = len(deleted)
 
     def _cut_near_root(self, broken: Callable[[int], bool]) -> bool:
-        """Whether a broken edge cuts the goal's chain in the first half of its cost.
-
-        The tracker senses obstacles around itself, at the root of this forward search: a cut
-        there puts the goal and most of what the search reached behind it, and deleting,
-        re-rating and re-expanding that costs more than a fresh search (which re-expands
-        only the first half again, at the lower price per state of ``fresh_search``).
-        """
-        rhs, par = self.rhs, self.par
-        start, goal = self._start, self._goal
-        if rhs[goal] >= INF:
+        """Whether a broken edge cuts the goal's chain in the first half of its cost."""
+        if self.rhs[self._goal] >= INF:
             return False
-        half = rhs[start] + (rhs[goal] - rhs[start]) // 2
-        v = goal
-        for _ in range(self._size):
-            if v == start:
-                return False
-            p = par[v]
-            if p < 0:
-                return False
-            if broken(v):
-                return rhs[p] <= half
-            v = p
-        return False
+        return cut_in_first_half(self.par, self.rhs, self._start, self._goal, broken, self._size)

@@ -17,6 +17,7 @@ from companion.core.grid import (
     Grid,
 )
 from companion.core.planning.astar import moves_with_offsets
+from companion.core.planning.bound_path import PathMemory
 from companion.core.planning.goal_distance import GoalDistance
 
 INF = INFINITE_COST
@@ -60,9 +61,13 @@ class MTDState(GoalDistance):
     #: Answer from a free octile line before the tree (``octile_line``); tests of the tree's
     #: own upkeep switch it off, so that open maps still exercise the tree.
     _use_octile_lines = True
+    #: Answer from the last path bent to the lower bound its cost gives (``bound_path``); off
+    #: with the lines in the tests of the tree's own upkeep.
+    _use_bound_paths = True
 
     def __init__(self, grid: Grid) -> None:
         super().__init__(grid)
+        self._memory = PathMemory(grid)
         self._size = grid.stride * (grid.height + 2)
         self._moves = moves_with_offsets(grid)
         self._deltas = [move[0] for move in self._moves]

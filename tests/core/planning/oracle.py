@@ -92,6 +92,7 @@ def episode_failures(
     exact: bool = True,
     budgets: bool = False,
     jumps: bool = False,
+    head_on: bool = False,
 ) -> list[str]:
     """Run one random pursuit episode and check every plan against the Dijkstra oracle.
 
@@ -99,8 +100,10 @@ def episode_failures(
     appears when it is caught), the tracker advances 1–3 cells along each plan, and with
     ``flips`` 1–4 cells flip on half the ticks (random cells or cells on the current path,
     both directions). With ``budgets`` some calls get a tiny expansion budget; with ``jumps``
-    the tracker is sometimes displaced off its path to a random free cell. Exact planners
-    must return the optimum; the others ``cost <= bound * optimum``. Returns the failures.
+    the tracker is sometimes displaced off its path to a random free cell; with ``head_on`` the
+    target mostly steps onto the plan's last cell but one (it comes towards the tracker along
+    the plan, the case ``bound_path`` answers). Exact planners must return the optimum; the
+    others ``cost <= bound * optimum``. Returns the failures.
     """
     rng = random.Random(seed)
     width, height = rng.randint(6, 25), rng.randint(6, 25)
@@ -146,7 +149,10 @@ def episode_failures(
         elif len(path) > 1 and path[0] == start:
             start = path[min(rng.randint(1, 3), len(path) - 1)]
             path = path[path.index(start) :]
-        goal = random_step(rng, grid, goal)
+        if head_on and len(path) > 2 and rng.random() < 0.7:
+            goal = path[-2]
+        else:
+            goal = random_step(rng, grid, goal)
         if goal == start:
             goal = random_free_cell(rng, grid)
         changed = []

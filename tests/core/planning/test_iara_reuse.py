@@ -19,9 +19,12 @@ from tests.core.planning.oracle import (
 
 
 class NoLines(IARAStar):
-    """Without the free-line answers: the shortcut and the tree answer every call."""
+    """Without the answers from free lines and the last path, and repairing every cut: the
+    shortcut and the tree (re-rooted and repaired) answer every call."""
 
     _use_octile_lines = False
+    _use_bound_paths = False
+    _restart_on_cut = False
 
 
 class NoShortcut(NoLines):

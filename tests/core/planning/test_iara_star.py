@@ -28,12 +28,25 @@ SCHEDULES = [
 
 
 class TreeOnly(IARAStar):
-    """Without the free-line answers: every call goes through the search tree."""
+    """Without the answers from free lines and from the last path: every call goes through the search tree
+    and its repair."""
+
+    _use_octile_lines = False
+    _use_bound_paths = False
+    _restart_on_cut = False
+
+
+class BoundsOnly(IARAStar):
+    """Answers from the last path, but none from free lines (which would take most calls)."""
 
     _use_octile_lines = False
 
 
-PLANNERS = [pytest.param(IARAStar, id="lines"), pytest.param(TreeOnly, id="tree-only")]
+PLANNERS = [
+    pytest.param(IARAStar, id="shipped"),
+    pytest.param(BoundsOnly, id="bounds-only"),
+    pytest.param(TreeOnly, id="tree-only"),
+]
 
 
 class NoOffsetInBound(TreeOnly):
@@ -166,6 +179,26 @@ def test_changed_cells_are_repaired_not_restarted() -> None:
     assert planner.replan((1, 0), (11, 0), changed).cost == 100000
 
 
+class RestartOnCut(TreeOnly):
+    _restart_on_cut = True
+
+
+def test_a_cut_in_the_first_half_of_the_path_starts_afresh() -> None:
+    grid = Grid(12, 6)
+    planner = RestartOnCut(grid)
+    planner.replan((0, 0), (11, 0))
+    plan = planner.replan((1, 0), (11, 0), grid.set_blocked([(3, 0), (3, 1), (3, 2)]))
+    assert plan.cost == optimal_cost(grid, (1, 0), (11, 0))
+    # A fresh root (g 0), not the old tree re-rooted (g 10000), and A*'s expansions.
+    assert planner.g[grid.index(1, 0)] == 0
+    assert plan.expansions == RestartOnCut(grid.copy()).replan((1, 0), (11, 0)).expansions
+    # A cut beyond the first half is repaired.
+    planner.replan((1, 0), (11, 0))
+    plan = planner.replan((2, 0), (11, 0), grid.set_blocked([(9, 3), (9, 4), (9, 5)]))
+    assert planner.g[grid.index(2, 0)] == 10000
+    assert plan.cost == optimal_cost(grid, (2, 0), (11, 0))
+
+
 def test_change_with_the_tracker_on_a_blocked_cell_then_recovers() -> None:
     grid = Grid(10, 4)
     planner = IARAStar(grid)
@@ -181,6 +214,12 @@ def test_change_with_the_tracker_on_a_blocked_cell_then_recovers() -> None:
 @pytest.mark.parametrize("seed", range(30))
 def test_obstacle_flips_end_optimal(seed: int, planner: type[IARAStar]) -> None:
     assert episode_failures(planner, seed, flips=True) == []
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+@pytest.mark.parametrize("seed", range(60))
+def test_head_on_pursuit_with_flips_ends_optimal(seed: int, planner: type[IARAStar]) -> None:
+    assert episode_failures(planner, seed, flips=True, head_on=True) == []
 
 
 @pytest.mark.parametrize("seed", range(30))

@@ -13,12 +13,24 @@ SEEDS = range(150)
 
 
 class TreeOnly(MTDStarLite):
-    """Without the free-line answers: every call goes through the search tree."""
+    """Without the answers from free lines and from the last path: every call goes through the
+    search tree."""
+
+    _use_octile_lines = False
+    _use_bound_paths = False
+
+
+class BoundsOnly(MTDStarLite):
+    """Answers from the last path, but none from free lines (which would take most calls)."""
 
     _use_octile_lines = False
 
 
-PLANNERS = [pytest.param(MTDStarLite, id="lines"), pytest.param(TreeOnly, id="tree-only")]
+PLANNERS = [
+    pytest.param(MTDStarLite, id="shipped"),
+    pytest.param(BoundsOnly, id="bounds-only"),
+    pytest.param(TreeOnly, id="tree-only"),
+]
 
 
 class NoKmUpdate(TreeOnly):
@@ -59,6 +71,12 @@ def test_moving_target_with_obstacle_flips_and_budgets(
 @pytest.mark.parametrize("seed", range(60))
 def test_tracker_displaced_off_its_path(seed: int, planner: type[MTDStarLite]) -> None:
     assert episode_failures(planner, seed, flips=True, budgets=True, jumps=True) == []
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+@pytest.mark.parametrize("seed", range(60))
+def test_head_on_pursuit_with_flips_and_budgets(seed: int, planner: type[MTDStarLite]) -> None:
+    assert episode_failures(planner, seed, flips=True, budgets=True, head_on=True) == []
 
 
 @pytest.mark.parametrize("seed", range(60))

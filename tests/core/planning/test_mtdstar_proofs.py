@@ -15,9 +15,11 @@ from tests.core.planning.oracle import optimal_cost, random_free_cell, random_gr
 
 
 class Proving(MTDStarLite):
-    """The tree's own proofs, without the free-line answers that would come first."""
+    """The tree's own proofs, without the answers from free lines and from the last path
+    that would come first."""
 
     _use_octile_lines = False
+    _use_bound_paths = False
 
 
 class AlwaysSearch(MTDStarLite):

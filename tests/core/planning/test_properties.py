@@ -109,6 +109,7 @@ def test_iara_repaired_tree_equals_a_fresh_search(
             assert iara_tree_problems(planner) == []
     planner._use_shortcut = False  # the next search makes every repair left pending
     planner._use_octile_lines = False
+    planner._use_bound_paths = False
     planner.replan(start, goal)
     assert not planner._unrepaired
     assert iara_tree_problems(planner) == []
