@@ -44,9 +44,26 @@ class IARARepairs(IARAState):
         # (CLOSED needs no clearing: step 4 starts a new iteration.)
         open_set.difference_update(deleted)
         incons.difference_update(deleted)
-        # Step 3: the fringe — deleted states with an expanded (kept) predecessor.
+        # Step 3: the fringe — deleted states with an expanded (kept) predecessor. Most of a
+        # deleted trail has none: one read of all eight neighbours first.
+        stride = self.grid.stride
         for d in deleted:
             if blocked[d]:
+                continue
+            up, down = d - stride, d + stride
+            if (
+                min(
+                    v[up - 1],
+                    v[up],
+                    v[up + 1],
+                    v[d - 1],
+                    v[d + 1],
+                    v[down - 1],
+                    v[down],
+                    v[down + 1],
+                )
+                >= INF
+            ):
                 continue
             best, best_p = INF, -1
             for delta, cost, ca, cb in self._grid_moves:

@@ -43,8 +43,25 @@ class MTDRepairs(MTDState):
         h = self._h
         km, epoch = self.km, self._epoch
         paper = self._paper_tie_breaking
+        stride = self.grid.stride
         for u in deleted:
             if blocked[u]:
+                continue
+            # Most of a deleted trail has no kept neighbour: one read of all eight first.
+            up, down = u - stride, u + stride
+            if (
+                min(
+                    g[up - 1],
+                    g[up],
+                    g[up + 1],
+                    g[u - 1],
+                    g[u + 1],
+                    g[down - 1],
+                    g[down],
+                    g[down + 1],
+                )
+                >= INF
+            ):
                 continue
             # best_pred(u), inlined: only kept states have a finite g now.
             best, best_p = INF, -1
