@@ -48,6 +48,28 @@ def moves_with_offsets(grid: Grid) -> list[tuple[int, int, int, int, int, int]]:
     ]
 
 
+def neighbours_all_at_least(values: Sequence[int], u: int, stride: int, floor: int) -> bool:
+    """Whether all eight neighbours of padded id ``u`` hold at least ``floor`` in ``values``.
+
+    One read of each, for the deletions: most of a deleted trail borders only deleted states
+    (value ∞), and this skips rating them move by move.
+    """
+    up, down = u - stride, u + stride
+    return (
+        min(
+            values[up - 1],
+            values[up],
+            values[up + 1],
+            values[u - 1],
+            values[u + 1],
+            values[down - 1],
+            values[down],
+            values[down + 1],
+        )
+        >= floor
+    )
+
+
 def distance_table(grid: Grid) -> tuple[list[int], int]:
     """``(table, offset)`` with ``table[i] == abs(i - offset)`` for any row or column delta.
 

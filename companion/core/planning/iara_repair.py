@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from heapq import heapify, heappop, heappush
 
 from companion.core.grid import Cell
-from companion.core.planning.astar import checked_index
+from companion.core.planning.astar import checked_index, neighbours_all_at_least
 from companion.core.planning.chain_cut import cut_in_first_half
 from companion.core.planning.iara_state import INF, IARAState
 
@@ -50,20 +50,7 @@ class IARARepairs(IARAState):
         for d in deleted:
             if blocked[d]:
                 continue
-            up, down = d - stride, d + stride
-            if (
-                min(
-                    v[up - 1],
-                    v[up],
-                    v[up + 1],
-                    v[d - 1],
-                    v[d + 1],
-                    v[down - 1],
-                    v[down],
-                    v[down + 1],
-                )
-                >= INF
-            ):
+            if neighbours_all_at_least(v, d, stride, INF):
                 continue
             best, best_p = INF, -1
             for delta, cost, ca, cb in self._grid_moves:

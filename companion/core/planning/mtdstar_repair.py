@@ -6,7 +6,7 @@ from collections.abc import Callable, Sequence
 from heapq import heappush
 
 from companion.core.grid import Cell
-from companion.core.planning.astar import checked_index
+from companion.core.planning.astar import checked_index, neighbours_all_at_least
 from companion.core.planning.chain_cut import cut_in_first_half
 from companion.core.planning.mtdstar_state import INF, MTDState
 
@@ -48,20 +48,7 @@ class MTDRepairs(MTDState):
             if blocked[u]:
                 continue
             # Most of a deleted trail has no kept neighbour: one read of all eight first.
-            up, down = u - stride, u + stride
-            if (
-                min(
-                    g[up - 1],
-                    g[up],
-                    g[up + 1],
-                    g[u - 1],
-                    g[u + 1],
-                    g[down - 1],
-                    g[down],
-                    g[down + 1],
-                )
-                >= INF
-            ):
+            if neighbours_all_at_least(g, u, stride, INF):
                 continue
             # best_pred(u), inlined: only kept states have a finite g now.
             best, best_p = INF, -1
