@@ -69,7 +69,10 @@ class IARAStar(IARASearch, IARARepairs):
     Savings beyond the papers: a call whose tracker and target moved one cell along and
     beyond the last path is answered without a search when the moved path costs the octile
     distance, which no path beats (``_shortcut_plan``); otherwise a free octile line from
-    tracker to target answers it (``octile_line``), also without touching the tree; a restart
+    tracker to target answers it (``octile_line``), or the last path bent around the moves now
+    broken at its own cost (``bound_path``), also without touching the tree. The search starts
+    afresh instead of re-rooting and repairing after ``RESTART_STALE_ANSWERS`` such answers or
+    when a changed cell cuts the goal's chain in its first half (``chain_cut``); a restart
     clears only the states the old tree reached, not the whole map (``_clear_tree``).
     """
 

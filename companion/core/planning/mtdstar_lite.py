@@ -52,6 +52,9 @@ class MTDStarLite(MTDProofs, MTDRepairs):
 
     - a call with a free octile line from tracker to target returns it (``octile_line``):
       no path is shorter, and the tree is left as it is;
+    - so does a call whose tracker and target both lie on the last path, with no cell freed
+      since: that stretch, bent around the moves now broken at its own cost, is a shortest
+      path (``bound_path``);
     - a call whose goal chain already costs the octile distance returns it without a search
       (``mtdstar_proofs``): the very path the search would return from the same tree;
     - the deletion a root move owes waits until a search needs the tree, and is done once for
