@@ -39,6 +39,8 @@ INF = INFINITE_COST
 #: last path: a sensed obstacle is rarely more than a few cells across, and a bend it does not
 #: fit in only costs the call the visits of a small search before the planner's own search.
 BEND_MARGIN = 8
+#: How far from its ends the last path is searched for the tracker's and the target's cells.
+END_REACH = 4
 
 
 def visit_cap(budget: Budget) -> int:
@@ -159,8 +161,10 @@ class PathMemory:
         """Forget the last answer if one of the cells changed since became free."""
         if self._cells and changed_cells:
             grid = self.grid
-            for cell in changed_cells:
-                if grid.in_bounds(cell) and not grid.blocked[grid.index(*cell)]:
+            blocked, stride, width, height = grid.blocked, grid.stride, grid.width, grid.height
+            for x, y in changed_cells:
+                # Off-map cells are the planner's to reject; here they free nothing.
+                if 0 <= x < width and 0 <= y < height and not blocked[(y + 1) * stride + x + 1]:
                     self._cells = ()
                     return
 
@@ -186,10 +190,24 @@ class PathMemory:
             return None
         grid = self.grid
         stride = grid.stride
-        try:
-            first = cells.index((start % stride - 1, start // stride - 1))
-            last = cells.index((goal % stride - 1, goal // stride - 1), first + 1)
-        except ValueError:
+        # Between two calls the tracker moves a few cells along the path and the target a few
+        # towards it: both ends are looked for among the path's first and last ends only, so a
+        # call that cannot use the path (a target moving away) pays for a few comparisons.
+        start_cell = (start % stride - 1, start // stride - 1)
+        goal_cell = (goal % stride - 1, goal // stride - 1)
+        count = len(cells)
+        first = last = -1
+        for k in range(min(END_REACH, count)):
+            if cells[k] == start_cell:
+                first = k
+                break
+        if first < 0:
+            return None
+        for k in range(count - 1, max(first, count - 1 - END_REACH), -1):
+            if cells[k] == goal_cell:
+                last = k
+                break
+        if last < 0:
             return None
         corners = self._corners
         costs = self._costs

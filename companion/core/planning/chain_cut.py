@@ -9,7 +9,7 @@ which re-expands only the first half again, at plain A*'s price per state (``mtd
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Container, Sequence
 
 
 def cut_in_first_half(
@@ -17,14 +17,16 @@ def cut_in_first_half(
     value: Sequence[int],
     root: int,
     goal: int,
+    suspects: Container[int],
     broken: Callable[[int], bool],
     limit: int,
 ) -> bool:
     """Whether a state on the chain ``goal → root`` whose ``broken`` parent edge hangs off a
     state in the first half of the chain's cost (``value`` grows from root to goal).
 
-    ``parent`` holds each state's parent (-1: none); ``limit`` caps the walk (a transient
-    cycle ends it). ``value[goal]`` must be finite.
+    Only the ``suspects`` (the states next to a changed cell: no other edge changed) are
+    tested with ``broken``. ``parent`` holds each state's parent (-1: none); ``limit`` caps the
+    walk (a transient cycle ends it). ``value[goal]`` must be finite.
     """
     half = value[root] + (value[goal] - value[root]) // 2
     v = goal
@@ -34,7 +36,7 @@ def cut_in_first_half(
         p = parent[v]
         if p < 0:
             return False
-        if broken(v):
+        if v in suspects and broken(v):
             return value[p] <= half
         v = p
     return False

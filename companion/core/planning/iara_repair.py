@@ -164,17 +164,25 @@ class IARARepairs(IARAState):
                     self._fresh.append(d)
         return len(deleted)
 
-    def _cut_near_root(self) -> bool:
+    def _cut_near_root(self, changed_cells: Sequence[Cell]) -> bool:
         """Whether an edge no longer legal cuts the goal's chain in its first half
         (``chain_cut``): the search then starts afresh instead of repairing."""
         goal = self._goal
         g, bp, blocked, corners = self.g, self.bp, self.grid.blocked, self._corners
         if goal < 0 or g[goal] >= INF:
             return False
+        grid = self.grid
+        stride, width, height = grid.stride, grid.width, grid.height
+        suspects = set()
+        for x, y in changed_cells:
+            if 0 <= x < width and 0 <= y < height:
+                c = (y + 1) * stride + x + 1
+                suspects.add(c)
+                suspects.update(c + delta for delta in self._deltas)
 
         def broken(v: int) -> bool:
             p = bp[v]
             ca, cb = corners[v - p]
             return bool(blocked[v] or blocked[p] or blocked[p + ca] or blocked[p + cb])
 
-        return cut_in_first_half(bp, g, self._root, goal, broken, self._size)
+        return cut_in_first_half(bp, g, self._root, goal, suspects, broken, self._size)

@@ -125,7 +125,7 @@ class IARAStar(IARASearch, IARARepairs):
             self._root < 0
             or (s != self._root and self.v[s] >= INF)
             or self._answers_off_tree >= RESTART_STALE_ANSWERS
-            or (changed_cells and self._restart_on_cut and self._cut_near_root())
+            or (changed_cells and self._restart_on_cut and self._cut_near_root(changed_cells))
         ):
             self._initialize(s, t, restart_epsilon)
         elif s != self._root or t != self._goal or changed_cells:

@@ -158,7 +158,7 @@ class MTDRepairs(MTDState):
                     self.update_state(v)
                 self.last_deleted_by_changes = len(cut)
                 return
-        if not self._lazy_repair and self._cut_near_root(broken):
+        if not self._lazy_repair and self._cut_near_root(touched, broken):
             self._restart = True
             return
         # A repair reads g across the whole tree, so the tree must have its present root.
@@ -187,8 +187,10 @@ class MTDRepairs(MTDState):
                 self.update_state(v)
         self.last_deleted_by_changes = len(deleted)
 
-    def _cut_near_root(self, broken: Callable[[int], bool]) -> bool:
+    def _cut_near_root(self, suspects: set[int], broken: Callable[[int], bool]) -> bool:
         """Whether a broken edge cuts the goal's chain in the first half of its cost."""
         if self.rhs[self._goal] >= INF:
             return False
-        return cut_in_first_half(self.par, self.rhs, self._start, self._goal, broken, self._size)
+        return cut_in_first_half(
+            self.par, self.rhs, self._start, self._goal, suspects, broken, self._size
+        )
