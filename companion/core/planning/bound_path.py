@@ -25,9 +25,7 @@ from collections.abc import Sequence
 from itertools import pairwise
 
 from companion.core.grid import (
-    DIAGONAL_EXTRA,
     INFINITE_COST,
-    STRAIGHT_COST,
     Cell,
     Grid,
 )
@@ -64,17 +62,13 @@ def path_within(
     from each of its states. ``start`` and ``goal`` are free padded ids.
     """
     blocked = grid.blocked
-    stride = grid.stride
-    goal_row, goal_col = divmod(goal, stride)
-    straight, extra = STRAIGHT_COST, DIAGONAL_EXTRA
     following = dict(pairwise(guide))
     costs = {delta: cost for delta, cost, _, _ in moves}
     corners = {delta: (ca, cb) for delta, _, ca, cb in moves}
+    heuristic = grid.heuristic
 
     def h(u: int) -> int:
-        row, col = divmod(u, stride)
-        dx, dy = abs(col - goal_col), abs(row - goal_row)
-        return straight * dx + extra * dy if dx > dy else straight * dy + extra * dx
+        return heuristic(u, goal)
 
     if h(start) > bound:
         return None, None, 0

@@ -65,7 +65,7 @@ class Forgetless(PathMemory):
     """A mutant that keeps its answer when a cell is freed (a freed cell can shorten paths)."""
 
     def note_changes(self, changed_cells: object) -> None:
-        pass
+        """Ignore the changed cells, so the last answer outlives a freed cell."""
 
 
 def head_on_failures(
